@@ -1,0 +1,52 @@
+cmake_minimum_required(VERSION 3.22)
+project(gpis VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Gaussian Process Implicit Surfaces and grasp quality under shape uncertainty")
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+
+option(GPIS_BUILD_TESTS "Build the Catch2 tests" ON)
+option(GPIS_BUILD_BENCHMARKS "Build the benchmark apps" ON)
+option(GPIS_NATIVE "Compile for this machine's CPU (-march=native)" OFF)
+option(GPIS_WERROR "Treat warnings in the project's own code as errors" OFF)
+option(GPIS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+include(GNUInstallDirs)
+include(gpisWarnings)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenBLAS REQUIRED)          # BLAS and LAPACK (dpotrf) for the dense back end
+find_package(NLopt REQUIRED)             # multi-start hyperparameter optimisation
+find_package(Threads REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)   # model files and JSON reports
+find_package(CHOLMOD)                    # sparse back end (cmake/FindCHOLMOD.cmake)
+find_package(Qhull CONFIG REQUIRED)      # convex hulls for Ferrari-Canny (libqhull_r)
+
+add_subdirectory(solvers)
+add_subdirectory(libgp)
+add_subdirectory(libgrasp)
+add_subdirectory(apps)
+
+if(GPIS_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+# ---- install and export: find_package(gpis) gives gpis::gp, gpis::solvers, gpis::grasp
+include(CMakePackageConfigHelpers)
+install(EXPORT gpisTargets NAMESPACE gpis:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gpis)
+configure_package_config_file(cmake/gpisConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/gpisConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gpis)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/gpisConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES cmake/FindOpenBLAS.cmake cmake/FindCHOLMOD.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/gpisConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/gpisConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/gpis)

@@ -1,0 +1,12 @@
+# FindOpenBLAS: wraps Debian's OpenBLASConfig.cmake (which defines only variables)
+# in the imported target OpenBLAS::OpenBLAS, giving BLAS and LAPACK (dpotrf, dpotri).
+find_package(OpenBLAS CONFIG QUIET)
+if(NOT OpenBLAS_LIBRARIES)
+  find_library(OpenBLAS_LIBRARIES NAMES openblas PATH_SUFFIXES openblas-pthread)
+endif()
+include(FindPackageHandleStandardArgs)
+find_package_handle_standard_args(OpenBLAS REQUIRED_VARS OpenBLAS_LIBRARIES)
+if(OpenBLAS_FOUND AND NOT TARGET OpenBLAS::OpenBLAS)
+  add_library(OpenBLAS::OpenBLAS INTERFACE IMPORTED)
+  set_target_properties(OpenBLAS::OpenBLAS PROPERTIES INTERFACE_LINK_LIBRARIES "${OpenBLAS_LIBRARIES}")
+endif()

@@ -1,0 +1,118 @@
+#pragma once
+// GP regression on signed-distance observations (paper Sec. III, eqs. 2-7),
+// with predictions of the value, its gradient and their joint covariance.
+#include <Eigen/Core>
+#include <cmath>
+#include <memory>
+#include <string>
+
+#include "gpis/gp/kernel.h"
+#include "gpis/gp/training_data.h"
+#include "gpis/solvers/solver.h"
+
+namespace gpis::gp {
+
+// Prior mean m(x). A zero mean reverts to f = 0 far from the data, which is
+// "surface everywhere"; the default is therefore a constant equal to the largest
+// observed value (the truncation distance of a TSDF), so unobserved space
+// reverts to "outside".
+struct PriorMean {
+  enum class Kind { Zero, Constant, MaxObserved };
+  Kind kind = Kind::MaxObserved;
+  double value = 0.0;  // used for Constant; resolved for MaxObserved by the GP
+  static PriorMean Parse(const std::string& text);  // "zero", "max", or a number; throws Usage
+  std::string to_string() const;
+};
+
+struct GpOptions {
+  PriorMean mean;
+  bool learn_noise = false;     // true: one extra hyperparameter log s scales all noise by s^2
+  double noise_scale_lower = std::log(1e-3), noise_scale_upper = std::log(1e3);
+  solvers::SolverOptions solver;
+};
+
+// Value and gradient predictions at q query points.
+struct Prediction {
+  Eigen::VectorXd mean;        // q
+  Eigen::VectorXd variance;    // q   (clamped at 0; see clamped_variances)
+  Eigen::MatrixXd gradient;    // dim x q (only when requested)
+  Eigen::MatrixXd gradient_cov;  // dim x (dim*q): block t is cov(grad f(q_t)) (only when requested)
+  int clamped_variances = 0;   // how many variances came out < 0 by round-off and were set to 0
+};
+
+// The joint Gaussian of (f, grad f) over a set of T query points (what the
+// grasp modules need along a line of action, eq. 9). Ordering of the
+// T*(dim+1) entries: f(q_0..q_{T-1}) first, then grad f(q_t) for t = 0..T-1,
+// i.e. index(f(q_t)) = t and index(d_i f(q_t)) = T + t*dim + i.
+struct JointPrediction {
+  int dim = 2;
+  Eigen::Index T = 0;
+  Eigen::VectorXd mean;
+  Eigen::MatrixXd cov;
+  bool with_gradient = true;
+};
+
+class GaussianProcess {
+ public:
+  GaussianProcess(std::unique_ptr<Kernel> kernel, TrainingData data, GpOptions options = {});
+  GaussianProcess(const GaussianProcess& other);
+  GaussianProcess& operator=(const GaussianProcess&) = delete;
+  ~GaussianProcess();
+
+  const Kernel& kernel() const { return *kernel_; }
+  Kernel& kernel() { return *kernel_; }
+  const TrainingData& data() const { return data_; }
+  const GpOptions& options() const { return options_; }
+  double prior_mean() const { return mean_value_; }
+
+  // All hyperparameters in log space: kernel's, then log noise scale if learned.
+  int num_params() const;
+  Eigen::VectorXd log_params() const;
+  void set_log_params(const Eigen::VectorXd& theta);
+  Eigen::VectorXd lower_bounds() const;
+  Eigen::VectorXd upper_bounds() const;
+  std::vector<std::string> param_names() const;
+  double noise_scale() const { return noise_scale_; }  // s (1 unless learned)
+
+  // Factorise at the current hyperparameters. Throws gpis::Error (Numerical)
+  // when the back end reports FAILURE or FATAL_ERROR; NO_CONVERGENCE is returned.
+  const solvers::Summary& fit();
+  bool fitted() const { return fitted_; }
+  const solvers::Summary& summary() const;
+  const solvers::Solver& solver() const;
+
+  // Log marginal likelihood log p(y | X, theta) and its gradient in log space.
+  double log_marginal_likelihood() const;
+  Eigen::VectorXd lml_gradient() const;
+
+  // Posterior at the columns of Q (eqs. 3-4); with_gradient adds mean gradient
+  // and gradient covariance.
+  Prediction predict(const Points& Q, bool with_gradient = false) const;
+  // Full joint posterior of f (and grad f) over the columns of Q.
+  JointPrediction predict_joint(const Points& Q, bool with_gradient = true) const;
+  // Posterior mean only (cheap).
+  Eigen::VectorXd predict_mean(const Points& Q) const;
+
+  // Prior covariance between the training observations and (f, grad f) at Q:
+  // n_obs x (q*(dim+1)) in JointPrediction ordering (or n_obs x q without gradients).
+  Eigen::MatrixXd cross_covariance(const Points& Q, bool with_gradient) const;
+  // Prior covariance of (f, grad f) at Q, JointPrediction ordering.
+  Eigen::MatrixXd prior_covariance(const Points& Q, bool with_gradient) const;
+
+  const Eigen::VectorXd& alpha() const { return alpha_; }
+
+ private:
+  class Source;
+  void require_fitted(const char* what) const;
+  std::unique_ptr<Kernel> kernel_;
+  TrainingData data_;
+  GpOptions options_;
+  double mean_value_ = 0.0;
+  double noise_scale_ = 1.0;
+  std::unique_ptr<solvers::Solver> solver_;
+  Eigen::VectorXd residual_;  // y - m
+  Eigen::VectorXd alpha_;     // A^{-1} (y - m), eq. 6
+  bool fitted_ = false;
+};
+
+}  // namespace gpis::gp

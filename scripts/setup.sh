@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Install the Debian 12 packages gpis needs to build and test.
+# Idempotent: installs nothing when every package is present; runs
+# `apt-get update` first only when something must be installed.
+# Usage: scripts/setup.sh [--bench]   (--bench adds the benchmark-only references)
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config
+  libeigen3-dev libopenblas-dev liblapacke-dev
+  libsuitesparse-dev libnlopt-cxx-dev
+  catch2 libqhull-dev libcli11-dev nlohmann-json3-dev libnanoflann-dev
+  gnuplot-nox
+)
+if [[ "${1:-}" == "--bench" ]]; then
+  packages+=(python3-sklearn python3-numpy)
+fi
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [[ ${#missing[@]} -eq 0 ]]; then
+  echo "setup: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+SUDO=""
+if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
+echo "setup: installing ${missing[*]}"
+$SUDO apt-get update -q
+DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

@@ -1,0 +1,111 @@
+#pragma once
+// The training back-end boundary: one small virtual interface, a factory by
+// name, a termination status with a message, and a summary (after Ceres'
+// LinearSolver / SparseCholesky). A back end sees the covariance of the
+// training observations only through CovarianceSource, so it knows nothing of
+// kernels or data layout.
+//
+// Value idiom (after Eigen's decompositions): compute(A), summary(), solve(b).
+#include <Eigen/Core>
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace gpis::solvers {
+
+enum class TerminationType {
+  SUCCESS,         // the factorisation or solve met its tolerance
+  NO_CONVERGENCE,  // an iterative method ran out of budget; results are approximate
+  FAILURE,         // numerical failure the caller may fix (not PD after the allowed jitter)
+  FATAL_ERROR,     // a bad request (sizes, options) or an internal error
+};
+const char* to_string(TerminationType t);
+
+struct Summary {
+  TerminationType termination = TerminationType::FATAL_ERROR;
+  std::string message;
+  int iterations = 0;           // iterative back ends; 1 for a direct factorisation
+  double residual = 0.0;        // relative residual where it applies
+  double jitter = 0.0;          // diagonal jitter actually added (absolute)
+  int jitter_attempts = 0;      // how many escalation steps were taken
+  double seconds = 0.0;         // wall time of compute()
+  std::size_t peak_memory_bytes = 0;  // peak resident set of the process after compute()
+  bool ok() const { return termination == TerminationType::SUCCESS; }
+};
+
+// The matrix A = K + Sigma of the training observations, as a back end may ask for it.
+class CovarianceSource {
+ public:
+  virtual ~CovarianceSource() = default;
+  virtual Eigen::Index size() const = 0;
+  // Number of hyperparameters that A depends on (kernel, then noise if learned).
+  virtual int num_params() const = 0;
+  // Lower triangle of A, noise on the diagonal included; the upper part is unspecified.
+  virtual void assemble_lower(Eigen::MatrixXd& A) const = 0;
+  // Y = A X (matrix-free back ends).
+  virtual void multiply(const Eigen::MatrixXd& X, Eigen::MatrixXd& Y) const = 0;
+  // A(rows, cols) without the noise (subset methods).
+  virtual Eigen::MatrixXd block(const std::vector<Eigen::Index>& rows,
+                                const std::vector<Eigen::Index>& cols) const = 0;
+  // Diagonal of the noise covariance Sigma.
+  virtual Eigen::VectorXd noise_diagonal() const = 0;
+  // g_p = sum_ij W_ij dA_ij/dtheta_p for symmetric W (only its lower triangle is read).
+  virtual Eigen::VectorXd contract_param_gradient(const Eigen::MatrixXd& W) const = 0;
+};
+
+struct SolverOptions {
+  std::string type = "dense";   // see Registry(): dense (more back ends register by name)
+  // Jitter escalation: when A is not positive definite, add eps * mean(diag A),
+  // eps = jitter_initial, x10 per attempt, up to jitter_max. Each step is reported.
+  double jitter_initial = 1e-10;
+  double jitter_max = 1e-6;
+  int threads = 0;              // 0: leave BLAS threading as it is
+  // Iterative back ends.
+  double tolerance = 1e-8;
+  int max_iterations = 1000;
+};
+
+class Solver {
+ public:
+  virtual ~Solver() = default;
+  // Throws gpis::Error (Usage) naming the option when the type is unknown.
+  static std::unique_ptr<Solver> Create(const SolverOptions& options);
+
+  virtual std::string name() const = 0;
+  // Factorise A. Returns (and keeps) the summary; on anything but SUCCESS the
+  // other calls are invalid unless the summary says otherwise.
+  virtual Summary compute(const CovarianceSource& A) = 0;
+  const Summary& summary() const { return summary_; }
+  Eigen::Index size() const { return size_; }
+
+  // A^{-1} B for one or many right-hand sides.
+  virtual Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const = 0;
+  // B^T A^{-1} B, symmetric (predictive covariance reductions).
+  virtual Eigen::MatrixXd inverse_quadratic(const Eigen::MatrixXd& B) const = 0;
+  // log det A.
+  virtual double log_determinant() const = 0;
+  // Gradient of the log marginal likelihood
+  //   d/dtheta_p [-1/2 r^T A^{-1} r - 1/2 log det A] = 1/2 tr((alpha alpha^T - A^{-1}) dA/dtheta_p)
+  // for alpha = A^{-1} r (eq. 6).
+  virtual Eigen::VectorXd lml_gradient(const CovarianceSource& A, const Eigen::VectorXd& alpha) const = 0;
+
+ protected:
+  Summary summary_;
+  Eigen::Index size_ = 0;
+};
+
+// The one place back ends are registered: name -> factory.
+struct SolverRegistration {
+  std::string name;
+  std::string description;
+  std::function<std::unique_ptr<Solver>(const SolverOptions&)> create;
+};
+const std::vector<SolverRegistration>& Registry();
+std::vector<std::string> SolverNames();
+
+// Peak resident set size of this process in bytes (VmHWM), 0 if unknown.
+std::size_t peak_memory_bytes();
+
+}  // namespace gpis::solvers
