@@ -30,6 +30,7 @@ find_package(Qhull CONFIG REQUIRED)      # convex hulls for Ferrari-Canny (libqh
 
 add_subdirectory(solvers)
 add_subdirectory(libgp)
+add_subdirectory(libinputs)
 add_subdirectory(libgrasp)
 add_subdirectory(apps)
 

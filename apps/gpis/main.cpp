@@ -1,0 +1,46 @@
+// gpis: Gaussian Process Implicit Surfaces and grasp quality under shape uncertainty.
+#include <exception>
+#include <iostream>
+#include <map>
+
+#include "command.h"
+#include "gpis/error.h"
+
+namespace gpis::app {
+std::vector<Command>& commands() {
+  static std::vector<Command> registry;
+  return registry;
+}
+CommandRegistration::CommandRegistration(std::string name, std::string description, Setup setup) {
+  commands().push_back({std::move(name), std::move(description), std::move(setup)});
+}
+}  // namespace gpis::app
+
+int main(int argc, char** argv) {
+  using namespace gpis::app;
+  CLI::App app{"gpis: Gaussian Process Implicit Surfaces (GPIS) from noisy signed-distance\n"
+               "observations, and grasp quality under the shape uncertainty they leave."};
+  app.require_subcommand(1);
+  std::map<CLI::App*, Action> actions;
+  for (auto& command : commands()) {
+    CLI::App* sub = app.add_subcommand(command.name, command.description);
+    actions[sub] = command.setup(*sub);
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);  // --help prints and exits 0; bad flags exit non-zero with one line
+  }
+  try {
+    for (auto& [sub, action] : actions) {
+      if (sub->parsed()) return action();
+    }
+  } catch (const gpis::Error& e) {
+    std::cerr << "gpis: error: " << e.what() << "\n";
+    return gpis::exit_code(e.category());
+  } catch (const std::exception& e) {
+    std::cerr << "gpis: internal error: " << e.what() << "\n";
+    return 1;
+  }
+  return 1;
+}
