@@ -1,0 +1,345 @@
+#include "gpis/grasp/mvn_cdf.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <random>
+#include <string>
+
+#include "gpis/error.h"
+
+namespace gpis::grasp {
+
+namespace {
+constexpr double kInvSqrt2 = 0.70710678118654752440;
+constexpr double kInvSqrt2Pi = 0.39894228040143267794;
+constexpr double kSqrt2Pi = 2.50662827463100050242;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::vector<int> first_primes(int count) {
+  std::vector<int> primes;
+  if (count <= 0) return primes;
+  // n-th prime < n (ln n + ln ln n) for n >= 6.
+  const double n = std::max(6.0, static_cast<double>(count));
+  const auto limit = static_cast<std::size_t>(n * (std::log(n) + std::log(std::log(n)))) + 16;
+  std::vector<bool> composite(limit + 1, false);
+  for (std::size_t i = 2; i <= limit && static_cast<int>(primes.size()) < count; ++i) {
+    if (composite[i]) continue;
+    primes.push_back(static_cast<int>(i));
+    for (std::size_t j = i * i; j <= limit; j += i) composite[j] = true;
+  }
+  return primes;
+}
+
+// Draw from N(0,1) truncated to (alpha, beta) by inversion at w in [0,1];
+// returns the draw and sets mass = Phi(beta) - Phi(alpha). Works in the upper
+// tail by reflection so that masses far out are not lost to cancellation.
+inline double truncated_draw(double alpha, double beta, double w, double& mass) {
+  double y;
+  if (alpha > 0.0) {  // reflect: Phi(beta)-Phi(alpha) = Phi(-alpha)-Phi(-beta)
+    const double qa = normal_cdf(-alpha), qb = normal_cdf(-beta);
+    mass = qa - qb;
+    y = -normal_quantile(qa - w * mass);
+  } else {
+    const double pa = normal_cdf(alpha), pb = normal_cdf(beta);
+    mass = pb - pa;
+    y = normal_quantile(pa + w * mass);
+  }
+  if (!(y >= alpha)) y = alpha;  // also catches NaN
+  if (!(y <= beta)) y = beta;
+  if (!std::isfinite(y)) y = std::isfinite(alpha) ? alpha : (std::isfinite(beta) ? beta : 0.0);
+  return y;
+}
+
+inline double truncated_mass(double alpha, double beta) {
+  if (alpha > 0.0) return normal_cdf(-alpha) - normal_cdf(-beta);
+  return normal_cdf(beta) - normal_cdf(alpha);
+}
+}  // namespace
+
+double normal_pdf(double x) { return kInvSqrt2Pi * std::exp(-0.5 * x * x); }
+
+double normal_cdf(double x) { return 0.5 * std::erfc(-x * kInvSqrt2); }
+
+double normal_quantile(double p) {
+  if (std::isnan(p) || p < 0.0 || p > 1.0)
+    throw usage_error("normal_quantile: probability must lie in [0, 1]");
+  if (p == 0.0) return -kInf;
+  if (p == 1.0) return kInf;
+  // Acklam's rational approximation (relative error 1.15e-9), then one Halley
+  // step on Phi(x) - p, which brings it to full double precision.
+  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,
+                             -2.759285104469687e+02, 1.383577518672690e+02,
+                             -3.066479806614716e+01, 2.506628277459239e+00};
+  static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02,
+                             -1.556989798598866e+02, 6.680131188771972e+01,
+                             -1.328068155288572e+01};
+  static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01,
+                             -2.400758277161838e+00, -2.549732539343734e+00,
+                             4.374664141464968e+00,  2.938163982698783e+00};
+  static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01,
+                             2.445134137142996e+00, 3.754408661907416e+00};
+  constexpr double p_low = 0.02425;
+  double x;
+  if (p < p_low) {
+    const double q = std::sqrt(-2.0 * std::log(p));
+    x = (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+        ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0);
+  } else if (p <= 1.0 - p_low) {
+    const double q = p - 0.5, r = q * q;
+    x = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
+        (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0);
+  } else {
+    const double q = std::sqrt(-2.0 * std::log1p(-p));
+    x = -(((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+        ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0);
+  }
+  // Halley refinement; for x > 0 use the upper tail to keep relative accuracy.
+  const double e = x > 0.0 ? (1.0 - p) - normal_cdf(-x) : normal_cdf(x) - p;
+  const double u = e * kSqrt2Pi * std::exp(0.5 * x * x);
+  x = x - u / (1.0 + 0.5 * x * u);
+  return x;
+}
+
+SemidefiniteCholesky semidefinite_cholesky(const Eigen::MatrixXd& cov, double rel_tol) {
+  const Eigen::Index n = cov.rows();
+  SemidefiniteCholesky out;
+  out.L = Eigen::MatrixXd::Zero(n, n);
+  out.deterministic.assign(static_cast<std::size_t>(n), false);
+  const double max_diag = n > 0 ? cov.diagonal().maxCoeff() : 0.0;
+  const double abs_floor = 1e-300 + 1e-15 * rel_tol * max_diag;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const double prior = cov(k, k);
+    const double cond = prior - out.L.row(k).head(k).squaredNorm();
+    if (prior <= abs_floor || cond <= rel_tol * prior) {
+      out.deterministic[static_cast<std::size_t>(k)] = true;
+      continue;  // column k stays zero
+    }
+    const double lkk = std::sqrt(cond);
+    out.L(k, k) = lkk;
+    if (k + 1 < n) {
+      const Eigen::Index m = n - k - 1;
+      out.L.col(k).tail(m) =
+          (cov.col(k).tail(m) - out.L.bottomLeftCorner(m, k) * out.L.row(k).head(k).transpose()) /
+          lkk;
+    }
+    ++out.rank;
+  }
+  return out;
+}
+
+RichtmyerLattice::RichtmyerLattice(int dim) : generator_(std::max(dim, 0)) {
+  const std::vector<int> primes = first_primes(dim);
+  for (int i = 0; i < dim; ++i) {
+    const double s = std::sqrt(static_cast<double>(primes[static_cast<std::size_t>(i)]));
+    generator_(i) = s - std::floor(s);
+  }
+}
+
+void RichtmyerLattice::point(std::int64_t k, const Eigen::VectorXd& shift, double* w) const {
+  const double kd = static_cast<double>(k);
+  for (Eigen::Index i = 0; i < generator_.size(); ++i) {
+    double x = kd * generator_(i) + shift(i);
+    x -= std::floor(x);
+    w[i] = std::abs(2.0 * x - 1.0);
+  }
+}
+
+MvnResult mvn_orthant_positive(const Eigen::VectorXd& mean, const Eigen::MatrixXd& cov,
+                               const MvnOptions& options) {
+  return mvn_probability(mean, cov, Eigen::VectorXd::Zero(mean.size()),
+                         Eigen::VectorXd::Constant(mean.size(), kInf), options);
+}
+
+MvnResult mvn_probability(const Eigen::VectorXd& mean, const Eigen::MatrixXd& cov,
+                          const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
+                          const MvnOptions& options) {
+  const Eigen::Index n = mean.size();
+  if (cov.rows() != n || cov.cols() != n || lower.size() != n || upper.size() != n)
+    throw usage_error("mvn_probability: mean, cov, lower and upper sizes disagree");
+  if (!mean.allFinite()) throw usage_error("mvn_probability: mean is not finite");
+  if (!cov.allFinite()) throw usage_error("mvn_probability: cov is not finite");
+  if (options.shifts < 2) throw usage_error("mvn_probability: shifts must be >= 2");
+  if (options.initial_points < 1) throw usage_error("mvn_probability: initial_points must be >= 1");
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (std::isnan(lower(i)) || std::isnan(upper(i)))
+      throw usage_error("mvn_probability: limit " + std::to_string(i) + " is NaN");
+    if (lower(i) > upper(i))
+      throw usage_error("mvn_probability: lower > upper at " + std::to_string(i));
+    if (cov(i, i) < 0.0)
+      throw usage_error("mvn_probability: negative variance at " + std::to_string(i));
+  }
+  const double scale = n > 0 ? cov.cwiseAbs().maxCoeff() : 0.0;
+  if (n > 0 && (cov - cov.transpose()).cwiseAbs().maxCoeff() > 1e-10 * (scale + 1e-300))
+    throw usage_error("mvn_probability: cov is not symmetric");
+
+  MvnResult result;
+  result.dimension = static_cast<int>(n);
+  result.status = MvnStatus::Exact;
+  if (n == 0) {
+    result.probability = 1.0;
+    return result;
+  }
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (lower(i) == upper(i)) {  // empty box (a point)
+      result.probability = 0.0;
+      result.order.resize(static_cast<std::size_t>(n));
+      std::iota(result.order.begin(), result.order.end(), 0);
+      return result;
+    }
+
+  // ---- Priority ordering with the Cholesky factor built alongside (G&B 4.1.3).
+  Eigen::MatrixXd S = cov;  // permuted covariance
+  Eigen::VectorXd a = lower - mean, b = upper - mean;
+  std::vector<int> perm(static_cast<std::size_t>(n));
+  std::iota(perm.begin(), perm.end(), 0);
+  Eigen::MatrixXd L = Eigen::MatrixXd::Zero(n, n);
+  std::vector<bool> det(static_cast<std::size_t>(n), false);
+  Eigen::VectorXd ybar = Eigen::VectorXd::Zero(n);  // truncated means used for ordering
+  const double tol = options.singular_tolerance;
+  auto swap_vars = [&](Eigen::Index i, Eigen::Index j) {
+    if (i == j) return;
+    S.row(i).swap(S.row(j));
+    S.col(i).swap(S.col(j));
+    L.row(i).swap(L.row(j));
+    std::swap(a(i), a(j));
+    std::swap(b(i), b(j));
+    std::swap(perm[static_cast<std::size_t>(i)], perm[static_cast<std::size_t>(j)]);
+  };
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (options.reorder) {
+      Eigen::Index best = -1;
+      double best_mass = kInf;
+      for (Eigen::Index j = i; j < n; ++j) {
+        const double cond = S(j, j) - L.row(j).head(i).squaredNorm();
+        if (!(cond > tol * S(j, j)) || S(j, j) <= 0.0) continue;  // deterministic: place later
+        const double sd = std::sqrt(cond);
+        const double shift = L.row(j).head(i).dot(ybar.head(i));
+        const double mass = truncated_mass((a(j) - shift) / sd, (b(j) - shift) / sd);
+        if (mass < best_mass) {
+          best_mass = mass;
+          best = j;
+        }
+      }
+      if (best < 0) best = i;  // all remaining are deterministic
+      swap_vars(i, best);
+    }
+    const double cond = S(i, i) - L.row(i).head(i).squaredNorm();
+    if (S(i, i) <= 0.0 || !(cond > tol * S(i, i))) {
+      if (cond < -1e-6 * (S(i, i) + scale))
+        throw numerical_error("mvn_probability: cov is not positive semidefinite");
+      det[static_cast<std::size_t>(i)] = true;
+      continue;
+    }
+    const double lii = std::sqrt(cond);
+    L(i, i) = lii;
+    if (i + 1 < n) {
+      const Eigen::Index m = n - i - 1;
+      L.col(i).tail(m) =
+          (S.col(i).tail(m) - L.bottomLeftCorner(m, i) * L.row(i).head(i).transpose()) / lii;
+    }
+    ++result.rank;
+    // Truncated-normal mean of the new variable (used to rank the next ones).
+    const double shift = L.row(i).head(i).dot(ybar.head(i));
+    const double alpha = (a(i) - shift) / lii, beta = (b(i) - shift) / lii;
+    const double mass = truncated_mass(alpha, beta);
+    const double pa = std::isfinite(alpha) ? normal_pdf(alpha) : 0.0;
+    const double pb = std::isfinite(beta) ? normal_pdf(beta) : 0.0;
+    if (mass > 1e-300) {
+      ybar(i) = (pa - pb) / mass;
+    } else {
+      ybar(i) = std::isfinite(alpha) ? alpha : (std::isfinite(beta) ? beta : 0.0);
+    }
+  }
+  result.order = perm;
+  result.rank_deficient = result.rank < n;
+
+  // Every variable deterministic: one indicator, no sampling. Otherwise the
+  // integrand lives on [0,1]^n (the last coordinate is unused).
+  if (result.rank == 0) {
+    bool inside = true;
+    for (Eigen::Index i = 0; i < n; ++i) inside = inside && a(i) <= 0.0 && 0.0 <= b(i);
+    result.probability = inside ? 1.0 : 0.0;
+    return result;
+  }
+  if (n == 1) {
+    result.probability = truncated_mass(a(0) / L(0, 0), b(0) / L(0, 0));
+    return result;
+  }
+
+  const int dim = static_cast<int>(n);
+  const RichtmyerLattice lattice(dim);
+  std::mt19937_64 rng(options.seed);
+  const int M = options.shifts;
+  std::vector<Eigen::VectorXd> shifts(static_cast<std::size_t>(M), Eigen::VectorXd(dim));
+  for (auto& s : shifts)
+    for (int i = 0; i < dim; ++i) s(i) = uniform_from_bits(rng());
+  std::vector<double> sums(static_cast<std::size_t>(M), 0.0);
+  Eigen::VectorXd w(dim), y = Eigen::VectorXd::Zero(dim);
+  // The integrand at one lattice point.
+  auto integrand = [&](void) {
+    double prod = 1.0;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double c = L.row(i).head(i).dot(y.head(i));
+      if (det[static_cast<std::size_t>(i)]) {
+        if (!(a(i) <= c && c <= b(i))) return 0.0;
+        y(i) = 0.0;
+        continue;
+      }
+      const double alpha = (a(i) - c) / L(i, i), beta = (b(i) - c) / L(i, i);
+      double mass;
+      if (i + 1 < n) {
+        y(i) = truncated_draw(alpha, beta, w(i), mass);
+      } else {
+        mass = truncated_mass(alpha, beta);
+      }
+      prod *= mass;
+      if (prod <= 0.0) return 0.0;
+    }
+    return prod;
+  };
+
+  std::int64_t done = 0;  // points per shift so far
+  std::int64_t target = options.initial_points;
+  double mean_est = 0.0, se = 0.0;
+  while (true) {
+    for (int s = 0; s < M; ++s) {
+      double acc = 0.0;
+      for (std::int64_t k = done + 1; k <= target; ++k) {
+        lattice.point(k, shifts[static_cast<std::size_t>(s)], w.data());
+        acc += integrand();
+      }
+      sums[static_cast<std::size_t>(s)] += acc;
+    }
+    result.evaluations += (target - done) * M;
+    done = target;
+    double m = 0.0;
+    for (int s = 0; s < M; ++s) m += sums[static_cast<std::size_t>(s)] / static_cast<double>(done);
+    m /= M;
+    double v = 0.0;
+    for (int s = 0; s < M; ++s) {
+      const double d = sums[static_cast<std::size_t>(s)] / static_cast<double>(done) - m;
+      v += d * d;
+    }
+    v /= static_cast<double>(M) * static_cast<double>(M - 1);
+    mean_est = m;
+    se = std::sqrt(v);
+    const double goal = std::max(options.abs_tolerance, options.rel_tolerance * std::abs(m));
+    if (3.0 * se <= goal) {
+      result.status = MvnStatus::Converged;
+      break;
+    }
+    if (result.evaluations + 2 * done * M > options.max_evaluations) {
+      result.status = MvnStatus::MaxEvaluations;
+      break;
+    }
+    target = 2 * done;
+  }
+  result.probability = std::clamp(mean_est, 0.0, 1.0);
+  result.std_error = se;
+  result.error = 3.0 * se;
+  return result;
+}
+
+}  // namespace gpis::grasp

@@ -1,0 +1,149 @@
+// Tests of the Genz-Bretz MVN box probability against closed forms.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <limits>
+
+#include "gpis/error.h"
+#include "gpis/grasp/mvn_cdf.h"
+
+using gpis::grasp::MvnOptions;
+using gpis::grasp::mvn_orthant_positive;
+using gpis::grasp::mvn_probability;
+using gpis::grasp::normal_cdf;
+using gpis::grasp::normal_quantile;
+
+namespace {
+const double kPi = std::acos(-1.0);
+const double kInf = std::numeric_limits<double>::infinity();
+Eigen::VectorXd vec(std::initializer_list<double> v) {
+  Eigen::VectorXd out(static_cast<Eigen::Index>(v.size()));
+  Eigen::Index i = 0;
+  for (double x : v) out(i++) = x;
+  return out;
+}
+}  // namespace
+
+TEST_CASE("normal quantile inverts the normal cdf in both tails", "[mvn]") {
+  for (double p : {1e-300, 1e-20, 1e-8, 0.001, 0.02425, 0.1, 0.3, 0.5, 0.7, 0.97575, 0.999}) {
+    const double x = normal_quantile(p);
+    CHECK(normal_cdf(x) == Approx(p).epsilon(1e-12));
+  }
+  // Upper tail: Phi(-x) for the quantile of 1 - q (q representable in 1 - q).
+  CHECK(normal_quantile(0.5) == Approx(0.0).margin(1e-15));
+  CHECK(normal_quantile(0.975) == Approx(1.959963984540054).epsilon(1e-13));
+  CHECK(std::isinf(normal_quantile(0.0)));
+  CHECK_THROWS_AS(normal_quantile(1.5), gpis::Error);
+}
+
+TEST_CASE("bivariate orthant probability matches 1/4 + asin(rho)/(2 pi)", "[mvn]") {
+  MvnOptions opt;
+  opt.abs_tolerance = 1e-6;
+  for (double rho : {-0.95, -0.5, 0.0, 0.3, 0.8, 0.999}) {
+    Eigen::Matrix2d S;
+    S << 1.0, rho, rho, 1.0;
+    const auto r = mvn_orthant_positive(Eigen::Vector2d::Zero(), S, opt);
+    const double truth = 0.25 + std::asin(rho) / (2.0 * kPi);
+    INFO("rho = " << rho << " p = " << r.probability << " err = " << r.error);
+    CHECK(std::abs(r.probability - truth) <= std::max(r.error, 1e-12) + 1e-12);
+    CHECK(r.error <= 1e-6);
+  }
+}
+
+TEST_CASE("independent variables give the product of univariate masses", "[mvn]") {
+  const int n = 6;
+  const Eigen::VectorXd mu = vec({0.3, -1.0, 2.0, 0.0, 0.5, -0.2});
+  const Eigen::VectorXd sd = vec({1.0, 0.5, 2.0, 1.5, 0.1, 3.0});
+  const Eigen::VectorXd lo = vec({-1.0, -kInf, 0.0, -0.5, 0.45, 1.0});
+  const Eigen::VectorXd hi = vec({1.0, -0.5, kInf, 2.0, 0.6, kInf});
+  double truth = 1.0;
+  for (int i = 0; i < n; ++i)
+    truth *= normal_cdf((hi(i) - mu(i)) / sd(i)) - normal_cdf((lo(i) - mu(i)) / sd(i));
+  const Eigen::MatrixXd S = sd.array().square().matrix().asDiagonal();
+  const auto r = mvn_probability(mu, S, lo, hi);
+  // Independent: the separated integrand is constant, so the estimate is exact.
+  CHECK(r.probability == Approx(truth).epsilon(1e-12));
+  CHECK(r.rank == n);
+}
+
+TEST_CASE("trivariate orthant probability matches the closed form", "[mvn]") {
+  // P(X > 0) = 1/8 + (asin r12 + asin r13 + asin r23) / (4 pi)  (zero mean).
+  Eigen::Matrix3d R;
+  R << 1.0, 0.6, -0.3, 0.6, 1.0, 0.2, -0.3, 0.2, 1.0;
+  const double truth = 0.125 + (std::asin(0.6) + std::asin(-0.3) + std::asin(0.2)) / (4.0 * kPi);
+  // Scaling variables does not change an orthant probability.
+  const Eigen::Vector3d s(2.0, 0.5, 3.0);
+  const Eigen::Matrix3d S = s.asDiagonal() * R * s.asDiagonal();
+  MvnOptions opt;
+  opt.abs_tolerance = 1e-5;
+  const auto r = mvn_orthant_positive(Eigen::Vector3d::Zero(), S, opt);
+  CHECK(std::abs(r.probability - truth) <= r.error);
+  CHECK(r.status == gpis::grasp::MvnStatus::Converged);
+
+  SECTION("the 3-sigma error estimate covers the truth for most seeds") {
+    // 12 shifts: the t-statistic with 11 dof exceeds 3 with probability ~1.2%,
+    // so among 40 seeds at most a couple of misses are expected; allow 3.
+    MvnOptions quick;
+    quick.initial_points = 16;
+    quick.abs_tolerance = 1.0;  // one round only: a coarse estimate with an honest error
+    int misses = 0;
+    for (std::uint64_t seed = 1; seed <= 40; ++seed) {
+      quick.seed = seed;
+      const auto q = mvn_orthant_positive(Eigen::Vector3d::Zero(), S, quick);
+      if (std::abs(q.probability - truth) > q.error) ++misses;
+    }
+    CHECK(misses <= 3);
+  }
+}
+
+TEST_CASE("equicorrelated rho = 1/2 orthant probability is 1/(n+1)", "[mvn]") {
+  const int n = 10;
+  const Eigen::MatrixXd S =
+      0.5 * Eigen::MatrixXd::Identity(n, n) + 0.5 * Eigen::MatrixXd::Ones(n, n);
+  MvnOptions opt;
+  opt.abs_tolerance = 2e-4;
+  const auto r = mvn_orthant_positive(Eigen::VectorXd::Zero(n), S, opt);
+  CHECK(std::abs(r.probability - 1.0 / (n + 1)) <= r.error);
+  CHECK(r.error <= 2e-4);
+  // Reordering must not change the answer (same seed, both orders).
+  opt.reorder = false;
+  const auto r2 = mvn_orthant_positive(Eigen::VectorXd::Zero(n), S, opt);
+  CHECK(std::abs(r2.probability - 1.0 / (n + 1)) <= r2.error);
+}
+
+TEST_CASE("rank-deficient covariance is handled and reported", "[mvn]") {
+  Eigen::Matrix2d same;
+  same << 1.0, 1.0, 1.0, 1.0;  // X2 = X1
+  auto r = mvn_orthant_positive(Eigen::Vector2d(0.5, 0.5), same);
+  CHECK(r.rank == 1);
+  CHECK(r.rank_deficient);
+  CHECK(r.probability == Approx(normal_cdf(0.5)).epsilon(1e-12));
+  Eigen::Matrix2d opposite;
+  opposite << 1.0, -1.0, -1.0, 1.0;  // X2 = -X1: both > 0 impossible
+  r = mvn_orthant_positive(Eigen::Vector2d::Zero(), opposite);
+  CHECK(r.probability == Approx(0.0).margin(1e-15));
+  // Three variables, the third the sum of the first two: P(X1>0, X2>0, X1+X2>0) = 1/4.
+  Eigen::Matrix3d sum;
+  sum << 1, 0, 1, 0, 1, 1, 1, 1, 2;
+  r = mvn_orthant_positive(Eigen::Vector3d::Zero(), sum);
+  CHECK(r.rank == 2);
+  CHECK(std::abs(r.probability - 0.25) <= r.error + 1e-12);
+  // Zero covariance: deterministic.
+  r = mvn_orthant_positive(Eigen::Vector3d(1.0, 2.0, 3.0), Eigen::Matrix3d::Zero());
+  CHECK(r.probability == 1.0);
+  CHECK(r.status == gpis::grasp::MvnStatus::Exact);
+}
+
+TEST_CASE("mvn_probability rejects bad input", "[mvn]") {
+  const Eigen::Matrix2d I = Eigen::Matrix2d::Identity();
+  CHECK_THROWS_AS(mvn_orthant_positive(Eigen::Vector3d::Zero(), I), gpis::Error);
+  Eigen::Matrix2d asym;
+  asym << 1, 0.5, 0.1, 1;
+  CHECK_THROWS_AS(mvn_orthant_positive(Eigen::Vector2d::Zero(), asym), gpis::Error);
+  CHECK_THROWS_AS(mvn_probability(Eigen::Vector2d::Zero(), I, Eigen::Vector2d(1, 0),
+                                  Eigen::Vector2d(0, 1)),
+                  gpis::Error);
+  Eigen::Matrix2d indefinite;
+  indefinite << 1, 2, 2, 1;
+  CHECK_THROWS_AS(mvn_orthant_positive(Eigen::Vector2d::Zero(), indefinite), gpis::Error);
+}
