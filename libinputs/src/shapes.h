@@ -1,0 +1,31 @@
+#pragma once
+// Internal: the bundled objects' signed distance functions, evaluated one point
+// at a time (2-D points use x, y with z = 0; their gradients have z = 0).
+#include <Eigen/Core>
+#include <functional>
+#include <string>
+
+#include "gpis/inputs/objects.h"
+
+namespace gpis::inputs::detail {
+
+using Vec3 = Eigen::Vector3d;
+// Returns f(p); writes the outward unit gradient to *gradient when non-null.
+using SdfFunction = std::function<double(const Vec3& p, Vec3* gradient)>;
+
+struct Shape {
+  ObjectInfo info;
+  SdfFunction sdf;
+};
+
+// Throws gpis::Error (Usage) listing the valid names.
+const Shape& shape(const std::string& name);
+
+// Column `j` of a dim x n matrix as a 3-vector (z = 0 in 2-D).
+inline Vec3 lift(const Eigen::MatrixXd& points, Eigen::Index j) {
+  Vec3 p = Vec3::Zero();
+  for (Eigen::Index d = 0; d < points.rows(); ++d) p(d) = points(d, j);
+  return p;
+}
+
+}  // namespace gpis::inputs::detail
