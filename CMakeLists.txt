@@ -24,6 +24,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenBLAS REQUIRED)          # BLAS and LAPACK (dpotrf) for the dense back end
 find_package(NLopt REQUIRED)             # multi-start hyperparameter optimisation
 find_package(Threads REQUIRED)
+find_package(OpenMP REQUIRED)           # threaded kernel assembly
 find_package(nlohmann_json 3 REQUIRED)   # model files and JSON reports
 find_package(CHOLMOD)                    # sparse back end (cmake/FindCHOLMOD.cmake)
 find_package(Qhull CONFIG REQUIRED)      # convex hulls for Ferrari-Canny (libqhull_r)

@@ -6,7 +6,7 @@ set_target_properties(gpis_gp PROPERTIES EXPORT_NAME gp OUTPUT_NAME gpis_gp)
 target_include_directories(gpis_gp PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(gpis_gp PUBLIC gpis_solvers Eigen3::Eigen
-  PRIVATE NLopt::nlopt nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE NLopt::nlopt nlohmann_json::nlohmann_json OpenBLAS::OpenBLAS OpenMP::OpenMP_CXX Threads::Threads)
 gpis_configure_target(gpis_gp)
 install(TARGETS gpis_gp EXPORT gpisTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -84,6 +84,11 @@ class Solver {
   virtual Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const = 0;
   // B^T A^{-1} B, symmetric (predictive covariance reductions).
   virtual Eigen::MatrixXd inverse_quadratic(const Eigen::MatrixXd& B) const = 0;
+  // Diagonal blocks of B^T A^{-1} B: for consecutive groups of `block` columns,
+  // the block x block Gram of each group, stacked side by side (block x cols).
+  // block = 1 gives the variance reductions. The default solves; back ends may
+  // do better (dense: one triangular solve).
+  virtual Eigen::MatrixXd inverse_quadratic_blocks(const Eigen::MatrixXd& B, int block) const;
   // log det A.
   virtual double log_determinant() const = 0;
   // Gradient of the log marginal likelihood

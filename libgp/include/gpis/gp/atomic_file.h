@@ -1,0 +1,38 @@
+#pragma once
+// Output files that appear whole or not at all: the contents go to
+// "<path>.tmp.<pid>", which is renamed onto <path> only by commit(). If the
+// writer is destroyed without commit() (an exception, an early return), the
+// temporary file is removed, so a failed command leaves no half-written output.
+#include <fstream>
+#include <string>
+
+namespace gpis::gp {
+
+class AtomicFile {
+ public:
+  // Creates the temporary file; throws gpis::Error (Io) naming the path.
+  explicit AtomicFile(std::string path);
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+  ~AtomicFile();  // removes the temporary file unless committed
+
+  std::ostream& stream() { return out_; }
+  // Flushes, syncs and renames the temporary file onto the target. Throws
+  // gpis::Error (Io) naming the path on any failure (the temporary is removed).
+  void commit();
+
+  const std::string& path() const { return path_; }
+  const std::string& temp_path() const { return temp_path_; }
+  bool committed() const { return committed_; }
+
+ private:
+  void discard() noexcept;
+  std::string path_, temp_path_;
+  std::ofstream out_;
+  bool committed_ = false;
+};
+
+// AtomicFile in one call.
+void write_file_atomically(const std::string& path, const std::string& contents);
+
+}  // namespace gpis::gp

@@ -1,0 +1,413 @@
+#include "gpis/gp/gaussian_process.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+
+#include "gpis/error.h"
+
+namespace gpis::gp {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+namespace {
+constexpr double kLog2Pi = 1.8378770664093454836;
+constexpr Index kQueryChunk = 1024;
+}  // namespace
+
+// ---------------------------------------------------------------- prior mean
+PriorMean PriorMean::Parse(const std::string& text) {
+  PriorMean m;
+  if (text == "zero") {
+    m.kind = Kind::Zero;
+  } else if (text == "max") {
+    m.kind = Kind::MaxObserved;
+  } else {
+    char* end = nullptr;
+    const double v = std::strtod(text.c_str(), &end);
+    if (text.empty() || end == nullptr || *end != '\0' || !std::isfinite(v))
+      throw usage_error("--mean: expected 'zero', 'max' or a finite number (got '" + text + "')");
+    m.kind = Kind::Constant;
+    m.value = v;
+  }
+  return m;
+}
+
+std::string PriorMean::to_string() const {
+  switch (kind) {
+    case Kind::Zero: return "zero";
+    case Kind::MaxObserved: return "max";
+    case Kind::Constant: return std::to_string(value);
+  }
+  return "max";
+}
+
+// ------------------------------------------------- the covariance of the data
+// Observation order: values 0..n-1, then gradient point a, component i at n + a*dim + i.
+class GaussianProcess::Source final : public solvers::CovarianceSource {
+ public:
+  explicit Source(const GaussianProcess& gp)
+      : gp_(gp), k_(*gp.kernel_), d_(gp.data_), n_(d_.num_values()), m_(d_.num_gradients()), dim_(d_.dim) {}
+
+  Index size() const override { return n_ + dim_ * m_; }
+  int num_params() const override { return gp_.num_params(); }
+
+  VectorXd noise_diagonal() const override {
+    VectorXd s(size());
+    const double scale = gp_.noise_scale_ * gp_.noise_scale_;
+    s.head(n_) = scale * d_.noise_var;
+    for (Index a = 0; a < m_; ++a) s.segment(n_ + a * dim_, dim_).setConstant(scale * d_.grad_noise_var[a]);
+    return s;
+  }
+
+  void assemble_lower(MatrixXd& A) const override {
+    const Index N = size();
+    if (m_ == 0) {
+      k_.gram_symmetric(d_.X, A, false);
+    } else {
+      A.resize(N, N);
+      MatrixXd K;
+      k_.gram_symmetric(d_.X, K, false);
+      A.topLeftCorner(n_, n_).triangularView<Eigen::Lower>() = K;
+      MatrixXd B(dim_ + 1, dim_ + 1);
+      for (Index a = 0; a < m_; ++a) {
+        const double* ga = d_.grad_X.col(a).data();
+        for (Index j = 0; j < n_; ++j) {
+          k_.block(ga, d_.X.col(j).data(), B);
+          for (int i = 0; i < dim_; ++i) A(n_ + a * dim_ + i, j) = B(i + 1, 0);
+        }
+        for (Index b = 0; b <= a; ++b) {
+          k_.block(ga, d_.grad_X.col(b).data(), B);
+          for (int i = 0; i < dim_; ++i)
+            for (int j = 0; j < dim_; ++j) {
+              const Index r = n_ + a * dim_ + i, c = n_ + b * dim_ + j;
+              if (r >= c) A(r, c) = B(i + 1, j + 1);
+            }
+        }
+      }
+    }
+    A.diagonal() += noise_diagonal();
+  }
+
+  void multiply(const MatrixXd& X, MatrixXd& Y) const override {
+    MatrixXd A;
+    assemble_lower(A);
+    Y.noalias() = A.selfadjointView<Eigen::Lower>() * X;
+  }
+
+  MatrixXd block(const std::vector<Index>& rows, const std::vector<Index>& cols) const override {
+    MatrixXd out(static_cast<Index>(rows.size()), static_cast<Index>(cols.size()));
+    MatrixXd B(dim_ + 1, dim_ + 1);
+    for (size_t c = 0; c < cols.size(); ++c) {
+      const auto [pc, tc] = locate(cols[c]);
+      for (size_t r = 0; r < rows.size(); ++r) {
+        const auto [pr, tr] = locate(rows[r]);
+        k_.block(pr, pc, B);
+        out(static_cast<Index>(r), static_cast<Index>(c)) = B(tr, tc);
+      }
+    }
+    return out;
+  }
+
+  VectorXd contract_param_gradient(const MatrixXd& W) const override {
+    VectorXd g = VectorXd::Zero(num_params());
+    const int pk = k_.num_params();
+    if (m_ == 0) {
+      g.head(pk) = k_.contract_param_gradient(d_.X, W);
+    } else {
+      g.head(pk) = k_.contract_param_gradient(d_.X, W.topLeftCorner(n_, n_));
+      MatrixXd dB(dim_ + 1, dim_ + 1);
+      for (int p = 0; p < pk; ++p) {
+        double acc = 0;
+        for (Index a = 0; a < m_; ++a) {
+          const double* ga = d_.grad_X.col(a).data();
+          for (Index j = 0; j < n_; ++j) {  // gradient-value block, below the diagonal: counts twice
+            k_.block_param_gradient(ga, d_.X.col(j).data(), p, dB);
+            for (int i = 0; i < dim_; ++i) acc += 2 * W(n_ + a * dim_ + i, j) * dB(i + 1, 0);
+          }
+          for (Index b = 0; b <= a; ++b) {
+            k_.block_param_gradient(ga, d_.grad_X.col(b).data(), p, dB);
+            for (int i = 0; i < dim_; ++i)
+              for (int j = 0; j < dim_; ++j) {
+                const Index r = n_ + a * dim_ + i, c = n_ + b * dim_ + j;
+                if (r > c) acc += 2 * W(r, c) * dB(i + 1, j + 1);
+                else if (r == c) acc += W(r, c) * dB(i + 1, j + 1);
+              }
+          }
+        }
+        g[p] += acc;
+      }
+    }
+    if (gp_.options_.learn_noise) {  // d Sigma / d log s = 2 Sigma
+      g[pk] = 2 * W.diagonal().dot(noise_diagonal());
+    }
+    return g;
+  }
+
+ private:
+  // The input point and the block index (0 = value, 1 + i = d/dx_i) of observation o.
+  std::pair<const double*, int> locate(Index o) const {
+    if (o < n_) return {d_.X.col(o).data(), 0};
+    const Index a = (o - n_) / dim_;
+    return {d_.grad_X.col(a).data(), 1 + static_cast<int>((o - n_) % dim_)};
+  }
+  const GaussianProcess& gp_;
+  const Kernel& k_;
+  const TrainingData& d_;
+  Index n_, m_;
+  int dim_;
+};
+
+// ---------------------------------------------------------------- the model
+GaussianProcess::GaussianProcess(std::unique_ptr<Kernel> kernel, TrainingData data, GpOptions options)
+    : kernel_(std::move(kernel)), data_(std::move(data)), options_(std::move(options)) {
+  if (!kernel_) throw usage_error("GaussianProcess: no kernel");
+  data_.validate();
+  if (kernel_->dim() != data_.dim)
+    throw usage_error("kernel is " + std::to_string(kernel_->dim()) + "-D but the data are " +
+                      std::to_string(data_.dim) + "-D");
+  if (!(options_.noise_scale_lower < options_.noise_scale_upper))
+    throw usage_error("noise scale bounds: lower must be below upper");
+  switch (options_.mean.kind) {
+    case PriorMean::Kind::Zero: mean_value_ = 0; break;
+    case PriorMean::Kind::Constant: mean_value_ = options_.mean.value; break;
+    case PriorMean::Kind::MaxObserved: mean_value_ = data_.y.maxCoeff(); break;
+  }
+  solver_ = solvers::Solver::Create(options_.solver);
+}
+
+GaussianProcess::GaussianProcess(const GaussianProcess& other)
+    : kernel_(other.kernel_->clone()),
+      data_(other.data_),
+      options_(other.options_),
+      mean_value_(other.mean_value_),
+      noise_scale_(other.noise_scale_),
+      solver_(solvers::Solver::Create(other.options_.solver)) {
+  if (other.fitted_) fit();
+}
+
+GaussianProcess::~GaussianProcess() = default;
+
+int GaussianProcess::num_params() const { return kernel_->num_params() + (options_.learn_noise ? 1 : 0); }
+
+VectorXd GaussianProcess::log_params() const {
+  VectorXd t(num_params());
+  t.head(kernel_->num_params()) = kernel_->log_params();
+  if (options_.learn_noise) t[kernel_->num_params()] = std::log(noise_scale_);
+  return t;
+}
+
+void GaussianProcess::set_log_params(const VectorXd& theta) {
+  if (theta.size() != num_params())
+    throw usage_error("expected " + std::to_string(num_params()) + " hyperparameters, got " +
+                      std::to_string(theta.size()));
+  kernel_->set_log_params(theta.head(kernel_->num_params()));
+  if (options_.learn_noise) {
+    if (!std::isfinite(theta[kernel_->num_params()])) throw usage_error("noise scale must be finite");
+    noise_scale_ = std::exp(theta[kernel_->num_params()]);
+  }
+  fitted_ = false;
+}
+
+VectorXd GaussianProcess::lower_bounds() const {
+  VectorXd b(num_params());
+  b.head(kernel_->num_params()) = kernel_->lower_bounds();
+  if (options_.learn_noise) b[kernel_->num_params()] = options_.noise_scale_lower;
+  return b;
+}
+
+VectorXd GaussianProcess::upper_bounds() const {
+  VectorXd b(num_params());
+  b.head(kernel_->num_params()) = kernel_->upper_bounds();
+  if (options_.learn_noise) b[kernel_->num_params()] = options_.noise_scale_upper;
+  return b;
+}
+
+std::vector<std::string> GaussianProcess::param_names() const {
+  auto names = kernel_->param_names();
+  if (options_.learn_noise) names.push_back("log_noise_scale");
+  return names;
+}
+
+const solvers::Summary& GaussianProcess::fit() {
+  fitted_ = false;
+  Source source(*this);
+  const solvers::Summary& s = solver_->compute(source);
+  if (s.termination == solvers::TerminationType::FAILURE || s.termination == solvers::TerminationType::FATAL_ERROR)
+    throw numerical_error(s.message);
+  residual_ = data_.observation_vector();
+  residual_.head(data_.num_values()).array() -= mean_value_;
+  alpha_ = solver_->solve(residual_);
+  if (!alpha_.allFinite()) throw numerical_error("solve produced non-finite weights (" + s.message + ")");
+  fitted_ = true;
+  return solver_->summary();
+}
+
+const solvers::Summary& GaussianProcess::summary() const { return solver_->summary(); }
+const solvers::Solver& GaussianProcess::solver() const { return *solver_; }
+
+void GaussianProcess::require_fitted(const char* what) const {
+  if (!fitted_) throw usage_error(std::string(what) + ": the GP is not fitted (call fit() first)");
+}
+
+double GaussianProcess::log_marginal_likelihood() const {
+  require_fitted("log_marginal_likelihood");
+  const double N = static_cast<double>(residual_.size());
+  return -0.5 * residual_.dot(alpha_) - 0.5 * solver_->log_determinant() - 0.5 * N * kLog2Pi;
+}
+
+VectorXd GaussianProcess::lml_gradient() const {
+  require_fitted("lml_gradient");
+  Source source(*this);
+  return solver_->lml_gradient(source, alpha_);
+}
+
+// Point-major cross covariance: column t*(dim+1) + b is D_b f(q_t), b = 0 the value.
+namespace {
+MatrixXd cross_point_major(const Kernel& k, const TrainingData& d, const Points& Q, bool grad) {
+  const Index n = d.num_values(), m = d.num_gradients(), q = Q.cols();
+  const int dim = d.dim, w = grad ? dim + 1 : 1;
+  MatrixXd C(n + dim * m, q * w);
+  if (!grad) {
+    MatrixXd K;
+    k.gram(d.X, Q, K);
+    C.topRows(n) = K;
+  }
+  MatrixXd B(dim + 1, dim + 1);
+  for (Index t = 0; t < q; ++t) {
+    const double* qt = Q.col(t).data();
+    if (grad) {
+      for (Index r = 0; r < n; ++r) {
+        k.block(d.X.col(r).data(), qt, B);
+        C.row(r).segment(t * w, w) = B.row(0);
+      }
+    }
+    for (Index a = 0; a < m; ++a) {
+      k.block(d.grad_X.col(a).data(), qt, B);
+      for (int i = 0; i < dim; ++i) C.row(n + a * dim + i).segment(t * w, w) = B.row(i + 1).head(w);
+    }
+  }
+  return C;
+}
+
+MatrixXd prior_point_major(const Kernel& k, const Points& Q, bool grad) {
+  const int dim = k.dim(), w = grad ? dim + 1 : 1;
+  const Index q = Q.cols();
+  MatrixXd P(q * w, q * w);
+  MatrixXd B(dim + 1, dim + 1);
+  for (Index t = 0; t < q; ++t)
+    for (Index s = 0; s <= t; ++s) {
+      k.block(Q.col(s).data(), Q.col(t).data(), B);
+      P.block(s * w, t * w, w, w) = B.topLeftCorner(w, w);
+      P.block(t * w, s * w, w, w) = B.topLeftCorner(w, w).transpose();
+    }
+  return P;
+}
+
+// Column permutation from point-major to JointPrediction order.
+std::vector<Index> joint_order(Index q, int dim, bool grad) {
+  const int w = grad ? dim + 1 : 1;
+  std::vector<Index> perm(static_cast<size_t>(q * w));  // perm[joint index] = point-major index
+  for (Index t = 0; t < q; ++t) {
+    perm[static_cast<size_t>(t)] = t * w;
+    for (int i = 0; grad && i < dim; ++i) perm[static_cast<size_t>(q + t * dim + i)] = t * w + 1 + i;
+  }
+  return perm;
+}
+
+void check_queries(const Points& Q, int dim) {
+  if (Q.rows() != dim)
+    throw usage_error("query points have " + std::to_string(Q.rows()) + " coordinates, the model is " +
+                      std::to_string(dim) + "-D");
+  if (!Q.allFinite()) throw input_error("a query point is not finite");
+}
+}  // namespace
+
+MatrixXd GaussianProcess::cross_covariance(const Points& Q, bool with_gradient) const {
+  check_queries(Q, data_.dim);
+  const MatrixXd C = cross_point_major(*kernel_, data_, Q, with_gradient);
+  const auto perm = joint_order(Q.cols(), data_.dim, with_gradient);
+  MatrixXd out(C.rows(), C.cols());
+  for (size_t j = 0; j < perm.size(); ++j) out.col(static_cast<Index>(j)) = C.col(perm[j]);
+  return out;
+}
+
+MatrixXd GaussianProcess::prior_covariance(const Points& Q, bool with_gradient) const {
+  check_queries(Q, data_.dim);
+  const MatrixXd P = prior_point_major(*kernel_, Q, with_gradient);
+  const auto perm = joint_order(Q.cols(), data_.dim, with_gradient);
+  const Index N = static_cast<Index>(perm.size());
+  MatrixXd out(N, N);
+  for (Index j = 0; j < N; ++j)
+    for (Index i = 0; i < N; ++i) out(i, j) = P(perm[static_cast<size_t>(i)], perm[static_cast<size_t>(j)]);
+  return out;
+}
+
+VectorXd GaussianProcess::predict_mean(const Points& Q) const {
+  require_fitted("predict");
+  check_queries(Q, data_.dim);
+  VectorXd mean(Q.cols());
+  for (Index c0 = 0; c0 < Q.cols(); c0 += kQueryChunk) {
+    const Index len = std::min(kQueryChunk, Q.cols() - c0);
+    const MatrixXd C = cross_point_major(*kernel_, data_, Q.middleCols(c0, len), false);
+    mean.segment(c0, len) = (C.transpose() * alpha_).array() + mean_value_;
+  }
+  return mean;
+}
+
+Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
+  require_fitted("predict");
+  check_queries(Q, data_.dim);
+  const int dim = data_.dim, w = with_gradient ? dim + 1 : 1;
+  const Index q = Q.cols();
+  Prediction out;
+  out.mean.resize(q);
+  out.variance.resize(q);
+  if (with_gradient) {
+    out.gradient.resize(dim, q);
+    out.gradient_cov.resize(dim, dim * q);
+  }
+  MatrixXd B(dim + 1, dim + 1);
+  for (Index c0 = 0; c0 < q; c0 += kQueryChunk) {
+    const Index len = std::min(kQueryChunk, q - c0);
+    const MatrixXd C = cross_point_major(*kernel_, data_, Q.middleCols(c0, len), with_gradient);
+    const VectorXd mu = C.transpose() * alpha_;
+    const MatrixXd red = solver_->inverse_quadratic_blocks(C, w);
+    for (Index t = 0; t < len; ++t) {
+      const Index g = c0 + t;
+      const double* qt = Q.col(g).data();
+      kernel_->block(qt, qt, B);
+      out.mean[g] = mu[t * w] + mean_value_;
+      double v = B(0, 0) - red(0, t * w);
+      if (!(v >= 0)) {
+        ++out.clamped_variances;
+        v = 0;
+      }
+      out.variance[g] = v;
+      if (with_gradient) {
+        out.gradient.col(g) = mu.segment(t * w + 1, dim);
+        MatrixXd cov = B.bottomRightCorner(dim, dim) - red.block(1, t * w + 1, dim, dim);
+        out.gradient_cov.middleCols(g * dim, dim) = 0.5 * (cov + cov.transpose());
+      }
+    }
+  }
+  return out;
+}
+
+JointPrediction GaussianProcess::predict_joint(const Points& Q, bool with_gradient) const {
+  require_fitted("predict_joint");
+  JointPrediction out;
+  out.dim = data_.dim;
+  out.T = Q.cols();
+  out.with_gradient = with_gradient;
+  const MatrixXd C = cross_covariance(Q, with_gradient);
+  out.mean = C.transpose() * alpha_;
+  out.mean.head(out.T).array() += mean_value_;
+  out.cov = prior_covariance(Q, with_gradient) - solver_->inverse_quadratic(C);
+  out.cov = 0.5 * (out.cov + out.cov.transpose());
+  return out;
+}
+
+}  // namespace gpis::gp

@@ -1,0 +1,31 @@
+#pragma once
+// Dense Cholesky back end: A = L L^T by LAPACK dpotrf, with reported jitter
+// escalation when A is not numerically positive definite.
+#include "gpis/solvers/solver.h"
+
+namespace gpis::solvers {
+
+class DenseCholesky final : public Solver {
+ public:
+  explicit DenseCholesky(const SolverOptions& options) : options_(options) {}
+  std::string name() const override { return "dense"; }
+  Summary compute(const CovarianceSource& A) override;
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const override;
+  Eigen::MatrixXd inverse_quadratic(const Eigen::MatrixXd& B) const override;
+  Eigen::MatrixXd inverse_quadratic_blocks(const Eigen::MatrixXd& B, int block) const override;
+  double log_determinant() const override;
+  Eigen::VectorXd lml_gradient(const CovarianceSource& A, const Eigen::VectorXd& alpha) const override;
+
+  // L^{-1} B (whitening).
+  Eigen::MatrixXd whiten(const Eigen::MatrixXd& B) const;
+  // Lower Cholesky factor (upper part unspecified).
+  const Eigen::MatrixXd& factor() const { return L_; }
+
+ private:
+  void require_factor(const char* what) const;
+  SolverOptions options_;
+  Eigen::MatrixXd L_;
+  bool factorised_ = false;
+};
+
+}  // namespace gpis::solvers

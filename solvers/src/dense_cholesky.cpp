@@ -1,0 +1,162 @@
+#include "gpis/solvers/dense_cholesky.h"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "gpis/error.h"
+#include "lapack.h"
+
+namespace gpis::solvers {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+namespace {
+int as_int(Index n) {
+  if (n > std::numeric_limits<int>::max()) throw usage_error("dense back end: matrix too large for LAPACK");
+  return static_cast<int>(n);
+}
+
+// Sets OpenBLAS' thread count for the lifetime of the object, then restores it.
+class BlasThreads {
+ public:
+  explicit BlasThreads(int threads) {
+    if (threads > 0) {
+      saved_ = openblas_get_num_threads();
+      openblas_set_num_threads(threads);
+    }
+  }
+  ~BlasThreads() {
+    if (saved_ > 0) openblas_set_num_threads(saved_);
+  }
+  BlasThreads(const BlasThreads&) = delete;
+  BlasThreads& operator=(const BlasThreads&) = delete;
+
+ private:
+  int saved_ = 0;
+};
+}  // namespace
+
+Summary DenseCholesky::compute(const CovarianceSource& A) {
+  const auto start = std::chrono::steady_clock::now();
+  BlasThreads threads(options_.threads);
+  factorised_ = false;
+  summary_ = Summary{};
+  size_ = A.size();
+  const int n = as_int(size_);
+  if (n == 0) {
+    summary_.termination = TerminationType::FATAL_ERROR;
+    summary_.message = "dense back end: no observations";
+    return summary_;
+  }
+  L_.resize(n, n);
+  A.assemble_lower(L_);
+  const VectorXd diagonal = L_.diagonal();
+  if (!diagonal.allFinite() || (diagonal.array() <= 0).any()) {
+    summary_.termination = TerminationType::FAILURE;
+    summary_.message = "covariance diagonal is not positive and finite (check noise and hyperparameters)";
+    return summary_;
+  }
+  const double scale = diagonal.mean();
+  double jitter = 0;
+  double eps = options_.jitter_initial;
+  int info = 0;
+  for (int attempt = 0;; ++attempt) {
+    if (attempt > 0) {  // re-assemble: dpotrf overwrote the matrix
+      A.assemble_lower(L_);
+      jitter = eps * scale;
+      L_.diagonal().array() += jitter;
+      eps *= 10;
+    }
+    dpotrf_("L", &n, L_.data(), &n, &info);
+    summary_.jitter_attempts = attempt;
+    if (info == 0) break;
+    if (info < 0 || eps > options_.jitter_max * (1 + 1e-12)) break;
+  }
+  summary_.jitter = jitter;
+  summary_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary_.peak_memory_bytes = peak_memory_bytes();
+  summary_.iterations = 1;
+  std::ostringstream msg;
+  if (info != 0) {
+    summary_.termination = TerminationType::FAILURE;
+    msg << "covariance is not positive definite (leading minor " << info << " of " << n
+        << ") even after jitter " << jitter << " = " << (jitter / scale)
+        << " x mean diagonal (the allowed maximum is " << options_.jitter_max << ")";
+  } else {
+    summary_.termination = TerminationType::SUCCESS;
+    factorised_ = true;
+    msg << "dense Cholesky of " << n << " x " << n;
+    if (summary_.jitter_attempts > 0)
+      msg << "; jitter " << jitter << " (" << (jitter / scale) << " x mean diagonal) added after "
+          << summary_.jitter_attempts << " escalation step(s)";
+  }
+  summary_.message = msg.str();
+  return summary_;
+}
+
+void DenseCholesky::require_factor(const char* what) const {
+  if (!factorised_) throw numerical_error(std::string("dense back end: ") + what + " before a successful compute()");
+}
+
+MatrixXd DenseCholesky::solve(const MatrixXd& B) const {
+  require_factor("solve");
+  if (B.rows() != size_) throw usage_error("dense back end: right-hand side has the wrong number of rows");
+  MatrixXd X = B;
+  const int n = as_int(size_), nrhs = as_int(B.cols());
+  int info = 0;
+  if (nrhs > 0) dpotrs_("L", &n, &nrhs, L_.data(), &n, X.data(), &n, &info);
+  return X;
+}
+
+MatrixXd DenseCholesky::whiten(const MatrixXd& B) const {
+  require_factor("whiten");
+  if (B.rows() != size_) throw usage_error("dense back end: right-hand side has the wrong number of rows");
+  MatrixXd V = B;
+  const int n = as_int(size_), m = as_int(B.cols());
+  const double one = 1.0;
+  if (m > 0) dtrsm_("L", "L", "N", "N", &n, &m, &one, L_.data(), &n, V.data(), &n);
+  return V;
+}
+
+MatrixXd DenseCholesky::inverse_quadratic(const MatrixXd& B) const {
+  const MatrixXd V = whiten(B);
+  const int m = as_int(B.cols()), n = as_int(size_);
+  MatrixXd Q = MatrixXd::Zero(m, m);
+  const double one = 1.0, zero = 0.0;
+  if (m > 0) dsyrk_("L", "T", &m, &n, &one, V.data(), &n, &zero, Q.data(), &m);
+  Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
+  return Q;
+}
+
+MatrixXd DenseCholesky::inverse_quadratic_blocks(const MatrixXd& B, int block) const {
+  const MatrixXd V = whiten(B);
+  MatrixXd out(block, B.cols());
+  for (Index c = 0; c + block <= B.cols(); c += block)
+    out.middleCols(c, block).noalias() = V.middleCols(c, block).transpose() * V.middleCols(c, block);
+  return out;
+}
+
+double DenseCholesky::log_determinant() const {
+  require_factor("log_determinant");
+  return 2.0 * L_.diagonal().array().log().sum();
+}
+
+VectorXd DenseCholesky::lml_gradient(const CovarianceSource& A, const VectorXd& alpha) const {
+  require_factor("lml_gradient");
+  BlasThreads threads(options_.threads);
+  // W = alpha alpha^T - A^{-1} (lower triangle); A^{-1} from the factor by dpotri.
+  MatrixXd W = L_;
+  const int n = as_int(size_);
+  int info = 0;
+  dpotri_("L", &n, W.data(), &n, &info);
+  if (info != 0) throw numerical_error("dense back end: dpotri failed (info " + std::to_string(info) + ")");
+  for (Index j = 0; j < size_; ++j)
+    W.col(j).tail(size_ - j) = alpha.tail(size_ - j) * alpha[j] - W.col(j).tail(size_ - j);
+  return 0.5 * A.contract_param_gradient(W);
+}
+
+}  // namespace gpis::solvers

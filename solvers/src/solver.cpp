@@ -1,0 +1,57 @@
+#include "gpis/solvers/solver.h"
+
+#include <fstream>
+#include <sstream>
+
+#include "gpis/error.h"
+
+namespace gpis::solvers {
+
+const char* to_string(TerminationType t) {
+  switch (t) {
+    case TerminationType::SUCCESS: return "SUCCESS";
+    case TerminationType::NO_CONVERGENCE: return "NO_CONVERGENCE";
+    case TerminationType::FAILURE: return "FAILURE";
+    case TerminationType::FATAL_ERROR: return "FATAL_ERROR";
+  }
+  return "UNKNOWN";
+}
+
+std::unique_ptr<Solver> Solver::Create(const SolverOptions& options) {
+  for (const auto& reg : Registry()) {
+    if (reg.name == options.type) return reg.create(options);
+  }
+  std::string names;
+  for (const auto& n : SolverNames()) names += (names.empty() ? "" : ", ") + n;
+  throw usage_error("--solver: unknown back end '" + options.type + "' (expected one of: " + names + ")");
+}
+
+std::vector<std::string> SolverNames() {
+  std::vector<std::string> names;
+  for (const auto& reg : Registry()) names.push_back(reg.name);
+  return names;
+}
+
+Eigen::MatrixXd Solver::inverse_quadratic_blocks(const Eigen::MatrixXd& B, int block) const {
+  const Eigen::MatrixXd AiB = solve(B);
+  Eigen::MatrixXd out(block, B.cols());
+  for (Eigen::Index c = 0; c + block <= B.cols(); c += block)
+    out.middleCols(c, block) = B.middleCols(c, block).transpose() * AiB.middleCols(c, block);
+  return out;
+}
+
+std::size_t peak_memory_bytes() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmHWM:", 0) == 0) {
+      std::istringstream in(line.substr(6));
+      std::size_t kb = 0;
+      in >> kb;
+      return kb * 1024;
+    }
+  }
+  return 0;
+}
+
+}  // namespace gpis::solvers
