@@ -292,6 +292,19 @@ const Shape& shape(const std::string& name) {
   throw usage_error("unknown object '" + name + "' (expected one of: " + valid + ")");
 }
 
+double sphere_trace(const Shape& s, const Vec3& origin, const Vec3& dir, double t_max, double eps, int max_steps) {
+  double t = 0.0;
+  for (int step = 0; step < max_steps; ++step) {
+    const double f = s.sdf(origin + t * dir, nullptr);
+    if (f < eps) return t;
+    t += f;
+    if (t > t_max) break;
+  }
+  return std::numeric_limits<double>::infinity();
+}
+
+double workspace_extent(const ObjectInfo& info) { return (info.workspace_upper - info.workspace_lower).maxCoeff(); }
+
 }  // namespace detail
 
 const std::vector<ObjectInfo>& bundled_objects() {

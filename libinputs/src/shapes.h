@@ -29,3 +29,17 @@ inline Vec3 lift(const Eigen::MatrixXd& points, Eigen::Index j) {
 }
 
 }  // namespace gpis::inputs::detail
+
+namespace gpis::inputs::detail {
+
+// Sphere tracing (marching by the SDF value, safe because f is 1-Lipschitz)
+// from `origin` along the unit direction `dir`: the first t in [0, t_max] with
+// f(origin + t dir) < eps, or +infinity when the ray leaves [0, t_max] first
+// (or creeps along a grazing surface for more than max_steps steps).
+double sphere_trace(const Shape& shape, const Vec3& origin, const Vec3& dir, double t_max, double eps,
+                    int max_steps = 4000);
+
+// Size of an object's workspace (the longest side), the length scale for tolerances.
+double workspace_extent(const ObjectInfo& info);
+
+}  // namespace gpis::inputs::detail
