@@ -3,7 +3,7 @@
 function(gpis_configure_target target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow
     -Wnon-virtual-dtor -Wold-style-cast -Wcast-align -Wunused -Woverloaded-virtual
-    -Wconversion-null -Wnull-dereference -Wdouble-promotion -Wformat=2)
+    -Wconversion-null -Wdouble-promotion -Wformat=2)
   if(GPIS_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

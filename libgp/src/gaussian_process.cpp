@@ -1,5 +1,6 @@
 #include "gpis/gp/gaussian_process.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -174,6 +175,18 @@ GaussianProcess::GaussianProcess(std::unique_ptr<Kernel> kernel, TrainingData da
     case PriorMean::Kind::Zero: mean_value_ = 0; break;
     case PriorMean::Kind::Constant: mean_value_ = options_.mean.value; break;
     case PriorMean::Kind::MaxObserved: mean_value_ = data_.y.maxCoeff(); break;
+  }
+  if (kernel_->name() == "thinplate") {
+    // The thin-plate covariance is positive semi-definite only while R covers the
+    // data (Williams & Fitzgibbon): keep the optimiser's lower bound of log R at
+    // the diagonal of the data's bounding box.
+    const double extent = (data_.X.rowwise().maxCoeff() - data_.X.rowwise().minCoeff()).norm();
+    VectorXd lower = kernel_->lower_bounds(), upper = kernel_->upper_bounds();
+    for (int p = 1; p < lower.size(); ++p) {
+      lower[p] = std::max(lower[p], std::log(std::max(extent, 1e-12)));
+      upper[p] = std::max(upper[p], lower[p] + std::log(10.0));
+    }
+    kernel_->set_bounds(lower, upper);
   }
   solver_ = solvers::Solver::Create(options_.solver);
 }

@@ -185,9 +185,12 @@ OptimizationReport optimize_hyperparameters(GaussianProcess& gp, const Optimizer
   std::atomic<size_t> next{0};
   std::atomic<int> done{0};
   std::mutex progress_mutex;
+  // With more than one start every start runs on one BLAS and one OpenMP thread,
+  // whatever the worker count, so results are identical for any --threads.
+  const bool serial_starts = initial.size() > 1;
   auto worker = [&](GaussianProcess& local) {
 #ifdef _OPENMP
-    if (workers > 1) omp_set_num_threads(1);  // this thread's kernel loops run serially
+    if (serial_starts) omp_set_num_threads(1);  // this thread's kernel loops run serially
 #endif
     for (size_t i; (i = next.fetch_add(1)) < initial.size();) {
       report.starts[i] = run_start(local, initial[i], options, lower, upper);
@@ -198,20 +201,16 @@ OptimizationReport optimize_hyperparameters(GaussianProcess& gp, const Optimizer
       }
     }
   };
-  if (workers <= 1) {
-    GaussianProcess local(gp);
-    worker(local);
-  } else {
-    // Parallel starts: one BLAS thread each, so the starts do not fight over cores.
-    const int saved = openblas_get_num_threads();
-    openblas_set_num_threads(1);
-    std::vector<std::unique_ptr<GaussianProcess>> copies;
-    for (int w = 0; w < workers; ++w) copies.push_back(std::make_unique<GaussianProcess>(gp));
+  const int saved_blas_threads = openblas_get_num_threads();
+  if (serial_starts) openblas_set_num_threads(1);
+  std::vector<std::unique_ptr<GaussianProcess>> copies;
+  for (int w = 0; w < workers; ++w) copies.push_back(std::make_unique<GaussianProcess>(gp));
+  {  // workers are always fresh threads, so the caller's OpenMP setting is untouched
     std::vector<std::thread> pool;
     for (int w = 0; w < workers; ++w) pool.emplace_back(worker, std::ref(*copies[static_cast<size_t>(w)]));
     for (auto& t : pool) t.join();
-    openblas_set_num_threads(saved);
   }
+  openblas_set_num_threads(saved_blas_threads);
 
   for (size_t i = 0; i < report.starts.size(); ++i) {
     const auto& s = report.starts[i];
