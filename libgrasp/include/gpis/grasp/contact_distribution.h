@@ -1,0 +1,124 @@
+#pragma once
+// Distribution of the first contact point along a discretised line of action
+// (paper Sec. V.A), from the joint Gaussian of f along the line (eq. 9).
+//
+// Two answers, both reported (issue 5, 3a/3b):
+//  * paper_contact_distribution: the paper's formula
+//      p(c = gamma(t_k)) ∝ p(f_k = 0) * P(f_j > 0 for all j < k | f_k = 0),
+//    the second factor a full MVN orthant probability (Genz-Bretz, no window,
+//    limits [0, inf)). It omits the slope factor of a first-passage density,
+//    so it differs systematically from sampled first crossings. The paper
+//    normalised the weights to sum 1 and so dropped the probability of no
+//    contact; we report the normaliser, P(miss) separately, and both the
+//    paper's normalisation and the one rescaled to 1 - P(miss).
+//  * first_contact_distribution: the exact discrete distribution of the first
+//    index with f <= 0, which is what Monte Carlo measures:
+//      P(first = k) = P(f_0 > 0, ..., f_{k-1} > 0, f_k <= 0),
+//      P(miss)      = P(f_k > 0 for all k).
+//    All k come from ONE sequential pass of the Genz-Bretz separation of
+//    variables taken in line order (no reordering): for every randomised QMC
+//    lattice point the running product of the conditional probabilities
+//    P(f_k > 0 | f_0..f_{k-1}) is the prefix probability P(f_0..f_k > 0), so
+//    P(first = k) = prefix(k-1) - prefix(k). Cost O(T^2 N).
+//
+// Near-singular covariance (adjacent points on a line are highly correlated):
+// the Cholesky factor in line order is pivot-free and semidefinite
+// (semidefinite_cholesky in mvn_cdf.h), after a controlled jitter
+// (options.jitter * max variance, default 1e-10, i.e. white noise of 1e-5
+// prior standard deviations on f; reported). When the conditional variance of
+// f_k given f_0..f_{k-1} is <= singular_tolerance * Var f_k (only reachable with
+// jitter 0 or zero prior variance), f_k is treated as the exact linear function
+// of the earlier values: its conditional probability of f_k > 0 is 1 or 0 for
+// each sample. The number of such steps is reported.
+//   Why jitter and not only the deterministic rule: with a smooth (e.g.
+// squared-exponential) kernel the conditional variance of f_k given its
+// predecessors collapses to ~1e-10 within a few points, yet that tiny
+// innovation still carries O(1) information about points further along the
+// line (cov(f_i, f_k | f_<k)^2 / Var(f_k | f_<k) can be as large as
+// Var(f_i | f_<k)). Dropping such pivots at a loose threshold visibly biased the
+// far tail in tests against brute-force sampling; the jitter keeps every pivot
+// >= sqrt(jitter) and the factor well conditioned.
+//
+// Conventions and degenerate cases.
+//  * Indices k = 0..T-1 are the line points from the start a to the exit b.
+//  * P(first = 0) = P(f(a) <= 0) is the probability that the start point is
+//    already inside (or on) the object; it is reported as a contact at the
+//    start (the gripper starts in contact) and flagged by starts_inside_likely
+//    when it exceeds 1/2. No error is thrown.
+//  * Zero variance everywhere: every step is deterministic and the result is
+//    the deterministic first crossing (probability 1 at the first k with
+//    mean f_k <= 0, or P(miss) = 1).
+//  * Every probability is finite and in [0, 1]; probabilities plus P(miss) sum
+//    to 1 (exactly, up to round-off, by telescoping).
+#include <Eigen/Core>
+#include <cstdint>
+
+#include "gpis/gp/gaussian_process.h"
+#include "gpis/grasp/mvn_cdf.h"
+
+namespace gpis::grasp {
+
+struct ContactOptions {
+  int shifts = 8;                        // independent random lattice shifts (>= 2)
+  std::int64_t points_per_shift = 256;   // lattice points per shift (first round)
+  // If > 0, the point count doubles until 3 * max_k std_error <= abs_tolerance
+  // or max_points_per_shift is reached.
+  double abs_tolerance = 0.0;
+  std::int64_t max_points_per_shift = 1 << 16;
+  // Controlled jitter: jitter * max_k Var f_k is added to the diagonal before
+  // the line-order Cholesky (reported as jitter_added). See the header comment.
+  double jitter = 1e-10;
+  double singular_tolerance = 1e-12;     // relative conditional variance treated as zero
+  std::uint64_t seed = 1;
+};
+
+struct ContactDistribution {
+  Eigen::VectorXd probability;  // T: P(first index with f <= 0 is k)
+  Eigen::VectorXd std_error;    // T: standard error over the random shifts
+  Eigen::VectorXd prefix;       // T: P(f_0 > 0, ..., f_k > 0)
+  double p_miss = 0.0;          // P(all f > 0) = prefix(T-1)
+  double p_miss_std_error = 0.0;
+  int deterministic_steps = 0;  // steps with zero conditional variance
+  double jitter_added = 0.0;    // absolute value added to each variance
+  bool degenerate = false;      // every step deterministic (zero variance along the line)
+  bool starts_inside_likely = false;  // P(first = 0) > 1/2
+  std::int64_t points_per_shift = 0;
+  int shifts = 0;
+  // P(first = k | contact) = probability / (1 - p_miss); all zero when p_miss = 1.
+  Eigen::VectorXd conditional_on_contact() const;
+};
+
+// The f block of a joint prediction (size checks; throws gpis::Error Usage).
+void split_values(const gp::JointPrediction& joint, Eigen::VectorXd& mean_f, Eigen::MatrixXd& cov_f);
+
+ContactDistribution first_contact_distribution(const gp::JointPrediction& joint,
+                                               const ContactOptions& options = {});
+ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
+                                               const Eigen::MatrixXd& cov_f,
+                                               const ContactOptions& options = {});
+
+struct PaperContactDistribution {
+  Eigen::VectorXd density_at_zero;    // T: p(f_k = 0), the marginal density at 0
+  Eigen::VectorXd prefix_given_zero;  // T: P(f_j > 0, j < k | f_k = 0) (1 for k = 0)
+  Eigen::VectorXd prefix_error;       // T: 3-sigma error of prefix_given_zero
+  Eigen::VectorXd weight;             // T: density_at_zero * prefix_given_zero (unnormalised)
+  double normaliser = 0.0;            // eta = sum_k weight_k
+  Eigen::VectorXd probability;        // T: weight / eta, the paper's normalisation (sums to 1)
+  Eigen::VectorXd probability_with_miss;  // T: probability * (1 - p_miss)
+  double p_miss = 0.0;                // from first_contact_distribution (the paper dropped it)
+  double p_miss_std_error = 0.0;
+  std::int64_t evaluations = 0;       // MVN integrand evaluations over all k
+  int deterministic_points = 0;       // points with zero variance (weight set to 0)
+  bool degenerate = false;            // every weight 0: deterministic first crossing used
+  bool all_converged = true;          // every MVN CDF met its tolerance
+};
+
+PaperContactDistribution paper_contact_distribution(const gp::JointPrediction& joint,
+                                                    const MvnOptions& mvn = {},
+                                                    const ContactOptions& miss_options = {});
+PaperContactDistribution paper_contact_distribution(const Eigen::VectorXd& mean_f,
+                                                    const Eigen::MatrixXd& cov_f,
+                                                    const MvnOptions& mvn = {},
+                                                    const ContactOptions& miss_options = {});
+
+}  // namespace gpis::grasp

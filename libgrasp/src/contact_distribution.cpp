@@ -1,0 +1,245 @@
+#include "gpis/grasp/contact_distribution.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "gpis/error.h"
+
+namespace gpis::grasp {
+
+namespace {
+
+void check_values(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& cov_f) {
+  const Eigen::Index T = mean_f.size();
+  if (T < 1) throw usage_error("contact distribution: empty line (T = 0)");
+  if (cov_f.rows() != T || cov_f.cols() != T)
+    throw usage_error("contact distribution: covariance is " + std::to_string(cov_f.rows()) + "x" +
+                      std::to_string(cov_f.cols()) + ", mean has " + std::to_string(T));
+  if (!mean_f.allFinite() || !cov_f.allFinite())
+    throw usage_error("contact distribution: mean or covariance is not finite");
+  if ((cov_f.diagonal().array() < 0.0).any())
+    throw usage_error("contact distribution: negative variance");
+}
+
+// Upper-tail truncated draw: z ~ N(0,1) restricted to z > alpha, by inversion at w.
+inline double draw_above(double alpha, double upper_mass, double w) {
+  double y;
+  if (alpha > 0.0) {
+    y = -normal_quantile(upper_mass * (1.0 - w));
+  } else {
+    const double pa = 1.0 - upper_mass;  // Phi(alpha), accurate here (alpha <= 0)
+    y = normal_quantile(pa + w * upper_mass);
+  }
+  if (!(y >= alpha)) y = alpha;
+  if (!std::isfinite(y)) y = std::isfinite(alpha) ? alpha + 1.0 : 0.0;
+  return y;
+}
+}  // namespace
+
+Eigen::VectorXd ContactDistribution::conditional_on_contact() const {
+  const double contact = 1.0 - p_miss;
+  if (!(contact > 0.0)) return Eigen::VectorXd::Zero(probability.size());
+  return probability / contact;
+}
+
+void split_values(const gp::JointPrediction& joint, Eigen::VectorXd& mean_f,
+                  Eigen::MatrixXd& cov_f) {
+  const Eigen::Index T = joint.T;
+  const Eigen::Index n = joint.with_gradient ? T * (joint.dim + 1) : T;
+  if (T < 1) throw usage_error("joint prediction: T must be >= 1");
+  if (joint.with_gradient && (joint.dim < 1 || joint.dim > 3))
+    throw usage_error("joint prediction: dim must be 1, 2 or 3");
+  if (joint.mean.size() != n || joint.cov.rows() != n || joint.cov.cols() != n)
+    throw usage_error("joint prediction: mean/cov sizes do not match T = " + std::to_string(T) +
+                      (joint.with_gradient ? " with gradients" : ""));
+  mean_f = joint.mean.head(T);
+  cov_f = joint.cov.topLeftCorner(T, T);
+}
+
+ContactDistribution first_contact_distribution(const gp::JointPrediction& joint,
+                                               const ContactOptions& options) {
+  Eigen::VectorXd m;
+  Eigen::MatrixXd S;
+  split_values(joint, m, S);
+  return first_contact_distribution(m, S, options);
+}
+
+ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
+                                               const Eigen::MatrixXd& cov_f,
+                                               const ContactOptions& options) {
+  check_values(mean_f, cov_f);
+  if (options.shifts < 2) throw usage_error("contact distribution: shifts must be >= 2");
+  if (options.points_per_shift < 1)
+    throw usage_error("contact distribution: points_per_shift must be >= 1");
+  const Eigen::Index T = mean_f.size();
+  if (!(options.jitter >= 0.0)) throw usage_error("contact distribution: jitter must be >= 0");
+  const double jitter = options.jitter * cov_f.diagonal().maxCoeff();
+  Eigen::MatrixXd cov_j = cov_f;
+  cov_j.diagonal().array() += jitter;
+  const SemidefiniteCholesky chol = semidefinite_cholesky(cov_j, options.singular_tolerance);
+  const Eigen::MatrixXd& L = chol.L;
+
+  ContactDistribution out;
+  out.deterministic_steps = static_cast<int>(T) - chol.rank;
+  out.degenerate = chol.rank == 0;
+  out.jitter_added = jitter;
+  const int M = out.degenerate ? 2 : options.shifts;
+  out.shifts = M;
+
+  const RichtmyerLattice lattice(static_cast<int>(T));
+  const Eigen::VectorXd& z = lattice.generator();
+  std::mt19937_64 rng(options.seed);
+  Eigen::MatrixXd shift(T, M);
+  for (int s = 0; s < M; ++s)
+    for (Eigen::Index k = 0; k < T; ++k) shift(k, s) = uniform_from_bits(rng());
+
+  // prefix_sum(k, s) = sum over lattice points of prod_{j<=k} P(f_j > 0 | f_<j).
+  Eigen::MatrixXd prefix_sum = Eigen::MatrixXd::Zero(T, M);
+  constexpr Eigen::Index kChunk = 512;
+  Eigen::MatrixXd Y(kChunk, T);  // standardised draws, row = lattice point
+  Eigen::VectorXd prod(kChunk), cond(kChunk);
+
+  // One pass over lattice points first..last (inclusive) for shift s.
+  auto pass = [&](int s, std::int64_t first, std::int64_t last) {
+    for (std::int64_t start = first; start <= last; start += kChunk) {
+      const Eigen::Index B = static_cast<Eigen::Index>(std::min<std::int64_t>(kChunk, last - start + 1));
+      prod.head(B).setOnes();
+      Eigen::Index active = B;
+      for (Eigen::Index k = 0; k < T && active > 0; ++k) {
+        if (k > 0) cond.head(B).noalias() = Y.topLeftCorner(B, k) * L.row(k).head(k).transpose();
+        else cond.head(B).setZero();
+        const bool det = chol.deterministic[static_cast<std::size_t>(k)];
+        const double lkk = L(k, k), mk = mean_f(k), zk = z(k), dk = shift(k, s);
+        double acc = 0.0;
+        active = 0;
+        for (Eigen::Index b = 0; b < B; ++b) {
+          if (prod(b) <= 0.0) {
+            Y(b, k) = 0.0;
+            continue;
+          }
+          if (det) {  // f_k = mk + cond exactly: probability 1 or 0
+            if (!(mk + cond(b) > 0.0)) prod(b) = 0.0;
+            Y(b, k) = 0.0;
+          } else {
+            const double alpha = -(mk + cond(b)) / lkk;  // f_k > 0  <=>  z_k > alpha
+            const double upper_mass = normal_cdf(-alpha);
+            prod(b) *= upper_mass;
+            if (prod(b) > 0.0 && k + 1 < T) {
+              double x = static_cast<double>(start + b) * zk + dk;
+              x -= std::floor(x);
+              Y(b, k) = draw_above(alpha, upper_mass, std::abs(2.0 * x - 1.0));
+            } else {
+              Y(b, k) = 0.0;
+            }
+          }
+          if (prod(b) > 0.0) ++active;
+          acc += prod(b);
+        }
+        prefix_sum(k, s) += acc;
+      }
+    }
+  };
+
+  std::int64_t done = 0;
+  std::int64_t target = out.degenerate ? 1 : options.points_per_shift;
+  Eigen::MatrixXd prefix_s(T, M);
+  while (true) {
+    for (int s = 0; s < M; ++s) pass(s, done + 1, target);
+    done = target;
+    prefix_s = prefix_sum / static_cast<double>(done);
+    // P(first = k) per shift: prefix(k-1) - prefix(k).
+    Eigen::MatrixXd first_s(T, M);
+    first_s.row(0) = Eigen::RowVectorXd::Ones(M) - prefix_s.row(0);
+    for (Eigen::Index k = 1; k < T; ++k) first_s.row(k) = prefix_s.row(k - 1) - prefix_s.row(k);
+    out.probability = first_s.rowwise().mean();
+    out.prefix = prefix_s.rowwise().mean();
+    const Eigen::MatrixXd centred = first_s.colwise() - out.probability;
+    out.std_error = (centred.rowwise().squaredNorm() / (static_cast<double>(M) * (M - 1))).cwiseSqrt();
+    const Eigen::RowVectorXd miss = prefix_s.row(T - 1);
+    out.p_miss = out.prefix(T - 1);
+    out.p_miss_std_error =
+        std::sqrt((miss.array() - out.p_miss).square().sum() / (static_cast<double>(M) * (M - 1)));
+    const double worst = std::max(out.std_error.maxCoeff(), out.p_miss_std_error);
+    if (out.degenerate || options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance ||
+        2 * done > options.max_points_per_shift)
+      break;
+    target = 2 * done;
+  }
+  out.points_per_shift = done;
+  out.probability = out.probability.cwiseMax(0.0);
+  out.starts_inside_likely = out.probability(0) > 0.5;
+  return out;
+}
+
+PaperContactDistribution paper_contact_distribution(const gp::JointPrediction& joint,
+                                                    const MvnOptions& mvn,
+                                                    const ContactOptions& miss_options) {
+  Eigen::VectorXd m;
+  Eigen::MatrixXd S;
+  split_values(joint, m, S);
+  return paper_contact_distribution(m, S, mvn, miss_options);
+}
+
+PaperContactDistribution paper_contact_distribution(const Eigen::VectorXd& mean_f,
+                                                    const Eigen::MatrixXd& cov_f,
+                                                    const MvnOptions& mvn,
+                                                    const ContactOptions& miss_options) {
+  check_values(mean_f, cov_f);
+  const Eigen::Index T = mean_f.size();
+  PaperContactDistribution out;
+  out.density_at_zero = Eigen::VectorXd::Zero(T);
+  out.prefix_given_zero = Eigen::VectorXd::Zero(T);
+  out.prefix_error = Eigen::VectorXd::Zero(T);
+  out.weight = Eigen::VectorXd::Zero(T);
+  const double max_var = cov_f.diagonal().maxCoeff();
+  for (Eigen::Index k = 0; k < T; ++k) {
+    const double var = cov_f(k, k);
+    if (!(var > miss_options.singular_tolerance * max_var) || var <= 0.0) {
+      ++out.deterministic_points;  // p(f_k = 0) is a point mass or zero: weight left at 0
+      continue;
+    }
+    const double sd = std::sqrt(var);
+    out.density_at_zero(k) = normal_pdf(mean_f(k) / sd) / sd;
+    if (k == 0) {
+      out.prefix_given_zero(k) = 1.0;
+    } else {
+      // Condition f_0..f_{k-1} on f_k = 0 (Sec. V.A, the conditional p_c).
+      const Eigen::VectorXd c = cov_f.col(k).head(k);
+      const Eigen::VectorXd cm = mean_f.head(k) - c * (mean_f(k) / var);
+      Eigen::MatrixXd cc = cov_f.topLeftCorner(k, k) - c * c.transpose() / var;
+      cc = 0.5 * (cc + cc.transpose());
+      MvnOptions o = mvn;
+      o.seed = mvn.seed + static_cast<std::uint64_t>(k);
+      const MvnResult r = mvn_orthant_positive(cm, cc, o);
+      out.prefix_given_zero(k) = r.probability;
+      out.prefix_error(k) = r.error;
+      out.evaluations += r.evaluations;
+      if (r.status == MvnStatus::MaxEvaluations) out.all_converged = false;
+    }
+    out.weight(k) = out.density_at_zero(k) * out.prefix_given_zero(k);
+  }
+  const ContactDistribution exact = first_contact_distribution(mean_f, cov_f, miss_options);
+  out.p_miss = exact.p_miss;
+  out.p_miss_std_error = exact.p_miss_std_error;
+  out.normaliser = out.weight.sum();
+  if (out.normaliser > 0.0 && std::isfinite(out.normaliser)) {
+    out.probability = out.weight / out.normaliser;
+  } else {
+    // Degenerate (zero variance or no weight anywhere): the deterministic first crossing.
+    out.degenerate = true;
+    out.probability = Eigen::VectorXd::Zero(T);
+    for (Eigen::Index k = 0; k < T; ++k)
+      if (mean_f(k) <= 0.0) {
+        out.probability(k) = 1.0;
+        break;
+      }
+  }
+  out.probability_with_miss = out.probability * (1.0 - out.p_miss);
+  return out;
+}
+
+}  // namespace gpis::grasp
