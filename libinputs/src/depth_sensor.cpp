@@ -1,0 +1,223 @@
+// Simulated single-view depth sensor (depth_sensor.h).
+#include "gpis/inputs/depth_sensor.h"
+
+#include <nanoflann.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <random>
+#include <sstream>
+#include <vector>
+
+#include "gpis/error.h"
+#include "gpis/inputs/tsdf.h"
+#include "shapes.h"
+
+namespace gpis::inputs {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+using detail::Vec3;
+
+std::string point_text(const Eigen::VectorXd& p) {
+  std::ostringstream s;
+  s << "(";
+  for (Eigen::Index i = 0; i < p.size(); ++i) s << (i ? ", " : "") << p(i);
+  s << ")";
+  return s.str();
+}
+
+struct Ray {
+  Vec3 dir;           // unit
+  double cos_axis;    // dir . optical axis, converts ray length to depth z
+};
+
+std::vector<Ray> make_rays(int dim, const Vec3& axis, const Vec3& up_hint, const DepthSensorOptions& o) {
+  std::vector<Ray> rays;
+  const double half = 0.5 * o.fov_deg * kPi / 180.0;
+  if (dim == 2) {
+    for (int i = 0; i < o.num_rays; ++i) {
+      const double phi = -half + 2.0 * half * (i + 0.5) / o.num_rays;
+      const Vec3 d(std::cos(phi) * axis.x() - std::sin(phi) * axis.y(),
+                   std::sin(phi) * axis.x() + std::cos(phi) * axis.y(), 0.0);
+      rays.push_back({d, std::cos(phi)});
+    }
+    return rays;
+  }
+  const Vec3 right = axis.cross(up_hint).normalized();
+  const Vec3 up = right.cross(axis);
+  const double focal = 0.5 * o.image_width / std::tan(half);  // pixels
+  for (int r = 0; r < o.image_height; ++r) {
+    for (int c = 0; c < o.image_width; ++c) {
+      const double u = c + 0.5 - 0.5 * o.image_width, v = r + 0.5 - 0.5 * o.image_height;
+      const Vec3 d = (focal * axis + u * right - v * up).normalized();
+      rays.push_back({d, d.dot(axis)});
+    }
+  }
+  return rays;
+}
+
+}  // namespace
+
+DepthView simulate_depth_view(const std::string& object, const DepthSensorOptions& options) {
+  const detail::Shape& shape = detail::shape(object);
+  const ObjectInfo& info = shape.info;
+  const int dim = info.dim;
+  const double extent = detail::workspace_extent(info);
+
+  // ---- options and defaults
+  if (!(options.fov_deg > 0.0 && options.fov_deg < 180.0)) throw usage_error("fov_deg must be in (0, 180)");
+  if (dim == 2 && options.num_rays < 1) throw usage_error("num_rays must be >= 1");
+  if (dim == 3 && (options.image_width < 1 || options.image_height < 1)) {
+    throw usage_error("image_width and image_height must be >= 1");
+  }
+  if (options.free_space_samples < 0) throw usage_error("free_space_samples must be >= 0");
+  if (!(options.normal_noise_std > 0.0)) throw usage_error("normal_noise_std must be > 0");
+  if (!(options.free_space_relative_noise >= 0.0)) throw usage_error("free_space_relative_noise must be >= 0");
+  const Eigen::VectorXd position = options.position.size() ? options.position : default_view_position(object);
+  const Eigen::VectorXd look_at = options.look_at.size() ? options.look_at : info.center;
+  if (position.size() != dim || look_at.size() != dim || !position.allFinite() || !look_at.allFinite()) {
+    throw usage_error("camera position and look-at point must have " + std::to_string(dim) + " finite coordinates");
+  }
+  Vec3 o = Vec3::Zero(), target = Vec3::Zero();
+  o.head(dim) = position;
+  target.head(dim) = look_at;
+  if ((target - o).norm() < 1e-12 * extent) throw usage_error("camera look-at point equals its position");
+  const Vec3 axis = (target - o).normalized();
+  Vec3 up_hint = Vec3::UnitZ();
+  if (dim == 3) {
+    if (options.up.size()) {
+      if (options.up.size() != 3 || !options.up.allFinite()) throw usage_error("camera up must have 3 coordinates");
+      up_hint = options.up;
+    } else if (std::abs(axis.z()) > 0.99) {
+      up_hint = Vec3::UnitY();
+    }
+    if (axis.cross(up_hint).norm() < 1e-9) throw usage_error("camera up is parallel to the viewing direction");
+  }
+  const double camera_sdf = shape.sdf(o, nullptr);
+  if (!(camera_sdf > 0.0)) {
+    throw input_error("camera position " + point_text(position) + " is inside the object '" + object + "'");
+  }
+  const double sigma0 = options.sigma0 >= 0.0 ? options.sigma0 : (dim == 2 ? 0.02 : 1.2e-3);
+  const double k = options.depth_coeff >= 0.0 ? options.depth_coeff : (dim == 2 ? 1e-4 : 1.9e-3);
+  if (!(sigma0 > 0.0 || k > 0.0)) throw usage_error("sigma0 and depth_coeff cannot both be 0 (noise must be > 0)");
+  double max_depth = options.max_depth;
+  if (!(max_depth > 0.0)) {
+    max_depth = 0.0;
+    for (int corner = 0; corner < (1 << dim); ++corner) {
+      Vec3 c = Vec3::Zero();
+      for (int d = 0; d < dim; ++d) c(d) = (corner >> d & 1) ? info.workspace_upper(d) : info.workspace_lower(d);
+      max_depth = std::max(max_depth, (c - o).norm());
+    }
+  }
+  const double range = options.free_space_range > 0.0 ? options.free_space_range : (dim == 2 ? 3.0 : 0.05);
+  const double cap = options.free_space_truncation > 0.0 ? options.free_space_truncation : range;
+
+  // ---- trace every ray to its first hit
+  const std::vector<Ray> rays = make_rays(dim, axis, up_hint, options);
+  const double eps = 1e-9 * extent;
+  std::vector<double> hit_t;
+  std::vector<std::size_t> hit_ray;
+  for (std::size_t r = 0; r < rays.size(); ++r) {
+    const double t = detail::sphere_trace(shape, o, rays[r].dir, max_depth, eps);
+    if (std::isfinite(t)) {
+      hit_t.push_back(t);
+      hit_ray.push_back(r);
+    }
+  }
+  if (hit_t.empty()) {
+    throw input_error("camera sees nothing: none of the " + std::to_string(rays.size()) + " rays from " +
+                      point_text(position) + " towards " + point_text(look_at) + " (field of view " +
+                      std::to_string(options.fov_deg) + " deg) hits the object '" + object + "' within depth " +
+                      std::to_string(max_depth) + " (expected a pose that looks at the object)");
+  }
+
+  // ---- surface points, noise along the ray (one fixed order of draws: per hit,
+  // the depth noise, then the normal noise, then the free-space depths)
+  std::mt19937_64 rng(options.seed);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const auto m = static_cast<Eigen::Index>(hit_t.size());
+  DepthView view;
+  view.num_rays = static_cast<Eigen::Index>(rays.size());
+  view.num_surface = m;
+  view.camera_position = position;
+  view.camera_direction = axis.head(dim);
+  view.true_hits.resize(dim, m);
+  view.normals.resize(dim, m);
+  view.depths.resize(m);
+  view.surface_sigma.resize(m);
+  Eigen::MatrixXd observed(dim, m);
+  std::vector<double> free_t;  // depth along the ray of each free-space point
+  std::vector<int> free_owner;
+  Vec3 g;
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const Ray& ray = rays[hit_ray[static_cast<std::size_t>(i)]];
+    const double t = hit_t[static_cast<std::size_t>(i)];
+    const Vec3 hit = o + t * ray.dir;
+    shape.sdf(hit, &g);
+    const double z = t * ray.cos_axis;
+    const double sigma = sigma0 + k * z * z;
+    view.true_hits.col(i) = hit.head(dim);
+    view.depths(i) = z;
+    view.surface_sigma(i) = sigma;
+    observed.col(i) = (hit + sigma * normal(rng) * ray.dir).head(dim);
+    Vec3 n = g;
+    for (int d = 0; d < dim; ++d) n(d) += options.normal_noise_std * normal(rng);
+    view.normals.col(i) = n.head(dim).normalized();
+    const double margin = std::min(3.0 * sigma, 0.25 * range);
+    for (int s = 0; s < options.free_space_samples; ++s) {
+      const double tf = t - margin - uniform(rng) * (range - margin);
+      if (tf > 0.0) {
+        free_t.push_back(tf);
+        free_owner.push_back(static_cast<int>(i));
+      }
+    }
+  }
+
+  // ---- free-space values: distance to the nearest observed surface point (nanoflann k-d tree)
+  const auto nf = static_cast<Eigen::Index>(free_t.size());
+  view.num_free = nf;
+  view.free_ray.resize(nf);
+  const Eigen::MatrixXd observed_rows = observed.transpose();  // one point per row
+  using Tree = nanoflann::KDTreeEigenMatrixAdaptor<Eigen::MatrixXd>;
+  const Tree tree(dim, std::cref(observed_rows), 10);
+
+  gp::TrainingData& data = view.data;
+  data.dim = dim;
+  data.X.resize(dim, m + nf);
+  data.y.resize(m + nf);
+  data.noise_var.resize(m + nf);
+  data.X.leftCols(m) = observed;
+  data.y.head(m).setZero();
+  data.noise_var.head(m) = view.surface_sigma.array().square();
+  for (Eigen::Index j = 0; j < nf; ++j) {
+    const int owner = free_owner[static_cast<std::size_t>(j)];
+    const Ray& ray = rays[hit_ray[static_cast<std::size_t>(owner)]];
+    const Vec3 p = o + free_t[static_cast<std::size_t>(j)] * ray.dir;
+    Eigen::Index nearest = 0;
+    double dist2 = 0.0;
+    tree.query(p.data(), 1, &nearest, &dist2);
+    const double value = std::min(std::sqrt(dist2), cap);
+    const double sigma = view.surface_sigma(owner) + options.free_space_relative_noise * value;
+    data.X.col(m + j) = p.head(dim);
+    data.y(m + j) = value;
+    data.noise_var(m + j) = sigma * sigma;
+    view.free_ray(j) = owner;
+  }
+  if (options.normals_as_gradients) {
+    data.grad_X = observed;
+    data.grad = view.normals;
+    data.grad_noise_var = Eigen::VectorXd::Constant(m, options.normal_noise_std * options.normal_noise_std);
+  } else {
+    data.grad_X.resize(dim, 0);
+    data.grad.resize(dim, 0);
+    data.grad_noise_var.resize(0);
+  }
+  data.validate("depth view of '" + object + "'");
+  return view;
+}
+
+}  // namespace gpis::inputs
