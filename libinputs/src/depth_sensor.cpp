@@ -1,6 +1,7 @@
 // Simulated single-view depth sensor (depth_sensor.h).
 #include "gpis/inputs/depth_sensor.h"
 
+#include <Eigen/Geometry>
 #include <nanoflann.hpp>
 
 #include <algorithm>
@@ -27,6 +28,11 @@ std::string point_text(const Eigen::VectorXd& p) {
   for (Eigen::Index i = 0; i < p.size(); ++i) s << (i ? ", " : "") << p(i);
   s << ")";
   return s.str();
+}
+
+// Column j of the dim x n matrix M from the first M.rows() entries of v.
+void put_column(Eigen::MatrixXd& M, Eigen::Index j, const Vec3& v) {
+  for (Eigen::Index d = 0; d < M.rows(); ++d) M(d, j) = v(d);
 }
 
 struct Ray {
@@ -160,13 +166,13 @@ DepthView simulate_depth_view(const std::string& object, const DepthSensorOption
     shape.sdf(hit, &g);
     const double z = t * ray.cos_axis;
     const double sigma = sigma0 + k * z * z;
-    view.true_hits.col(i) = hit.head(dim);
+    put_column(view.true_hits, i, hit);
     view.depths(i) = z;
     view.surface_sigma(i) = sigma;
-    observed.col(i) = (hit + sigma * normal(rng) * ray.dir).head(dim);
-    Vec3 n = g;
+    put_column(observed, i, hit + sigma * normal(rng) * ray.dir);
+    Vec3 n = g;  // z = 0 in 2-D, and stays 0
     for (int d = 0; d < dim; ++d) n(d) += options.normal_noise_std * normal(rng);
-    view.normals.col(i) = n.head(dim).normalized();
+    put_column(view.normals, i, n.normalized());
     const double margin = std::min(3.0 * sigma, 0.25 * range);
     for (int s = 0; s < options.free_space_samples; ++s) {
       const double tf = t - margin - uniform(rng) * (range - margin);
@@ -202,7 +208,7 @@ DepthView simulate_depth_view(const std::string& object, const DepthSensorOption
     tree.query(p.data(), 1, &nearest, &dist2);
     const double value = std::min(std::sqrt(dist2), cap);
     const double sigma = view.surface_sigma(owner) + options.free_space_relative_noise * value;
-    data.X.col(m + j) = p.head(dim);
+    put_column(data.X, m + j, p);
     data.y(m + j) = value;
     data.noise_var(m + j) = sigma * sigma;
     view.free_ray(j) = owner;

@@ -296,7 +296,20 @@ double sphere_trace(const Shape& s, const Vec3& origin, const Vec3& dir, double 
   double t = 0.0;
   for (int step = 0; step < max_steps; ++step) {
     const double f = s.sdf(origin + t * dir, nullptr);
-    if (f < eps) return t;
+    if (f < eps) {
+      // Converged to within eps in f; at a grazing angle that is eps / |cos| along
+      // the ray, so refine with a few Newton steps on t -> f(origin + t dir).
+      for (int k = 0; k < 3; ++k) {
+        Vec3 g;
+        const double fk = s.sdf(origin + t * dir, &g);
+        const double slope = g.dot(dir);
+        if (slope > -1e-3) break;
+        const double step_t = -fk / slope;
+        if (std::abs(step_t) > 1e3 * eps) break;  // not in the linear regime: keep the traced t
+        t += step_t;
+      }
+      return t;
+    }
     t += f;
     if (t > t_max) break;
   }
