@@ -79,6 +79,13 @@ bool parse_int(const std::string& token, long long& out) {
 
 // ---------------------------------------------------------------- Grid
 
+Eigen::Index Grid::num_cells() const {
+  if (size.size() == 0) return 0;
+  Eigen::Index n = 1;
+  for (Eigen::Index d = 0; d < size.size(); ++d) n *= size(d);
+  return n;
+}
+
 Eigen::VectorXi Grid::cell_index(Eigen::Index linear) const {
   Eigen::VectorXi index(dim);
   for (int d = 0; d < dim; ++d) {
@@ -117,8 +124,8 @@ void Grid::validate(const std::string& source) const {
   }
   for (Eigen::Index i = 0; i < values.size(); ++i) {
     if (!std::isfinite(values(i))) {
-      throw input_error(source + ": value " + std::to_string(i) + " is " + number_text(values(i)) +
-                        " (expected a finite number)");
+      throw input_error(source + ": value " + std::to_string(i) + " is not finite (" + number_text(values(i)) +
+                        "; expected a finite number)");
     }
   }
 }
@@ -406,7 +413,7 @@ Grid read_npy_grid(const std::string& path, const NpyReadOptions& options) {
     // Array axes are (z, y, x) / (y, x); the grid is x fastest.
     for (std::size_t a = 0; a < h.shape.size(); ++a) linear = linear * h.shape[a] + idx[a];
     if (!std::isfinite(v)) {
-      throw fail(at, "element " + shape_text(idx) + " is " + number_text(v) + " (expected a finite number)");
+      throw fail(at, "element " + shape_text(idx) + " is not finite (" + number_text(v) + "; expected a finite number)");
     }
     g.values(linear) = v;
   }

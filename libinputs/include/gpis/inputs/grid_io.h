@@ -44,7 +44,7 @@ struct Grid {
   Eigen::VectorXd spacing;  // dim: > 0
   Eigen::VectorXd values;   // size.prod(), x fastest
 
-  Eigen::Index num_cells() const { return values.size(); }
+  Eigen::Index num_cells() const;  // the product of size (values must have this many entries)
   // Integer index (i, j[, k]) of a linear index.
   Eigen::VectorXi cell_index(Eigen::Index linear) const;
   // Coordinates of a node; all nodes as a dim x num_cells matrix.
