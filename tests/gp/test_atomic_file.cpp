@@ -1,0 +1,109 @@
+// Output files appear whole or not at all: write to <path>.tmp.<pid>, rename on
+// commit, remove the temporary on any failure.
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+#include "gpis/error.h"
+#include "gpis/gp/atomic_file.h"
+
+namespace fs = std::filesystem;
+using gpis::gp::AtomicFile;
+using gpis::gp::write_file_atomically;
+
+namespace {
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("gpis_test_atomic_" + std::to_string(::getpid())) / name;
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::string read_all(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+int entries(const fs::path& dir) {
+  int n = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++n;
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("commit renames the temporary onto the target", "[atomic]") {
+  const fs::path dir = fresh_dir("commit");
+  const std::string target = (dir / "out.txt").string();
+  {
+    AtomicFile file(target);
+    CHECK(file.temp_path() == target + ".tmp." + std::to_string(::getpid()));
+    file.stream() << "hello\n" << 42 << "\n";
+    CHECK(fs::exists(file.temp_path()));
+    CHECK_FALSE(fs::exists(target));  // nothing visible before commit
+    file.commit();
+    CHECK(file.committed());
+  }
+  CHECK(read_all(target) == "hello\n42\n");
+  CHECK(entries(dir) == 1);  // no temporary left
+
+  // Overwriting replaces the whole contents.
+  write_file_atomically(target, "second");
+  CHECK(read_all(target) == "second");
+  CHECK(entries(dir) == 1);
+}
+
+TEST_CASE("without commit, nothing is left and an old target is untouched", "[atomic]") {
+  const fs::path dir = fresh_dir("abandon");
+  const std::string target = (dir / "out.txt").string();
+  try {
+    AtomicFile file(target);
+    file.stream() << "half a result";
+    throw std::runtime_error("the computation failed");
+  } catch (const std::runtime_error&) {
+  }
+  CHECK(entries(dir) == 0);
+
+  write_file_atomically(target, "old");
+  try {
+    AtomicFile file(target);
+    file.stream() << "new but incomplete";
+    throw std::runtime_error("the computation failed");
+  } catch (const std::runtime_error&) {
+  }
+  CHECK(read_all(target) == "old");
+  CHECK(entries(dir) == 1);
+}
+
+TEST_CASE("unwritable targets are Io errors naming the path", "[atomic]") {
+  const fs::path dir = fresh_dir("errors");
+  // A directory that does not exist: the temporary cannot be created.
+  const std::string missing = (dir / "no_such_dir" / "out.txt").string();
+  try {
+    AtomicFile file(missing);
+    FAIL("no error for " << missing);
+  } catch (const gpis::Error& e) {
+    CHECK(e.category() == gpis::ErrorCategory::Io);
+    CHECK(std::string(e.what()).rfind(missing + ": cannot create", 0) == 0);
+  }
+  // The target is a directory: the rename fails, and the temporary is removed.
+  const fs::path as_dir = dir / "is_a_dir";
+  fs::create_directories(as_dir / "inside");
+  try {
+    write_file_atomically(as_dir.string(), "x");
+    FAIL("no error for a directory target");
+  } catch (const gpis::Error& e) {
+    CHECK(e.category() == gpis::ErrorCategory::Io);
+    CHECK(std::string(e.what()).rfind(as_dir.string() + ": cannot rename", 0) == 0);
+  }
+  CHECK(entries(dir) == 1);  // only the directory itself
+  CHECK(fs::is_directory(as_dir / "inside"));
+}
