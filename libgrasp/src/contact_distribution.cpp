@@ -214,6 +214,9 @@ PaperContactDistribution paper_contact_distribution(const Eigen::VectorXd& mean_
       cc = 0.5 * (cc + cc.transpose());
       MvnOptions o = mvn;
       o.seed = mvn.seed + static_cast<std::uint64_t>(k);
+      // Round-off makes the conditional covariance slightly indefinite on fine
+      // lines: the same controlled jitter as the exact pass (relative to Var f).
+      o.jitter = std::max(mvn.jitter, miss_options.jitter * max_var / std::max(cc.diagonal().maxCoeff(), 1e-300));
       const MvnResult r = mvn_orthant_positive(cm, cc, o);
       out.prefix_given_zero(k) = r.probability;
       out.prefix_error(k) = r.error;

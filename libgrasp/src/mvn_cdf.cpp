@@ -190,7 +190,10 @@ MvnResult mvn_probability(const Eigen::VectorXd& mean, const Eigen::MatrixXd& co
     }
 
   // ---- Priority ordering with the Cholesky factor built alongside (G&B 4.1.3).
+  if (!(options.jitter >= 0.0)) throw usage_error("mvn_probability: jitter must be >= 0");
   Eigen::MatrixXd S = cov;  // permuted covariance
+  result.jitter_added = options.jitter * cov.diagonal().maxCoeff();
+  S.diagonal().array() += result.jitter_added;
   Eigen::VectorXd a = lower - mean, b = upper - mean;
   std::vector<int> perm(static_cast<std::size_t>(n));
   std::iota(perm.begin(), perm.end(), 0);

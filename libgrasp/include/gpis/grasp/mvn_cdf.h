@@ -70,6 +70,10 @@ struct MvnOptions {
   double rel_tolerance = 0.0;         // or relative to the probability, whichever is larger
   bool reorder = true;                // Genz-Bretz priority ordering
   double singular_tolerance = 1e-10;  // relative conditional variance treated as zero
+  // Controlled jitter: jitter * max variance is added to the diagonal first
+  // (0 by default; the paper's contact formula uses 1e-10 because its
+  // conditional covariances lose definiteness to round-off). Reported.
+  double jitter = 0.0;
   std::uint64_t seed = 1;
 };
 
@@ -88,6 +92,7 @@ struct MvnResult {
   int rank = 0;              // number of non-deterministic variables
   bool rank_deficient = false;
   std::int64_t evaluations = 0;
+  double jitter_added = 0.0; // absolute value added to each variance
   std::vector<int> order;    // integration order chosen (indices into the input)
 };
 

@@ -1,0 +1,170 @@
+// Benchmark of the contact distribution along a T = 100 line (issue 5 targets):
+//  * exact discrete first-contact distribution (3b): time and TV error against
+//    a large Monte Carlo reference (default 10^7 samples; argv[1] overrides);
+//  * the paper's formula (3a) with one Genz-Bretz MVN CDF per t, timed in the
+//    same run at the same per-CDF error target;
+//  * 10^5 joint Monte Carlo samples of (f, grad f) at T = 100 (joint size 300).
+// Synthetic joint Gaussian: squared-exponential GP (s2 = 0.01, l = 0.3) around
+// the signed distance of a disc (centre (1, 0.1), radius 0.4), line from (0,0)
+// along +x over length 2. Prints JSON.
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "gpis/grasp/contact_distribution.h"
+#include "gpis/grasp/divergence.h"
+#include "gpis/grasp/monte_carlo.h"
+#include "gpis/grasp/normal_distribution.h"
+
+using namespace gpis::grasp;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+gpis::gp::JointPrediction se_disc_joint(Eigen::Index T, double s2, double ell) {
+  const Eigen::Vector2d c(1.0, 0.1);
+  const double r = 0.4, l2 = ell * ell;
+  Eigen::MatrixXd Q(2, T);
+  for (Eigen::Index k = 0; k < T; ++k) Q.col(k) = Eigen::Vector2d(2.0 * k / (T - 1.0), 0.0);
+  gpis::gp::JointPrediction J;
+  J.dim = 2;
+  J.T = T;
+  const Eigen::Index n = 3 * T;
+  J.mean.resize(n);
+  J.cov.resize(n, n);
+  for (Eigen::Index t = 0; t < T; ++t) {
+    const Eigen::Vector2d d = Q.col(t) - c;
+    J.mean(t) = d.norm() - r;
+    J.mean(T + 2 * t) = d(0) / d.norm();
+    J.mean(T + 2 * t + 1) = d(1) / d.norm();
+  }
+  for (Eigen::Index p = 0; p < T; ++p)
+    for (Eigen::Index q = 0; q < T; ++q) {
+      const Eigen::Vector2d d = Q.col(p) - Q.col(q);
+      const double k = s2 * std::exp(-d.squaredNorm() / (2 * l2));
+      J.cov(p, q) = k;
+      for (int j = 0; j < 2; ++j) {
+        J.cov(p, T + 2 * q + j) = J.cov(T + 2 * q + j, p) = k * d(j) / l2;
+        for (int i = 0; i < 2; ++i)
+          J.cov(T + 2 * p + i, T + 2 * q + j) = k * ((i == j) / l2 - d(i) * d(j) / (l2 * l2));
+      }
+    }
+  return J;
+}
+
+Eigen::VectorXd with_miss(const Eigen::VectorXd& p, double miss) {
+  Eigen::VectorXd out(p.size() + 1);
+  out.head(p.size()) = p;
+  out(p.size()) = miss;
+  return out;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Eigen::Index reference_samples = argc > 1 ? std::atol(argv[1]) : 10000000;
+  const Eigen::Index T = 100;
+  const auto J = se_disc_joint(T, 0.01, 0.3);
+  nlohmann::json out;
+  out["T"] = T;
+  out["reference_samples"] = reference_samples;
+
+  // Monte Carlo reference (f only, plus normals for a 10^6 subset).
+  auto t0 = Clock::now();
+  MonteCarloOptions ref_opt;
+  ref_opt.samples = reference_samples;
+  ref_opt.seed = 2024;
+  ref_opt.normals = false;
+  const MonteCarloContact ref = monte_carlo_first_contact(J, ref_opt);
+  out["reference_seconds"] = seconds_since(t0);
+  out["reference_p_miss"] = ref.p_miss;
+  const Eigen::VectorXd ref_hist = with_miss(ref.contact_fraction, ref.p_miss);
+
+  // 3b at increasing lattice sizes.
+  nlohmann::json exact = nlohmann::json::array();
+  for (std::int64_t points : {32, 64, 128, 256, 512, 1024, 4096}) {
+    ContactOptions o;
+    o.points_per_shift = points;
+    o.shifts = 8;
+    const int reps = points <= 512 ? 20 : 3;
+    ContactDistribution d;
+    t0 = Clock::now();
+    for (int r = 0; r < reps; ++r) d = first_contact_distribution(J, o);
+    const double sec = seconds_since(t0) / reps;
+    const Eigen::VectorXd h = with_miss(d.probability, d.p_miss);
+    exact.push_back({{"points_per_shift", points},
+                     {"shifts", o.shifts},
+                     {"ms", 1e3 * sec},
+                     {"tv_vs_reference", total_variation(h, ref_hist)},
+                     {"kl_ref_to_exact_finite", std::isfinite(kl_divergence(ref_hist, h))},
+                     {"paper_kl_vs_reference", paper_kl_divergence(h, ref_hist)},
+                     {"max_std_error", d.std_error.maxCoeff()},
+                     {"p_miss", d.p_miss}});
+  }
+  out["exact_3b"] = exact;
+
+  // 3a: one MVN orthant CDF per t (paper's formula) at per-CDF error 1e-3 and 1e-4.
+  nlohmann::json paper = nlohmann::json::array();
+  for (double tol : {1e-3}) {  // 1e-4 measured once: 200 s, TV unchanged (3a's bias dominates)
+    MvnOptions mo;
+    mo.abs_tolerance = tol;
+    mo.shifts = 8;
+    mo.initial_points = 64;
+    ContactOptions miss;
+    miss.points_per_shift = 256;
+    t0 = Clock::now();
+    const PaperContactDistribution pd = paper_contact_distribution(J, mo, miss);
+    const double sec = seconds_since(t0);
+    const Eigen::VectorXd h = with_miss(pd.probability_with_miss, pd.p_miss);
+    paper.push_back({{"mvn_abs_tolerance", tol},
+                     {"ms", 1e3 * sec},
+                     {"evaluations", pd.evaluations},
+                     {"all_converged", pd.all_converged},
+                     {"normaliser", pd.normaliser},
+                     {"tv_vs_reference", total_variation(h, ref_hist)},
+                     {"paper_kl_vs_reference", paper_kl_divergence(h, ref_hist)}});
+  }
+  out["paper_3a"] = paper;
+
+  // Joint Monte Carlo: 10^5 full joint samples (GEMM) and the first-contact MC with normals.
+  t0 = Clock::now();
+  double jitter = 0.0;
+  const Eigen::MatrixXd X = sample_joint(J, 100000, 7, &jitter);
+  out["joint_samples_1e5_seconds"] = seconds_since(t0);
+  out["joint_jitter"] = jitter;
+  out["joint_checksum"] = X.col(0).sum();
+  MonteCarloOptions mc;
+  mc.samples = 100000;
+  t0 = Clock::now();
+  const MonteCarloContact m = monte_carlo_first_contact(J, mc);
+  out["first_contact_mc_1e5_with_normals_seconds"] = seconds_since(t0);
+
+  // Normals: eq. 13 marginal over 3b, f_k = 0 conditioning vs unconditioned, against MC.
+  ContactOptions o;
+  o.points_per_shift = 1024;
+  const ContactDistribution d = first_contact_distribution(J, o);
+  DirectionBins bins;
+  bins.dim = 2;
+  bins.n_angle = 72;
+  MonteCarloOptions mcn;
+  mcn.samples = 1000000;
+  mcn.seed = 99;
+  const Eigen::VectorXd hn = histogram_directions(monte_carlo_first_contact(J, mcn).normals, bins);
+  for (auto cond : {GradientConditioning::OnZeroValue, GradientConditioning::Unconditioned}) {
+    t0 = Clock::now();
+    const auto nd = marginal_normal_distribution(J, d.probability, bins, cond);
+    const double sec = seconds_since(t0);
+    const Divergence dv = compare_distributions(hn, nd.probability);
+    out[cond == GradientConditioning::OnZeroValue ? "normal_conditioned_f0" : "normal_unconditioned"] = {
+        {"ms", 1e3 * sec},
+        {"tv_vs_mc_1e6", dv.total_variation},
+        {"kl_mc_to_analytic", dv.kl_pq},
+        {"paper_kl", dv.paper_kl}};
+  }
+  std::cout << out.dump(2) << std::endl;
+  return 0;
+}
