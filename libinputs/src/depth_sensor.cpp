@@ -13,7 +13,6 @@
 #include <vector>
 
 #include "gpis/error.h"
-#include "gpis/inputs/tsdf.h"
 #include "shapes.h"
 
 namespace gpis::inputs {
@@ -67,6 +66,16 @@ std::vector<Ray> make_rays(int dim, const Vec3& axis, const Vec3& up_hint, const
 
 }  // namespace
 
+Eigen::VectorXd default_depth_camera(const std::string& object) {
+  const ObjectInfo& info = find_object(object);
+  const Eigen::VectorXd c = 0.5 * (info.workspace_lower + info.workspace_upper);
+  const double extent = detail::workspace_extent(info);
+  Eigen::VectorXd p = c;
+  p(1) = info.workspace_lower(1) - (info.dim == 2 ? 0.375 : 0.1) * extent;
+  if (info.dim == 3) p(2) = c(2) + 0.35 * extent;
+  return p;
+}
+
 DepthView simulate_depth_view(const std::string& object, const DepthSensorOptions& options) {
   const detail::Shape& shape = detail::shape(object);
   const ObjectInfo& info = shape.info;
@@ -82,7 +91,7 @@ DepthView simulate_depth_view(const std::string& object, const DepthSensorOption
   if (options.free_space_samples < 0) throw usage_error("free_space_samples must be >= 0");
   if (!(options.normal_noise_std > 0.0)) throw usage_error("normal_noise_std must be > 0");
   if (!(options.free_space_relative_noise >= 0.0)) throw usage_error("free_space_relative_noise must be >= 0");
-  const Eigen::VectorXd position = options.position.size() ? options.position : default_view_position(object);
+  const Eigen::VectorXd position = options.position.size() ? options.position : default_depth_camera(object);
   const Eigen::VectorXd look_at = options.look_at.size() ? options.look_at : info.center;
   if (position.size() != dim || look_at.size() != dim || !position.allFinite() || !look_at.allFinite()) {
     throw usage_error("camera position and look-at point must have " + std::to_string(dim) + " finite coordinates");

@@ -33,7 +33,7 @@ Eigen::VectorXd default_view_position(const std::string& object) {
   if (info.dim == 2) {
     p(1) = info.workspace_lower(1) - extent;  // (13, -23) in the seed frame
   } else {
-    p(1) = info.workspace_lower(1) - 0.8 * extent;
+    p(1) = info.workspace_lower(1) - 0.8 * extent;  // (0.5, -0.8, 1.1) m
     p(2) = c(2) + 0.6 * extent;
   }
   return p;

@@ -136,6 +136,7 @@ TEST_CASE("TSDF occlusion matches ray-circle intersection", "[tsdf]") {
   // |o + t d - c| = 7) is absent or t_in >= L - tau.
   TsdfOptions o;
   o.occlude = true;
+  o.view_position = Eigen::Vector2d(13.0, -23.0);
   const auto r = render_tsdf_full("circle", o);
   const Eigen::Vector2d cam(13.0, -23.0), c(13.0, 13.0);
   Eigen::Index hidden = 0;

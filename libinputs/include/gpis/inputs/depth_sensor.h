@@ -39,7 +39,7 @@
 namespace gpis::inputs {
 
 struct DepthSensorOptions {
-  Eigen::VectorXd position;  // camera centre (dim); empty: default_view_position(object)
+  Eigen::VectorXd position;  // camera centre (dim); empty: default_depth_camera(object)
   Eigen::VectorXd look_at;   // a point on the optical axis; empty: the object's centre
   Eigen::VectorXd up;        // 3-D only; empty: +z (+y when the axis is along z)
   double fov_deg = 60.0;     // 2-D fan angle, 3-D horizontal field of view (0 < fov < 180)
@@ -72,5 +72,10 @@ struct DepthView {
 };
 
 DepthView simulate_depth_view(const std::string& object, const DepthSensorOptions& options = {});
+
+// The default camera centre: just outside the workspace, close enough that the
+// object fills much of a 60-degree view. 2-D (13, -8), below the object;
+// 3-D (0.5, -0.1, 0.85) m, in front (-y) and above (+z).
+Eigen::VectorXd default_depth_camera(const std::string& object);
 
 }  // namespace gpis::inputs

@@ -55,8 +55,9 @@ gp::TrainingData render_tsdf(const std::string& object, const TsdfOptions& optio
 // The noise-free TSDF grid (untruncated SDF when truncation is infinity).
 Grid ground_truth_tsdf(const std::string& object, const TsdfOptions& options = {});
 
-// A camera position outside the workspace looking at the object: 2-D below it
-// (the seed objects' views are from low y), 3-D in front (-y) and above (+z).
+// The default view of a TSDF rendering with `occlude`: a camera well outside
+// the workspace, 2-D at (13, -23), below the object (the seed objects' views
+// are from low y); 3-D at (0.5, -0.8, 1.1) m, in front (-y) and above (+z).
 Eigen::VectorXd default_view_position(const std::string& object);
 
 }  // namespace gpis::inputs
