@@ -1,0 +1,68 @@
+#pragma once
+// A grasp g = {c_1..c_m, n_1..n_m, z, tau} (Sec. VI.A of the paper, after Pokorny & Kragic [6]).
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "gpis/error.h"
+
+namespace gpis::grasp {
+
+struct Grasp {
+  int dim = 2;                             // 2 or 3
+  std::vector<Eigen::VectorXd> contacts;   // c_i, each of size dim
+  // n_i: INWARD unit contact normals, pointing INTO the object, i.e. the direction
+  // a frictionless finger pushes: n_i = -grad f(c_i) / |grad f(c_i)| for an implicit
+  // surface f that is negative inside. The friction cone C(n_i) is built around n_i.
+  std::vector<Eigen::VectorXd> normals;
+  Eigen::VectorXd center_of_mass;          // z, the torque origin, size dim
+  double friction = 0.5;                   // tau (the paper's friction coefficient), > 0
+
+  int num_contacts() const { return static_cast<int>(contacts.size()); }
+
+  // Throws gpis::Error: Usage for a bad dimension or friction, fewer than two
+  // contacts, or contacts/normals of a different count or size than dim; Input for
+  // non-finite values, zero or non-unit normals (| |n| - 1 | > 1e-6) and coincident
+  // contacts (|c_i - c_j| <= 1e-12 (1 + max |c|)).
+  void validate() const {
+    if (dim != 2 && dim != 3)
+      throw usage_error("grasp: dimension must be 2 or 3 (got " + std::to_string(dim) + ")");
+    if (!std::isfinite(friction) || friction <= 0.0)
+      throw usage_error("grasp: friction coefficient must be finite and > 0 (got " +
+                        std::to_string(friction) + ")");
+    if (contacts.size() < 2)
+      throw usage_error("grasp: at least 2 contacts are needed (got " +
+                        std::to_string(contacts.size()) + ")");
+    if (normals.size() != contacts.size())
+      throw usage_error("grasp: " + std::to_string(contacts.size()) + " contacts but " +
+                        std::to_string(normals.size()) + " normals");
+    if (center_of_mass.size() != dim)
+      throw usage_error("grasp: centre of mass has size " +
+                        std::to_string(center_of_mass.size()) + ", expected " + std::to_string(dim));
+    if (!center_of_mass.allFinite()) throw input_error("grasp: centre of mass is not finite");
+    double scale = 0.0;
+    for (std::size_t i = 0; i < contacts.size(); ++i) {
+      const std::string which = " " + std::to_string(i);
+      if (contacts[i].size() != dim || normals[i].size() != dim)
+        throw usage_error("grasp: contact/normal" + which + " has the wrong size (expected " +
+                          std::to_string(dim) + ")");
+      if (!contacts[i].allFinite()) throw input_error("grasp: contact" + which + " is not finite");
+      if (!normals[i].allFinite()) throw input_error("grasp: normal" + which + " is not finite");
+      const double length = normals[i].norm();
+      if (std::abs(length - 1.0) > 1e-6)
+        throw input_error("grasp: normal" + which + " is not a unit vector (|n| = " +
+                          std::to_string(length) + ")");
+      scale = std::max(scale, contacts[i].norm());
+    }
+    for (std::size_t i = 0; i < contacts.size(); ++i)
+      for (std::size_t j = i + 1; j < contacts.size(); ++j)
+        if ((contacts[i] - contacts[j]).norm() <= 1e-12 * (1.0 + scale))
+          throw input_error("grasp: contacts " + std::to_string(i) + " and " + std::to_string(j) +
+                            " coincide");
+  }
+};
+
+}  // namespace gpis::grasp

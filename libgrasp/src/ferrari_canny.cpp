@@ -1,0 +1,581 @@
+// Ferrari–Canny L1 quality and the exact circular-cone quality (eqs. 15–21).
+#include "gpis/grasp/ferrari_canny.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+#include <Eigen/SVD>
+
+extern "C" {
+#include <libqhull_r/qhull_ra.h>
+}
+
+namespace gpis::grasp {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+int wrench_dim(int dim) { return dim == 2 ? 3 : 6; }
+
+void check_torque_scale(double s) {
+  if (!std::isfinite(s) || s <= 0.0)
+    throw usage_error("ferrari-canny: torque scale must be finite and > 0 (got " +
+                      std::to_string(s) + ")");
+}
+
+// A unit vector orthogonal to the unit vector n (3-D), chosen deterministically.
+Eigen::Vector3d tangent_of(const Eigen::Vector3d& n) {
+  Eigen::Index axis = 0;
+  n.cwiseAbs().minCoeff(&axis);
+  const Eigen::Vector3d t = n.cross(Eigen::Vector3d::Unit(axis));
+  return t.normalized();
+}
+
+// The point of conv(columns) nearest the origin (Wolfe 1976), exact up to rounding.
+Eigen::VectorXd min_norm_point(const Eigen::MatrixXd& points) {
+  const Eigen::Index count = points.cols(), dim = points.rows();
+  if (count == 0) throw usage_error("min_norm_point: empty point set");
+  if (!points.allFinite()) throw usage_error("min_norm_point: non-finite point");
+  const Eigen::VectorXd norms2 = points.colwise().squaredNorm();
+  const double scale2 = norms2.maxCoeff();
+  if (scale2 == 0.0) return Eigen::VectorXd::Zero(dim);
+  Eigen::Index start = 0;
+  norms2.minCoeff(&start);
+  // Wolfe's algorithm: a corral S (affinely independent), convex weights on S, and x their
+  // combination; major cycles add the most violating point, minor cycles move to the affine
+  // minimum-norm point of S, dropping points whose weight reaches zero.
+  std::vector<Eigen::Index> corral{start};
+  std::vector<double> weights{1.0};
+  Eigen::VectorXd x = points.col(start);
+  const int max_iterations = 100 + 20 * static_cast<int>(count);
+  for (int iteration = 0; iteration < max_iterations; ++iteration) {
+    const double xx = x.squaredNorm();
+    if (xx <= 1e-30 * scale2) return Eigen::VectorXd::Zero(dim);
+    Eigen::Index entering = 0;
+    const double lowest = (points.transpose() * x).minCoeff(&entering);
+    // |x| and lowest / |x| bound d(0, conv) from above and below (duality): stop when
+    // they agree to 1e-13 of the point scale.
+    if (xx - lowest <= 1e-13 * std::sqrt(xx * scale2)) return x;
+    if (std::find(corral.begin(), corral.end(), entering) != corral.end() ||
+        static_cast<Eigen::Index>(corral.size()) > dim)
+      return x;  // rounding stall: x is optimal to working precision
+    corral.push_back(entering);
+    weights.push_back(0.0);
+    for (;;) {  // minor cycle
+      const Eigen::Index k = static_cast<Eigen::Index>(corral.size());
+      Eigen::MatrixXd corral_points(dim, k);
+      for (Eigen::Index c = 0; c < k; ++c) corral_points.col(c) = points.col(corral[c]);
+      // Affine minimum-norm point of the corral: x = p_0 + E beta with E = [p_k - p_0],
+      // beta the least-squares solution of E beta = -p_0 (QR of E: conditioning of E, not
+      // of E^T E, which matters for thin simplices), alpha = (1 - sum beta, beta).
+      Eigen::VectorXd alpha(k);
+      if (k == 1) {
+        alpha(0) = 1.0;
+      } else {
+        const Eigen::MatrixXd edges =
+            corral_points.rightCols(k - 1).colwise() - corral_points.col(0);
+        const Eigen::VectorXd beta =
+            edges.colPivHouseholderQr().solve(Eigen::VectorXd(-corral_points.col(0)));
+        if (!beta.allFinite()) return x;
+        alpha(0) = 1.0 - beta.sum();
+        alpha.tail(k - 1) = beta;
+      }
+      if (alpha.minCoeff() > 1e-12) {
+        for (Eigen::Index c = 0; c < k; ++c) weights[c] = alpha(c);
+        x = corral_points * alpha;
+        break;
+      }
+      // Move from the current weights towards alpha until the first weight hits zero.
+      double theta = 1.0;
+      for (Eigen::Index c = 0; c < k; ++c)
+        if (alpha(c) <= 1e-12) theta = std::min(theta, weights[c] / (weights[c] - alpha(c)));
+      std::vector<Eigen::Index> kept;
+      std::vector<double> kept_weights;
+      for (Eigen::Index c = 0; c < k; ++c) {
+        const double w = (1.0 - theta) * weights[c] + theta * alpha(c);
+        if (w > 1e-14) {
+          kept.push_back(corral[c]);
+          kept_weights.push_back(w);
+        }
+      }
+      if (kept.empty()) return x;
+      const double kept_total = std::accumulate(kept_weights.begin(), kept_weights.end(), 0.0);
+      corral = kept;
+      weights = kept_weights;
+      x.setZero();
+      for (std::size_t c = 0; c < corral.size(); ++c) {
+        weights[c] /= kept_total;
+        x += weights[c] * points.col(corral[c]);
+      }
+    }
+  }
+  return x;
+}
+
+// Where Qhull writes its messages: never stdout/stderr.
+FILE* qhull_sink() {
+  static FILE* sink = std::fopen("/dev/null", "w");
+  return sink;
+}
+
+double max_column_norm(const Eigen::MatrixXd& points) {
+  return points.cols() == 0 ? 0.0 : points.colwise().norm().maxCoeff();
+}
+
+// Minimum facet offset of the hull of a full-dimensional set (the signed distance of the
+// origin to each facet plane, positive on the inner side) and that facet's outward unit
+// normal. Qhull runs without pre-merging first ("Q0", about 5x faster on the coplanar
+// wrench polygons of 3-D grasps); if that reports a precision error it reruns with its
+// default merging. Returns false if both fail.
+bool qhull_min_facet_offset(const Eigen::MatrixXd& points, double* min_offset,
+                            Eigen::VectorXd* min_normal = nullptr) {
+  const int dim = static_cast<int>(points.rows());
+  const int count = static_cast<int>(points.cols());
+  FILE* sink = qhull_sink();
+  for (const char* options : {"qhull Qt Q0", "qhull Qt"}) {
+    std::vector<coordT> coordinates(points.data(), points.data() + points.size());
+    std::vector<char> command(options, options + std::char_traits<char>::length(options) + 1);
+    qhT qh_storage;
+    qhT* qh = &qh_storage;  // the FORALLfacets macro expects this name
+    qh_zero(qh, sink);
+    const int exit_code =
+        qh_new_qhull(qh, dim, count, coordinates.data(), False, command.data(), nullptr, sink);
+    bool ok = exit_code == 0;
+    if (ok) {
+      double lowest = std::numeric_limits<double>::infinity();
+      facetT* facet = nullptr;
+      FORALLfacets {
+        // Facet hyperplane: <normal, x> + offset = 0 with the normal pointing outwards, so
+        // the origin is at signed distance -offset on the inner side (eq. 16).
+        if (-facet->offset < lowest) {
+          lowest = -facet->offset;
+          if (min_normal != nullptr)
+            *min_normal = Eigen::Map<const Eigen::VectorXd>(facet->normal, dim);
+        }
+      }
+      ok = std::isfinite(lowest);
+      *min_offset = lowest;
+    }
+    qh_freeqhull(qh, !qh_ALL);
+    int current_long = 0, total_long = 0;
+    qh_memfreeshort(qh, &current_long, &total_long);
+    if (ok) return true;
+  }
+  return false;
+}
+
+// Facet enumeration in R^3: every plane through three affinely independent points with all
+// points on one side is a facet plane (its intersection with the hull contains a triangle),
+// and every facet of a 3-polytope contains three such vertices. Returns false if the set is
+// flat (no plane has a point strictly off it).
+bool enumerated_min_facet_offset(const Eigen::MatrixXd& points, double scale,
+                                 double* min_offset) {
+  const Eigen::Index count = points.cols();
+  const double side_tolerance = 1e-11 * scale;
+  const double area_tolerance = 1e-12 * scale * scale;
+  double lowest = std::numeric_limits<double>::infinity();
+  bool full_dimensional = false;
+  for (Eigen::Index i = 0; i < count; ++i) {
+    const Eigen::Vector3d pi = points.col(i);
+    for (Eigen::Index j = i + 1; j < count; ++j) {
+      const Eigen::Vector3d eij = points.col(j) - pi;
+      for (Eigen::Index k = j + 1; k < count; ++k) {
+        Eigen::Vector3d normal = eij.cross(Eigen::Vector3d(points.col(k) - pi));
+        const double length = normal.norm();
+        if (length <= area_tolerance) continue;
+        normal /= length;
+        const double offset = normal.dot(pi);
+        bool above = false, below = false;
+        for (Eigen::Index p = 0; p < count && !(above && below); ++p) {
+          const double side = normal.dot(points.col(p).head<3>()) - offset;
+          if (side > side_tolerance) above = true;
+          else if (side < -side_tolerance) below = true;
+        }
+        if (above && below) continue;  // not a supporting plane
+        if (!above && !below) continue;  // every point on this plane
+        full_dimensional = true;
+        // Inner side below: halfspace <normal, x> <= offset, the origin at distance offset.
+        lowest = std::min(lowest, below ? offset : -offset);
+      }
+    }
+  }
+  *min_offset = lowest;
+  return full_dimensional;
+}
+
+bool full_rank(const Eigen::MatrixXd& points, double scale) {
+  const Eigen::MatrixXd centred = points.colwise() - points.rowwise().mean();
+  if (centred.cols() < centred.rows() + 1) return false;
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(centred);
+  const Eigen::VectorXd sigma = svd.singularValues();
+  return sigma.size() == centred.rows() && sigma(sigma.size() - 1) > 1e-10 * scale;
+}
+
+// The quality of a set whose origin is not strictly inside a full hull: -d(0, W), or 0 when
+// the origin is (numerically) in W.
+QualityResult outside_quality(const Eigen::MatrixXd& wrenches, double scale,
+                              const std::string& status) {
+  const double distance = distance_to_hull(wrenches);
+  QualityResult result;
+  result.quality = distance <= 1e-12 * scale ? 0.0 : -distance;
+  result.force_closure = false;
+  result.status = status;
+  return result;
+}
+
+}  // namespace
+
+Eigen::MatrixXd primitive_wrenches(const Grasp& g, const FerrariCannyOptions& options) {
+  g.validate();
+  check_torque_scale(options.torque_scale);
+  const double s = options.torque_scale;
+  const double tau = g.friction;
+  const int m = g.num_contacts();
+  if (g.dim == 2) {
+    Eigen::MatrixXd w(3, 2 * m);
+    for (int i = 0; i < m; ++i) {
+      const Eigen::Vector2d n = g.normals[i], r = g.contacts[i] - g.center_of_mass;
+      const Eigen::Vector2d t(-n.y(), n.x());  // J n
+      for (int e = 0; e < 2; ++e) {
+        const Eigen::Vector2d f = n + (e == 0 ? tau : -tau) * t;
+        w.col(2 * i + e) << f, s * (r.x() * f.y() - r.y() * f.x());
+      }
+    }
+    return w;
+  }
+  const int l = options.cone_edges;
+  if (l < 3) throw usage_error("ferrari-canny: cone edges must be >= 3 (got " + std::to_string(l) + ")");
+  Eigen::MatrixXd w(6, m * l);
+  for (int i = 0; i < m; ++i) {
+    const Eigen::Vector3d n = g.normals[i], r = g.contacts[i] - g.center_of_mass;
+    const Eigen::Vector3d t1 = tangent_of(n), t2 = n.cross(t1);
+    for (int e = 0; e < l; ++e) {
+      const double angle = 2.0 * kPi * e / l;
+      const Eigen::Vector3d f = n + tau * (std::cos(angle) * t1 + std::sin(angle) * t2);
+      w.col(i * l + e) << f, s * r.cross(f);
+    }
+  }
+  return w;
+}
+
+double distance_to_hull(const Eigen::MatrixXd& points) { return min_norm_point(points).norm(); }
+
+QualityResult wrench_set_quality(const Eigen::MatrixXd& wrenches, HullMethod method) {
+  if (wrenches.cols() == 0 || wrenches.rows() == 0) throw usage_error("wrench set is empty");
+  if (!wrenches.allFinite()) throw usage_error("wrench set has a non-finite entry");
+  const Eigen::Index dim = wrenches.rows();
+  if (method == HullMethod::Enumerate && dim != 3)
+    throw usage_error("hull enumeration needs a 3-D wrench space (2-D grasps)");
+  const double scale = max_column_norm(wrenches);
+  if (scale == 0.0) return {0.0, false, "degenerate"};
+  const bool enumerate =
+      method == HullMethod::Enumerate ||
+      (method == HullMethod::Automatic && dim == 3 && wrenches.cols() <= 16);
+  double min_offset = 0.0;
+  if (enumerate) {
+    if (!enumerated_min_facet_offset(wrenches, scale, &min_offset))
+      return outside_quality(wrenches, scale, "degenerate");
+  } else {
+    if (!full_rank(wrenches, scale)) return outside_quality(wrenches, scale, "degenerate");
+    // The origin outside the hull needs no hull: q = -d(0, W) (cheap, Wolfe).
+    const double distance = distance_to_hull(wrenches);
+    if (distance > 1e-12 * scale) return {-distance, false, "not_force_closure"};
+    if (!qhull_min_facet_offset(wrenches, &min_offset))
+      return outside_quality(wrenches, scale, "qhull_failed");
+  }
+  const double tolerance = 1e-12 * scale;
+  if (min_offset > tolerance) return {min_offset, true, "force_closure"};
+  if (min_offset >= -tolerance) return {0.0, false, "not_force_closure"};  // on the boundary
+  return outside_quality(wrenches, scale, "not_force_closure");
+}
+
+QualityResult ferrari_canny(const Grasp& g, const FerrariCannyOptions& options) {
+  return wrench_set_quality(primitive_wrenches(g, options), options.hull_method);
+}
+
+// ---------------------------------------------------------------------------------------
+
+double support_function(const Grasp& g, const Eigen::VectorXd& u, double s) {
+  const int m = g.num_contacts();
+  const double tau = g.friction;
+  double best = -std::numeric_limits<double>::infinity();
+  if (g.dim == 2) {
+    for (int i = 0; i < m; ++i) {
+      const Eigen::Vector2d n = g.normals[i], r = g.contacts[i] - g.center_of_mass;
+      const Eigen::Vector2d w(u(0) - s * u(2) * r.y(), u(1) + s * u(2) * r.x());  // a + s b J r
+      best = std::max(best, n.dot(w) + tau * std::abs(n.x() * w.y() - n.y() * w.x()));
+    }
+    return best;
+  }
+  const Eigen::Vector3d a = u.head<3>(), b = u.tail<3>();
+  for (int i = 0; i < m; ++i) {
+    const Eigen::Vector3d n = g.normals[i], r = g.contacts[i] - g.center_of_mass;
+    const Eigen::Vector3d w = a + s * b.cross(r);  // eq. 20
+    best = std::max(best, n.dot(w) + tau * n.cross(w).norm());
+  }
+  return best;
+}
+
+namespace {
+
+// Restarted Nelder–Mead (standard coefficients 1, 2, 0.5, 0.5) of h on the unit sphere, in
+// tangent coordinates y of the current best point u0: u(y) = (u0 + T y) / |u0 + T y|.
+double refine_on_sphere(const Grasp& g, double s, Eigen::VectorXd* u) {
+  const Eigen::Index dim = u->size(), k = dim - 1;
+  double best = support_function(g, *u, s);
+  double step = 0.2;
+  for (int restart = 0; restart < 60 && step > 1e-12; ++restart) {
+    const Eigen::VectorXd u0 = *u;
+    // Orthonormal basis of the tangent space: the last dim-1 columns of a QR of u0.
+    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(u0);
+    const Eigen::MatrixXd tangent =
+        (qr.householderQ() * Eigen::MatrixXd::Identity(dim, dim)).rightCols(k);
+    auto value = [&](const Eigen::VectorXd& y) {
+      const Eigen::VectorXd v = (u0 + tangent * y).normalized();
+      return support_function(g, v, s);
+    };
+    std::vector<Eigen::VectorXd> simplex(static_cast<std::size_t>(k + 1), Eigen::VectorXd::Zero(k));
+    std::vector<double> values(simplex.size());
+    for (Eigen::Index c = 0; c < k; ++c) simplex[static_cast<std::size_t>(c + 1)](c) = step;
+    for (std::size_t c = 0; c < simplex.size(); ++c) values[c] = value(simplex[c]);
+    for (int iteration = 0; iteration < 400 * static_cast<int>(dim); ++iteration) {
+      std::vector<std::size_t> order(simplex.size());
+      for (std::size_t c = 0; c < order.size(); ++c) order[c] = c;
+      std::sort(order.begin(), order.end(),
+                [&](std::size_t p, std::size_t q) { return values[p] < values[q]; });
+      const std::size_t lo = order.front(), hi = order.back(), second = order[order.size() - 2];
+      double diameter = 0.0;
+      for (std::size_t c = 0; c < simplex.size(); ++c)
+        diameter = std::max(diameter, (simplex[c] - simplex[lo]).norm());
+      if (diameter < 1e-13) break;
+      Eigen::VectorXd centroid = Eigen::VectorXd::Zero(k);
+      for (std::size_t c = 0; c < simplex.size(); ++c)
+        if (c != hi) centroid += simplex[c];
+      centroid /= static_cast<double>(k);
+      const Eigen::VectorXd reflected = centroid + (centroid - simplex[hi]);
+      const double f_reflected = value(reflected);
+      if (f_reflected < values[lo]) {
+        const Eigen::VectorXd expanded = centroid + 2.0 * (centroid - simplex[hi]);
+        const double f_expanded = value(expanded);
+        if (f_expanded < f_reflected) {
+          simplex[hi] = expanded;
+          values[hi] = f_expanded;
+        } else {
+          simplex[hi] = reflected;
+          values[hi] = f_reflected;
+        }
+      } else if (f_reflected < values[second]) {
+        simplex[hi] = reflected;
+        values[hi] = f_reflected;
+      } else {
+        const bool outside = f_reflected < values[hi];
+        const Eigen::VectorXd contracted = outside ? centroid + 0.5 * (reflected - centroid)
+                                                   : centroid + 0.5 * (simplex[hi] - centroid);
+        const double f_contracted = value(contracted);
+        if (f_contracted < std::min(f_reflected, values[hi])) {
+          simplex[hi] = contracted;
+          values[hi] = f_contracted;
+        } else {
+          for (std::size_t c = 0; c < simplex.size(); ++c) {
+            if (c == lo) continue;
+            simplex[c] = simplex[lo] + 0.5 * (simplex[c] - simplex[lo]);
+            values[c] = value(simplex[c]);
+          }
+        }
+      }
+    }
+    std::size_t lo = 0;
+    for (std::size_t c = 1; c < values.size(); ++c)
+      if (values[c] < values[lo]) lo = c;
+    double spread = 0.0;
+    for (std::size_t c = 0; c < simplex.size(); ++c)
+      spread = std::max(spread, (simplex[c] - simplex[lo]).norm());
+    const double improvement = best - values[lo];
+    if (values[lo] < best) {
+      best = values[lo];
+      *u = (u0 + tangent * simplex[lo]).normalized();
+    }
+    // Restart around the best point with a simplex matched to the last one's size; stop
+    // once a restart neither moves nor improves.
+    step = std::max(spread, 1e-3 * step);
+    if (improvement <= 1e-15 * (1.0 + std::abs(best)) && spread < 1e-9) break;
+  }
+  return best;
+}
+
+
+// h_{S(g)} as a max of pieces <linear, u> + tau |cone u| (eqs. 19–20): in 3-D one piece per
+// contact with w = A u, A = [I, -s [r]x], linear = A^T n, cone = [n]x A; in 2-D two linear
+// pieces per contact (the two cone edges, |n x w| split by sign), cone empty.
+struct SupportPiece {
+  Eigen::VectorXd linear;
+  Eigen::MatrixXd cone;
+  double tau = 0.0;
+  double value(const Eigen::VectorXd& u) const {
+    return linear.dot(u) + (cone.rows() > 0 ? tau * (cone * u).norm() : 0.0);
+  }
+  Eigen::VectorXd gradient(const Eigen::VectorXd& u) const {
+    if (cone.rows() == 0) return linear;
+    const Eigen::VectorXd mu = cone * u;
+    const double length = mu.norm();
+    return length > 0.0 ? Eigen::VectorXd(linear + tau * cone.transpose() * mu / length) : linear;
+  }
+};
+
+std::vector<SupportPiece> support_pieces(const Grasp& g, double s) {
+  std::vector<SupportPiece> pieces;
+  for (int i = 0; i < g.num_contacts(); ++i) {
+    if (g.dim == 2) {
+      const Eigen::Vector2d n = g.normals[i], r = g.contacts[i] - g.center_of_mass;
+      Eigen::MatrixXd a(2, 3);
+      a << 1, 0, -s * r.y(), 0, 1, s * r.x();  // w = a + s b J r
+      const Eigen::Vector2d t(-n.y(), n.x());
+      for (double sign : {1.0, -1.0}) {
+        SupportPiece piece;
+        piece.linear = a.transpose() * (n + sign * g.friction * t);
+        pieces.push_back(piece);
+      }
+    } else {
+      const Eigen::Vector3d n = g.normals[i], r = g.contacts[i] - g.center_of_mass;
+      auto skew = [](const Eigen::Vector3d& v) {
+        Eigen::Matrix3d m;
+        m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+        return m;
+      };
+      Eigen::MatrixXd a(3, 6);
+      a << Eigen::Matrix3d::Identity(), -s * skew(r);  // w = a + s b x r
+      SupportPiece piece;
+      piece.linear = a.transpose() * n;
+      piece.cone = skew(n) * a;
+      piece.tau = g.friction;
+      pieces.push_back(piece);
+    }
+  }
+  return pieces;
+}
+
+double max_piece(const std::vector<SupportPiece>& pieces, const Eigen::VectorXd& u) {
+  double best = -std::numeric_limits<double>::infinity();
+  for (const auto& piece : pieces) best = std::max(best, piece.value(u));
+  return best;
+}
+
+// Epsilon-steepest descent for the finite minimax on the sphere (Demyanov's method): the
+// direction is minus the minimum-norm element of the convex hull of the tangential gradients
+// of the pieces within eps of the max (Wolfe's algorithm); eps shrinks when no descent is
+// found. Converges to a Clarke-stationary point of h on the sphere.
+double descend_on_sphere(const std::vector<SupportPiece>& pieces, double scale,
+                         Eigen::VectorXd* u) {
+  double value = max_piece(pieces, *u);
+  double eps = 1e-2 * scale;
+  double step = 0.1;
+  for (int iteration = 0; iteration < 5000 && eps > 1e-15 * scale; ++iteration) {
+    std::vector<Eigen::VectorXd> active;
+    for (const auto& piece : pieces) {
+      if (piece.value(*u) < value - eps) continue;
+      Eigen::VectorXd gradient = piece.gradient(*u);
+      gradient -= gradient.dot(*u) * *u;  // tangential part
+      active.push_back(gradient);
+    }
+    Eigen::MatrixXd gradients(u->size(), static_cast<Eigen::Index>(active.size()));
+    for (std::size_t c = 0; c < active.size(); ++c)
+      gradients.col(static_cast<Eigen::Index>(c)) = active[c];
+    const Eigen::VectorXd direction = -min_norm_point(gradients);
+    const double length2 = direction.squaredNorm();
+    if (length2 <= 1e-24 * scale * scale) {
+      eps *= 0.1;  // eps-stationary: look closer
+      continue;
+    }
+    bool moved = false;
+    for (int search = 0; search < 60; ++search, step *= 0.5) {
+      const Eigen::VectorXd trial = (*u + step * direction).normalized();
+      const double trial_value = max_piece(pieces, trial);
+      if (trial_value <= value - 1e-4 * step * length2) {
+        *u = trial;
+        value = trial_value;
+        moved = true;
+        break;
+      }
+    }
+    if (moved) {
+      step = std::min(1.0, 4.0 * step);
+    } else {
+      eps *= 0.1;
+      step = 0.1;
+    }
+  }
+  return value;
+}
+
+}  // namespace
+
+QualityResult exact_quality(const Grasp& g, const ExactQualityOptions& options) {
+  g.validate();
+  check_torque_scale(options.torque_scale);
+  const double s = options.torque_scale;
+  const int dim = wrench_dim(g.dim);
+  const int samples =
+      options.direction_samples > 0 ? options.direction_samples : (g.dim == 2 ? 4000 : 40000);
+  // Degeneracy and tolerances from the primitive wrenches of the 2-edge / 8-edge cone, which
+  // span the same affine subspace as the circular cones.
+  FerrariCannyOptions polytope;
+  polytope.torque_scale = s;
+  const Eigen::MatrixXd wrenches = primitive_wrenches(g, polytope);
+  const double scale = max_column_norm(wrenches);
+  const std::vector<SupportPiece> pieces = support_pieces(g, s);
+
+  std::mt19937_64 rng(options.seed);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  // Keep the best few sampled directions as starting points (plus the coordinate axes).
+  const int keep = std::max(1, options.refinements);
+  std::vector<std::pair<double, Eigen::VectorXd>> starts;
+  auto offer = [&](const Eigen::VectorXd& u) {
+    const double h = support_function(g, u, s);
+    if (static_cast<int>(starts.size()) < keep) {
+      starts.emplace_back(h, u);
+    } else {
+      auto worst = std::max_element(starts.begin(), starts.end(),
+                                    [](const auto& p, const auto& q) { return p.first < q.first; });
+      if (h < worst->first) *worst = {h, u};
+    }
+  };
+  for (int axis = 0; axis < dim; ++axis) {
+    offer(Eigen::VectorXd::Unit(dim, axis));
+    offer(-Eigen::VectorXd::Unit(dim, axis));
+  }
+  Eigen::VectorXd u(dim);
+  for (int sample = 0; sample < samples; ++sample) {
+    for (int c = 0; c < dim; ++c) u(c) = normal(rng);
+    const double length = u.norm();
+    if (length == 0.0) continue;
+    offer(u / length);
+  }
+  double best = std::numeric_limits<double>::infinity();
+  for (auto& start : starts) {
+    Eigen::VectorXd direction = start.second;
+    descend_on_sphere(pieces, scale, &direction);
+    refine_on_sphere(g, s, &direction);
+    // The value reported is eq. 20 itself at the final direction (an upper bound on q).
+    best = std::min(best, support_function(g, direction.normalized(), s));
+  }
+  QualityResult result;
+  result.quality = std::abs(best) <= 1e-12 * scale ? 0.0 : best;
+  result.force_closure = result.quality > 0.0;
+  result.status = result.force_closure ? "force_closure" : "not_force_closure";
+  if (!full_rank(wrenches, scale)) {
+    result.force_closure = false;
+    result.quality = std::min(result.quality, 0.0);
+    result.status = "degenerate";
+  }
+  return result;
+}
+
+}  // namespace gpis::grasp

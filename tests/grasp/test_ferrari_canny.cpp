@@ -1,0 +1,299 @@
+// Ferrari–Canny quality Q_l^- and the exact circular-cone quality q (eqs. 15–21).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "gpis/grasp/ferrari_canny.h"
+
+using gpis::grasp::exact_quality;
+using gpis::grasp::ExactQualityOptions;
+using gpis::grasp::ferrari_canny;
+using gpis::grasp::FerrariCannyOptions;
+using gpis::grasp::Grasp;
+using gpis::grasp::HullMethod;
+
+namespace {
+
+Eigen::VectorXd vec(std::initializer_list<double> values) {
+  Eigen::VectorXd v(static_cast<Eigen::Index>(values.size()));
+  Eigen::Index i = 0;
+  for (double x : values) v(i++) = x;
+  return v;
+}
+
+// Two antipodal contacts on the faces x = ±a of a box, centre of mass at the origin.
+Grasp antipodal_box(double half_width, double friction) {
+  Grasp g;
+  g.dim = 2;
+  g.contacts = {vec({-half_width, 0.0}), vec({half_width, 0.0})};
+  g.normals = {vec({1.0, 0.0}), vec({-1.0, 0.0})};  // inward: into the box
+  g.center_of_mass = vec({0.0, 0.0});
+  g.friction = friction;
+  return g;
+}
+
+Eigen::VectorXd random_unit(std::mt19937_64& rng, int dim) {
+  std::normal_distribution<double> normal(0.0, 1.0);
+  Eigen::VectorXd v(dim);
+  do {
+    for (int c = 0; c < dim; ++c) v(c) = normal(rng);
+  } while (v.norm() < 1e-3);
+  return v.normalized();
+}
+
+// Contacts on the unit sphere/circle around z with inward normals perturbed by up to
+// `spread` (radians-ish), friction in [0.2, 1]: a mix of force-closure and other grasps.
+Grasp random_grasp(std::mt19937_64& rng, int dim, int contacts, double spread) {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  Grasp g;
+  g.dim = dim;
+  g.center_of_mass = Eigen::VectorXd::Zero(dim);
+  for (int i = 0; i < dim; ++i) g.center_of_mass(i) = 0.2 * (unit(rng) - 0.5);
+  for (int i = 0; i < contacts; ++i) {
+    const Eigen::VectorXd c = random_unit(rng, dim);
+    g.contacts.push_back(c);
+    g.normals.push_back((-c + spread * random_unit(rng, dim)).normalized());
+  }
+  g.friction = 0.2 + 0.8 * unit(rng);
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE("2-D antipodal box grasp has the hand-computed quality", "[grasp][ferrari_canny]") {
+  // Contacts c = (∓a, 0), inward normals ±x, z = 0, friction mu. The four primitive wrenches
+  // (fx, fy, r_x fy − r_y fx) are A = (1, mu, −a mu), B = (1, −mu, a mu) (left contact) and
+  // C = (−1, mu, a mu), D = (−1, −mu, −a mu) (right contact). Their centroid is the origin, and
+  // the symmetries (x,y,t) -> (x,−y,−t) and (−x,y,−t) permute them transitively, so all four
+  // faces of the tetrahedron are at the same distance. Face ABC: (B−A) × (C−A) =
+  // (0,−2mu,2a mu) × (−2,0,2a mu) = −4mu (a mu, a, 1), plane <(a mu, a, 1), x> = a mu through A
+  // (D gives −3a mu, on the origin's side). So Q = a mu / sqrt(a² mu² + a² + 1); for the
+  // unit-width box (a = 1/2) Q = mu / sqrt(mu² + 5).
+  for (double a : {0.5, 0.25, 2.0}) {
+    for (double mu : {1e-6, 0.1, 0.5, 1.0, 3.0}) {
+      const double expected = a * mu / std::sqrt(a * a * mu * mu + a * a + 1.0);
+      const Grasp g = antipodal_box(a, mu);
+      for (HullMethod method : {HullMethod::Enumerate, HullMethod::Qhull}) {
+        FerrariCannyOptions options;
+        options.hull_method = method;
+        const auto q = ferrari_canny(g, options);
+        CHECK(q.quality == Approx(expected).epsilon(1e-12));
+        CHECK(q.force_closure);
+        CHECK(q.status == "force_closure");
+      }
+      // The exact quality (support-function minimisation) agrees: in 2-D the cone is exact.
+      const auto exact = exact_quality(g);
+      CHECK(exact.quality == Approx(expected).epsilon(1e-8));
+    }
+  }
+  SECTION("torque scaling s replaces a by s a in the torque coordinate") {
+    const double a = 0.5, mu = 0.4, s = 3.0;
+    FerrariCannyOptions options;
+    options.torque_scale = s;
+    const double expected = s * a * mu / std::sqrt(s * s * a * a * mu * mu + s * s * a * a + 1.0);
+    CHECK(ferrari_canny(antipodal_box(a, mu), options).quality == Approx(expected).epsilon(1e-12));
+  }
+}
+
+TEST_CASE("Grasps known not to be in force closure give quality <= 0", "[grasp][ferrari_canny]") {
+  SECTION("two contacts pushing the same way (all normals parallel): degenerate, Q = -1") {
+    // Every primitive force has f_x = <f, n> = 1, so the wrenches lie in the plane f_x = 1
+    // (a flat hull) at distance >= 1; the mean of the left contact's two edges, (1, 0, 0),
+    // is at distance exactly 1. So Q = -1.
+    Grasp g = antipodal_box(0.5, 0.5);
+    g.normals[1] = vec({1.0, 0.0});
+    const auto q = ferrari_canny(g);
+    CHECK(q.quality == Approx(-1.0).epsilon(1e-12));
+    CHECK_FALSE(q.force_closure);
+    CHECK(q.status == "degenerate");
+    FerrariCannyOptions qhull;
+    qhull.hull_method = HullMethod::Qhull;
+    CHECK(ferrari_canny(g, qhull).quality == Approx(-1.0).epsilon(1e-12));
+    CHECK(exact_quality(g).quality == Approx(-1.0).epsilon(1e-8));
+  }
+  SECTION("3-D: all normals parallel with contacts symmetric about z: degenerate, Q = -1") {
+    // <f, n> = 1 for every primitive force; averaging all edges of both contacts gives
+    // (n, ((r_1 + r_2)/2) × n) = (n, 0), at distance 1.
+    Grasp g;
+    g.dim = 3;
+    g.contacts = {vec({0.0, -0.5, 0.0}), vec({0.0, 0.5, 0.0}), vec({0.0, 0.0, 0.3}),
+                  vec({0.0, 0.0, -0.3})};
+    g.normals.assign(4, vec({1.0, 0.0, 0.0}));
+    g.center_of_mass = vec({0.0, 0.0, 0.0});
+    g.friction = 0.7;
+    const auto q = ferrari_canny(g);
+    CHECK(q.quality == Approx(-1.0).epsilon(1e-10));
+    CHECK_FALSE(q.force_closure);
+    CHECK(q.status == "degenerate");
+  }
+  SECTION("contacts whose cones all point upwards: the origin is outside the hull") {
+    // Normals (±cos 60°, sin 60°) with friction 0.5 < tan 60°: every force has f_y > 0.
+    Grasp g = antipodal_box(0.5, 0.5);
+    g.normals = {vec({0.5, std::sqrt(0.75)}), vec({-0.5, std::sqrt(0.75)})};
+    const auto q = ferrari_canny(g);
+    CHECK(q.quality < 0.0);
+    CHECK_FALSE(q.force_closure);
+    CHECK(q.status == "not_force_closure");
+    // -d(0, W) equals min_u h(u) (eq. 16 outside the hull), computed independently.
+    CHECK(exact_quality(g).quality == Approx(q.quality).epsilon(1e-8));
+  }
+}
+
+TEST_CASE("Enumerated 3-D hull equals Qhull on random 2-D grasps", "[grasp][ferrari_canny]") {
+  std::mt19937_64 rng(20240601);
+  FerrariCannyOptions enumerate, qhull;
+  enumerate.hull_method = HullMethod::Enumerate;
+  qhull.hull_method = HullMethod::Qhull;
+  int closure = 0, total = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const Grasp g = random_grasp(rng, 2, 2 + trial % 4, 1.2);
+    const auto a = ferrari_canny(g, enumerate);
+    const auto b = ferrari_canny(g, qhull);
+    INFO("trial " << trial);
+    REQUIRE(std::isfinite(a.quality));
+    CHECK(a.quality == Approx(b.quality).epsilon(1e-9).margin(1e-12));
+    CHECK(a.force_closure == b.force_closure);
+    closure += a.force_closure ? 1 : 0;
+    ++total;
+  }
+  // The sample must exercise both branches.
+  CHECK(closure > total / 10);
+  CHECK(closure < total - total / 10);
+}
+
+TEST_CASE("2-D Q_l^- equals the exact support-function quality", "[grasp][ferrari_canny]") {
+  std::mt19937_64 rng(7);
+  int closure = 0;
+  for (int trial = 0; trial < 150; ++trial) {
+    const Grasp g = random_grasp(rng, 2, 2 + trial % 3, 0.8);
+    const auto polytope = ferrari_canny(g);
+    ExactQualityOptions options;
+    options.seed = static_cast<unsigned long long>(trial) + 1;
+    const auto exact = exact_quality(g, options);
+    INFO("trial " << trial << " status " << polytope.status);
+    CHECK(exact.quality == Approx(polytope.quality).epsilon(1e-7).margin(1e-9));
+    CHECK(exact.force_closure == polytope.force_closure);
+    closure += polytope.force_closure ? 1 : 0;
+  }
+  CHECK(closure > 30);
+}
+
+namespace {
+
+// Theorem 1 on random 3-D force-closure grasps with three contacts. The l-edge cones (edges
+// at 2πj/l from the same tangent) are nested for l = 4, 8, 16, ..., so Q_l^- is
+// non-decreasing in l; the inscribed cone lies inside the circular one, so Q_l^- <= q; the
+// circumscribed cone (the same edges with friction tau / cos(π/l)) contains it, so
+// q <= Q_l^-(tau / cos(π/l)). The sandwich closes as l grows, which also checks that the
+// exact minimiser finds the global minimum of eq. 21 (any direction only gives an upper bound).
+void check_theorem_1(const std::vector<int>& edges, int grasps) {
+  std::mt19937_64 rng(99);
+  int tested = 0;
+  for (int trial = 0; tested < grasps && trial < 200; ++trial) {
+    const Grasp g = random_grasp(rng, 3, 3, 0.4);
+    if (!ferrari_canny(g).force_closure) continue;
+    ++tested;
+    const double exact = exact_quality(g).quality;
+    double previous = -1e300, previous_width = 1e300;
+    for (int l : edges) {
+      FerrariCannyOptions options;
+      options.cone_edges = l;
+      const double inner = ferrari_canny(g, options).quality;
+      Grasp wider = g;
+      wider.friction = g.friction / std::cos(3.14159265358979323846 / l);
+      const double outer = ferrari_canny(wider, options).quality;
+      INFO("trial " << trial << " l " << l << " inner " << inner << " exact " << exact
+                    << " outer " << outer);
+      CHECK(inner >= previous - 1e-12);
+      CHECK(inner <= exact + 1e-10);
+      CHECK(exact <= outer + 1e-10);
+      CHECK(outer - inner <= previous_width + 1e-10);
+      previous = inner;
+      previous_width = outer - inner;
+    }
+    // The sandwich at the finest l pins q to within a few per cent (measured widths are
+    // <= 1e-2 q at l = 32): a looser check that Q_l^- -> q.
+    CHECK(previous_width <= 0.05 * exact);
+  }
+  CHECK(tested == grasps);
+}
+
+}  // namespace
+
+TEST_CASE("3-D Q_l^- rises towards the exact Q and never exceeds it (Theorem 1)",
+          "[grasp][ferrari_canny]") {
+  check_theorem_1({4, 8, 16, 32}, 5);
+}
+
+TEST_CASE("3-D Theorem 1 up to l = 64", "[grasp][ferrari_canny][slow]") {
+  check_theorem_1({4, 8, 16, 32, 64}, 5);
+}
+
+TEST_CASE("Distance to a hull: Wolfe's algorithm on hand cases", "[grasp][ferrari_canny]") {
+  Eigen::MatrixXd p(2, 2);
+  p << 1, 0, 0, 1;  // segment from (1,0) to (0,1): closest point (1/2, 1/2)
+  CHECK(gpis::grasp::distance_to_hull(p) == Approx(std::sqrt(0.5)).epsilon(1e-14));
+  Eigen::MatrixXd square(2, 4);
+  square << -1, 1, 1, -1, -1, -1, 1, 1;  // contains the origin
+  CHECK(gpis::grasp::distance_to_hull(square) == 0.0);
+  Eigen::MatrixXd shifted = square;
+  shifted.row(0).array() += 3.0;  // [2,4] x [-1,1]: closest point (2, 0)
+  CHECK(gpis::grasp::distance_to_hull(shifted) == Approx(2.0).epsilon(1e-14));
+  Eigen::MatrixXd triangle(3, 3);  // triangle in the plane z = 1 containing (0,0,1)
+  triangle << 1, -1, 0, 0, -1, 1, 1, 1, 1;
+  CHECK(gpis::grasp::distance_to_hull(triangle) == Approx(1.0).epsilon(1e-14));
+}
+
+TEST_CASE("Invalid grasps are rejected with a clear error", "[grasp][ferrari_canny]") {
+  using gpis::Error;
+  using gpis::ErrorCategory;
+  auto category_of = [](const Grasp& g, const FerrariCannyOptions& options = {}) {
+    try {
+      ferrari_canny(g, options);
+    } catch (const Error& e) {
+      return static_cast<int>(e.category());
+    }
+    return -1;
+  };
+  const int usage = static_cast<int>(ErrorCategory::Usage);
+  const int input = static_cast<int>(ErrorCategory::Input);
+  Grasp one = antipodal_box(0.5, 0.5);
+  one.contacts.pop_back();
+  one.normals.pop_back();
+  CHECK(category_of(one) == usage);
+  Grasp coincident = antipodal_box(0.5, 0.5);
+  coincident.contacts[1] = coincident.contacts[0];
+  CHECK(category_of(coincident) == input);
+  Grasp frictionless = antipodal_box(0.5, 0.0);
+  CHECK(category_of(frictionless) == usage);
+  Grasp negative = antipodal_box(0.5, -0.1);
+  CHECK(category_of(negative) == usage);
+  Grasp zero_normal = antipodal_box(0.5, 0.5);
+  zero_normal.normals[0].setZero();
+  CHECK(category_of(zero_normal) == input);
+  Grasp long_normal = antipodal_box(0.5, 0.5);
+  long_normal.normals[0] *= 1.01;
+  CHECK(category_of(long_normal) == input);
+  Grasp nan_contact = antipodal_box(0.5, 0.5);
+  nan_contact.contacts[0](1) = std::nan("");
+  CHECK(category_of(nan_contact) == input);
+  Grasp nan_friction = antipodal_box(0.5, std::nan(""));
+  CHECK(category_of(nan_friction) == usage);
+  Grasp wrong_size = antipodal_box(0.5, 0.5);
+  wrong_size.center_of_mass = vec({0.0, 0.0, 0.0});
+  CHECK(category_of(wrong_size) == usage);
+  Grasp good = antipodal_box(0.5, 0.5);
+  FerrariCannyOptions bad_scale;
+  bad_scale.torque_scale = 0.0;
+  CHECK(category_of(good, bad_scale) == usage);
+  Grasp three_d;
+  three_d.dim = 3;
+  three_d.contacts = {vec({1, 0, 0}), vec({-1, 0, 0})};
+  three_d.normals = {vec({-1, 0, 0}), vec({1, 0, 0})};
+  three_d.center_of_mass = vec({0, 0, 0});
+  FerrariCannyOptions two_edges;
+  two_edges.cone_edges = 2;
+  CHECK(category_of(three_d, two_edges) == usage);
+  CHECK_THROWS_AS(gpis::grasp::wrench_set_quality(Eigen::MatrixXd(6, 0)), Error);
+}
