@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Configure and build gpis (Release by default) into ./build (or $GPIS_BUILD_DIR).
+# Usage: scripts/build.sh [extra cmake -D options]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build_dir=${GPIS_BUILD_DIR:-build}
+build_type=${GPIS_BUILD_TYPE:-Release}
+cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE="$build_type" "$@" > "$build_dir.configure.log" 2>&1 \
+  || { cat "$build_dir.configure.log"; exit 1; }
+cmake --build "$build_dir" -j"$(nproc)"

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Install what is missing, build (warnings are errors), run the default tests,
+# and prove the installed package works from a separate CMake project.
+# `GPIS_TEST_LABEL=slow scripts/test.sh` runs the long suites instead.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+export GPIS_BUILD_DIR=${GPIS_BUILD_DIR:-build}
+echo "== build ($GPIS_BUILD_DIR, Release, -Werror)"
+bash scripts/build.sh -DGPIS_WERROR=ON > "$GPIS_BUILD_DIR.build.log" 2>&1 || { tail -80 "$GPIS_BUILD_DIR.build.log"; exit 1; }
+
+echo "== tests"
+if [[ "${GPIS_TEST_LABEL:-}" == "slow" ]]; then
+  (cd "$GPIS_BUILD_DIR" && ctest -L slow --output-on-failure -j1)
+else
+  (cd "$GPIS_BUILD_DIR" && ctest -LE slow --output-on-failure -j2 --timeout 900)
+fi
+
+echo "== install and consume"
+prefix=$(mktemp -d)
+trap 'rm -rf "$prefix"' EXIT
+cmake --install "$GPIS_BUILD_DIR" --prefix "$prefix/usr" > /dev/null
+cmake -S tests/consumer -B "$prefix/consumer" -DCMAKE_PREFIX_PATH="$prefix/usr" > "$prefix/consumer.log" 2>&1 \
+  || { cat "$prefix/consumer.log"; exit 1; }
+cmake --build "$prefix/consumer" > /dev/null
+"$prefix/consumer/consumer"
+echo "consumer: find_package(gpis) project built and ran OK"
