@@ -23,8 +23,21 @@ using json = nlohmann::json;
 
 namespace {
 
+// This process's scratch directory, removed when the test program exits.
+const fs::path& scratch_root() {
+  struct Scratch {
+    fs::path dir;
+    ~Scratch() {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
+  };
+  static const Scratch scratch{fs::temp_directory_path() / ("gpis_test_cli_" + std::to_string(::getpid()))};
+  return scratch.dir;
+}
+
 fs::path fresh_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("gpis_test_cli_" + std::to_string(::getpid())) / name;
+  const fs::path d = scratch_root() / name;
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

@@ -22,10 +22,23 @@ using gpis::gp::read_training_csv;
 
 namespace {
 
+// This process's scratch directory, removed when the test program exits.
+const fs::path& scratch_root() {
+  struct Scratch {
+    fs::path dir;
+    ~Scratch() {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
+  };
+  static const Scratch scratch{fs::temp_directory_path() / ("gpis_test_csv_" + std::to_string(::getpid()))};
+  return scratch.dir;
+}
+
 // A fresh directory for this test process's fixtures.
 fs::path fixture_dir() {
   static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("gpis_test_csv_" + std::to_string(::getpid()));
+    fs::path d = scratch_root();
     fs::create_directories(d);
     return d;
   }();

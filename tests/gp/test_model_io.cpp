@@ -24,9 +24,22 @@ using json = nlohmann::json;
 
 namespace {
 
+// This process's scratch directory, removed when the test program exits.
+const fs::path& scratch_root() {
+  struct Scratch {
+    fs::path dir;
+    ~Scratch() {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
+  };
+  static const Scratch scratch{fs::temp_directory_path() / ("gpis_test_model_io_" + std::to_string(::getpid()))};
+  return scratch.dir;
+}
+
 fs::path test_dir() {
   static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("gpis_test_model_io_" + std::to_string(::getpid()));
+    fs::path d = scratch_root();
     fs::create_directories(d);
     return d;
   }();
