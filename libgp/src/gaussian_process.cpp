@@ -252,7 +252,7 @@ const solvers::Summary& GaussianProcess::fit() {
     throw numerical_error(s.message);
   residual_ = data_.observation_vector();
   residual_.head(data_.num_values()).array() -= mean_value_;
-  alpha_ = solver_->solve(residual_);
+  alpha_ = solver_->predictive_weights(residual_);
   if (!alpha_.allFinite()) throw numerical_error("solve produced non-finite weights (" + s.message + ")");
   fitted_ = true;
   return solver_->summary();
@@ -267,14 +267,20 @@ void GaussianProcess::require_fitted(const char* what) const {
 
 double GaussianProcess::log_marginal_likelihood() const {
   require_fitted("log_marginal_likelihood");
-  const double N = static_cast<double>(residual_.size());
-  return -0.5 * residual_.dot(alpha_) - 0.5 * solver_->log_determinant() - 0.5 * N * kLog2Pi;
+  Source source(*this);
+  return solver_->log_marginal_likelihood(source, residual_, false).value;
 }
 
 VectorXd GaussianProcess::lml_gradient() const {
   require_fitted("lml_gradient");
   Source source(*this);
-  return solver_->lml_gradient(source, alpha_);
+  return solver_->log_marginal_likelihood(source, residual_, true).gradient;
+}
+
+solvers::Solver::LmlEstimate GaussianProcess::lml_estimate(bool with_gradient) const {
+  require_fitted("lml_estimate");
+  Source source(*this);
+  return solver_->log_marginal_likelihood(source, residual_, with_gradient);
 }
 
 // Point-major cross covariance: column t*(dim+1) + b is D_b f(q_t), b = 0 the value.
@@ -387,13 +393,17 @@ Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
     const Index len = std::min(kQueryChunk, q - c0);
     const MatrixXd C = cross_point_major(*kernel_, data_, Q.middleCols(c0, len), with_gradient);
     const VectorXd mu = C.transpose() * alpha_;
-    const MatrixXd red = solver_->inverse_quadratic_blocks(C, w);
+    MatrixXd prior(w, len * w);
+    for (Index t = 0; t < len; ++t) {
+      const double* qt = Q.col(c0 + t).data();
+      kernel_->block(qt, qt, B);
+      prior.middleCols(t * w, w) = B.topLeftCorner(w, w);
+    }
+    const MatrixXd post = solver_->predictive_covariance_blocks(C, prior, w);
     for (Index t = 0; t < len; ++t) {
       const Index g = c0 + t;
-      const double* qt = Q.col(g).data();
-      kernel_->block(qt, qt, B);
       out.mean[g] = mu[t * w] + mean_value_;
-      double v = B(0, 0) - red(0, t * w);
+      double v = post(0, t * w);
       if (!(v >= 0)) {
         ++out.clamped_variances;
         v = 0;
@@ -401,7 +411,7 @@ Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
       out.variance[g] = v;
       if (with_gradient) {
         out.gradient.col(g) = mu.segment(t * w + 1, dim);
-        MatrixXd cov = B.bottomRightCorner(dim, dim) - red.block(1, t * w + 1, dim, dim);
+        const MatrixXd cov = post.block(1, t * w + 1, dim, dim);
         out.gradient_cov.middleCols(g * dim, dim) = 0.5 * (cov + cov.transpose());
       }
     }
@@ -418,7 +428,7 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, bool with_gradie
   const MatrixXd C = cross_covariance(Q, with_gradient);
   out.mean = C.transpose() * alpha_;
   out.mean.head(out.T).array() += mean_value_;
-  out.cov = prior_covariance(Q, with_gradient) - solver_->inverse_quadratic(C);
+  out.cov = solver_->predictive_covariance(C, prior_covariance(Q, with_gradient));
   out.cov = 0.5 * (out.cov + out.cov.transpose());
   return out;
 }

@@ -40,6 +40,19 @@ Eigen::MatrixXd Solver::inverse_quadratic_blocks(const Eigen::MatrixXd& B, int b
   return out;
 }
 
+Solver::LmlEstimate Solver::log_marginal_likelihood(const CovarianceSource& A, const Eigen::VectorXd& r,
+                                                    bool with_gradient) const {
+  constexpr double kLog2Pi = 1.8378770664093454836;
+  const Eigen::VectorXd alpha = solve(r);
+  LmlEstimate e;
+  e.value = -0.5 * r.dot(alpha) - 0.5 * log_determinant() - 0.5 * static_cast<double>(r.size()) * kLog2Pi;
+  if (with_gradient) {
+    e.gradient = lml_gradient(A, alpha);
+    e.gradient_standard_error = Eigen::VectorXd::Zero(e.gradient.size());
+  }
+  return e;
+}
+
 std::size_t peak_memory_bytes() {
   std::ifstream status("/proc/self/status");
   std::string line;

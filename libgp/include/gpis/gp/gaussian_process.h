@@ -84,6 +84,8 @@ class GaussianProcess {
   // Log marginal likelihood log p(y | X, theta) and its gradient in log space.
   double log_marginal_likelihood() const;
   Eigen::VectorXd lml_gradient() const;
+  // Both at once, with the back end's standard errors (non-zero for stochastic estimates).
+  solvers::Solver::LmlEstimate lml_estimate(bool with_gradient) const;
 
   // Posterior at the columns of Q (eqs. 3-4); with_gradient adds mean gradient
   // and gradient covariance.

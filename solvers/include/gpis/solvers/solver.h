@@ -80,14 +80,13 @@ class Solver {
   const Summary& summary() const { return summary_; }
   Eigen::Index size() const { return size_; }
 
-  // A^{-1} B for one or many right-hand sides.
+  // A^{-1} B for one or many right-hand sides (approximate back ends: their A).
   virtual Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const = 0;
-  // B^T A^{-1} B, symmetric (predictive covariance reductions).
+  // B^T A^{-1} B, symmetric.
   virtual Eigen::MatrixXd inverse_quadratic(const Eigen::MatrixXd& B) const = 0;
   // Diagonal blocks of B^T A^{-1} B: for consecutive groups of `block` columns,
   // the block x block Gram of each group, stacked side by side (block x cols).
-  // block = 1 gives the variance reductions. The default solves; back ends may
-  // do better (dense: one triangular solve).
+  // The default solves; back ends may do better (dense: one triangular solve).
   virtual Eigen::MatrixXd inverse_quadratic_blocks(const Eigen::MatrixXd& B, int block) const;
   // log det A.
   virtual double log_determinant() const = 0;
@@ -95,6 +94,34 @@ class Solver {
   //   d/dtheta_p [-1/2 r^T A^{-1} r - 1/2 log det A] = 1/2 tr((alpha alpha^T - A^{-1}) dA/dtheta_p)
   // for alpha = A^{-1} r (eq. 6).
   virtual Eigen::VectorXd lml_gradient(const CovarianceSource& A, const Eigen::VectorXd& alpha) const = 0;
+
+  // ---- what the GP model asks; defaults are the exact formulas on top of the above.
+  // Back ends that approximate the model (subset of regressors, subset of data) or
+  // estimate stochastically (CG) override these.
+
+  // log p(r) = -1/2 r^T A^{-1} r - 1/2 log det A - N/2 log 2 pi, with an optional
+  // gradient, and standard errors where the back end estimates (0 when exact).
+  struct LmlEstimate {
+    double value = 0;
+    double standard_error = 0;
+    Eigen::VectorXd gradient;
+    Eigen::VectorXd gradient_standard_error;
+  };
+  virtual LmlEstimate log_marginal_likelihood(const CovarianceSource& A, const Eigen::VectorXd& r,
+                                              bool with_gradient) const;
+  // Weights w with posterior mean m(q) + C^T w, where C (N x q) is the exact prior
+  // cross-covariance of the observations with the queries (eq. 3: w = A^{-1} r).
+  virtual Eigen::VectorXd predictive_weights(const Eigen::VectorXd& r) const { return solve(r); }
+  // Posterior covariance blocks for consecutive groups of `block` query columns of C,
+  // given their prior blocks P (block x cols, same layout): P - blocks(C^T A^{-1} C) (eq. 4).
+  virtual Eigen::MatrixXd predictive_covariance_blocks(const Eigen::MatrixXd& C, const Eigen::MatrixXd& P,
+                                                       int block) const {
+    return P - inverse_quadratic_blocks(C, block);
+  }
+  // Full posterior covariance of the queries: P - C^T A^{-1} C.
+  virtual Eigen::MatrixXd predictive_covariance(const Eigen::MatrixXd& C, const Eigen::MatrixXd& P) const {
+    return P - inverse_quadratic(C);
+  }
 
  protected:
   Summary summary_;
