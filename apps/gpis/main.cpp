@@ -28,8 +28,17 @@ int main(int argc, char** argv) {
   }
   try {
     app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);  // --help prints and exits 0; bad flags exit non-zero with one line
+    // One line, the usage exit code of the error contract (docs/errors.md).
+    std::string what = e.what();
+    for (char& c : what)
+      if (c == '\n') c = ' ';
+    std::cerr << "gpis: error: " << what << " (see gpis --help)\n";
+    return gpis::exit_code(gpis::ErrorCategory::Usage);
   }
   try {
     for (auto& [sub, action] : actions) {
