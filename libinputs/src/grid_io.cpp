@@ -230,7 +230,8 @@ Grid read_text_grid(const std::string& path) {
       if (g.dim == 0) throw fail(line_no, "'values' before 'dim' (expected dim and size in the header)");
       if (size.empty()) throw fail(line_no, "'values' before 'size' (expected 'size nx ny[ nz]' in the header)");
       expected = checked_count(size, located(path, size_line, "size"));
-      values.reserve(static_cast<std::size_t>(expected));
+      // Each value takes at least two characters: never reserve more than the file can hold.
+      values.reserve(std::min(static_cast<std::size_t>(expected), text.size() / 2 + 1));
       in_values = true;
     } else {
       throw fail(line_no, "unknown header key '" + key + "' (expected dim, size, origin, spacing or values)");

@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <random>
+#include <utility>
 #include <string>
 #include <unistd.h>
 
@@ -313,4 +315,45 @@ TEST_CASE("writers refuse inconsistent grids and leave no file", "[grid_io]") {
   g = sample_grid(2);
   g.values(3) = std::numeric_limits<double>::infinity();
   CHECK_THROWS_AS(write_text_grid(tmp.file("inf.grid"), g), gpis::Error);
+}
+
+TEST_CASE("grid readers survive mutated files", "[grid_io]") {
+  // 1500 mutants of a valid file each (random byte overwrites, insertions and
+  // truncations, fixed seed): every read either succeeds with a valid grid or
+  // throws gpis::Error; nothing else (run under the sanitizers for memory errors).
+  TempDir tmp;
+  const Grid g = sample_grid(2);
+  const std::string text_path = tmp.file("base.grid"), npy_path = tmp.file("base.npy");
+  write_text_grid(text_path, g);
+  write_npy_grid(npy_path, g);
+  std::mt19937_64 rng(2024);
+  for (const auto& [base_path, npy] : {std::pair{text_path, false}, std::pair{npy_path, true}}) {
+    const std::string base = read_bytes(base_path);
+    const std::string alphabet = npy ? std::string("\x00\xff\x93()',:01239.-eE TrueFals\n", 29) : "0123456789.-+eEnaif #\n xyz";
+    int accepted = 0;
+    for (int k = 0; k < 1500; ++k) {
+      std::string m = base;
+      const int edits = 1 + static_cast<int>(rng() % 4);
+      for (int e = 0; e < edits; ++e) {
+        const std::size_t at = rng() % (npy && rng() % 2 ? std::min<std::size_t>(m.size(), 140) : m.size());
+        switch (rng() % 4) {
+          case 0: m[at] = static_cast<char>(rng() % 256); break;
+          case 1: m[at] = alphabet[rng() % alphabet.size()]; break;
+          case 2: m.insert(at, 1, alphabet[rng() % alphabet.size()]); break;
+          default: m.resize(at); break;
+        }
+        if (m.empty()) break;
+      }
+      const std::string path = tmp.file(npy ? "mutant.npy" : "mutant.grid");
+      write_bytes(path, m);
+      try {
+        const Grid r = npy ? read_npy_grid(path) : read_text_grid(path);
+        REQUIRE_NOTHROW(r.validate());
+        ++accepted;
+      } catch (const gpis::Error& e) {
+        REQUIRE(e.category() == gpis::ErrorCategory::Input);
+      }
+    }
+    CHECK(accepted < 1500);  // the mutations do break files
+  }
 }
