@@ -329,7 +329,9 @@ TEST_CASE("grid readers survive mutated files", "[grid_io]") {
   std::mt19937_64 rng(2024);
   for (const auto& [base_path, npy] : {std::pair{text_path, false}, std::pair{npy_path, true}}) {
     const std::string base = read_bytes(base_path);
-    const std::string alphabet = npy ? std::string("\x00\xff\x93()',:01239.-eE TrueFals\n", 29) : "0123456789.-+eEnaif #\n xyz";
+    static const char npy_chars[] = "\x00\xff\x93()',:01239.-eE TrueFals\n";
+    const std::string alphabet =
+        npy ? std::string(npy_chars, sizeof(npy_chars) - 1) : std::string("0123456789.-+eEnaif #\n xyz");
     int accepted = 0;
     for (int k = 0; k < 1500; ++k) {
       std::string m = base;
