@@ -122,7 +122,10 @@ Eigen::VectorXd min_norm_point(const Eigen::MatrixXd& points) {
 
 // Where Qhull writes its messages: never stdout/stderr.
 FILE* qhull_sink() {
-  static FILE* sink = std::fopen("/dev/null", "w");
+  static FILE* sink = [] {
+    FILE* file = std::fopen("/dev/null", "w");
+    return file != nullptr ? file : std::tmpfile();  // no /dev/null: an anonymous file
+  }();
   return sink;
 }
 
