@@ -30,7 +30,12 @@ gpis::gp::JointPrediction se_disc_joint(Eigen::Index T, double s2, double ell) {
   const Eigen::Vector2d c(1.0, 0.1);
   const double r = 0.4, l2 = ell * ell;
   Eigen::MatrixXd Q(2, T);
-  for (Eigen::Index k = 0; k < T; ++k) Q.col(k) = Eigen::Vector2d(2.0 * k / (T - 1.0), 0.0);
+  // Scalar stores (a fixed-size Vector2d temporary assigned to a dynamic column
+  // tripped g++ 12's -Wstringop-overread false positive under -Werror).
+  for (Eigen::Index k = 0; k < T; ++k) {
+    Q(0, k) = 2.0 * static_cast<double>(k) / (static_cast<double>(T) - 1.0);
+    Q(1, k) = 0.0;
+  }
   gpis::gp::JointPrediction J;
   J.dim = 2;
   J.T = T;
