@@ -7,6 +7,7 @@
 //
 // Value idiom (after Eigen's decompositions): compute(A), summary(), solve(b).
 #include <Eigen/Core>
+#include <Eigen/SparseCore>
 #include <cstddef>
 #include <functional>
 #include <memory>
@@ -53,6 +54,36 @@ class CovarianceSource {
   virtual Eigen::VectorXd noise_diagonal() const = 0;
   // g_p = sum_ij W_ij dA_ij/dtheta_p for symmetric W (only its lower triangle is read).
   virtual Eigen::VectorXd contract_param_gradient(const Eigen::MatrixXd& W) const = 0;
+
+  // ---- sparse back ends (compactly supported kernels, issue 3). A source whose
+  // covariance vanishes beyond a support radius says so and assembles only the
+  // pairs within it. The defaults go through the dense calls above, so every source
+  // works at dense cost; a sparse back end checks has_compact_support() first.
+  virtual bool has_compact_support() const { return false; }
+  // Lower triangle of A (diagonal and noise included) in compressed columns, rows sorted.
+  virtual void assemble_sparse_lower(Eigen::SparseMatrix<double>& A) const {
+    Eigen::MatrixXd dense;
+    assemble_lower(dense);
+    dense.triangularView<Eigen::StrictlyUpper>().setZero();
+    A = dense.sparseView();
+    A.makeCompressed();
+  }
+  // Columns first..N-1 of A with every row (both triangles, noise on the diagonal),
+  // N x (N - first): what an incremental update needs when observations first.. are new.
+  virtual void assemble_sparse_columns(Eigen::Index first, Eigen::SparseMatrix<double>& C) const {
+    Eigen::MatrixXd dense;
+    assemble_lower(dense);
+    const Eigen::MatrixXd full = dense.selfadjointView<Eigen::Lower>();
+    C = full.rightCols(size() - first).sparseView();
+    C.makeCompressed();
+  }
+  // g_p = sum over the stored entries (i >= j) of the lower-triangular W of
+  // W_ij dA_ij/dtheta_p, off-diagonal entries counted twice (W stands for a symmetric matrix).
+  virtual Eigen::VectorXd contract_param_gradient_sparse(const Eigen::SparseMatrix<double>& W) const {
+    Eigen::MatrixXd dense = Eigen::MatrixXd(W);
+    dense.triangularView<Eigen::StrictlyUpper>().setZero();
+    return contract_param_gradient(dense);
+  }
 };
 
 struct SolverOptions {

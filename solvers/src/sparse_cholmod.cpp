@@ -1,0 +1,730 @@
+#include "gpis/solvers/sparse_cholmod.h"
+
+#include <cholmod.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <vector>
+
+#include "gpis/error.h"
+#include "lapack.h"
+
+namespace gpis::solvers {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+using Sparse = Eigen::SparseMatrix<double>;
+using Long = SuiteSparse_long;
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+const char* status_name(int status) {
+  switch (status) {
+    case CHOLMOD_OK: return "CHOLMOD_OK";
+    case CHOLMOD_NOT_INSTALLED: return "CHOLMOD_NOT_INSTALLED";
+    case CHOLMOD_OUT_OF_MEMORY: return "CHOLMOD_OUT_OF_MEMORY";
+    case CHOLMOD_TOO_LARGE: return "CHOLMOD_TOO_LARGE";
+    case CHOLMOD_INVALID: return "CHOLMOD_INVALID";
+    case CHOLMOD_GPU_PROBLEM: return "CHOLMOD_GPU_PROBLEM";
+    case CHOLMOD_NOT_POSDEF: return "CHOLMOD_NOT_POSDEF";
+    case CHOLMOD_DSMALL: return "CHOLMOD_DSMALL";
+  }
+  return "unknown CHOLMOD status";
+}
+
+std::string human_bytes(double bytes) {
+  std::ostringstream s;
+  s.precision(3);
+  if (bytes >= 1e9) s << bytes / 1e9 << " GB";
+  else if (bytes >= 1e6) s << bytes / 1e6 << " MB";
+  else s << bytes / 1e3 << " kB";
+  return s.str();
+}
+
+// Sets OpenBLAS' thread count (CHOLMOD's supernodal kernels call BLAS) for the
+// lifetime of the object, then restores it.
+class BlasThreads {
+ public:
+  explicit BlasThreads(int threads) {
+    if (threads > 0) {
+      saved_ = openblas_get_num_threads();
+      openblas_set_num_threads(threads);
+    }
+  }
+  ~BlasThreads() {
+    if (saved_ > 0) openblas_set_num_threads(saved_);
+  }
+  BlasThreads(const BlasThreads&) = delete;
+  BlasThreads& operator=(const BlasThreads&) = delete;
+
+ private:
+  int saved_ = 0;
+};
+
+// A cholmod_dense header over an Eigen matrix (no copy).
+cholmod_dense dense_view(MatrixXd& M) {
+  cholmod_dense d{};
+  d.nrow = static_cast<size_t>(M.rows());
+  d.ncol = static_cast<size_t>(M.cols());
+  d.nzmax = d.nrow * d.ncol;
+  d.d = d.nrow;
+  d.x = M.data();
+  d.z = nullptr;
+  d.xtype = CHOLMOD_REAL;
+  d.dtype = CHOLMOD_DOUBLE;
+  return d;
+}
+
+}  // namespace
+
+std::size_t available_memory_bytes() {
+  std::ifstream meminfo("/proc/meminfo");
+  std::string line;
+  while (std::getline(meminfo, line)) {
+    if (line.rfind("MemAvailable:", 0) == 0) {
+      std::istringstream in(line.substr(13));
+      std::size_t kb = 0;
+      in >> kb;
+      return kb * 1024;
+    }
+  }
+  return 0;
+}
+
+// ------------------------------------------------------------------ state
+struct SparseCholmod::Impl {
+  cholmod_common common{};
+  cholmod_factor* L = nullptr;
+  Index n_total = 0;        // factor dimension: active observations + reserved capacity
+  Index reserved_end = 0;   // original indices [size, reserved_end) are reserved identity rows
+  double jitter = 0;
+  std::vector<Long> pinv;   // pinv[original index] = position in the factor's order
+  Sparse A_lower;           // pattern (and values) of A, original order, lower triangle
+  // Columns added by add_observations since A_lower was last rebuilt: (first, N x m block).
+  std::vector<std::pair<Index, Sparse>> pending;
+
+  Impl() {
+    cholmod_l_start(&common);
+    common.print = 0;  // CHOLMOD's own messages are turned into summaries here
+    common.error_handler = nullptr;
+    common.supernodal = CHOLMOD_SUPERNODAL;
+  }
+  ~Impl() {
+    free_factor();
+    cholmod_l_finish(&common);
+  }
+  Impl(const Impl&) = delete;
+  Impl& operator=(const Impl&) = delete;
+  void free_factor() {
+    if (L) cholmod_l_free_factor(&L, &common);
+    L = nullptr;
+  }
+
+  // The pattern of A with the pending columns merged in.
+  const Sparse& pattern() {
+    if (pending.empty()) return A_lower;
+    const Index N = pending.back().first + pending.back().second.cols();
+    std::vector<Eigen::Triplet<double>> t;
+    t.reserve(static_cast<size_t>(A_lower.nonZeros()));
+    for (Index j = 0; j < A_lower.outerSize(); ++j)
+      for (Sparse::InnerIterator it(A_lower, j); it; ++it) t.emplace_back(it.row(), j, it.value());
+    for (const auto& [first, C] : pending) {
+      for (Index c = 0; c < C.cols(); ++c) {
+        const Index k = first + c;
+        for (Sparse::InnerIterator it(C, c); it; ++it) {
+          if (it.row() >= k) t.emplace_back(it.row(), k, it.value());   // lower part of the new column
+          else if (it.row() < first) t.emplace_back(k, it.row(), it.value());  // new row of an old column
+        }
+      }
+    }
+    Sparse merged(N, N);
+    merged.setFromTriplets(t.begin(), t.end());
+    A_lower = std::move(merged);
+    pending.clear();
+    return A_lower;
+  }
+
+  // ---- the factor as panels (supernodes, or single columns of a simplicial LL'),
+  // what the Takahashi recursion walks.
+  struct Panel {
+    Index first = 0, ncols = 0, nrows = 0;
+    const Long* rows = nullptr;  // nrows sorted row indices; the first ncols are the panel's columns
+    const double* values = nullptr;  // nrows x ncols, column-major
+    size_t z_offset = 0;
+  };
+  struct SelectedInverse {
+    std::vector<Panel> panels;
+    std::vector<Index> col_panel;  // column -> panel
+    std::vector<double> z;         // Z in the panels' layout
+    cholmod_factor* simplicial = nullptr;  // owned copy when the factor was not supernodal
+    cholmod_common* common = nullptr;
+    SelectedInverse() = default;
+    SelectedInverse(const SelectedInverse&) = delete;
+    SelectedInverse& operator=(const SelectedInverse&) = delete;
+    ~SelectedInverse() {
+      if (simplicial) cholmod_l_free_factor(&simplicial, common);
+    }
+    // Z(a, b) for a >= b in the factor's order; a must be in the pattern of column b.
+    double at(Index a, Index b) const {
+      const Panel& p = panels[static_cast<size_t>(col_panel[static_cast<size_t>(b)])];
+      const Long* begin = p.rows + (b - p.first);
+      const Long* end = p.rows + p.nrows;
+      const Long* hit = std::lower_bound(begin, end, static_cast<Long>(a));
+      if (hit == end || *hit != a) throw numerical_error("sparse back end: entry outside the factor's pattern");
+      return z[p.z_offset + static_cast<size_t>((hit - p.rows) + (b - p.first) * p.nrows)];
+    }
+  };
+  void selected_inverse(SelectedInverse& S);
+};
+
+// Z = A^{-1} on the pattern of L + L^T by the Takahashi recursion, panel by panel
+// from the last. For a panel with columns J and rows R below them (L_JJ, L_RJ):
+//   Z_RJ = -Z_RR L_RJ L_JJ^{-1},      Z_JJ = L_JJ^{-T} (L_JJ^{-1} - L_RJ^T Z_RJ),
+// from Z L = L^{-T} (block R,J) and L^T Z = L^{-1} (block J,J). Z_RR lies inside the
+// pattern already computed because R is a clique of the filled graph (the same
+// recursion as GPstuff's spinv, here on supernodes with dense blocks).
+void SparseCholmod::Impl::selected_inverse(SelectedInverse& S) {
+  S.common = &common;
+  const cholmod_factor* F = L;
+  if (L->is_super) {
+    const Long* super = static_cast<const Long*>(L->super);
+    const Long* pi = static_cast<const Long*>(L->pi);
+    const Long* px = static_cast<const Long*>(L->px);
+    const Long* s = static_cast<const Long*>(L->s);
+    const double* x = static_cast<const double*>(L->x);
+    S.panels.resize(L->nsuper);
+    for (size_t k = 0; k < L->nsuper; ++k) {
+      Panel& p = S.panels[k];
+      p.first = super[k];
+      p.ncols = super[k + 1] - super[k];
+      p.nrows = pi[k + 1] - pi[k];
+      p.rows = s + pi[k];
+      p.values = x + px[k];
+    }
+  } else {
+    S.simplicial = cholmod_l_copy_factor(L, &common);
+    if (!S.simplicial ||
+        !cholmod_l_change_factor(CHOLMOD_REAL, true, false, true, true, S.simplicial, &common))
+      throw numerical_error(std::string("sparse back end: cannot convert the factor to LL' (") +
+                            status_name(common.status) + ")");
+    F = S.simplicial;
+    const Long* lp = static_cast<const Long*>(F->p);
+    const Long* li = static_cast<const Long*>(F->i);
+    const Long* lnz = static_cast<const Long*>(F->nz);
+    const double* lx = static_cast<const double*>(F->x);
+    S.panels.resize(F->n);
+    for (size_t j = 0; j < F->n; ++j) {
+      Panel& p = S.panels[j];
+      p.first = static_cast<Index>(j);
+      p.ncols = 1;
+      p.nrows = lnz[j];
+      p.rows = li + lp[j];
+      p.values = lx + lp[j];
+    }
+  }
+  const Index N = static_cast<Index>(F->n);
+  S.col_panel.assign(static_cast<size_t>(N), 0);
+  size_t total = 0;
+  for (size_t k = 0; k < S.panels.size(); ++k) {
+    Panel& p = S.panels[k];
+    for (Index j = 0; j < p.ncols; ++j) S.col_panel[static_cast<size_t>(p.first + j)] = static_cast<Index>(k);
+    for (Index r = 0; r < p.nrows; ++r) {
+      if ((r < p.ncols && p.rows[r] != p.first + r) || (r > 0 && p.rows[r] <= p.rows[r - 1]))
+        throw numerical_error("sparse back end: factor rows are not sorted (internal error)");
+    }
+    p.z_offset = total;
+    total += static_cast<size_t>(p.nrows * p.ncols);
+  }
+  S.z.assign(total, 0.0);
+
+  std::vector<Index> position;  // position of R's rows in another panel's row list
+  for (size_t k = S.panels.size(); k-- > 0;) {
+    const Panel& p = S.panels[k];
+    const Index c = p.ncols, r = p.nrows - c;
+    const Eigen::Map<const MatrixXd> Lp(p.values, p.nrows, c);
+    const MatrixXd Ljj = Lp.topRows(c);
+    Eigen::Map<MatrixXd> Zp(S.z.data() + p.z_offset, p.nrows, c);
+    MatrixXd Linv = MatrixXd::Identity(c, c);
+    Ljj.triangularView<Eigen::Lower>().solveInPlace(Linv);
+    if (r == 0) {
+      Zp = Linv.transpose() * Linv;
+      continue;
+    }
+    const Long* R = p.rows + c;
+    // Gather Z_RR (lower triangle) run by run: the rows of R that fall in one panel t.
+    MatrixXd Zrr(r, r);
+    position.resize(static_cast<size_t>(r));
+    for (Index q = 0; q < r;) {
+      const Panel& t = S.panels[static_cast<size_t>(S.col_panel[static_cast<size_t>(R[q])])];
+      Index u = R[q] - t.first;
+      for (Index qq = q; qq < r; ++qq) {  // merge R[q..] into t's rows
+        while (u < t.nrows && t.rows[u] < R[qq]) ++u;
+        if (u == t.nrows || t.rows[u] != R[qq])
+          throw numerical_error("sparse back end: Takahashi gather left the pattern (internal error)");
+        position[static_cast<size_t>(qq)] = u;
+      }
+      Index q_end = q;
+      while (q_end < r && R[q_end] < t.first + t.ncols) ++q_end;
+      const double* zt = S.z.data() + t.z_offset;
+      for (Index b = q; b < q_end; ++b) {
+        const Index cb = R[b] - t.first;
+        for (Index a = b; a < r; ++a) Zrr(a, b) = zt[position[static_cast<size_t>(a)] + cb * t.nrows];
+      }
+      q = q_end;
+    }
+    MatrixXd Y = Zrr.selfadjointView<Eigen::Lower>() * Lp.bottomRows(r);
+    Ljj.triangularView<Eigen::Lower>().solveInPlace<Eigen::OnTheRight>(Y);  // Y L_JJ^{-1}
+    Zp.bottomRows(r) = -Y;
+    MatrixXd M = Linv;
+    M.noalias() += Lp.bottomRows(r).transpose() * Y;  // L_JJ^{-1} - L_RJ^T Z_RJ
+    Ljj.transpose().triangularView<Eigen::Upper>().solveInPlace(M);
+    Zp.topRows(c) = 0.5 * (M + M.transpose());
+  }
+}
+
+// ------------------------------------------------------------------ solver
+SparseCholmod::SparseCholmod(const SolverOptions& options) : options_(options), impl_(std::make_unique<Impl>()) {}
+SparseCholmod::~SparseCholmod() = default;
+
+Index SparseCholmod::update_capacity_left() const {
+  return impl_->L ? impl_->reserved_end - size_ : 0;
+}
+
+Summary SparseCholmod::compute(const CovarianceSource& A) {
+  const auto start = std::chrono::steady_clock::now();
+  BlasThreads threads(options_.threads);
+  Impl& m = *impl_;
+  m.free_factor();
+  m.pending.clear();
+  summary_ = Summary{};
+  stats_ = Stats{};
+  size_ = A.size();
+  const Index n = size_;
+  auto fail = [&](TerminationType t, const std::string& message) {
+    m.free_factor();
+    summary_.termination = t;
+    summary_.message = "sparse back end: " + message;
+    summary_.seconds = seconds_since(start);
+    summary_.peak_memory_bytes = peak_memory_bytes();
+    return summary_;
+  };
+  if (n == 0) return fail(TerminationType::FATAL_ERROR, "no observations");
+  const double available = static_cast<double>(available_memory_bytes());
+  std::ostringstream warn;
+  if (!A.has_compact_support()) {
+    const double dense_bytes = 8.0 * static_cast<double>(n) * static_cast<double>(n);
+    if (available > 0 && 2 * dense_bytes > available)
+      return fail(TerminationType::FAILURE,
+                  "the covariance has no compact support (use a wendland kernel and value observations), and "
+                  "assembling it densely needs " + human_bytes(2 * dense_bytes) + " with " +
+                  human_bytes(available) + " available");
+    warn << "; warning: the covariance has no compact support, assembled densely (O(n^2))";
+  }
+
+  // ---- assemble
+  const auto t_assemble = std::chrono::steady_clock::now();
+  Sparse& Al = m.A_lower;
+  try {
+    A.assemble_sparse_lower(Al);
+  } catch (const Error& e) {
+    return fail(TerminationType::FATAL_ERROR, std::string("sparse assembly failed: ") + e.what());
+  }
+  Al.makeCompressed();
+  stats_.assemble_seconds = seconds_since(t_assemble);
+  if (Al.rows() != n || Al.cols() != n) return fail(TerminationType::FATAL_ERROR, "sparse assembly has the wrong size");
+  const Index nnz = Al.nonZeros();
+  double diag_sum = 0;
+  for (Index j = 0; j < n; ++j) {
+    const int p = Al.outerIndexPtr()[j];
+    const bool has_diag = p < Al.outerIndexPtr()[j + 1] && Al.innerIndexPtr()[p] == j;
+    const double d = has_diag ? Al.valuePtr()[p] : 0.0;
+    if (!(d > 0) || !std::isfinite(d))
+      return fail(TerminationType::FAILURE, "covariance diagonal entry " + std::to_string(j) +
+                                                " is not positive and finite (check noise and hyperparameters)");
+    diag_sum += d;
+  }
+  const double scale = diag_sum / static_cast<double>(n);
+
+  // ---- CHOLMOD copy of A (+) I_capacity, lower triangle (stype -1)
+  const Index N = n + capacity_;
+  m.n_total = N;
+  m.reserved_end = N;
+  cholmod_sparse* S = cholmod_l_allocate_sparse(static_cast<size_t>(N), static_cast<size_t>(N),
+                                                static_cast<size_t>(nnz + capacity_), true, true, -1,
+                                                CHOLMOD_REAL, &m.common);
+  if (!S) return fail(TerminationType::FAILURE, std::string("cannot allocate the sparse matrix (") +
+                                                     status_name(m.common.status) + ")");
+  struct SparseGuard {
+    cholmod_sparse*& S;
+    cholmod_common& c;
+    ~SparseGuard() { cholmod_l_free_sparse(&S, &c); }
+  } guard{S, m.common};
+  Long* sp = static_cast<Long*>(S->p);
+  Long* si = static_cast<Long*>(S->i);
+  double* sx = static_cast<double*>(S->x);
+  for (Index j = 0; j <= n; ++j) sp[j] = Al.outerIndexPtr()[j];
+  for (Index e = 0; e < nnz; ++e) {
+    si[e] = Al.innerIndexPtr()[e];
+    sx[e] = Al.valuePtr()[e];
+  }
+  for (Index j = n; j < N; ++j) {
+    si[sp[j]] = j;
+    sx[sp[j]] = 1.0;
+    sp[j + 1] = sp[j] + 1;
+  }
+
+  // ---- analyse: fill-reducing ordering of A, reserved rows last
+  const auto t_analyse = std::chrono::steady_clock::now();
+  cholmod_common& c = m.common;
+  c.nmethods = ordering_ == Ordering::Automatic ? 0 : 1;
+  c.method[0].ordering = ordering_ == Ordering::METIS ? CHOLMOD_METIS : CHOLMOD_AMD;
+  c.postorder = true;
+  cholmod_sparse Sa = *S;  // header of the leading n x n block (the reserved columns follow it)
+  Sa.nrow = Sa.ncol = static_cast<size_t>(n);
+  m.L = cholmod_l_analyze(&Sa, &c);
+  if (!m.L || c.status < CHOLMOD_OK)
+    return fail(TerminationType::FAILURE, std::string("cholmod_analyze failed (") + status_name(c.status) + ")");
+  stats_.ordering = c.method[c.selected].ordering == CHOLMOD_METIS ? "METIS"
+                    : c.method[c.selected].ordering == CHOLMOD_NESDIS ? "NESDIS"
+                                                                      : "AMD";
+  if (capacity_ > 0) {
+    std::vector<Long> perm(static_cast<size_t>(N));
+    const Long* Pa = static_cast<const Long*>(m.L->Perm);
+    for (Index k = 0; k < n; ++k) perm[static_cast<size_t>(k)] = Pa[k];
+    for (Index k = n; k < N; ++k) perm[static_cast<size_t>(k)] = k;
+    m.free_factor();
+    const int saved_nmethods = c.nmethods, saved_ordering = c.method[0].ordering;
+    c.nmethods = 1;
+    c.method[0].ordering = CHOLMOD_GIVEN;
+    c.postorder = false;  // keep the reserved rows last
+    m.L = cholmod_l_analyze_p(S, perm.data(), nullptr, 0, &c);
+    c.nmethods = saved_nmethods;
+    c.method[0].ordering = saved_ordering;
+    c.postorder = true;
+    if (!m.L || c.status < CHOLMOD_OK)
+      return fail(TerminationType::FAILURE, std::string("cholmod_analyze_p failed (") + status_name(c.status) + ")");
+  }
+  stats_.analyse_seconds = seconds_since(t_analyse);
+  stats_.nnz_A = static_cast<double>(nnz);
+  stats_.nnz_L = c.lnz;
+  stats_.flops = c.fl;
+  stats_.factor_bytes = 8.0 * static_cast<double>(std::max<size_t>(m.L->xsize, static_cast<size_t>(c.lnz))) +
+                        8.0 * static_cast<double>(m.L->ssize);
+  {
+    const Long* P = static_cast<const Long*>(m.L->Perm);
+    m.pinv.assign(static_cast<size_t>(N), 0);
+    for (Index k = 0; k < N; ++k) m.pinv[static_cast<size_t>(P[k])] = k;
+  }
+
+  // ---- cost warnings and the memory guard
+  const double nd = static_cast<double>(n);
+  const double neighbours = (2.0 * static_cast<double>(nnz) - nd) / nd;  // per row, itself included
+  if (nnz == n && n > 1)
+    warn << "; warning: the support radius makes K diagonal (no two observations within it): the observations "
+            "are independent and the GP reverts to its prior mean between them; widen the support";
+  else if (n > 1 && neighbours > 0.25 * nd)
+    warn << "; warning: K is nearly dense (" << static_cast<int>(100 * neighbours / nd + 0.5)
+         << "% of entries nonzero, nnz = " << 2 * nnz - n << "): the sparse factor costs " << stats_.flops
+         << " flops and " << human_bytes(stats_.factor_bytes) << "; the dense back end (" << nd * nd * nd / 3
+         << " flops) suits this support better";
+  else if (n > 500 && stats_.nnz_L > 0.25 * nd * (nd + 1) / 2)
+    warn << "; warning: the factor fills in to " << static_cast<int>(100 * stats_.nnz_L / (nd * (nd + 1) / 2) + 0.5)
+         << "% of a dense triangle (" << stats_.flops << " flops, " << human_bytes(stats_.factor_bytes) << ")";
+  const double need = stats_.factor_bytes + 16.0 * static_cast<double>(N);
+  if (available > 0 && need > 0.9 * available) {
+    std::ostringstream msg;
+    msg << "the factor would need " << human_bytes(need) << " (nnz(L) = " << stats_.nnz_L << ", " << stats_.flops
+        << " flops) with " << human_bytes(available) << " available: refused; reduce the support radius";
+    return fail(TerminationType::FAILURE, msg.str());
+  }
+
+  // ---- factorise, with reported jitter escalation (added to the first n diagonal entries)
+  const auto t_factor = std::chrono::steady_clock::now();
+  double jitter = 0, eps = options_.jitter_initial;
+  int status = CHOLMOD_OK;
+  for (int attempt = 0;; ++attempt) {
+    if (attempt > 0) {
+      const double next = eps * scale;
+      for (Index j = 0; j < n; ++j) sx[sp[j]] += next - jitter;
+      jitter = next;
+      eps *= 10;
+    }
+    cholmod_l_factorize(S, m.L, &c);
+    status = c.status;
+    summary_.jitter_attempts = attempt;
+    if (status == CHOLMOD_OK && m.L->minor == static_cast<size_t>(N)) break;
+    if (status != CHOLMOD_NOT_POSDEF || eps > options_.jitter_max * (1 + 1e-12)) break;
+  }
+  stats_.factorise_seconds = seconds_since(t_factor);
+  m.jitter = jitter;
+  summary_.jitter = jitter;
+  summary_.iterations = 1;
+  if (status != CHOLMOD_OK || m.L->minor != static_cast<size_t>(N)) {
+    std::ostringstream msg;
+    if (status == CHOLMOD_NOT_POSDEF || status == CHOLMOD_OK)
+      msg << "covariance is not positive definite (" << status_name(status) << " at column " << m.L->minor
+          << " of " << N << ") even after jitter " << jitter << " = " << jitter / scale
+          << " x mean diagonal (the allowed maximum is " << options_.jitter_max << ")";
+    else
+      msg << "cholmod_factorize failed (" << status_name(status) << ")";
+    return fail(TerminationType::FAILURE, msg.str());
+  }
+  std::ostringstream msg;
+  msg << "sparse CHOLMOD supernodal LL' of " << n << " x " << n << " (" << stats_.ordering << " ordering";
+  if (capacity_ > 0) msg << ", room for " << capacity_ << " added observations";
+  msg << "): nnz(A) = " << 2 * nnz - n << " (" << neighbours << " per row), nnz(L) = " << stats_.nnz_L << ", "
+      << stats_.flops << " flops, factor " << human_bytes(stats_.factor_bytes) << "; assemble "
+      << stats_.assemble_seconds << " s, analyse " << stats_.analyse_seconds << " s, factorise "
+      << stats_.factorise_seconds << " s";
+  if (summary_.jitter_attempts > 0)
+    msg << "; jitter " << jitter << " (" << jitter / scale << " x mean diagonal) added after "
+        << summary_.jitter_attempts << " escalation step(s)";
+  msg << warn.str();
+  summary_.termination = TerminationType::SUCCESS;
+  summary_.message = msg.str();
+  summary_.seconds = seconds_since(start);
+  summary_.peak_memory_bytes = peak_memory_bytes();
+  return summary_;
+}
+
+void SparseCholmod::require_factor(const char* what) const {
+  if (!impl_->L || !summary_.ok())
+    throw numerical_error(std::string("sparse back end: ") + what + " before a successful compute()");
+}
+
+MatrixXd SparseCholmod::solve(const MatrixXd& B) const {
+  require_factor("solve");
+  if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
+  if (B.cols() == 0) return B;
+  Impl& m = *impl_;
+  MatrixXd padded = MatrixXd::Zero(m.n_total, B.cols());
+  padded.topRows(size_) = B;
+  cholmod_dense b = dense_view(padded);
+  cholmod_dense* x = cholmod_l_solve(CHOLMOD_A, m.L, &b, &m.common);
+  if (!x) throw numerical_error(std::string("sparse back end: cholmod_solve failed (") + status_name(m.common.status) + ")");
+  MatrixXd X = Eigen::Map<const MatrixXd>(static_cast<const double*>(x->x), m.n_total, B.cols()).topRows(size_);
+  cholmod_l_free_dense(&x, &m.common);
+  return X;
+}
+
+namespace {
+// V = D^{-1/2} L^{-1} P B (so B^T A^{-1} B = V^T V), for the columns of B in chunks.
+template <class Visit>
+void whitened_chunks(const cholmod_factor* Lc, cholmod_common* c, Index n_total, const MatrixXd& B, Visit visit) {
+  cholmod_factor* L = const_cast<cholmod_factor*>(Lc);  // CHOLMOD's solve does not modify L
+  constexpr Index kChunk = 256;
+  VectorXd inv_sqrt_d;
+  if (!L->is_ll) {  // simplicial LDL' after row-adds: D is the first entry of each column
+    const Long* lp = static_cast<const Long*>(L->p);
+    const double* lx = static_cast<const double*>(L->x);
+    inv_sqrt_d.resize(n_total);
+    for (Index k = 0; k < n_total; ++k) inv_sqrt_d[k] = 1.0 / std::sqrt(lx[lp[k]]);
+  }
+  for (Index c0 = 0; c0 < B.cols(); c0 += kChunk) {
+    const Index len = std::min(kChunk, B.cols() - c0);
+    MatrixXd padded = MatrixXd::Zero(n_total, len);
+    padded.topRows(B.rows()) = B.middleCols(c0, len);
+    cholmod_dense b = dense_view(padded);
+    cholmod_dense* pb = cholmod_l_solve(CHOLMOD_P, L, &b, c);
+    cholmod_dense* v = pb ? cholmod_l_solve(CHOLMOD_L, L, pb, c) : nullptr;
+    if (pb) cholmod_l_free_dense(&pb, c);
+    if (!v) throw numerical_error(std::string("sparse back end: cholmod_solve failed (") + status_name(c->status) + ")");
+    Eigen::Map<MatrixXd> V(static_cast<double*>(v->x), n_total, len);
+    if (!L->is_ll) V = inv_sqrt_d.asDiagonal() * V;
+    visit(c0, V);
+    cholmod_l_free_dense(&v, c);
+  }
+}
+}  // namespace
+
+MatrixXd SparseCholmod::inverse_quadratic(const MatrixXd& B) const {
+  require_factor("inverse_quadratic");
+  if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
+  // Q = V^T V with V = L^{-1} P B: keep V when it fits, else Q block by block.
+  const Index m = B.cols();
+  MatrixXd V(impl_->n_total, m);
+  whitened_chunks(impl_->L, &impl_->common, impl_->n_total, B,
+                  [&](Index c0, const Eigen::Map<MatrixXd>& Vc) { V.middleCols(c0, Vc.cols()) = Vc; });
+  MatrixXd Q(m, m);
+  Q.triangularView<Eigen::Lower>() = V.transpose() * V;
+  Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
+  return Q;
+}
+
+MatrixXd SparseCholmod::inverse_quadratic_blocks(const MatrixXd& B, int block) const {
+  require_factor("inverse_quadratic_blocks");
+  if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
+  if (block <= 0 || B.cols() % block != 0) throw usage_error("sparse back end: columns are not a whole number of blocks");
+  MatrixXd out(block, B.cols());
+  // Chunks hold whole blocks: 256 is a multiple of 1, 2, 4 but not of 3; use a block-aligned split.
+  const Index per = std::max<Index>(1, 256 / block) * block;
+  for (Index c0 = 0; c0 < B.cols(); c0 += per) {
+    const Index len = std::min(per, B.cols() - c0);
+    const MatrixXd Bc = B.middleCols(c0, len);
+    MatrixXd V(impl_->n_total, len);
+    whitened_chunks(impl_->L, &impl_->common, impl_->n_total, Bc,
+                    [&](Index s, const Eigen::Map<MatrixXd>& Vc) { V.middleCols(s, Vc.cols()) = Vc; });
+    for (Index g = 0; g < len; g += block)
+      out.middleCols(c0 + g, block).noalias() = V.middleCols(g, block).transpose() * V.middleCols(g, block);
+  }
+  return out;
+}
+
+double SparseCholmod::log_determinant() const {
+  require_factor("log_determinant");
+  const cholmod_factor* L = impl_->L;
+  double sum = 0;
+  if (L->is_super) {
+    const Long* super = static_cast<const Long*>(L->super);
+    const Long* pi = static_cast<const Long*>(L->pi);
+    const Long* px = static_cast<const Long*>(L->px);
+    const double* x = static_cast<const double*>(L->x);
+    for (size_t s = 0; s < L->nsuper; ++s) {
+      const Long nrows = pi[s + 1] - pi[s], ncols = super[s + 1] - super[s];
+      for (Long j = 0; j < ncols; ++j) sum += 2 * std::log(x[px[s] + j * nrows + j]);
+    }
+  } else {
+    const Long* lp = static_cast<const Long*>(L->p);
+    const double* lx = static_cast<const double*>(L->x);
+    for (size_t j = 0; j < L->n; ++j) sum += (L->is_ll ? 2 : 1) * std::log(lx[lp[j]]);
+  }
+  return sum;  // the reserved identity rows add log 1 = 0
+}
+
+Sparse SparseCholmod::selected_inverse() const {
+  require_factor("selected_inverse");
+  Impl::SelectedInverse Z;
+  impl_->selected_inverse(Z);
+  const cholmod_factor* L = impl_->L;
+  const Long* P = static_cast<const Long*>(L->Perm);
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(Z.z.size());
+  for (const auto& p : Z.panels)
+    for (Index j = 0; j < p.ncols; ++j)
+      for (Index r = j; r < p.nrows; ++r) {
+        const Index a = P[p.rows[r]], b = P[p.first + j];
+        if (a >= size_ || b >= size_) continue;  // reserved rows
+        t.emplace_back(std::max(a, b), std::min(a, b), Z.z[p.z_offset + static_cast<size_t>(r + j * p.nrows)]);
+      }
+  Sparse out(size_, size_);
+  out.setFromTriplets(t.begin(), t.end());
+  return out;
+}
+
+VectorXd SparseCholmod::lml_gradient(const CovarianceSource& A, const VectorXd& alpha) const {
+  require_factor("lml_gradient");
+  if (alpha.size() != size_) throw usage_error("sparse back end: alpha has the wrong length");
+  BlasThreads threads(options_.threads);
+  Impl::SelectedInverse Z;
+  impl_->selected_inverse(Z);
+  // W = alpha alpha^T - A^{-1} on the pattern of A (where dA/dtheta can be nonzero),
+  // in the lower triangle; 1/2 tr(W dA/dtheta_p) is the gradient of eq. 6.
+  Sparse W = impl_->pattern();
+  const auto& pinv = impl_->pinv;
+  for (Index j = 0; j < W.outerSize(); ++j)
+    for (Sparse::InnerIterator it(W, j); it; ++it) {
+      const Index a = pinv[static_cast<size_t>(it.row())], b = pinv[static_cast<size_t>(j)];
+      it.valueRef() = alpha[it.row()] * alpha[j] - Z.at(std::max(a, b), std::min(a, b));
+    }
+  return 0.5 * A.contract_param_gradient_sparse(W);
+}
+
+Summary SparseCholmod::add_observations(const CovarianceSource& updated, Index new_count) {
+  const auto start = std::chrono::steady_clock::now();
+  require_factor("add_observations");
+  Impl& m = *impl_;
+  const Index n = size_, N = n + new_count;
+  if (new_count < 0 || updated.size() != N)
+    throw usage_error("sparse back end: add_observations expects the source with " + std::to_string(n) + " + " +
+                      std::to_string(new_count) + " observations, got " + std::to_string(updated.size()));
+  if (new_count == 0) return summary_;
+  if (new_count > update_capacity_left()) {
+    const Index left = update_capacity_left();
+    compute(updated);
+    summary_.message = "capacity for added observations exhausted (" + std::to_string(left) + " left, " +
+                       std::to_string(new_count) + " asked): refitted; " + summary_.message;
+    return summary_;
+  }
+  Sparse C;
+  updated.assemble_sparse_columns(n, C);
+  if (C.rows() != N || C.cols() != new_count)
+    throw usage_error("sparse back end: assemble_sparse_columns returned the wrong size");
+  cholmod_common& c = m.common;
+  cholmod_factor* L = m.L;
+  if (L->is_super || L->is_ll) {  // row-adds modify a simplicial LDL' factor (with room to grow)
+    if (!cholmod_l_change_factor(CHOLMOD_REAL, false, false, false, false, L, &c)) {
+      summary_.termination = TerminationType::FAILURE;
+      summary_.message = std::string("sparse back end: cannot convert the factor for row-adds (") + status_name(c.status) + ")";
+      return summary_;
+    }
+  }
+  std::vector<Long> ri;
+  std::vector<double> rx;
+  for (Index col = 0; col < new_count; ++col) {
+    const Index k = n + col;
+    const Long kp = m.pinv[static_cast<size_t>(k)];
+    ri.clear();
+    rx.clear();
+    bool has_diag = false;
+    for (Sparse::InnerIterator it(C, col); it; ++it) {
+      if (it.row() > k) continue;  // rows not yet added stay identity until their own row-add
+      ri.push_back(m.pinv[static_cast<size_t>(it.row())]);
+      rx.push_back(it.value() + (it.row() == k ? m.jitter : 0.0));
+      has_diag = has_diag || it.row() == k;
+    }
+    if (!has_diag) {
+      summary_.termination = TerminationType::FAILURE;
+      summary_.message = "sparse back end: added observation " + std::to_string(k) + " has no diagonal entry";
+      m.free_factor();
+      return summary_;
+    }
+    Long rp[2] = {0, static_cast<Long>(ri.size())};
+    cholmod_sparse R{};
+    R.nrow = static_cast<size_t>(m.n_total);
+    R.ncol = 1;
+    R.nzmax = ri.size();
+    R.p = rp;
+    R.i = ri.data();
+    R.x = rx.data();
+    R.stype = 0;
+    R.itype = CHOLMOD_LONG;
+    R.xtype = CHOLMOD_REAL;
+    R.dtype = CHOLMOD_DOUBLE;
+    R.sorted = false;
+    R.packed = true;
+    const int ok = cholmod_l_rowadd(static_cast<size_t>(kp), &R, L, &c);
+    const double d = static_cast<const double*>(L->x)[static_cast<const Long*>(L->p)[kp]];
+    if (!ok || c.status < CHOLMOD_OK || !(d > 0) || !std::isfinite(d)) {
+      std::ostringstream msg;
+      msg << "sparse back end: the covariance with added observation " << k << " is not positive definite (pivot "
+          << d << ", " << status_name(c.status) << "): refit with more jitter or noise";
+      m.free_factor();
+      summary_.termination = TerminationType::FAILURE;
+      summary_.message = msg.str();
+      return summary_;
+    }
+  }
+  m.pending.emplace_back(n, std::move(C));
+  size_ = N;
+  std::ostringstream msg;
+  msg << "sparse CHOLMOD: added " << new_count << " observations (" << n << " -> " << N
+      << ") by cholmod_rowadd on the simplicial LDL' factor; room for " << update_capacity_left() << " more";
+  summary_.termination = TerminationType::SUCCESS;
+  summary_.message = msg.str();
+  summary_.iterations = static_cast<int>(new_count);
+  summary_.seconds = seconds_since(start);
+  summary_.peak_memory_bytes = peak_memory_bytes();
+  return summary_;
+}
+
+}  // namespace gpis::solvers
