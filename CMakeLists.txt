@@ -16,6 +16,16 @@ option(GPIS_BUILD_BENCHMARKS "Build the benchmark apps" ON)
 option(GPIS_NATIVE "Compile for this machine's CPU (-march=native)" OFF)
 option(GPIS_WERROR "Treat warnings in the project's own code as errors" OFF)
 option(GPIS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(GPIS_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only; scripts/fuzz.sh)" OFF)
+if(GPIS_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "GPIS_FUZZ needs clang (CXX=clang++-14; scripts/setup.sh --fuzz)")
+  endif()
+  # Coverage instrumentation and sanitizers for everything the fuzzers link.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 include(GNUInstallDirs)
 include(gpisWarnings)
@@ -38,6 +48,9 @@ add_subdirectory(apps)
 if(GPIS_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(GPIS_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # ---- install and export: find_package(gpis) gives gpis::gp, gpis::solvers, gpis::grasp

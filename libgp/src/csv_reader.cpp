@@ -216,7 +216,9 @@ TrainingData read_training_csv(const std::string& path, const CsvOptions& option
   std::vector<Eigen::VectorXd> grad_points, grads;
   const int coord[3] = {cx, cy, cz};
   for (Eigen::Index j = 0; j < n; ++j) {
-    const auto& [line, fields] = table.rows[static_cast<std::size_t>(j)];
+    // Plain references, not a structured binding: C++17 lambdas cannot capture those (clang rejects it).
+    const long line = table.rows[static_cast<std::size_t>(j)].first;
+    const std::vector<std::string>& fields = table.rows[static_cast<std::size_t>(j)].second;
     auto number = [&](int c) { return parse_number(table, line, table.columns[static_cast<std::size_t>(c)], fields[static_cast<std::size_t>(c)]); };
     for (int i = 0; i < dim; ++i) data.X(i, j) = number(coord[i]);
     data.y(j) = number(cvalue);

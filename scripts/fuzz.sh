@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Build the libFuzzer targets with clang (build-fuzz) and run each for N
+# seconds (default 60), one after another, one job each.
+# Usage: scripts/fuzz.sh [seconds] [target ...]
+#   GPIS_FUZZ_BUILD   build directory        (default <repo>/build-fuzz)
+#   GPIS_FUZZ_CORPUS  working corpora root   (default <build>/corpus; seeds from tests/fuzz/make_seeds.py)
+#   GPIS_FUZZ_SNAPSHOT=1  fuzz the committed tree (git archive HEAD into <build>/src), not the
+#                     working tree (useful while uncommitted work elsewhere does not build)
+# A crash stops the script with a non-zero status; the crash input is left in
+# <build>/artifacts/<target>/ (copy it to tests/fuzz/regressions/<target>/).
+# Needs clang-14 and libclang-rt-14-dev (scripts/setup.sh --fuzz).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+repo=$(pwd)
+seconds=${1:-60}
+shift || true
+build=${GPIS_FUZZ_BUILD:-$repo/build-fuzz}
+corpus_root=${GPIS_FUZZ_CORPUS:-$build/corpus}
+all_targets=(fuzz_csv_training fuzz_csv_points fuzz_model_json fuzz_text_grid fuzz_npy)
+targets=("$@")
+if [[ ${#targets[@]} -eq 0 ]]; then targets=("${all_targets[@]}"); fi
+
+source_dir=$repo
+if [[ "${GPIS_FUZZ_SNAPSHOT:-0}" == 1 ]]; then
+  source_dir=$build/src
+  rm -rf "$source_dir" && mkdir -p "$source_dir"
+  git -C "$repo" archive HEAD | tar -x -C "$source_dir"
+  echo "fuzz: building the committed tree $(git -C "$repo" rev-parse --short HEAD)"
+fi
+
+CXX=${CXX:-clang++-14}
+CC=${CC:-clang-14}
+cmake -S "$source_dir" -B "$build" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g -O1" \
+  -DCMAKE_C_COMPILER="$CC" -DCMAKE_CXX_COMPILER="$CXX" \
+  -DGPIS_FUZZ=ON -DGPIS_BUILD_TESTS=OFF -DGPIS_BUILD_BENCHMARKS=OFF >/dev/null
+cmake --build "$build" --target "${targets[@]}" -j"$(nproc)"
+
+python3 "$source_dir/tests/fuzz/make_seeds.py" "$build/seeds"
+
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+export OMP_NUM_THREADS=1
+for t in "${targets[@]}"; do
+  corpus="$corpus_root/$t"
+  artifacts="$build/artifacts/$t"
+  mkdir -p "$corpus" "$artifacts"
+  echo "fuzz: $t for ${seconds}s (corpus $corpus)"
+  "$build/tests/fuzz/$t" -max_total_time="$seconds" -max_len=8192 \
+    -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -print_final_stats=1 \
+    -artifact_prefix="$artifacts/" "$corpus" "$build/seeds/$t" 2>&1 | tee "$build/$t.log" | grep -E "^#|stat::|ERROR|SUMMARY|Done" | tail -n 12
+  status=${PIPESTATUS[0]}
+  if [[ $status -ne 0 ]]; then
+    echo "fuzz: $t FAILED (status $status); inputs in $artifacts" >&2
+    exit "$status"
+  fi
+done
+echo "fuzz: all targets ran ${seconds}s with no crash"

@@ -1,0 +1,131 @@
+#!/usr/bin/env python3
+"""Write the libFuzzer seed corpora: small valid inputs of every format (and a
+few near-misses), generated here so nothing is copied from ../shared.
+Usage: make_seeds.py OUTDIR   ->  OUTDIR/<target>/<name> for every fuzz target."""
+import json
+import math
+import os
+import struct
+import sys
+
+
+def write(root, target, name, data):
+    d = os.path.join(root, target)
+    os.makedirs(d, exist_ok=True)
+    with open(os.path.join(d, name), "wb") as f:
+        f.write(data if isinstance(data, bytes) else data.encode())
+
+
+def circle_rows(n, dim=2):
+    """Signed distance to a unit circle/sphere at n points on two rings."""
+    rows = []
+    for k in range(n):
+        t = 2 * math.pi * k / n
+        r = 0.5 if k % 2 else 1.5
+        p = [r * math.cos(t), r * math.sin(t)] + ([0.25 * (k % 3 - 1)] if dim == 3 else [])
+        rad = math.sqrt(sum(c * c for c in p))
+        normal = [c / rad for c in p]
+        rows.append((p, rad - 1.0, normal))
+    return rows
+
+
+def csv_seeds(root):
+    for target in ("fuzz_csv_training", "fuzz_csv_points"):
+        rows = circle_rows(8)
+        write(root, target, "2d_noise_normals.csv",
+              "x,y,tsdf,noise,nx,ny\n" + "".join(
+                  f"{p[0]:.6g},{p[1]:.6g},{v:.6g},0.01,{n[0]:.4g},{n[1]:.4g}\n" for p, v, n in rows))
+        rows3 = circle_rows(6, 3)
+        write(root, target, "3d_sdf.csv",
+              "# comment line\nX,Y,Z,sdf,noise\n\n" + "".join(
+                  f"{p[0]:.6g},{p[1]:.6g},{p[2]:.6g},{v:.6g},0.02\n" for p, v, n in rows3))
+        write(root, target, "2d_reordered.csv", "f,y,x\n0,1,2\n1,2,3\n-1,0.5,0.25\n")
+        write(root, target, "points.csv", "x,y,z\n0,0,0\n1,1,1\n1e-3,-2e3,3.5\n")
+        write(root, target, "bad_number.csv", "x,y,f,noise\n1,2,abc,0.1\n1,nan,3,inf\n")
+        write(root, target, "ragged.csv", "x,y,f\n1,2\n1,2,3,4\n")
+
+
+def model_seeds(root):
+    rows = circle_rows(6)
+    def model(kernel, ard, log_params, mean="zero", grads=False, solver="dense"):
+        n = len(rows)
+        return {
+            "format": "gpis-model", "version": 1, "dim": 2,
+            "kernel": {"name": kernel, "ard": ard,
+                       "param_names": ["log_sigma_f"] + (["log_length_0", "log_length_1"] if ard else ["log_length"]),
+                       "log_params": log_params,
+                       "lower_bounds": [-5.0] * len(log_params), "upper_bounds": [5.0] * len(log_params)},
+            "prior_mean": {"kind": mean, "value": 0.5 if mean == "constant" else 0.0},
+            "noise": {"learn": False, "scale": 1.0, "log_scale": 0.0,
+                      "log_scale_lower": -5.0, "log_scale_upper": 5.0},
+            "solver": {"type": solver, "jitter_initial": 1e-10, "jitter_max": 1e-6, "threads": 1,
+                       "tolerance": 1e-8, "max_iterations": 100},
+            "fit": {"lml": 0.0, "termination": "SUCCESS", "message": "", "jitter": 0.0,
+                    "jitter_attempts": 0, "seconds": 0.0},
+            "data": {"n": n, "X": [p for p, v, nn in rows], "y": [v for p, v, nn in rows],
+                     "noise_var": [1e-4] * n,
+                     "m": n if grads else 0,
+                     "grad_X": [p for p, v, nn in rows] if grads else [],
+                     "grad": [nn for p, v, nn in rows] if grads else [],
+                     "grad_noise_var": [0.01] * n if grads else []},
+            "optimizer": None,
+        }
+    write(root, "fuzz_model_json", "se_iso.json", json.dumps(model("se", False, [0.0, 0.0]), indent=1))
+    write(root, "fuzz_model_json", "matern52_ard_grad.json",
+          json.dumps(model("matern52", True, [0.0, 0.1, -0.1], "constant", True)))
+    write(root, "fuzz_model_json", "wendland2.json", json.dumps(model("wendland2", False, [0.0, 1.0], "max_observed")))
+    m = model("se", False, [0.0, 0.0])
+    m["optimizer"] = {"best": 0, "starts": [{"initial": [0.0, 0.0], "final": [0.1, 0.1], "lml": -3.0,
+                                             "evaluations": 10, "nlopt_result": 4, "status": "ok", "ok": True}]}
+    write(root, "fuzz_model_json", "se_with_optimizer.json", json.dumps(m))
+    write(root, "fuzz_model_json", "empty_object.json", "{}")
+
+
+def grid_values(nx, ny, nz=1):
+    return [math.hypot(i - nx / 2, j - ny / 2) + 0.1 * k - nx / 4
+            for k in range(nz) for j in range(ny) for i in range(nx)]
+
+
+def text_grid_seeds(root):
+    v = grid_values(5, 4)
+    write(root, "fuzz_text_grid", "2d.grid",
+          "# seed\ngpis-grid 1\ndim 2\nsize 5 4\norigin 1 1\nspacing 1 1\nvalues\n" +
+          "\n".join(" ".join(f"{x:.4g}" for x in v[r * 5:(r + 1) * 5]) for r in range(4)) + "\n")
+    v3 = grid_values(3, 3, 2)
+    write(root, "fuzz_text_grid", "3d.grid",
+          "gpis-grid 1\nspacing 0.5 0.5 0.25\ndim 3\nsize 3 3 2\nvalues " + " ".join(f"{x:.5g}" for x in v3) + "\n")
+    write(root, "fuzz_text_grid", "short.grid", "gpis-grid 1\ndim 2\nsize 2 2\nvalues 1 2 3\n")
+
+
+def npy_bytes(shape, values, dtype="<f8", fortran=False, version=1):
+    header = "{'descr': '%s', 'fortran_order': %s, 'shape': (%s), }" % (
+        dtype, "True" if fortran else "False", ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else ""))
+    len_size = 2 if version == 1 else 4
+    total = 6 + 2 + len_size + len(header) + 1
+    header += " " * ((64 - total % 64) % 64) + "\n"
+    fmt = "<H" if version == 1 else "<I"
+    out = b"\x93NUMPY" + bytes([version, 0]) + struct.pack(fmt, len(header)) + header.encode("latin1")
+    code = "d" if dtype == "<f8" else "f"
+    return out + struct.pack("<%d%s" % (len(values), code), *values)
+
+
+def npy_seeds(root):
+    write(root, "fuzz_npy", "2d_f8.npy", npy_bytes((4, 5), grid_values(5, 4)))
+    write(root, "fuzz_npy", "2d_f4_fortran.npy", npy_bytes((3, 2), grid_values(2, 3), "<f4", True))
+    write(root, "fuzz_npy", "3d_v2.npy", npy_bytes((2, 3, 3), grid_values(3, 3, 2), version=2))
+    write(root, "fuzz_npy", "3d_v3.npy", npy_bytes((2, 2, 2), grid_values(2, 2, 2), version=3))
+    write(root, "fuzz_npy", "truncated.npy", npy_bytes((4, 5), grid_values(5, 4))[:-9])
+
+
+def main():
+    if len(sys.argv) != 2:
+        sys.exit("usage: make_seeds.py OUTDIR")
+    root = sys.argv[1]
+    csv_seeds(root)
+    model_seeds(root)
+    text_grid_seeds(root)
+    npy_seeds(root)
+
+
+if __name__ == "__main__":
+    main()
