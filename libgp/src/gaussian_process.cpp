@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "gpis/error.h"
+#include "gpis/gp/compact_gram.h"
 
 namespace gpis::gp {
 
@@ -93,6 +94,18 @@ class GaussianProcess::Source final : public solvers::CovarianceSource {
   }
 
   void multiply(const MatrixXd& X, MatrixXd& Y) const override {
+    if (m_ == 0) {  // matrix-free: row blocks of K by the threaded gram, ~128 MB at a time
+      const Index N = size(), rows = std::max<Index>(64, (Index{1} << 24) / std::max<Index>(N, 1));
+      Y.resize(N, X.cols());
+      MatrixXd Kb;
+      for (Index r0 = 0; r0 < N; r0 += rows) {
+        const Index len = std::min(rows, N - r0);
+        k_.gram(d_.X.middleCols(r0, len), d_.X, Kb);
+        Y.middleRows(r0, len).noalias() = Kb * X;
+      }
+      Y.noalias() += noise_diagonal().asDiagonal() * X;
+      return;
+    }
     MatrixXd A;
     assemble_lower(A);
     Y.noalias() = A.selfadjointView<Eigen::Lower>() * X;
@@ -100,6 +113,13 @@ class GaussianProcess::Source final : public solvers::CovarianceSource {
 
   MatrixXd block(const std::vector<Index>& rows, const std::vector<Index>& cols) const override {
     MatrixXd out(static_cast<Index>(rows.size()), static_cast<Index>(cols.size()));
+    if (m_ == 0) {  // value observations: one vectorised gram
+      Points R(dim_, out.rows()), Cc(dim_, out.cols());
+      for (Index r = 0; r < out.rows(); ++r) R.col(r) = d_.X.col(rows[static_cast<size_t>(r)]);
+      for (Index c = 0; c < out.cols(); ++c) Cc.col(c) = d_.X.col(cols[static_cast<size_t>(c)]);
+      k_.gram(R, Cc, out);
+      return out;
+    }
     MatrixXd B(dim_ + 1, dim_ + 1);
     for (size_t c = 0; c < cols.size(); ++c) {
       const auto [pc, tc] = locate(cols[c]);
@@ -145,6 +165,74 @@ class GaussianProcess::Source final : public solvers::CovarianceSource {
       g[pk] = 2 * W.diagonal().dot(noise_diagonal());
     }
     return g;
+  }
+
+  // ---- compact kernels: sparse assembly for the sparse back end (issue 3). Value
+  // observations only; with gradient observations the dense defaults are used.
+  bool has_compact_support() const override { return m_ == 0 && std::isfinite(k_.support_radius()); }
+  void assemble_sparse_lower(Eigen::SparseMatrix<double>& A) const override {
+    if (!has_compact_support()) return CovarianceSource::assemble_sparse_lower(A);
+    A = compact_gram_lower(k_, d_.X, noise_diagonal());
+  }
+  void assemble_sparse_columns(Index first, Eigen::SparseMatrix<double>& C) const override {
+    if (!has_compact_support()) return CovarianceSource::assemble_sparse_columns(first, C);
+    C = compact_gram_columns(k_, d_.X, noise_diagonal(), first);
+  }
+  VectorXd contract_param_gradient_sparse(const Eigen::SparseMatrix<double>& W) const override {
+    if (!has_compact_support()) return CovarianceSource::contract_param_gradient_sparse(W);
+    VectorXd g = VectorXd::Zero(num_params());
+    const int pk = k_.num_params();
+    g.head(pk) = compact_contract_param_gradient(k_, d_.X, W);
+    if (gp_.options_.learn_noise) {  // d Sigma / d log s = 2 Sigma
+      const VectorXd noise = noise_diagonal();
+      for (Index j = 0; j < W.outerSize(); ++j)
+        for (Eigen::SparseMatrix<double>::InnerIterator it(W, j); it; ++it)
+          if (it.row() == j) g[pk] += 2 * it.value() * noise[j];
+    }
+    return g;
+  }
+
+  // ---- subset and iterative back ends (issue 3)
+  VectorXd contract_noise_gradient(const VectorXd& w) const override {
+    VectorXd g = VectorXd::Zero(num_params());
+    if (gp_.options_.learn_noise) g[k_.num_params()] = 2 * w.dot(noise_diagonal());  // d Sigma / d log s
+    return g;
+  }
+  VectorXd contract_kernel_gradient_cross(const std::vector<Index>& cols, const MatrixXd& M) const override {
+    if (m_ != 0) return CovarianceSource::contract_kernel_gradient_cross(cols, M);
+    const int pk = k_.num_params();
+    VectorXd g = VectorXd::Zero(num_params());
+    const Index nc = static_cast<Index>(cols.size());
+#pragma omp parallel
+    {
+      VectorXd local = VectorXd::Zero(pk), dk(pk);
+#pragma omp for schedule(dynamic, 8) nowait
+      for (Index a = 0; a < nc; ++a) {
+        const double* xc = d_.X.col(cols[static_cast<size_t>(a)]).data();
+        for (Index i = 0; i < n_; ++i) {
+          if (M(i, a) == 0) continue;
+          k_.value_param_gradient(d_.X.col(i).data(), xc, dk.data());
+          local += M(i, a) * dk;
+        }
+      }
+#pragma omp critical
+      g.head(pk) += local;
+    }
+    return g;
+  }
+  VectorXd contract_kernel_gradient_diagonal(const VectorXd& w) const override {
+    if (m_ != 0) return CovarianceSource::contract_kernel_gradient_diagonal(w);
+    const int pk = k_.num_params();
+    VectorXd g = VectorXd::Zero(num_params()), dk(pk);
+    for (Index i = 0; i < n_; ++i) {
+      k_.value_param_gradient(d_.X.col(i).data(), d_.X.col(i).data(), dk.data());
+      g.head(pk) += w[i] * dk;
+    }
+    return g;
+  }
+  // Reads the GP's kernel and data by reference: valid while the GP is unchanged.
+  std::shared_ptr<const solvers::CovarianceSource> persistent_copy() const override {
+    return std::make_shared<Source>(*this);
   }
 
  private:

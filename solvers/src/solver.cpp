@@ -53,6 +53,30 @@ Solver::LmlEstimate Solver::log_marginal_likelihood(const CovarianceSource& A, c
   return e;
 }
 
+Eigen::VectorXd CovarianceSource::contract_noise_gradient(const Eigen::VectorXd& w) const {
+  (void)w;
+  return Eigen::VectorXd::Zero(num_params());
+}
+
+Eigen::VectorXd CovarianceSource::contract_kernel_gradient_cross(const std::vector<Eigen::Index>& cols,
+                                                                 const Eigen::MatrixXd& M) const {
+  // sum_{i,a} M(i,a) dA(i,c_a) = sum_ij W_ij dA_ij with W = (S + S^T)/2, S = M scattered onto columns c.
+  const Eigen::Index n = size();
+  Eigen::MatrixXd W = Eigen::MatrixXd::Zero(n, n);
+  for (size_t a = 0; a < cols.size(); ++a) {
+    const Eigen::Index c = cols[a];
+    W.col(c) += 0.5 * M.col(static_cast<Eigen::Index>(a));
+    W.row(c) += 0.5 * M.col(static_cast<Eigen::Index>(a)).transpose();
+  }
+  Eigen::VectorXd diagonal = W.diagonal();
+  return contract_param_gradient(W) - contract_noise_gradient(diagonal);
+}
+
+Eigen::VectorXd CovarianceSource::contract_kernel_gradient_diagonal(const Eigen::VectorXd& w) const {
+  const Eigen::MatrixXd W = w.asDiagonal();
+  return contract_param_gradient(W) - contract_noise_gradient(w);
+}
+
 std::size_t peak_memory_bytes() {
   std::ifstream status("/proc/self/status");
   std::string line;

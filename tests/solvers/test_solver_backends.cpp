@@ -65,6 +65,10 @@ ExplicitSource make_source(int n, std::mt19937_64& rng) {
 
 TEST_CASE("every back end agrees with Eigen on one SPD system", "[solvers]") {
   for (const auto& name : SolverNames()) {
+    // The approximate back ends (cg: iterative and stochastic; sor/sod: subset models)
+    // are checked against dense in test_conjugate_gradient.cpp, test_subset_of_regressors.cpp
+    // and tests/gp/test_backends_agree.cpp.
+    if (name == "cg" || name == "sor" || name == "sod") continue;
     INFO("back end " << name);
     std::mt19937_64 rng(1);
     const int n = 80;

@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
@@ -84,6 +85,21 @@ class CovarianceSource {
     dense.triangularView<Eigen::StrictlyUpper>().setZero();
     return contract_param_gradient(dense);
   }
+
+  // ---- optional, with defaults built on the above (override for speed or where stated)
+  // g_p = sum_i w_i dSigma_ii/dtheta_p. The default (zero) is right when the noise
+  // depends on no hyperparameter; a source that learns the noise must override it.
+  virtual Eigen::VectorXd contract_noise_gradient(const Eigen::VectorXd& w) const;
+  // g_p = sum_{i,a} M(i,a) dK(i, cols[a])/dtheta_p, K without the noise, M of size
+  // size() x cols.size() (subset methods). The default forms a dense size() x size() W.
+  virtual Eigen::VectorXd contract_kernel_gradient_cross(const std::vector<Eigen::Index>& cols,
+                                                         const Eigen::MatrixXd& M) const;
+  // g_p = sum_i w_i dK_ii/dtheta_p (noise excluded). The default forms a dense diagonal W.
+  virtual Eigen::VectorXd contract_kernel_gradient_diagonal(const Eigen::VectorXd& w) const;
+  // A copy that stays valid after this object is gone (as long as the data it reads
+  // do), so an iterative back end can multiply after compute(); null when the source
+  // cannot be kept (then back ends that need it assemble A or refuse).
+  virtual std::shared_ptr<const CovarianceSource> persistent_copy() const { return nullptr; }
 };
 
 struct SolverOptions {
@@ -94,8 +110,19 @@ struct SolverOptions {
   double jitter_max = 1e-6;
   int threads = 0;              // 0: leave BLAS threading as it is
   // Iterative back ends.
-  double tolerance = 1e-8;
+  double tolerance = 1e-8;       // cg: relative residual ||b - A x|| / ||b|| per right-hand side
   int max_iterations = 1000;
+  // Conjugate gradient (cg).
+  std::string preconditioner = "pivchol";  // none | jacobi | pivchol
+  int preconditioner_rank = 100;           // k of the pivoted-Cholesky preconditioner
+  int probe_vectors = 16;                  // probes for the log det (SLQ) and trace (Hutchinson) estimates
+  int lanczos_steps = 100;                 // Lanczos steps kept per probe for the quadrature
+  double max_matrix_gb = 4.0;              // explicit A when it fits in this, else matrix-free products
+  // Subset methods (sor, sod).
+  int inducing = 1000;                     // m: inducing points (sor) or active-set size (sod)
+  std::string selection = "farthest";      // random | farthest | greedy
+  std::string variance = "dtc";            // sor | dtc | fitc (sor back end)
+  std::uint64_t seed = 1;                  // random selection and cg probes
 };
 
 class Solver {
