@@ -1,0 +1,30 @@
+#pragma once
+// Sparse covariance of value observations for compactly supported kernels
+// (Wendland, paper Sec. III.B; issue 3): k(x, y) = 0 beyond the kernel's support
+// radius, so only the pairs found by a radius search (a k-d tree, nanoflann) are
+// evaluated and stored. Assembly and the gradient contraction are multi-threaded
+// (OpenMP) with per-column results combined in order, so they are deterministic.
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+
+#include "gpis/gp/kernel.h"
+
+namespace gpis::gp {
+
+// Lower triangle (rows i >= j, rows sorted) of K(X, X) + diag(noise); exact zeros
+// off the diagonal are not stored. Throws gpis::Error (Usage) when the kernel has
+// no finite support.
+Eigen::SparseMatrix<double> compact_gram_lower(const Kernel& kernel, const Points& X,
+                                               const Eigen::VectorXd& noise);
+
+// Columns first..n-1 of K(X, X) + diag(noise) with every row: n x (n - first).
+Eigen::SparseMatrix<double> compact_gram_columns(const Kernel& kernel, const Points& X,
+                                                 const Eigen::VectorXd& noise, Eigen::Index first);
+
+// g_p = sum over the stored entries (i >= j) of the lower-triangular W of
+// W_ij dk(x_i, x_j)/dtheta_p, off-diagonal entries twice: tr(W dK/dtheta_p) for the
+// symmetric W that W's lower triangle stands for (the LML gradient, eq. 6).
+Eigen::VectorXd compact_contract_param_gradient(const Kernel& kernel, const Points& X,
+                                                const Eigen::SparseMatrix<double>& W);
+
+}  // namespace gpis::gp

@@ -1,0 +1,155 @@
+#include "gpis/gp/compact_gram.h"
+
+#include <nanoflann.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "gpis/error.h"
+
+namespace gpis::gp {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+using Sparse = Eigen::SparseMatrix<double>;
+
+namespace {
+
+// nanoflann's view of the columns of a dim x n matrix.
+struct PointCloud {
+  const Points& X;
+  size_t kdtree_get_point_count() const { return static_cast<size_t>(X.cols()); }
+  double kdtree_get_pt(size_t i, size_t k) const { return X(static_cast<Index>(k), static_cast<Index>(i)); }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const { return false; }
+};
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, PointCloud>, PointCloud, -1, size_t>;
+
+double checked_radius(const Kernel& kernel, const Points& X) {
+  const double r = kernel.support_radius();
+  if (!std::isfinite(r))
+    throw usage_error("kernel " + kernel.name() + " has no compact support: the sparse back end needs wendland2 or wendland4");
+  if (X.rows() != kernel.dim())
+    throw usage_error("kernel is " + std::to_string(kernel.dim()) + "-D but the points have " +
+                      std::to_string(X.rows()) + " coordinates");
+  if (X.cols() > std::numeric_limits<int>::max()) throw usage_error("too many points for the sparse assembly");
+  return r;
+}
+
+struct Entry {
+  int row;
+  double value;
+};
+
+// For each query column q (of Q), the points of X within the support with the row
+// filter keep(row, q), as sorted (row, k) entries; the diagonal gets noise[row] when row == q.
+template <class Keep>
+std::vector<std::vector<Entry>> neighbour_columns(const Kernel& kernel, const Points& X, Index first,
+                                                  const VectorXd& noise, Keep keep) {
+  const double radius = checked_radius(kernel, X);
+  const PointCloud cloud{X};
+  const Tree tree(static_cast<size_t>(X.rows()), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  const Index cols = X.cols() - first;
+  std::vector<std::vector<Entry>> columns(static_cast<size_t>(cols));
+  const double r2 = radius * radius;
+  const nanoflann::SearchParams params(32, 0.0f, false);
+#pragma omp parallel
+  {
+    std::vector<std::pair<size_t, double>> found;
+#pragma omp for schedule(dynamic, 256)
+    for (Index c = 0; c < cols; ++c) {
+      const Index j = first + c;
+      const double* xj = X.col(j).data();
+      found.clear();
+      tree.radiusSearch(xj, r2, found, params);
+      auto& column = columns[static_cast<size_t>(c)];
+      column.reserve(found.size());
+      for (const auto& [i, d2] : found) {
+        (void)d2;
+        const Index row = static_cast<Index>(i);
+        if (!keep(row, j)) continue;
+        double v = kernel.value(X.col(row).data(), xj);
+        if (row == j) v += noise[row];
+        else if (v == 0.0) continue;
+        column.push_back({static_cast<int>(row), v});
+      }
+      std::sort(column.begin(), column.end(), [](const Entry& a, const Entry& b) { return a.row < b.row; });
+    }
+  }
+  return columns;
+}
+
+Sparse to_sparse(Index rows, const std::vector<std::vector<Entry>>& columns) {
+  Sparse A(rows, static_cast<Index>(columns.size()));
+  size_t nnz = 0;
+  for (const auto& c : columns) nnz += c.size();
+  if (nnz > static_cast<size_t>(std::numeric_limits<int>::max()))
+    throw usage_error("sparse covariance has " + std::to_string(nnz) +
+                      " stored entries, more than 32-bit indices allow: reduce the support radius");
+  A.resizeNonZeros(static_cast<Index>(nnz));
+  int* outer = A.outerIndexPtr();
+  int* inner = A.innerIndexPtr();
+  double* values = A.valuePtr();
+  int at = 0;
+  for (size_t c = 0; c < columns.size(); ++c) {
+    outer[c] = at;
+    for (const Entry& e : columns[c]) {
+      inner[at] = e.row;
+      values[at] = e.value;
+      ++at;
+    }
+  }
+  outer[columns.size()] = at;
+  return A;
+}
+
+void check_noise(const Points& X, const VectorXd& noise) {
+  if (noise.size() != X.cols()) throw usage_error("compact Gram: noise has the wrong length");
+}
+
+}  // namespace
+
+Sparse compact_gram_lower(const Kernel& kernel, const Points& X, const VectorXd& noise) {
+  check_noise(X, noise);
+  const auto columns = neighbour_columns(kernel, X, 0, noise, [](Index row, Index j) { return row >= j; });
+  return to_sparse(X.cols(), columns);
+}
+
+Sparse compact_gram_columns(const Kernel& kernel, const Points& X, const VectorXd& noise, Index first) {
+  check_noise(X, noise);
+  if (first < 0 || first > X.cols()) throw usage_error("compact Gram: first column out of range");
+  const auto columns = neighbour_columns(kernel, X, first, noise, [](Index, Index) { return true; });
+  return to_sparse(X.cols(), columns);
+}
+
+VectorXd compact_contract_param_gradient(const Kernel& kernel, const Points& X, const Sparse& W) {
+  if (W.rows() != X.cols() || W.cols() != X.cols())
+    throw usage_error("compact_contract_param_gradient: W has the wrong size");
+  if (X.rows() != kernel.dim()) throw usage_error("compact_contract_param_gradient: points have the wrong dimension");
+  const int P = kernel.num_params();
+  const Index n = X.cols();
+  MatrixXd partial = MatrixXd::Zero(P, n);  // per-column sums, added in order: deterministic
+#pragma omp parallel
+  {
+    VectorXd dk(P);
+#pragma omp for schedule(dynamic, 256)
+    for (Index j = 0; j < n; ++j) {
+      for (Sparse::InnerIterator it(W, j); it; ++it) {
+        const Index i = it.row();
+        if (i < j) continue;  // the lower triangle stands for the symmetric W
+        kernel.value_param_gradient(X.col(i).data(), X.col(j).data(), dk.data());
+        partial.col(j) += (i == j ? 1.0 : 2.0) * it.value() * dk;
+      }
+    }
+  }
+  VectorXd out = VectorXd::Zero(P);
+  for (Index j = 0; j < n; ++j) out += partial.col(j);
+  return out;
+}
+
+}  // namespace gpis::gp
