@@ -9,7 +9,7 @@ set_target_properties(gpis_grasp PROPERTIES EXPORT_NAME grasp OUTPUT_NAME gpis_g
 target_include_directories(gpis_grasp PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(gpis_grasp PUBLIC gpis_gp Eigen3::Eigen PRIVATE Threads::Threads)
-target_link_libraries(gpis_grasp PRIVATE Qhull::qhull_r)
+target_link_libraries(gpis_grasp PRIVATE Qhull::qhull_r OpenBLAS::OpenBLAS)
 gpis_configure_target(gpis_grasp)
 install(TARGETS gpis_grasp EXPORT gpisTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

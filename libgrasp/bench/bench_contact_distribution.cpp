@@ -8,6 +8,7 @@
 // the signed distance of a disc (centre (1, 0.1), radius 0.4), line from (0,0)
 // along +x over length 2. Prints JSON.
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
@@ -25,6 +26,9 @@ namespace {
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
+// Process CPU time (all threads): on a shared, oversubscribed machine the wall
+// clock overstates the cost, so both are reported.
+double cpu_seconds() { return static_cast<double>(std::clock()) / CLOCKS_PER_SEC; }
 
 gpis::gp::JointPrediction se_disc_joint(Eigen::Index T, double s2, double ell) {
   const Eigen::Vector2d c(1.0, 0.1);
@@ -137,16 +141,20 @@ int main(int argc, char** argv) {
 
   // Joint Monte Carlo: 10^5 full joint samples (GEMM) and the first-contact MC with normals.
   t0 = Clock::now();
+  double cpu0 = cpu_seconds();
   double jitter = 0.0;
   const Eigen::MatrixXd X = sample_joint(J, 100000, 7, &jitter);
   out["joint_samples_1e5_seconds"] = seconds_since(t0);
+  out["joint_samples_1e5_cpu_seconds"] = cpu_seconds() - cpu0;
   out["joint_jitter"] = jitter;
   out["joint_checksum"] = X.col(0).sum();
   MonteCarloOptions mc;
   mc.samples = 100000;
   t0 = Clock::now();
+  cpu0 = cpu_seconds();
   const MonteCarloContact m = monte_carlo_first_contact(J, mc);
   out["first_contact_mc_1e5_with_normals_seconds"] = seconds_since(t0);
+  out["first_contact_mc_1e5_with_normals_cpu_seconds"] = cpu_seconds() - cpu0;
 
   // Normals: eq. 13 marginal over 3b, f_k = 0 conditioning vs unconditioned, against MC.
   ContactOptions o;

@@ -1,12 +1,14 @@
 #include "gpis/grasp/monte_carlo.h"
 
+#include <cblas.h>
+
 #include <Eigen/Cholesky>
 #include <algorithm>
-#include <random>
 #include <string>
 
 #include "gpis/error.h"
 #include "gpis/grasp/contact_distribution.h"
+#include "gpis/grasp/normal_sampler.h"
 
 namespace gpis::grasp {
 
@@ -20,10 +22,14 @@ Eigen::Index joint_size(const gp::JointPrediction& joint) {
   return joint.mean.size();
 }
 
-void fill_normals(Eigen::Ref<Eigen::MatrixXd> Z, std::mt19937_64& rng) {
-  std::normal_distribution<double> nd;
-  for (Eigen::Index j = 0; j < Z.cols(); ++j)
-    for (Eigen::Index i = 0; i < Z.rows(); ++i) Z(i, j) = nd(rng);
+// Z (column-major, leading dimension Z.rows()) holds standard normals; on
+// return it holds L_top * Z, L_top the top-left rows x rows block of the lower
+// triangular L (OpenBLAS dtrmm, in place).
+void lower_times(const Eigen::MatrixXd& L, Eigen::MatrixXd& Z) {
+  const auto n = static_cast<blasint>(Z.rows()), B = static_cast<blasint>(Z.cols());
+  if (n == 0 || B == 0) return;
+  cblas_dtrmm(CblasColMajor, CblasLeft, CblasLower, CblasNoTrans, CblasNonUnit, n, B, 1.0,
+              L.data(), static_cast<blasint>(L.rows()), Z.data(), n);
 }
 }  // namespace
 
@@ -60,15 +66,15 @@ Eigen::MatrixXd sample_joint(const gp::JointPrediction& joint, Eigen::Index N, s
   if (jitter_added) *jitter_added = F.jitter_added;
   const Eigen::Index n = F.mean.size();
   Eigen::MatrixXd out(n, N);
-  std::mt19937_64 rng(seed);
-  constexpr Eigen::Index kChunk = 4096;
+  NormalSampler normal(seed);
+  constexpr Eigen::Index kChunk = 2048;  // Z stays in cache-friendly reused memory
   Eigen::MatrixXd Z;
   for (Eigen::Index start = 0; start < N; start += kChunk) {
     const Eigen::Index B = std::min(kChunk, N - start);
     Z.resize(n, B);
-    fill_normals(Z, rng);
-    out.middleCols(start, B).noalias() = F.L.triangularView<Eigen::Lower>() * Z;
-    out.middleCols(start, B).colwise() += F.mean;
+    normal.fill(Z.data(), n * B);  // column j: the standard normals of sample start + j
+    lower_times(F.L, Z);
+    out.middleCols(start, B) = Z.colwise() + F.mean;
   }
   return out;
 }
@@ -86,17 +92,16 @@ MonteCarloContact monte_carlo_first_contact(const gp::JointPrediction& joint,
   out.samples = options.samples;
   out.contact_fraction = Eigen::VectorXd::Zero(T);
   Eigen::Index misses = 0;
-  std::mt19937_64 rng(options.seed);
-  std::normal_distribution<double> nd;
-  const auto Lff = F.L.topLeftCorner(T, T).triangularView<Eigen::Lower>();
+  NormalSampler normal(options.seed);
   Eigen::MatrixXd Z, Fv;
   Eigen::VectorXd zg;
   std::vector<Eigen::VectorXd> normal_list;
   for (Eigen::Index start = 0; start < options.samples; start += options.chunk) {
     const Eigen::Index B = std::min(options.chunk, options.samples - start);
     Z.resize(T, B);
-    fill_normals(Z, rng);
-    Fv.noalias() = Lff * Z;  // f block of the joint sample
+    normal.fill(Z.data(), T * B);
+    Fv = Z;
+    lower_times(F.L, Fv);  // f block of the joint sample (top-left T x T of L)
     Fv.colwise() += F.mean.head(T);
     for (Eigen::Index j = 0; j < B; ++j) {
       Eigen::Index k = 0;
@@ -112,7 +117,7 @@ MonteCarloContact monte_carlo_first_contact(const gp::JointPrediction& joint,
       // gradient normals: draw just those.
       const Eigen::Index used = (k + 1) * dim;
       zg.resize(used);
-      for (Eigen::Index i = 0; i < used; ++i) zg(i) = nd(rng);
+      normal.fill(zg.data(), used);
       Eigen::VectorXd g(dim);
       for (int i = 0; i < dim; ++i) {
         const Eigen::Index row = T + k * dim + i;

@@ -11,7 +11,7 @@
 // Throws gpis::Error (Numerical) when even the largest jitter fails.
 //
 // Speed: sample_joint multiplies the triangular factor by chunks of standard
-// normals (Eigen's blocked GEMM). monte_carlo_first_contact needs only f at
+// normals (OpenBLAS dtrmm; the normals come from the ziggurat in normal_sampler.h). monte_carlo_first_contact needs only f at
 // all points and grad f at the crossing point, so it forms the f block the same
 // way and evaluates the gradient rows of the same factor lazily for each
 // sample, drawing only the standard normals those rows use. The samples are
