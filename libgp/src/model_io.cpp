@@ -282,7 +282,7 @@ ParsedModel parse_model(const std::string& text, const std::string& source) {
   json model;
   try {
     model = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number like 1e4386
     throw input_error(located(source, 0, std::string("not valid JSON: ") + e.what() + " (expected a gpis model file)"));
   }
   if (!model.is_object()) r.fail("(top level)", "is not an object (expected a gpis model file)");
