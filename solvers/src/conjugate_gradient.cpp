@@ -11,6 +11,14 @@
 #include "gpis/error.h"
 #include "gpis/solvers/inducing_selection.h"
 
+extern "C" {
+void dgemv_(const char* trans, const int* m, const int* n, const double* alpha, const double* a, const int* lda,
+            const double* x, const int* incx, const double* beta, double* y, const int* incy);
+void dgemm_(const char* ta, const char* tb, const int* m, const int* n, const int* k, const double* alpha,
+            const double* a, const int* lda, const double* b, const int* ldb, const double* beta, double* c,
+            const int* ldc);
+}
+
 namespace gpis::solvers {
 
 using Eigen::Index;
@@ -19,7 +27,6 @@ using Eigen::VectorXd;
 
 namespace {
 constexpr double kLog2Pi = 1.8378770664093454836;
-constexpr Index kRowBlock = 256;
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -78,7 +85,7 @@ Summary ConjugateGradient::compute(const CovarianceSource& A) {
   if (bytes <= options_.max_matrix_gb * 1e9) {
     A.assemble_lower(A_);
     // Mirror the lower triangle (row j of the upper part from column j of the lower).
-#pragma omp parallel for schedule(dynamic, 64)
+#pragma omp parallel for schedule(dynamic, 64) if (n >= 4096)
     for (Index j = 0; j < n; ++j) A_.row(j).tail(n - j - 1) = A_.col(j).tail(n - j - 1).transpose();
     diagA = A_.diagonal();
   } else {
@@ -143,13 +150,12 @@ MatrixXd ConjugateGradient::multiply(const MatrixXd& X) const {
     source_->multiply(X, Y);
     return Y;
   }
-  const Index n = A_.rows();
-  // A is symmetric: row block i of A X is (column block i of A)^T X, read contiguously.
-#pragma omp parallel for schedule(static)
-  for (Index r0 = 0; r0 < n; r0 += kRowBlock) {
-    const Index len = std::min(kRowBlock, n - r0);
-    Y.middleRows(r0, len).noalias() = A_.middleCols(r0, len).transpose() * X;
-  }
+  // OpenBLAS: threaded for large n, single-threaded for small (Eigen's OpenMP GEMM
+  // spins badly on a loaded machine for the many small products of a CG run).
+  const int n = static_cast<int>(A_.rows()), k = static_cast<int>(X.cols()), one_i = 1;
+  const double one = 1.0, zero = 0.0;
+  if (k == 1) dgemv_("N", &n, &n, &one, A_.data(), &n, X.data(), &one_i, &zero, Y.data(), &one_i);
+  else if (k > 1) dgemm_("N", "N", &n, &k, &n, &one, A_.data(), &n, X.data(), &n, &zero, Y.data(), &n);
   return Y;
 }
 
