@@ -1,0 +1,47 @@
+#pragma once
+// Expected centre of mass of the object under shape uncertainty (paper eq. 14):
+//   D(x) = P(f(x) < 0) = Phi(-mu(x) / sigma(x)),   z_bar = sum_x x D(x) / sum_x D(x)
+// over the cell centres of a voxel grid of the workspace (a uniform density of
+// mass, as in the paper). The grid resolution (cells per axis) is a parameter.
+//
+// Degenerate cases.
+//  * sigma(x) = 0: D(x) = 1 if mu(x) < 0 else 0 (the limit of Phi(-mu/sigma); mu = 0 gives 0).
+//  * D = 0 everywhere (nothing is inside with positive probability): degenerate is
+//    set and mean is NaN; no exception (callers decide). expected_size is 0.
+#include <Eigen/Core>
+
+#include "gpis/gp/gaussian_process.h"
+#include "gpis/grasp/line_of_action.h"
+
+namespace gpis::grasp {
+
+struct CenterOfMassOptions {
+  int resolution = 100;        // cells per axis (2-D: resolution^2, 3-D: resolution^3 cells)
+  Eigen::Index chunk = 1000;  // prediction batch (small: the temporaries stay in cache and reused memory)
+};
+
+struct CenterOfMass {
+  Eigen::VectorXd mean;              // z_bar (NaN when degenerate)
+  double expected_size = 0.0;        // sum_x D(x) * cell measure: expected area / volume inside
+  bool degenerate = false;           // D == 0 on every cell
+  int resolution = 0;
+  Eigen::MatrixXd cells;             // dim x cells: the cell centres (x fastest, then y, then z)
+  Eigen::VectorXd inside_probability;  // D per cell
+  int zero_variance_cells = 0;       // cells with sigma = 0 (indicator used)
+};
+
+// Cell centres lower + (i + 1/2) h, h = (upper - lower) / resolution per axis.
+// Throws Usage for resolution < 1, or a grid of more than 10^8 cells.
+Eigen::MatrixXd workspace_cells(const Workspace& workspace, int resolution);
+
+// Eq. 14 from the posterior mean and variance at given cell centres (any
+// field: the GP's, or a synthetic one). cell_measure is the area/volume of a
+// cell. Throws Usage on size mismatch, negative or non-finite inputs.
+CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen::VectorXd& mean,
+                                       const Eigen::VectorXd& variance, double cell_measure);
+
+// Eq. 14 for a fitted GP over the workspace grid (predict with variance, in chunks).
+CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
+                                     const CenterOfMassOptions& options = {});
+
+}  // namespace gpis::grasp

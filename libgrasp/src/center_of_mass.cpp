@@ -1,0 +1,102 @@
+#include "gpis/grasp/center_of_mass.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "gpis/error.h"
+#include "gpis/grasp/mvn_cdf.h"
+
+namespace gpis::grasp {
+
+Eigen::MatrixXd workspace_cells(const Workspace& workspace, int resolution) {
+  workspace.validate();
+  if (resolution < 1) throw usage_error("centre of mass: resolution must be >= 1");
+  const int dim = workspace.dim();
+  const double count = std::pow(static_cast<double>(resolution), dim);
+  if (count > 1e8)
+    throw usage_error("centre of mass: resolution " + std::to_string(resolution) +
+                      " gives more than 10^8 cells");
+  const Eigen::Index n = static_cast<Eigen::Index>(count);
+  const Eigen::VectorXd h = (workspace.upper - workspace.lower) / resolution;
+  Eigen::MatrixXd cells(dim, n);
+  for (Eigen::Index c = 0; c < n; ++c) {
+    Eigen::Index rest = c;
+    for (int i = 0; i < dim; ++i) {
+      const Eigen::Index idx = rest % resolution;
+      rest /= resolution;
+      cells(i, c) = workspace.lower(i) + (static_cast<double>(idx) + 0.5) * h(i);
+    }
+  }
+  return cells;
+}
+
+CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen::VectorXd& mean,
+                                       const Eigen::VectorXd& variance, double cell_measure) {
+  const Eigen::Index n = cells.cols();
+  if (n == 0 || mean.size() != n || variance.size() != n)
+    throw usage_error("centre of mass: need one mean and one variance per cell");
+  if (!cells.allFinite() || !mean.allFinite() || !variance.allFinite())
+    throw usage_error("centre of mass: cells, mean or variance not finite");
+  if ((variance.array() < 0.0).any()) throw usage_error("centre of mass: negative variance");
+  if (!(cell_measure > 0.0) || !std::isfinite(cell_measure))
+    throw usage_error("centre of mass: cell measure must be positive");
+  CenterOfMass out;
+  out.cells = cells;
+  out.inside_probability.resize(n);
+  for (Eigen::Index c = 0; c < n; ++c) {
+    const double s2 = variance(c);
+    if (s2 > 0.0) {
+      out.inside_probability(c) = normal_cdf(-mean(c) / std::sqrt(s2));  // eq. 14: P(f < 0)
+    } else {
+      out.inside_probability(c) = mean(c) < 0.0 ? 1.0 : 0.0;
+      ++out.zero_variance_cells;
+    }
+  }
+  const double total = out.inside_probability.sum();
+  out.expected_size = total * cell_measure;
+  if (!(total > 0.0)) {
+    out.degenerate = true;
+    out.mean = Eigen::VectorXd::Constant(cells.rows(), std::numeric_limits<double>::quiet_NaN());
+    return out;
+  }
+  out.mean = cells * out.inside_probability / total;
+  return out;
+}
+
+CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
+                                     const CenterOfMassOptions& options) {
+  if (options.chunk < 1) throw usage_error("centre of mass: chunk must be >= 1");
+  if (workspace.dim() != gp.data().dim)
+    throw usage_error("centre of mass: workspace and GP dimensions differ");
+  const Eigen::MatrixXd cells = workspace_cells(workspace, options.resolution);
+  const Eigen::Index n = cells.cols();
+  Eigen::VectorXd mean(n), variance(n);
+  for (Eigen::Index start = 0; start < n; start += options.chunk) {
+    const Eigen::Index B = std::min(options.chunk, n - start);
+    const Eigen::MatrixXd Q = cells.middleCols(start, B);
+    if (gp.data().num_gradients() == 0) {
+      // Fast path, values only: the kernel's vectorised Gram matrix is the exact
+      // cross-covariance (eq. 3-4), and the back end gives the posterior variance.
+      Eigen::MatrixXd C;
+      gp.kernel().gram(gp.data().X, Q, C);
+      mean.segment(start, B) = (C.transpose() * gp.alpha()).array() + gp.prior_mean();
+      const Eigen::MatrixXd prior =
+          Eigen::RowVectorXd::Constant(B, gp.kernel().signal_variance());  // stationary: k(x, x)
+      const Eigen::MatrixXd post = gp.solver().predictive_covariance_blocks(C, prior, 1);
+      variance.segment(start, B) = post.row(0).transpose().cwiseMax(0.0);
+    } else {
+      const gp::Prediction p = gp.predict(Q, false);
+      mean.segment(start, B) = p.mean;
+      variance.segment(start, B) = p.variance;
+    }
+  }
+  const double measure =
+      ((workspace.upper - workspace.lower) / options.resolution).prod();
+  CenterOfMass out = center_of_mass_from_field(cells, mean, variance, measure);
+  out.resolution = options.resolution;
+  return out;
+}
+
+}  // namespace gpis::grasp
