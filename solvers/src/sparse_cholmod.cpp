@@ -668,6 +668,24 @@ Summary SparseCholmod::add_observations(const CovarianceSource& updated, Index n
       return summary_;
     }
   }
+  const double convert_seconds = seconds_since(start);
+  // Each row-add appends row k to every column on its elimination path; a column
+  // without room moves to the free tail of L->x, and when the tail runs out CHOLMOD
+  // reallocates all of L (x grow0). Grow it once up front and generously instead.
+  const double saved_grow0 = c.grow0;
+  c.grow0 = 2.0;
+  {
+    const Long* lp = static_cast<const Long*>(L->p);
+    const size_t used = static_cast<size_t>(lp[L->n]);
+    const size_t want = used + used / 4 + static_cast<size_t>(new_count) * 4096;
+    if (L->nzmax < want) cholmod_l_reallocate_factor(want, L, &c);
+  }
+  struct Grow0Guard {
+    cholmod_common& c;
+    double saved;
+    ~Grow0Guard() { c.grow0 = saved; }
+  } grow_guard{c, saved_grow0};
+  const auto t_rowadd = std::chrono::steady_clock::now();
   std::vector<Long> ri;
   std::vector<double> rx;
   for (Index col = 0; col < new_count; ++col) {
@@ -718,7 +736,8 @@ Summary SparseCholmod::add_observations(const CovarianceSource& updated, Index n
   size_ = N;
   std::ostringstream msg;
   msg << "sparse CHOLMOD: added " << new_count << " observations (" << n << " -> " << N
-      << ") by cholmod_rowadd on the simplicial LDL' factor; room for " << update_capacity_left() << " more";
+      << ") by cholmod_rowadd on the simplicial LDL' factor (assemble and convert " << convert_seconds
+      << " s, row-adds " << seconds_since(t_rowadd) << " s); room for " << update_capacity_left() << " more";
   summary_.termination = TerminationType::SUCCESS;
   summary_.message = msg.str();
   summary_.iterations = static_cast<int>(new_count);
