@@ -11,17 +11,20 @@
 
 namespace realgp {
 
-inline gpis::gp::TrainingData circle_tsdf(double noise_std, std::uint64_t seed = 1) {
+// Nodes with y <= max_row only (max_row < 25: the top of the disc is unobserved,
+// like a view from below).
+inline gpis::gp::TrainingData circle_tsdf(double noise_std, int max_row = 25, std::uint64_t seed = 1) {
   gpis::gp::TrainingData d;
   d.dim = 2;
-  d.X.resize(2, 625);
-  d.y.resize(625);
-  d.noise_var = Eigen::VectorXd::Constant(625, noise_std * noise_std);
+  const int n = 25 * max_row;
+  d.X.resize(2, n);
+  d.y.resize(n);
+  d.noise_var = Eigen::VectorXd::Constant(n, noise_std * noise_std);
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> nd;
   int i = 0;
   for (int x = 1; x <= 25; ++x)
-    for (int y = 1; y <= 25; ++y, ++i) {
+    for (int y = 1; y <= max_row; ++y, ++i) {
       d.X(0, i) = x;
       d.X(1, i) = y;
       const double f = std::hypot(x - 13.0, y - 13.0) - 7.0;
@@ -30,8 +33,8 @@ inline gpis::gp::TrainingData circle_tsdf(double noise_std, std::uint64_t seed =
   return d;
 }
 
-inline gpis::gp::GaussianProcess circle_gp(double noise_std, double length = 2.0) {
-  gpis::gp::GaussianProcess gp(gpis::gp::Kernel::Create("se", 2), circle_tsdf(noise_std));
+inline gpis::gp::GaussianProcess circle_gp(double noise_std, double length = 2.0, int max_row = 25) {
+  gpis::gp::GaussianProcess gp(gpis::gp::Kernel::Create("se", 2), circle_tsdf(noise_std, max_row));
   Eigen::VectorXd theta = gp.log_params();
   theta(0) = 0.0;
   for (Eigen::Index p = 1; p < theta.size(); ++p) theta(p) = std::log(length);

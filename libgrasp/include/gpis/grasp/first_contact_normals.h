@@ -1,0 +1,39 @@
+#pragma once
+// The gradient at the first contact given the whole first-crossing event
+// (issue 5, item 4; improves on conditioning on f_k = 0 alone):
+//   g | first = k  means  grad f(t_k) | f_0 > 0, ..., f_{k-1} > 0, f_k <= 0.
+// In the line-order separation of variables f = m + L y (contact_distribution.h)
+// every weighted sample path fixes y_0..y_{k-1}; the contact at k truncates y_k
+// to y_k < alpha_k. The gradient is jointly Gaussian with the y's:
+//   g_k = mu_g + C_k y_{0..k} + e,  C_k = Cov(g_k, f_{0..k}) L_{0..k}^{-T},
+//   e ~ N(0, Sigma_gg - C_k C_k^T),
+// so the path's conditional mean and second moment of g_k are analytic (the
+// truncated-normal moments of y_k). Summing over paths with their SOV weights
+// gives the exact first two moments of g | first = k up to (R)QMC error. The
+// normal at first contact is then taken as the projected normal of the
+// Gaussian with those moments (moment matching; the exact law is a mixture),
+// and marginalised over k with the exact first-contact weights (eq. 13).
+#include <Eigen/Core>
+#include <vector>
+
+#include "gpis/gp/gaussian_process.h"
+#include "gpis/grasp/contact_distribution.h"
+#include "gpis/grasp/normal_distribution.h"
+
+namespace gpis::grasp {
+
+struct FirstContactGradients {
+  ContactDistribution contact;              // the 3b estimate of the same pass (single-round)
+  std::vector<GaussianVector> gradient;     // per k: moment-matched Gaussian of g | first = k
+  std::vector<bool> defined;                // per k: weight > 0 and moments finite
+};
+
+// options.points_per_shift x options.shifts paths (abs_tolerance is ignored: one round).
+FirstContactGradients first_contact_gradients(const gp::JointPrediction& joint,
+                                              const ContactOptions& options = {});
+
+// Eq. 13 with the gradients above and the pass's own first-contact weights.
+NormalDistribution first_contact_normal_distribution(const FirstContactGradients& gradients,
+                                                     const DirectionBins& bins);
+
+}  // namespace gpis::grasp
