@@ -16,7 +16,7 @@ seconds=${1:-60}
 shift || true
 build=${GPIS_FUZZ_BUILD:-$repo/build-fuzz}
 corpus_root=${GPIS_FUZZ_CORPUS:-$build/corpus}
-all_targets=(fuzz_csv_training fuzz_csv_points fuzz_model_json fuzz_text_grid fuzz_npy)
+all_targets=(fuzz_csv_training fuzz_csv_points fuzz_model_json fuzz_text_grid fuzz_npy fuzz_point_cloud fuzz_mesh)
 targets=("$@")
 if [[ ${#targets[@]} -eq 0 ]]; then targets=("${all_targets[@]}"); fi
 

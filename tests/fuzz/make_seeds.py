@@ -117,6 +117,48 @@ def npy_seeds(root):
     write(root, "fuzz_npy", "truncated.npy", npy_bytes((4, 5), grid_values(5, 4))[:-9])
 
 
+def cloud_mesh_seeds(root):
+    pts = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+    nrm = [(-1, -1, -1), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    ply_head = "ply\nformat %s 1.0\ncomment seed\nelement vertex 4\n"
+    vert_props = "property float x\nproperty float y\nproperty float z\n"
+    normal_props = "property float nx\nproperty float ny\nproperty float nz\n"
+    face_props = "element face 4\nproperty list uchar int vertex_indices\n"
+    t = "fuzz_point_cloud"
+    write(root, t, "ascii.ply", ply_head % "ascii" + vert_props + normal_props + "end_header\n" +
+          "".join("%g %g %g %g %g %g\n" % (p + n) for p, n in zip(pts, nrm)))
+    body = b"".join(struct.pack("<6f", *(p + n)) for p, n in zip(pts, nrm))
+    write(root, t, "binary_le.ply", (ply_head % "binary_little_endian" + vert_props + normal_props + "end_header\n").encode() + body)
+    body_be = b"".join(struct.pack(">3d", *p) for p in pts)
+    write(root, t, "binary_be_double.ply", (ply_head % "binary_big_endian" +
+          "property double x\nproperty double y\nproperty double z\nend_header\n").encode() + body_be)
+    pcd = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z normal_x normal_y normal_z\nSIZE 4 4 4 4 4 4\nTYPE F F F F F F\n"
+           "COUNT 1 1 1 1 1 1\nWIDTH 4\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 4\nDATA %s\n")
+    write(root, t, "ascii.pcd", pcd % "ascii" + "".join("%g %g %g %g %g %g\n" % (p + n) for p, n in zip(pts, nrm)))
+    write(root, t, "binary.pcd", (pcd % "binary").encode() + body)
+    write(root, t, "cloud.xyz", "# x y z nx ny nz\n" + "".join("%g %g %g %g %g %g\n" % (p + n) for p, n in zip(pts, nrm)))
+    write(root, t, "cloud2d.csv", "x,y,nx,ny\n0,1,0,1\n1,0,1,0\n-1,0,-1,0\n")
+    t = "fuzz_mesh"
+    write(root, t, "tetra.obj", "# seed\no tetra\n" + "".join("v %g %g %g\n" % p for p in pts) +
+          "vn 0 0 1\n" + "".join("f %d/%d/1 %d//1 %d\n" % (a + 1, a + 1, b + 1, c + 1) for a, b, c in faces) +
+          "f 1 2 3 4\nf -1 -2 -3\n")
+    def normal(a, b, c):
+        u = [pts[b][i] - pts[a][i] for i in range(3)]
+        v = [pts[c][i] - pts[a][i] for i in range(3)]
+        return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+    write(root, t, "tetra_ascii.stl", "solid tetra\n" + "".join(
+        "facet normal %g %g %g\n outer loop\n" % normal(*f) + "".join("  vertex %g %g %g\n" % pts[i] for i in f) +
+        " endloop\nendfacet\n" for f in faces) + "endsolid tetra\n")
+    stl = b"seed binary stl".ljust(80, b" ") + struct.pack("<I", len(faces)) + b"".join(
+        struct.pack("<12fH", *(normal(*f) + pts[f[0]] + pts[f[1]] + pts[f[2]]), 0) for f in faces)
+    write(root, t, "tetra_binary.stl", stl)
+    write(root, t, "tetra_ascii.ply", ply_head % "ascii" + vert_props + face_props + "end_header\n" +
+          "".join("%g %g %g\n" % p for p in pts) + "".join("3 %d %d %d\n" % f for f in faces) + "4 0 1 2 3\n".replace("4 0 1 2 3\n", ""))
+    write(root, t, "tetra_binary.ply", (ply_head % "binary_little_endian" + vert_props + face_props + "end_header\n").encode() +
+          b"".join(struct.pack("<3f", *p) for p in pts) + b"".join(struct.pack("<B3i", 3, *f) for f in faces))
+
+
 def main():
     if len(sys.argv) != 2:
         sys.exit("usage: make_seeds.py OUTDIR")
@@ -125,6 +167,7 @@ def main():
     model_seeds(root)
     text_grid_seeds(root)
     npy_seeds(root)
+    cloud_mesh_seeds(root)
 
 
 if __name__ == "__main__":
