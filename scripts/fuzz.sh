@@ -6,6 +6,7 @@
 #   GPIS_FUZZ_CORPUS  working corpora root   (default <build>/corpus; seeds from tests/fuzz/make_seeds.py)
 #   GPIS_FUZZ_SNAPSHOT=1  fuzz the committed tree (git archive HEAD into <build>/src), not the
 #                     working tree (useful while uncommitted work elsewhere does not build)
+#   GPIS_FUZZ_NO_BUILD=1  run the targets already built in <build> (several runs side by side)
 # A crash stops the script with a non-zero status; the crash input is left in
 # <build>/artifacts/<target>/ (copy it to tests/fuzz/regressions/<target>/).
 # Needs clang-14 and libclang-rt-14-dev (scripts/setup.sh --fuzz).
@@ -21,21 +22,24 @@ targets=("$@")
 if [[ ${#targets[@]} -eq 0 ]]; then targets=("${all_targets[@]}"); fi
 
 source_dir=$repo
-if [[ "${GPIS_FUZZ_SNAPSHOT:-0}" == 1 ]]; then
+if [[ "${GPIS_FUZZ_NO_BUILD:-0}" == 1 ]]; then
+  :
+elif [[ "${GPIS_FUZZ_SNAPSHOT:-0}" == 1 ]]; then
   source_dir=$build/src
   rm -rf "$source_dir" && mkdir -p "$source_dir"
   git -C "$repo" archive HEAD | tar -x -C "$source_dir"
   echo "fuzz: building the committed tree $(git -C "$repo" rev-parse --short HEAD)"
 fi
 
-CXX=${CXX:-clang++-14}
-CC=${CC:-clang-14}
-cmake -S "$source_dir" -B "$build" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g -O1" \
-  -DCMAKE_C_COMPILER="$CC" -DCMAKE_CXX_COMPILER="$CXX" \
-  -DGPIS_FUZZ=ON -DGPIS_BUILD_TESTS=OFF -DGPIS_BUILD_BENCHMARKS=OFF >/dev/null
-cmake --build "$build" --target "${targets[@]}" -j"$(nproc)"
-
-python3 "$source_dir/tests/fuzz/make_seeds.py" "$build/seeds"
+if [[ "${GPIS_FUZZ_NO_BUILD:-0}" != 1 ]]; then
+  CXX=${CXX:-clang++-14}
+  CC=${CC:-clang-14}
+  cmake -S "$source_dir" -B "$build" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g -O1" \
+    -DCMAKE_C_COMPILER="$CC" -DCMAKE_CXX_COMPILER="$CXX" \
+    -DGPIS_FUZZ=ON -DGPIS_BUILD_TESTS=OFF -DGPIS_BUILD_BENCHMARKS=OFF >/dev/null
+  cmake --build "$build" --target "${targets[@]}" -j"$(nproc)"
+  python3 "$source_dir/tests/fuzz/make_seeds.py" "$build/seeds"
+fi
 
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
