@@ -2,7 +2,8 @@
 # Install the Debian 12 packages gpis needs to build and test.
 # Idempotent: installs nothing when every package is present; runs
 # `apt-get update` first only when something must be installed.
-# Usage: scripts/setup.sh [--bench]   (--bench adds the benchmark-only references)
+# Usage: scripts/setup.sh [--bench] [--fuzz]   (--bench adds the benchmark-only references,
+#        --fuzz clang and its libFuzzer/sanitizer runtimes for scripts/fuzz.sh)
 set -euo pipefail
 
 packages=(
@@ -12,9 +13,13 @@ packages=(
   catch2 libqhull-dev libcli11-dev nlohmann-json3-dev libnanoflann-dev
   gnuplot-nox
 )
-if [[ "${1:-}" == "--bench" ]]; then
-  packages+=(python3-sklearn python3-numpy)
-fi
+for flag in "$@"; do
+  case "$flag" in
+    --bench) packages+=(python3-sklearn python3-numpy) ;;
+    --fuzz) packages+=(clang-14 libclang-rt-14-dev libomp-14-dev) ;;
+    *) echo "setup: unknown flag $flag (expected --bench or --fuzz)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do
