@@ -1,0 +1,257 @@
+// `gpis grasp`: the main job (issue 6). Fit a GPIS to an object, evaluate one grasp on it —
+// contact and normal distributions per line of action, the expected centre of mass (eq. 14),
+// Q(ḡ) by Ferrari–Canny, the Lipschitz bound b (Theorem 3 / eq. 22), the local bound b_loc
+// (Sec. VI.C), Q_l — and the Monte Carlo quality over joint posterior shapes (Table II).
+#include <chrono>
+#include <iomanip>
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "gpis/gp/atomic_file.h"
+#include "gpis/grasp/grasp_evaluation.h"
+#include "gpis/grasp/quality_monte_carlo.h"
+#include "grasp_common.h"
+
+namespace gpis::app {
+namespace {
+
+using json = nlohmann::json;
+using grasping::FittedObject;
+
+struct GraspArgs {
+  std::string object, data, grasp_file, out, plot;
+  long samples = 1000;
+  std::uint64_t seed = 1;
+  int restarts = 1;
+  double friction = 0.5;
+  double miss_quality = -1.0;
+  double confidence = 0.99;
+  bool json_out = false;
+};
+
+std::vector<double> vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+
+json lipschitz_json(const grasp::LipschitzBoundResult& r) {
+  return {{"bound", r.bound}, {"contact_bounds", r.contact_bounds}, {"lower_quality", r.lower_quality},
+          {"quality_scale", r.quality_scale}, {"bound_scale", r.bound_scale},
+          {"normalised_quality", r.normalised_quality}, {"normalised_bound", r.normalised_bound},
+          {"normalised_lower_quality", r.normalised_lower_quality}};
+}
+
+void plot_report(const std::string& output, const FittedObject& fo, const grasp::GraspEvaluation& ev,
+                 const grasp::QualityMonteCarlo* mc) {
+  const std::string term = grasping::terminal_for(output);
+  grasping::TempDir tmp;
+  const std::string d = tmp.path.string();
+  std::ostringstream s;
+  const bool planar = ev.spec.dim() == 2;
+  if (planar) s << grasping::contour_script(*fo.gp, ev.spec.workspace, tmp.path);
+  {
+    std::ofstream lines(tmp.path / "lines.dat"), contacts(tmp.path / "contacts.dat"), dist(tmp.path / "dist.dat");
+    for (std::size_t i = 0; i < ev.lines.size(); ++i) {
+      const auto& l = ev.lines[i].line;
+      lines << l.a[0] << " " << l.a[1] << " " << l.b[0] - l.a[0] << " " << l.b[1] - l.a[1] << "\n";
+      if (!ev.lines[i].missed) {
+        const auto& c = ev.lines[i].contact_parameters.mean;
+        const auto& n = ev.lines[i].normal_parameters.mean_direction;
+        contacts << c[0] << " " << c[1] << " " << 2 * n[0] << " " << 2 * n[1] << "\n";
+      }
+      for (Eigen::Index k = 0; k < l.size(); ++k) dist << l.t[k] << " " << ev.lines[i].contact.probability[k] << "\n";
+      dist << "\n\n";
+    }
+    std::ofstream(tmp.path / "com.dat") << ev.com.mean[0] << " " << ev.com.mean[1] << "\n";
+  }
+  s << "set terminal " << term << "\nset output '" << output << "'\nset multiplot layout 1,3\n";
+  if (planar) {
+    s << "set title 'GPIS " << fo.name << ": zero level set, ±2σ band, lines, E[c], n̄, z̄'\nset size ratio -1\n"
+      << "set xrange [" << ev.spec.workspace.lower[0] << ":" << ev.spec.workspace.upper[0] << "]\nset yrange ["
+      << ev.spec.workspace.lower[1] << ":" << ev.spec.workspace.upper[1] << "]\n"
+      << "plot '" << d << "/cm.dat' w l lc rgb '#aaaaaa' dt 2 t 'μ−2σ = 0', '" << d
+      << "/cp.dat' w l lc rgb '#aaaaaa' dt 2 t 'μ+2σ = 0', '" << d << "/c0.dat' w l lc rgb 'black' lw 2 t 'μ = 0', '"
+      << d << "/lines.dat' u 1:2:3:4 w vectors lc rgb 'blue' t 'lines of action', '" << d
+      << "/contacts.dat' u 1:2:3:4 w vectors lc rgb 'red' lw 2 t 'c̄, n̄', '" << d
+      << "/com.dat' w p pt 7 ps 1.5 lc rgb 'dark-green' t 'z̄'\nset size noratio\nunset xrange\nunset yrange\n";
+  }
+  s << "set title 'Contact distributions (exact, P(first = k))'\nset xlabel 'arc length t'\nset ylabel 'probability'\n"
+    << "plot for [i=0:" << ev.lines.size() - 1 << "] '" << d << "/dist.dat' index i w lp t sprintf('line %d', i)\n";
+  if (mc) {
+    std::ofstream h(tmp.path / "hist.dat");
+    for (std::size_t b = 0; b < mc->histogram_counts.size(); ++b)
+      h << 0.5 * (mc->histogram_edges[b] + mc->histogram_edges[b + 1]) << " " << mc->histogram_counts[b] << "\n";
+    s << "set title 'Monte Carlo quality (" << mc->samples << " shapes; misses at " << mc->quality.minCoeff() << ")'\n"
+      << "set xlabel 'Q'\nset ylabel 'count'\nset style fill solid 0.5\nplot '" << d << "/hist.dat' w boxes t 'Q'\n";
+  } else {
+    s << "set title 'no Monte Carlo (--samples 0)'\nunset xlabel\nunset ylabel\nplot 0 notitle\n";
+  }
+  s << "unset multiplot\n";
+  // Written to a temporary name in the target's folder, then renamed (whole or not at all).
+  grasping::run_gnuplot(tmp.path, s.str(), output);
+}
+
+int run_grasp(const GraspArgs& a) {
+  if (a.samples < 0) throw usage_error("--samples must be >= 0");
+  if (!(a.confidence > 0.0 && a.confidence < 1.0)) throw usage_error("--confidence must be in (0, 1)");
+  if (!a.plot.empty()) (void)grasping::terminal_for(a.plot);
+  std::optional<grasp::GraspSpec> file_spec;
+  if (!a.grasp_file.empty()) file_spec = grasp::read_grasp_file(a.grasp_file);  // before the slow fit
+  grasping::Progress progress("", 0);
+  progress.note("fitting the GPIS ...");
+  const FittedObject fo = grasping::fit_object(a.object, a.data, a.seed, a.restarts);
+  const grasp::GraspSpec spec = file_spec ? *file_spec : grasping::default_grasp(fo, a.friction);
+  if (spec.dim() != fo.workspace.dim())
+    throw input_error(a.grasp_file + ": workspace: the grasp is " + std::to_string(spec.dim()) + "-D but the object is " +
+                      std::to_string(fo.workspace.dim()) + "-D");
+
+  const auto t0 = std::chrono::steady_clock::now();
+  grasp::EvaluationOptions eo;
+  eo.seed = a.seed;
+  eo.miss_quality = a.miss_quality;
+  eo.confidence = a.confidence;
+  const auto ev = grasp::evaluate_grasp(*fo.gp, spec, eo);
+  const double analytic_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  std::optional<grasp::QualityMonteCarlo> mc;
+  double mc_seconds = 0.0;
+  if (a.samples > 0) {
+    progress.note("Monte Carlo over " + std::to_string(a.samples) + " posterior shapes ...");
+    const auto t1 = std::chrono::steady_clock::now();
+    grasp::QualityMonteCarloOptions mo;
+    mo.samples = a.samples;
+    mo.seed = a.seed;
+    mo.miss_quality = a.miss_quality;
+    std::vector<grasp::DiscretisedLine> lines;
+    for (const auto& l : ev.lines) lines.push_back(l.line);
+    mc = grasp::monte_carlo_quality(*fo.gp, lines, ev.com.grid, spec.friction, mo);
+    mc_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  }
+
+  json j;
+  j["object"] = fo.name;
+  j["fit_seconds"] = fo.fit_seconds;
+  j["log_params"] = vec(fo.gp->log_params());
+  j["param_names"] = fo.gp->param_names();
+  j["grasp"] = json::parse(grasp::grasp_to_json(spec));
+  j["points_per_line"] = ev.lines.front().line.size();
+  j["lines"] = json::array();
+  for (const auto& l : ev.lines) {
+    json lj{{"t", vec(l.line.t)}, {"probability", vec(l.contact.probability)}, {"p_miss", l.contact.p_miss},
+            {"missed", l.missed}, {"contact_jitter", l.contact.jitter_added}};
+    if (!l.missed) {
+      lj["expected_contact"] = vec(l.contact_parameters.mean);
+      lj["contact_deviation"] = l.contact_parameters.expected_deviation;
+      if (!l.normal_undefined) {
+        lj["mean_normal"] = vec(l.normal_parameters.mean_direction);
+        lj["normal_deviation"] = l.normal_parameters.expected_deviation;
+        lj["mean_resultant_length"] = l.normal_parameters.mean_resultant_length;
+      }
+    }
+    j["lines"].push_back(lj);
+  }
+  j["center_of_mass"] = {{"mean", vec(ev.com.mean)}, {"inside_probability", ev.com.inside_probability},
+                         {"outside_likely", ev.com.outside_likely}, {"expected_area", ev.com.expected_area},
+                         {"expected_deviation", ev.com.expected_deviation}, {"samples", ev.com.sampled_distance.size()},
+                         {"jitter", ev.com.jitter_added}};
+  j["status"] = ev.status;
+  j["p_miss_max"] = ev.p_miss_max;
+  j["p_miss_union_bound"] = ev.p_miss_union;
+  j["miss_quality"] = a.miss_quality;
+  j["expected_quality"] = ev.expected_quality;
+  j["lower_quality"] = ev.lower_quality;
+  if (ev.expected_valid) {
+    j["force_closure"] = ev.lipschitz.expected_quality.force_closure;
+    j["lipschitz"] = lipschitz_json(ev.lipschitz);
+    j["lipschitz_paper_eq22"] = lipschitz_json(ev.lipschitz_paper);
+  }
+  if (ev.local.available) {
+    const auto& lb = ev.local;
+    j["local_bound"] = {{"bound", lb.bound}, {"linearised", lb.linearised}, {"sampled", lb.sampled}, {"lower_bound", lb.lower_bound},
+                        {"quality_minus_lower_bound", ev.expected_quality - lb.lower_bound},
+                        {"confidence", lb.confidence}, {"t_low", lb.t_low}, {"t_mean", lb.t_mean}, {"t_high", lb.t_high},
+                        {"angle_low", lb.angle_low}, {"angle_high", lb.angle_high}, {"com_radius", lb.com_radius},
+                        {"gradient", vec(lb.gradient)}, {"local_lower_quality", ev.local_lower_quality},
+                        {"tighter_than_b", lb.bound > 0 ? ev.lipschitz.bound / lb.bound : 0.0}};
+  } else {
+    j["local_bound"] = {{"available", false}, {"reason", ev.local.reason.empty() ? ev.status : ev.local.reason}};
+  }
+  if (mc) {
+    json m{{"samples", mc->samples}, {"seed", a.seed}, {"mean", mc->mean}, {"variance", mc->variance},
+           {"contact_mean", mc->contact_mean}, {"contact_variance", mc->contact_variance},
+           {"p_force_closure", mc->p_force_closure}, {"p_miss", mc->p_miss}, {"p_no_object", mc->p_no_object},
+           {"p_invalid", mc->p_invalid}, {"histogram_edges", mc->histogram_edges},
+           {"histogram_counts", mc->histogram_counts}, {"jitter", mc->jitter_added}, {"joint_size", mc->joint_size}};
+    if (ev.expected_valid) {
+      m["fraction_exceeding_b"] = grasp::bound_violation_fraction(*mc, ev.expected_quality, ev.lipschitz.bound);
+      m["fraction_exceeding_b_paper"] = grasp::bound_violation_fraction(*mc, ev.expected_quality, ev.lipschitz_paper.bound);
+      if (ev.local.available)
+        m["fraction_exceeding_b_loc"] = grasp::bound_violation_fraction(*mc, ev.expected_quality, ev.local.bound);
+    }
+    j["monte_carlo"] = m;
+  }
+  j["analytic_seconds"] = analytic_seconds;
+  j["monte_carlo_seconds"] = mc_seconds;
+  if (!a.plot.empty()) plot_report(a.plot, fo, ev, mc ? &*mc : nullptr);
+  if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
+  if (a.json_out) {
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  std::cout << std::setprecision(4) << "gpis grasp: " << fo.name << ", " << spec.lines.size() << " contacts, tau "
+            << spec.friction << " (fit " << fo.fit_seconds << " s)\n";
+  for (std::size_t i = 0; i < ev.lines.size(); ++i) {
+    const auto& l = ev.lines[i];
+    std::cout << "  line " << i << ": P(miss) " << l.contact.p_miss;
+    if (!l.missed)
+      std::cout << ", E[c] (" << l.contact_parameters.mean.transpose() << "), E|c-c̄| " << l.contact_parameters.expected_deviation;
+    if (!l.missed && !l.normal_undefined)
+      std::cout << ", n̄ (" << l.normal_parameters.mean_direction.transpose() << "), E|n-n̄| " << l.normal_parameters.expected_deviation;
+    std::cout << "\n";
+  }
+  std::cout << "  centre of mass z̄ (" << ev.com.mean.transpose() << "), P(inside) " << ev.com.inside_probability
+            << ", E|z-z̄| " << ev.com.expected_deviation << "\n";
+  if (!ev.expected_valid) {
+    std::cout << "  no expected grasp: " << ev.status << "; Q(ḡ) counted as " << a.miss_quality << "\n";
+  } else {
+    std::cout << "  Q(ḡ) " << ev.expected_quality << (ev.lipschitz.expected_quality.force_closure ? " (force closure)" : " (not force closure)")
+              << ", b " << ev.lipschitz.bound << " (paper eq. 22: " << ev.lipschitz_paper.bound << "), Q_l " << ev.lower_quality
+              << ", normalised Q_l " << ev.lipschitz.normalised_lower_quality << "\n";
+    if (ev.local.available)
+      std::cout << "  local bound b_loc " << ev.local.bound << " at " << 100 * ev.local.confidence << "% (b / b_loc = "
+                << (ev.local.bound > 0 ? ev.lipschitz.bound / ev.local.bound : 0.0) << "), Q(ḡ) - b_loc "
+                << ev.local_lower_quality << "; one-sided (largest decrease) " << ev.local.lower_bound << "\n";
+  }
+  std::cout << "  analytic part " << analytic_seconds << " s\n";
+  if (mc) {
+    std::cout << "  Monte Carlo (" << mc->samples << " shapes, seed " << a.seed << "): E[Q] " << mc->mean << ", var Q "
+              << mc->variance << ", P(force closure) " << mc->p_force_closure << ", P(miss) " << mc->p_miss;
+    if (ev.expected_valid && ev.local.available)
+      std::cout << ", |Q-Q(ḡ)| > b_loc in " << 100 * grasp::bound_violation_fraction(*mc, ev.expected_quality, ev.local.bound) << "%";
+    std::cout << " (" << mc_seconds << " s)\n";
+  }
+  if (!a.out.empty()) std::cout << "  report: " << a.out << "\n";
+  if (!a.plot.empty()) std::cout << "  plot: " << a.plot << "\n";
+  return 0;
+}
+
+CommandRegistration registration{
+    "grasp", "Evaluate a grasp under shape uncertainty: distributions, Q(ḡ), bounds, Monte Carlo quality",
+    [](CLI::App& sub) -> Action {
+      auto a = std::make_shared<GraspArgs>();
+      sub.add_option("--object", a->object, "bundled object (see `gpis objects`; default marker)")->type_name("NAME");
+      sub.add_option("--data", a->data, "training CSV instead of a bundled object")->type_name("CSV");
+      sub.add_option("--grasp", a->grasp_file, "grasp file (JSON: friction, workspace, contacts[start, direction]); "
+                                                 "default: two antipodal lines along x through the object's centre")
+          ->type_name("FILE.json");
+      sub.add_option("--samples", a->samples, "Monte Carlo shapes (0: none; default 1000)")->type_name("N");
+      sub.add_option("--seed", a->seed, "seed of the rendering, the fit starts and the sampling (default 1)")->type_name("S");
+      sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 1)");
+      sub.add_option("--friction", a->friction, "tau of the default grasp (default 0.5)");
+      sub.add_option("--miss-quality", a->miss_quality, "quality counted for a shape a line misses (default -1)");
+      sub.add_option("--confidence", a->confidence, "confidence of the local bound b_loc (default 0.99)");
+      sub.add_option("--out", a->out, "write the JSON report to FILE (atomically)")->type_name("REPORT.json");
+      sub.add_option("--plot", a->plot, "plot to FILE.png or FILE.svg (gnuplot)")->type_name("FILE");
+      sub.add_flag("--json", a->json_out, "print the report as JSON instead of the summary");
+      return [a] { return run_grasp(*a); };
+    }};
+
+}  // namespace
+}  // namespace gpis::app

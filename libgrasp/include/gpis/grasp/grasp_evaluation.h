@@ -1,0 +1,134 @@
+#pragma once
+// One grasp on a fitted GPIS (paper Sec. V–VI): per line of action the exact discrete
+// contact distribution with P(miss), the contact normal distribution (eq. 13), c̄, n̄ and
+// their expected deviations; the expected centre of mass z̄ (eq. 14); Q(ḡ) by Ferrari–Canny;
+// the Lipschitz bound b (derived form, and the draft's eq. 22 for reference); Q_l = Q(ḡ) − b
+// and its normalised variant (Sec. VI.D); and in 2-D the local bound b_loc (Sec. VI.C).
+//
+// Centre of mass (eq. 14): z̄ = Σ_x D(x) x / Σ_x D(x) over a regular workspace grid with
+// D(x) = Φ(−μ(x)/σ(x)) = P(f(x) < 0) (the indicator μ < 0 where σ = 0). Its spread is
+// sampled: `com_samples` joint posterior draws of f on the grid (Cholesky with controlled
+// jitter), each giving z = mean of the grid points with f < 0. E|z − z̄| enters the contact
+// deviation of the Lipschitz bound, |Δr_i| <= E|c_i − c̄_i| + E|z − z̄| (triangle inequality).
+//
+// Local bound b_loc (2-D). Parametrise a grasp near ḡ by the arc length t_i of each contact on
+// its line, the angle φ_i of each normal from n̄_i and z. The region covered by the
+// distributions is the box of two-sided intervals of t_i (from the exact contact distribution
+// conditioned on contact) and φ_i (from the binned normal distribution, widened by half a
+// bin), times the disc |z − z̄| <= ρ, each at tail mass δ/k (k = 2m + 1 blocks, δ =
+// 1 − confidence), so by the union bound the sampled grasp lies in the region with probability
+// >= confidence. Within it, |Q(g) − Q(ḡ)| is bounded by the larger of
+//  - the linearisation: the gradient of the exact 2-D quality (the active facet's distance) by
+//    central differences, times the region's half-widths (Σ_j |∂Q/∂θ_j| max(θ_j^hi − θ̄_j,
+//    θ̄_j − θ_j^lo) + |∂Q/∂z| ρ), and
+//  - the largest |Q(g) − Q(ḡ)| over the region's vertices (all 2^(2m) corners when m <= 4,
+//    times 8 points on the COM circle) and `local_samples` random interior points, which
+//    catches a change of the active facet.
+// The bound is conditional on contact on every line (misses are reported as P(miss)).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "gpis/gp/gaussian_process.h"
+#include "gpis/grasp/contact_distribution.h"
+#include "gpis/grasp/ferrari_canny.h"
+#include "gpis/grasp/grasp_file.h"
+#include "gpis/grasp/grasp_parameters.h"
+#include "gpis/grasp/lipschitz_bound.h"
+#include "gpis/grasp/normal_distribution.h"
+
+namespace gpis::grasp {
+
+struct CenterOfMass {
+  Eigen::VectorXd mean;        // z̄ (eq. 14)
+  Eigen::MatrixXd grid;        // dim x G grid points
+  Eigen::VectorXd occupancy;   // G: D(x) = P(f(x) < 0)
+  double expected_area = 0.0;  // Σ D(x) (grid cells)
+  double inside_probability = 0.0;  // P(f(z̄) < 0); < 1/2 flags a COM outside the object
+  bool outside_likely = false;
+  // Spread from joint samples (empty when com_samples = 0 or the grid is too big to sample).
+  std::vector<double> sampled_distance;  // sorted |z_s − z̄|
+  double expected_deviation = 0.0;       // E|z − z̄| (0 when not sampled)
+  int empty_samples = 0;                 // draws with no grid point inside
+  double jitter_added = 0.0;
+  double radius(double probability) const;  // quantile of |z − z̄| (0 when not sampled)
+};
+
+struct EvaluationOptions {
+  Eigen::Index points_per_line = 0;  // T; 0: the spec's, else one point per half grid cell
+  int com_resolution = 25;           // grid nodes per axis for eq. 14
+  int com_samples = 1000;            // draws for the COM spread (0: none)
+  Eigen::Index max_com_sample_grid = 4000;  // larger grids are not sampled
+  ContactOptions contact;
+  DirectionBins bins = [] { DirectionBins b; b.n_angle = 180; return b; }();
+  FerrariCannyOptions quality;
+  double miss_quality = -1.0;   // the quality of "no grasp" (a line that misses)
+  double confidence = 0.99;     // of the local bound
+  int local_samples = 2000;     // random interior points of the local region
+  std::uint64_t seed = 1;
+};
+
+struct LineEvaluation {
+  DiscretisedLine line;
+  ContactDistribution contact;   // exact discrete first-contact distribution, P(miss)
+  bool missed = false;           // P(miss) = 1: no contact, no normal
+  ContactParameters contact_parameters;  // c̄, E|c − c̄| (conditioned on contact)
+  NormalDistribution normals;            // eq. 13, OnZeroValue conditioning
+  NormalParameters normal_parameters;    // n̄, E|n − n̄|
+  bool normal_undefined = false;         // E[n] = 0
+};
+
+struct LocalBound {
+  bool available = false;   // 2-D with a valid expected grasp
+  std::string reason;       // why not, if not
+  double bound = 0.0;       // b_loc
+  double linearised = 0.0;
+  double sampled = 0.0;
+  // One-sided: the largest DECREASE Q(ḡ) − Q(g) over the region (max with the linearisation),
+  // so Q(g) >= Q(ḡ) − lower_bound at the stated confidence; what a ranking by the worst case needs.
+  double lower_bound = 0.0;
+  double confidence = 0.0;
+  std::vector<double> t_low, t_mean, t_high;        // per contact, arc length on the line
+  std::vector<double> angle_low, angle_high;        // per contact, radians from n̄_i
+  double com_radius = 0.0;
+  Eigen::VectorXd gradient;  // ∂Q/∂(t_1, φ_1, ..., t_m, φ_m, z_x, z_y) at ḡ
+};
+
+struct GraspEvaluation {
+  GraspSpec spec;
+  std::vector<LineEvaluation> lines;
+  CenterOfMass com;
+  bool expected_valid = false;  // every line has contact and ḡ validates
+  std::string status;           // "ok", or why ḡ is undefined (its quality is then miss_quality)
+  Grasp expected;               // ḡ = {c̄_i, n̄_i, z̄, tau}
+  std::vector<ContactDeviation> deviations;
+  LipschitzBoundResult lipschitz;        // derived form
+  LipschitzBoundResult lipschitz_paper;  // the draft's eq. 22
+  double expected_quality = 0.0;         // Q(ḡ) (miss_quality when undefined)
+  double lower_quality = 0.0;            // Q_l = Q(ḡ) − b
+  double local_lower_quality = 0.0;      // Q(ḡ) − b_loc (2-D)
+  LocalBound local;
+  double p_miss_max = 0.0;  // max_i P(miss_i) <= P(some line misses) <= min(1, Σ_i P(miss_i))
+  double p_miss_union = 0.0;
+};
+
+// eq. 14 on a regular `resolution`^dim grid spanning the workspace.
+CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
+                                     const EvaluationOptions& options = {});
+
+LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& workspace,
+                             const LineOfAction& line, Eigen::Index points, const EvaluationOptions& options = {});
+
+// Everything above; `com` may be given (e.g. shared by many candidate grasps).
+GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& spec,
+                               const EvaluationOptions& options = {}, const CenterOfMass* com = nullptr);
+
+// The default T for a spec: the spec's, else options', else one point per half grid cell
+// (grid = com_resolution nodes per axis) along the longest line.
+Eigen::Index points_per_line(const GraspSpec& spec, const EvaluationOptions& options);
+
+// The local bound alone (exposed for tests).
+LocalBound local_bound(const Grasp& expected, const std::vector<LineEvaluation>& lines,
+                       const CenterOfMass& com, const EvaluationOptions& options);
+
+}  // namespace gpis::grasp

@@ -1,0 +1,65 @@
+#pragma once
+// Monte Carlo grasp quality (paper Sec. VII, Table II, Fig. 9): whole shapes drawn from the
+// GPIS posterior JOINTLY over the workspace grid (f) and every line of action (f and ∇f), so
+// the contacts, normals and the centre of mass of one draw come from the same shape.
+//
+// Per draw: on each line the contact is the first line point with f <= 0 (as in
+// monte_carlo.h), its inward normal n = −∇f/|∇f| there; z = the mean of the grid points with
+// f < 0; Q = the signed Ferrari–Canny quality of {c_i, n_i, z, tau}. Outcomes:
+//   Contact   — every line touches and the grasp is valid: Q as computed;
+//   Miss      — some line has f > 0 at every point: no grasp, Q = miss_quality (default −1);
+//   NoObject  — no grid point has f < 0 (no centre of mass): Q = miss_quality;
+//   Invalid   — coincident contacts or a zero gradient at a contact: Q = miss_quality.
+// E[Q], var Q and the histogram are over ALL draws (the misses count as no grasp), and also
+// reported over the Contact draws only. P(force closure) is over all draws.
+//
+// The joint covariance (G + T_total f-entries, dim·T_total gradient entries) is factorised by
+// Cholesky with controlled jitter: none, then 1e-12, 1e-11, ... 1e-4 times the mean variance
+// until Eigen's LLT succeeds (reported); Numerical error beyond that.
+#include <cstdint>
+#include <vector>
+
+#include "gpis/gp/gaussian_process.h"
+#include "gpis/grasp/ferrari_canny.h"
+#include "gpis/grasp/line_of_action.h"
+
+namespace gpis::grasp {
+
+// L with L L^T = cov + jitter I (see above). Throws Numerical if no jitter <= 1e-4·mean var works.
+Eigen::MatrixXd jittered_cholesky(const Eigen::MatrixXd& cov, double* jitter_added = nullptr);
+
+enum class SampleOutcome : int { Contact = 0, Miss = 1, NoObject = 2, Invalid = 3 };
+
+struct QualityMonteCarloOptions {
+  Eigen::Index samples = 1000;
+  std::uint64_t seed = 1;
+  double miss_quality = -1.0;
+  int histogram_bins = 40;
+  Eigen::Index chunk = 256;
+  FerrariCannyOptions quality;
+};
+
+struct QualityMonteCarlo {
+  Eigen::Index samples = 0;
+  Eigen::VectorXd quality;             // per draw (miss_quality for non-Contact outcomes)
+  std::vector<SampleOutcome> outcome;  // per draw
+  std::vector<Eigen::MatrixXd> contacts, normals;  // per draw: dim x m (zeros unless Contact)
+  Eigen::MatrixXd com;                 // dim x draws (zeros for NoObject)
+  double mean = 0.0, variance = 0.0;   // over all draws
+  double contact_mean = 0.0, contact_variance = 0.0;  // over Contact draws (0 if none)
+  double p_force_closure = 0.0, p_miss = 0.0, p_no_object = 0.0, p_invalid = 0.0;
+  std::vector<double> histogram_edges;  // bins + 1
+  std::vector<long> histogram_counts;   // bins, over all draws
+  double jitter_added = 0.0;
+  Eigen::Index joint_size = 0;          // dimension of the sampled Gaussian
+};
+
+// grid: dim x G points for the centre of mass (e.g. CenterOfMass::grid); lines in contact order.
+QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::vector<DiscretisedLine>& lines,
+                                      const Eigen::MatrixXd& grid, double friction,
+                                      const QualityMonteCarloOptions& options = {});
+
+// Over the Contact draws: the fraction with |Q − reference| > bound (0 when there are none).
+double bound_violation_fraction(const QualityMonteCarlo& mc, double reference, double bound);
+
+}  // namespace gpis::grasp

@@ -1,0 +1,357 @@
+// One grasp on a fitted GPIS: distributions, eq. 14, Q(ḡ), b, b_loc (see grasp_evaluation.h).
+#include "gpis/grasp/grasp_evaluation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "gpis/error.h"
+#include "gpis/grasp/quality_monte_carlo.h"
+
+namespace gpis::grasp {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double normal_cdf(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }
+
+// P(f < 0) for f ~ N(mu, var); the indicator mu < 0 at zero variance.
+double inside_probability(double mu, double var) {
+  if (!(var > 0.0)) return mu < 0.0 ? 1.0 : 0.0;
+  return normal_cdf(-mu / std::sqrt(var));
+}
+
+Eigen::MatrixXd workspace_grid(const Workspace& ws, int resolution) {
+  const int d = ws.dim();
+  Eigen::Index n = 1;
+  for (int i = 0; i < d; ++i) n *= resolution;
+  Eigen::MatrixXd grid(d, n);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    Eigen::Index rest = k;
+    for (int i = 0; i < d; ++i) {  // x fastest
+      const Eigen::Index idx = rest % resolution;
+      rest /= resolution;
+      grid(i, k) = ws.lower[i] + (ws.upper[i] - ws.lower[i]) * static_cast<double>(idx) / (resolution - 1);
+    }
+  }
+  return grid;
+}
+
+// Quantile of a discrete distribution of values (weights sum to 1) at probability p.
+double discrete_quantile(std::vector<std::pair<double, double>> value_weight, double p) {
+  std::sort(value_weight.begin(), value_weight.end());
+  double acc = 0.0;
+  for (const auto& [v, w] : value_weight) {
+    acc += w;
+    if (acc >= p - 1e-15) return v;
+  }
+  return value_weight.empty() ? 0.0 : value_weight.back().first;
+}
+
+Eigen::Vector2d rotate(const Eigen::Vector2d& v, double angle) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  return {c * v.x() - s * v.y(), s * v.x() + c * v.y()};
+}
+
+}  // namespace
+
+double CenterOfMass::radius(double probability) const {
+  if (sampled_distance.empty()) return 0.0;
+  const double p = std::clamp(probability, 0.0, 1.0);
+  const auto n = sampled_distance.size();
+  const auto idx = std::min(n - 1, static_cast<std::size_t>(std::ceil(p * static_cast<double>(n))) - (p > 0 ? 1 : 0));
+  return sampled_distance[idx];
+}
+
+Eigen::Index points_per_line(const GraspSpec& spec, const EvaluationOptions& options) {
+  if (spec.points_per_line > 0) return spec.points_per_line;
+  if (options.points_per_line > 0) return options.points_per_line;
+  double longest = 0.0, cell = 0.0;
+  for (const auto& l : spec.lines) longest = std::max(longest, exit_distance(spec.workspace, l));
+  for (int i = 0; i < spec.dim(); ++i)
+    cell = std::max(cell, (spec.workspace.upper[i] - spec.workspace.lower[i]) / (options.com_resolution - 1));
+  return std::clamp<Eigen::Index>(static_cast<Eigen::Index>(std::ceil(longest / (0.5 * cell))) + 1, 2, 400);
+}
+
+CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
+                                     const EvaluationOptions& options) {
+  workspace.validate();
+  if (options.com_resolution < 2 || options.com_resolution > (workspace.dim() == 2 ? 400 : 60))
+    throw usage_error("centre of mass: grid resolution " + std::to_string(options.com_resolution) + " is out of range");
+  CenterOfMass com;
+  com.grid = workspace_grid(workspace, options.com_resolution);
+  const Eigen::Index G = com.grid.cols();
+  const int d = workspace.dim();
+  const bool sample = options.com_samples > 0 && G <= options.max_com_sample_grid;
+  Eigen::VectorXd mu, var;
+  gp::JointPrediction joint;
+  if (sample) {
+    joint = gp.predict_joint(com.grid, false);
+    mu = joint.mean;
+    var = joint.cov.diagonal().cwiseMax(0.0);
+  } else {
+    const auto p = gp.predict(com.grid, false);
+    mu = p.mean;
+    var = p.variance;
+  }
+  com.occupancy.resize(G);
+  for (Eigen::Index k = 0; k < G; ++k) com.occupancy[k] = inside_probability(mu[k], var[k]);
+  com.expected_area = com.occupancy.sum();
+  if (!(com.expected_area > 1e-12))
+    throw numerical_error("centre of mass (eq. 14): no grid point is likely inside the object (sum of P(f < 0) = " +
+                          std::to_string(com.expected_area) + "); is there an object in the workspace?");
+  com.mean = com.grid * com.occupancy / com.expected_area;
+  const auto at = gp.predict(com.mean, false);
+  com.inside_probability = inside_probability(at.mean[0], at.variance[0]);
+  com.outside_likely = com.inside_probability < 0.5;
+  if (sample) {
+    const Eigen::MatrixXd L = jittered_cholesky(joint.cov, &com.jitter_added);
+    std::mt19937_64 rng(options.seed ^ 0x9e3779b97f4a7c15ull);
+    std::normal_distribution<double> normal;
+    const Eigen::Index chunk = 250;
+    double total = 0.0;
+    int used = 0;
+    for (Eigen::Index s0 = 0; s0 < options.com_samples; s0 += chunk) {
+      const Eigen::Index n = std::min<Eigen::Index>(chunk, options.com_samples - s0);
+      Eigen::MatrixXd Z(G, n);
+      for (Eigen::Index j = 0; j < n; ++j)
+        for (Eigen::Index i = 0; i < G; ++i) Z(i, j) = normal(rng);
+      Eigen::MatrixXd F = L.triangularView<Eigen::Lower>() * Z;
+      F.colwise() += mu;
+      for (Eigen::Index j = 0; j < n; ++j) {
+        Eigen::VectorXd z = Eigen::VectorXd::Zero(d);
+        int inside = 0;
+        for (Eigen::Index i = 0; i < G; ++i)
+          if (F(i, j) < 0.0) {
+            z += com.grid.col(i);
+            ++inside;
+          }
+        if (inside == 0) {
+          ++com.empty_samples;
+          continue;
+        }
+        const double dist = (z / inside - com.mean).norm();
+        com.sampled_distance.push_back(dist);
+        total += dist;
+        ++used;
+      }
+    }
+    std::sort(com.sampled_distance.begin(), com.sampled_distance.end());
+    com.expected_deviation = used > 0 ? total / used : 0.0;
+  }
+  return com;
+}
+
+LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
+                             Eigen::Index points, const EvaluationOptions& options) {
+  LineEvaluation e;
+  e.line = discretise_by_count(workspace, line, points);
+  const auto joint = gp.predict_joint(e.line.points, true);
+  e.contact = first_contact_distribution(joint, options.contact);
+  const double total = e.contact.probability.sum();
+  e.missed = !(total > 1e-12);
+  if (e.missed) return e;
+  e.contact_parameters = contact_parameters(e.line.points, e.contact.probability, e.contact.p_miss);
+  e.normals = marginal_normal_distribution(joint, e.contact.probability, options.bins);
+  try {
+    e.normal_parameters = normal_parameters(e.normals);
+  } catch (const Error&) {
+    e.normal_undefined = true;
+  }
+  return e;
+}
+
+LocalBound local_bound(const Grasp& expected, const std::vector<LineEvaluation>& lines, const CenterOfMass& com,
+                       const EvaluationOptions& options) {
+  LocalBound lb;
+  if (expected.dim != 2) {
+    lb.reason = "the local bound is implemented in 2-D only";
+    return lb;
+  }
+  const int m = expected.num_contacts();
+  if (static_cast<int>(lines.size()) != m) throw usage_error("local bound: one line evaluation per contact is needed");
+  const double delta = 1.0 - options.confidence;
+  if (!(delta > 0.0 && delta < 1.0)) throw usage_error("local bound: confidence must be in (0, 1)");
+  const int blocks = 2 * m + (com.sampled_distance.empty() ? 0 : 1);
+  const double tail = delta / blocks;  // union bound over the parameter blocks
+  lb.confidence = options.confidence;
+  const double half_bin = kPi / options.bins.n_angle;
+  for (int i = 0; i < m; ++i) {
+    const auto& e = lines[static_cast<std::size_t>(i)];
+    const Eigen::VectorXd pc = e.contact.conditional_on_contact();
+    std::vector<std::pair<double, double>> tw;
+    for (Eigen::Index k = 0; k < pc.size(); ++k) tw.emplace_back(e.line.t[k], pc[k]);
+    lb.t_low.push_back(discrete_quantile(tw, 0.5 * tail));
+    lb.t_high.push_back(discrete_quantile(tw, 1.0 - 0.5 * tail));
+    lb.t_mean.push_back((expected.contacts[static_cast<std::size_t>(i)] - e.line.a).dot(e.line.unit));
+    const Eigen::Vector2d nbar = expected.normals[static_cast<std::size_t>(i)];
+    std::vector<std::pair<double, double>> aw;
+    for (Eigen::Index b = 0; b < e.normals.probability.size(); ++b) {
+      if (e.normals.probability[b] <= 0.0) continue;
+      Eigen::Vector2d dir = e.normals.bin_mean.col(b);
+      if (dir.norm() == 0.0) dir = e.normals.bins.centre(b);
+      aw.emplace_back(std::atan2(nbar.x() * dir.y() - nbar.y() * dir.x(), nbar.dot(dir)), e.normals.probability[b]);
+    }
+    lb.angle_low.push_back(std::min(0.0, discrete_quantile(aw, 0.5 * tail)) - half_bin);
+    lb.angle_high.push_back(std::max(0.0, discrete_quantile(aw, 1.0 - 0.5 * tail)) + half_bin);
+    lb.t_low.back() = std::min(lb.t_low.back(), lb.t_mean.back());
+    lb.t_high.back() = std::max(lb.t_high.back(), lb.t_mean.back());
+  }
+  lb.com_radius = com.radius(1.0 - tail);
+
+  // Q as a function of the parameters θ = (t_1, φ_1, ..., t_m, φ_m) and z.
+  auto quality = [&](const std::vector<double>& theta, const Eigen::Vector2d& z, bool* ok) {
+    Grasp g = expected;
+    for (int i = 0; i < m; ++i) {
+      const auto& e = lines[static_cast<std::size_t>(i)];
+      g.contacts[static_cast<std::size_t>(i)] = e.line.a + theta[static_cast<std::size_t>(2 * i)] * e.line.unit;
+      g.normals[static_cast<std::size_t>(i)] =
+          rotate(expected.normals[static_cast<std::size_t>(i)], theta[static_cast<std::size_t>(2 * i + 1)]);
+    }
+    g.center_of_mass = z;
+    try {
+      *ok = true;
+      return ferrari_canny(g, options.quality).quality;
+    } catch (const Error&) {
+      *ok = false;  // coincident contacts inside the region: skipped
+      return 0.0;
+    }
+  };
+  std::vector<double> theta0(static_cast<std::size_t>(2 * m));
+  for (int i = 0; i < m; ++i) theta0[static_cast<std::size_t>(2 * i)] = lb.t_mean[static_cast<std::size_t>(i)];
+  const Eigen::Vector2d z0 = expected.center_of_mass;
+  bool ok = true;
+  const double q0 = quality(theta0, z0, &ok);
+
+  // Linearisation: central differences of the exact 2-D quality (the active facet's distance).
+  lb.gradient = Eigen::VectorXd::Zero(2 * m + 2);
+  const double h = 1e-6 * (1.0 + z0.norm());
+  for (int j = 0; j < 2 * m + 2; ++j) {
+    auto tp = theta0, tm = theta0;
+    Eigen::Vector2d zp = z0, zm = z0;
+    if (j < 2 * m) {
+      tp[static_cast<std::size_t>(j)] += h;
+      tm[static_cast<std::size_t>(j)] -= h;
+    } else {
+      zp[j - 2 * m] += h;
+      zm[j - 2 * m] -= h;
+    }
+    bool a = true, b = true;
+    const double qp = quality(tp, zp, &a), qm = quality(tm, zm, &b);
+    if (a && b) lb.gradient[j] = (qp - qm) / (2 * h);
+  }
+  double linear = 0.0;
+  for (int i = 0; i < m; ++i) {
+    const auto si = static_cast<std::size_t>(i);
+    linear += std::abs(lb.gradient[2 * i]) * std::max(lb.t_high[si] - lb.t_mean[si], lb.t_mean[si] - lb.t_low[si]);
+    linear += std::abs(lb.gradient[2 * i + 1]) * std::max(lb.angle_high[si], -lb.angle_low[si]);
+  }
+  linear += lb.gradient.tail(2).norm() * lb.com_radius;
+  lb.linearised = linear;
+
+  // Region search: corners x COM circle, then random interior points.
+  double worst = 0.0, worst_drop = 0.0;
+  auto consider = [&](const std::vector<double>& theta, const Eigen::Vector2d& z) {
+    bool good = true;
+    const double q = quality(theta, z, &good);
+    if (good) {
+      worst = std::max(worst, std::abs(q - q0));
+      worst_drop = std::max(worst_drop, q0 - q);
+    }
+  };
+  const int params = 2 * m;
+  const int circle = lb.com_radius > 0 ? 8 : 1;
+  std::mt19937_64 rng(options.seed ^ 0x5bd1e995ull);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  auto corner_value = [&](int j, bool high) {
+    const auto si = static_cast<std::size_t>(j / 2);
+    if (j % 2 == 0) return high ? lb.t_high[si] : lb.t_low[si];
+    return high ? lb.angle_high[si] : lb.angle_low[si];
+  };
+  const long corners = params <= 8 ? (1L << params) : 256;
+  for (long c = 0; c < corners; ++c) {
+    std::vector<double> theta(static_cast<std::size_t>(params));
+    for (int j = 0; j < params; ++j) {
+      const bool high = params <= 8 ? ((c >> j) & 1) != 0 : uniform(rng) < 0.5;
+      theta[static_cast<std::size_t>(j)] = corner_value(j, high);
+    }
+    for (int k = 0; k < circle; ++k) {
+      const double a = 2 * kPi * k / circle;
+      consider(theta, z0 + lb.com_radius * Eigen::Vector2d(std::cos(a), std::sin(a)));
+    }
+  }
+  for (int s = 0; s < options.local_samples; ++s) {
+    std::vector<double> theta(static_cast<std::size_t>(params));
+    for (int j = 0; j < params; ++j) {
+      const double lo = corner_value(j, false), hi = corner_value(j, true);
+      theta[static_cast<std::size_t>(j)] = lo + (hi - lo) * uniform(rng);
+    }
+    const double r = lb.com_radius * std::sqrt(uniform(rng)), a = 2 * kPi * uniform(rng);
+    consider(theta, z0 + r * Eigen::Vector2d(std::cos(a), std::sin(a)));
+  }
+  lb.sampled = worst;
+  lb.bound = std::max(lb.linearised, lb.sampled);
+  lb.lower_bound = std::max(lb.linearised, worst_drop);
+  lb.available = ok;
+  if (!ok) lb.reason = "the expected grasp is invalid";
+  return lb;
+}
+
+GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& spec, const EvaluationOptions& options,
+                               const CenterOfMass* com) {
+  spec.validate();
+  if (spec.dim() != gp.data().dim)
+    throw usage_error("grasp: the grasp is " + std::to_string(spec.dim()) + "-D but the GPIS is " +
+                      std::to_string(gp.data().dim) + "-D");
+  GraspEvaluation ev;
+  ev.spec = spec;
+  ev.com = com ? *com : expected_center_of_mass(gp, spec.workspace, options);
+  const Eigen::Index T = points_per_line(spec, options);
+  for (const auto& line : spec.lines) ev.lines.push_back(evaluate_line(gp, spec.workspace, line, T, options));
+  for (const auto& e : ev.lines) {
+    ev.p_miss_max = std::max(ev.p_miss_max, e.contact.p_miss);
+    ev.p_miss_union += e.contact.p_miss;
+  }
+  ev.p_miss_union = std::min(1.0, ev.p_miss_union);
+  ev.expected_quality = options.miss_quality;
+  ev.lower_quality = ev.local_lower_quality = options.miss_quality;
+  ev.status = "ok";
+  for (std::size_t i = 0; i < ev.lines.size(); ++i) {
+    if (ev.lines[i].missed) {
+      ev.status = "line " + std::to_string(i) + " misses the object (P(miss) = 1): no expected grasp";
+      return ev;
+    }
+    if (ev.lines[i].normal_undefined) {
+      ev.status = "line " + std::to_string(i) + ": the mean normal is undefined (E[n] = 0)";
+      return ev;
+    }
+  }
+  ev.expected.dim = spec.dim();
+  ev.expected.friction = spec.friction;
+  ev.expected.center_of_mass = ev.com.mean;
+  for (const auto& e : ev.lines) {
+    ev.expected.contacts.push_back(e.contact_parameters.mean);
+    ev.expected.normals.push_back(e.normal_parameters.mean_direction);
+    ev.deviations.push_back({e.contact_parameters.expected_deviation + ev.com.expected_deviation,
+                             e.normal_parameters.expected_deviation});
+  }
+  try {
+    ev.expected.validate();
+  } catch (const Error& err) {
+    ev.status = std::string("the expected grasp is invalid: ") + err.what();
+    return ev;
+  }
+  LipschitzBoundOptions lo;
+  lo.quality = options.quality;
+  ev.lipschitz = lipschitz_bound(ev.expected, ev.deviations, lo);
+  lo.form = ContactBoundForm::PaperEq22;
+  ev.lipschitz_paper = lipschitz_bound(ev.expected, ev.deviations, lo);
+  ev.expected_valid = true;
+  ev.expected_quality = ev.lipschitz.expected_quality.quality;
+  ev.lower_quality = ev.lipschitz.lower_quality;
+  ev.local = local_bound(ev.expected, ev.lines, ev.com, options);
+  ev.local_lower_quality = ev.local.available ? ev.expected_quality - ev.local.bound : ev.lower_quality;
+  return ev;
+}
+
+}  // namespace gpis::grasp
