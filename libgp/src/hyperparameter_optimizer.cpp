@@ -137,9 +137,20 @@ StartReport run_start(GaussianProcess& gp, const VectorXd& initial, const Optimi
     if (!objective.best_x.empty()) x = objective.best_x;
   }
   run(parse_algorithm(options.local_algorithm, "--local"), options.max_evaluations);
+  std::string polish;
+  if (result == nlopt::FAILURE && !objective.best_x.empty()) {
+    // NLopt's generic failure after a gradient method is almost always a line search
+    // that the gradient did not support (e.g. a stochastic estimate from cg): polish
+    // from the best point with a derivative-free method, which needs only values.
+    x = objective.best_x;
+    polish = std::string(" (LN_BOBYQA polish after ") + options.local_algorithm + ": " +
+             (objective.failure.empty() ? "FAILURE" : objective.failure) + ")";
+    objective.failure.clear();
+    run(nlopt::LN_BOBYQA, options.max_evaluations);
+  }
   report.evaluations = objective.evaluations;
   report.nlopt_result = static_cast<int>(result);
-  report.status = result_name(result);
+  report.status = result_name(result) + polish;
   if (!objective.failure.empty()) report.status += std::string(": ") + objective.failure;
   if (!objective.best_x.empty()) {
     report.final = Eigen::Map<const VectorXd>(objective.best_x.data(), n);

@@ -123,7 +123,7 @@ TEST_CASE("sor and fitc LML gradients through the GP (noise learned) match finit
 // L-BFGS ends with "nlopt failure" after ~51 evaluations, most likely because the
 // optimiser's ftol_rel = 1e-10 is below what a CG solve at tolerance 1e-10 keeps
 // consistent between value and gradient. Open; the case may fail without failing the run.
-TEST_CASE("hyperparameter optimisation runs through cg and sor", "[gp][backends][!mayfail]") {
+TEST_CASE("hyperparameter optimisation runs through cg and sor", "[gp][backends]") {
   OptimizerOptions oo;
   oo.threads = 1;
   oo.max_evaluations = 200;
@@ -138,7 +138,8 @@ TEST_CASE("hyperparameter optimisation runs through cg and sor", "[gp][backends]
   // cg maximises its own estimate L^ = L + e(theta); the argument that the optimum is
   // right has two checkable parts: (1) L^(theta_cg) >= L^(theta_dense), i.e. the search
   // through cg's LML and gradient did its job; (2) |e| <= 4 SE at both points. Together
-  // L(theta_cg) >= L(theta_dense) - 4 SE_cg - 4 SE_dense.
+  // L(theta_cg) >= L(theta_dense) - slack - 4 SE_cg - 4 SE_dense, where slack (1e-6
+  // relative) is how close the local optimiser is asked to get in (1).
   const auto at_cg = cg.lml_estimate(false);
   GaussianProcess cg_at_dense = make_gp("cg", 100, std::log(0.5));
   cg_at_dense.set_log_params(dense.log_params());
@@ -153,7 +154,9 @@ TEST_CASE("hyperparameter optimisation runs through cg and sor", "[gp][backends]
   CHECK(at_cg.value >= at_dense.value - 1e-6 * std::abs(at_dense.value));
   CHECK(std::abs(at_cg.value - check.log_marginal_likelihood()) <= 4 * at_cg.standard_error);
   CHECK(std::abs(at_dense.value - best) <= 4 * at_dense.standard_error);
-  CHECK(check.log_marginal_likelihood() >= best - 4 * (at_cg.standard_error + at_dense.standard_error));
+  // The consequence of (1) and (2), with the same optimiser slack as (1).
+  CHECK(check.log_marginal_likelihood() >=
+        best - 1e-6 * std::abs(at_dense.value) - 4 * (at_cg.standard_error + at_dense.standard_error));
   GaussianProcess sor = make_gp("sor", 100, std::log(0.5), [](GpOptions& o) { o.solver.inducing = 40; });
   const double before = (sor.fit(), sor.log_marginal_likelihood());
   optimize_hyperparameters(sor, oo);
