@@ -20,24 +20,6 @@ int as_int(Index n) {
   return static_cast<int>(n);
 }
 
-// Sets OpenBLAS' thread count for the lifetime of the object, then restores it.
-class BlasThreads {
- public:
-  explicit BlasThreads(int threads) {
-    if (threads > 0) {
-      saved_ = openblas_get_num_threads();
-      openblas_set_num_threads(threads);
-    }
-  }
-  ~BlasThreads() {
-    if (saved_ > 0) openblas_set_num_threads(saved_);
-  }
-  BlasThreads(const BlasThreads&) = delete;
-  BlasThreads& operator=(const BlasThreads&) = delete;
-
- private:
-  int saved_ = 0;
-};
 }  // namespace
 
 Summary DenseCholesky::compute(const CovarianceSource& A) {

@@ -53,23 +53,6 @@ std::string human_bytes(double bytes) {
 
 // Sets OpenBLAS' thread count (CHOLMOD's supernodal kernels call BLAS) for the
 // lifetime of the object, then restores it.
-class BlasThreads {
- public:
-  explicit BlasThreads(int threads) {
-    if (threads > 0) {
-      saved_ = openblas_get_num_threads();
-      openblas_set_num_threads(threads);
-    }
-  }
-  ~BlasThreads() {
-    if (saved_ > 0) openblas_set_num_threads(saved_);
-  }
-  BlasThreads(const BlasThreads&) = delete;
-  BlasThreads& operator=(const BlasThreads&) = delete;
-
- private:
-  int saved_ = 0;
-};
 
 // A cholmod_dense header over an Eigen matrix (no copy).
 cholmod_dense dense_view(MatrixXd& M) {

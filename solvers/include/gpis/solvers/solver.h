@@ -182,7 +182,8 @@ class Solver {
   }
 
  protected:
-  Summary summary_;
+  // mutable: iterative back ends record iterations and residuals of const solves.
+  mutable Summary summary_;
   Eigen::Index size_ = 0;
 };
 
