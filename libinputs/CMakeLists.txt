@@ -13,3 +13,6 @@ target_link_libraries(gpis_inputs PUBLIC gpis_gp Eigen3::Eigen PRIVATE Threads::
 gpis_configure_target(gpis_inputs)
 install(TARGETS gpis_inputs EXPORT gpisTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+if(GPIS_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  add_subdirectory(bench)
+endif()
