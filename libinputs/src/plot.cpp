@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -146,7 +147,14 @@ PlotSummary plot_gpis(const gp::GaussianProcess& gp, const std::string& out_path
   // (the seed objects' surface threshold for a TSDF truncated at 1).
   const gp::TrainingData& d = gp.data();
   const double t = 0.15 * (d.y.size() > 0 ? d.y.cwiseAbs().maxCoeff() : 0.0);
-  const double slab = fixed >= 0 ? (summary.upper(fixed) - summary.lower(fixed)) / (n - 1) : 0.0;
+  // 3-D: samples within a slab around the plane, half-width the larger of one
+  // picture grid step and half the samples' typical spacing (box volume / count)^(1/3).
+  double slab = 0.0;
+  if (fixed >= 0) {
+    const double volume = (summary.upper - summary.lower).prod();
+    const double spacing = std::cbrt(volume / static_cast<double>(std::max<Eigen::Index>(1, d.X.cols())));
+    slab = std::max((summary.upper(fixed) - summary.lower(fixed)) / (n - 1), 0.5 * spacing);
+  }
   std::string inside, surface, outside;
   for (Eigen::Index c = 0; c < d.X.cols(); ++c) {
     if (fixed >= 0 && std::abs(d.X(fixed, c) - fixed_value) > slab) continue;

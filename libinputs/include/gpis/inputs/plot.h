@@ -10,7 +10,7 @@
 //    contours mean - 2 sd = 0, the outer edge, and mean + 2 sd = 0, the inner
 //    edge), and the training samples marked inside / surface / outside.
 //  3-D: the same picture on the plane `slice_axis` = `slice_value` (samples
-//    within one grid step of the plane); zero_level_mesh() meshes the mean's
+//    within half their typical spacing, or one grid step, of the plane); zero_level_mesh() meshes the mean's
 //    zero level set over the box by marching tetrahedra (for a PLY file).
 //
 // Errors: gpis::Error (Usage) for bad options or an unknown image extension,
