@@ -78,7 +78,7 @@ void plot_report(const std::string& output, const FittedObject& fo, const grasp:
     std::ofstream h(tmp.path / "hist.dat");
     for (std::size_t b = 0; b < mc->histogram_counts.size(); ++b)
       h << 0.5 * (mc->histogram_edges[b] + mc->histogram_edges[b + 1]) << " " << mc->histogram_counts[b] << "\n";
-    s << "set title 'Monte Carlo quality (" << mc->samples << " shapes; misses at " << mc->quality.minCoeff() << ")'\n"
+    s << "set title 'Monte Carlo quality (" << mc->samples << " shapes)'\n"
       << "set xlabel 'Q'\nset ylabel 'count'\nset style fill solid 0.5\nplot '" << d << "/hist.dat' w boxes t 'Q'\n";
   } else {
     s << "set title 'no Monte Carlo (--samples 0)'\nunset xlabel\nunset ylabel\nplot 0 notitle\n";

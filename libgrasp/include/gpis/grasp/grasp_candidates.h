@@ -1,0 +1,54 @@
+#pragma once
+// Candidate grasps on one object and their ranking (issue 6, item 7).
+//
+// Antipodal candidates (2-D): a direction angle θ uniform in [0, π) and an offset s uniform in
+// [−h, h] across the object's bounding box (h = half its diagonal), seeded. The two lines run
+// along ±u(θ) through the point p = centre + s u⊥ of the box, each starting where the line
+// through p enters the workspace (1e-9 of the length inside) and heading towards p.
+//
+// Ranking evaluates every candidate with evaluate_grasp (sharing one centre of mass) on
+// `threads` std::threads. GaussianProcess predictions are const; the kernel assembly inside
+// predict_joint uses OpenMP, so every worker sets omp_set_num_threads(1) for itself.
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "gpis/grasp/grasp_evaluation.h"
+#include "gpis/grasp/quality_monte_carlo.h"
+
+namespace gpis::grasp {
+
+std::vector<GraspSpec> antipodal_candidates(const Workspace& workspace, const Eigen::Vector2d& box_lower,
+                                            const Eigen::Vector2d& box_upper, int count, double friction,
+                                            std::uint64_t seed);
+
+// The bounding box of {x on the grid : μ(x) < 0}; Numerical error if there is none.
+void object_bounding_box(const gp::GaussianProcess& gp, const Workspace& workspace, int resolution,
+                         Eigen::Vector2d& lower, Eigen::Vector2d& upper);
+
+enum class RankCriterion { LowerQuality, LocalLowerQuality, ExpectedQuality, ForceClosure };
+RankCriterion parse_rank_criterion(const std::string& text);  // ql | qloc | eq | pfc; throws Usage
+
+struct RankedCandidate {
+  int index = 0;              // in the candidate list
+  double score = 0.0;         // by the criterion; higher is better
+  double expected_quality = 0.0, lower_quality = 0.0, local_lower_quality = 0.0, bound = 0.0, local_bound = 0.0;
+  double p_miss_max = 0.0;
+  double mc_mean = 0.0, mc_p_force_closure = 0.0;  // only for the Monte Carlo criteria
+  bool valid = false;         // an expected grasp exists (every line touches); invalid ones rank last
+  std::string status;
+};
+
+struct RankOptions {
+  RankCriterion criterion = RankCriterion::LowerQuality;
+  int threads = 2;
+  EvaluationOptions evaluation;
+  QualityMonteCarloOptions monte_carlo;  // for ExpectedQuality / ForceClosure
+  std::function<void(long done, long total)> progress;  // called from the calling thread
+};
+
+// Best first: for ql/qloc the valid candidates first, then by score (ties by index). Deterministic for a seed, whatever the thread count.
+std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
+                                             const RankOptions& options);
+
+}  // namespace gpis::grasp

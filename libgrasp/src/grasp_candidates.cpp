@@ -1,0 +1,164 @@
+// Candidate grasps and their multi-threaded ranking (see grasp_candidates.h).
+#include "gpis/grasp/grasp_candidates.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <mutex>
+#include <random>
+#include <thread>
+
+#include "gpis/error.h"
+#include "gpis/grasp/quality_monte_carlo.h"
+
+namespace gpis::grasp {
+
+std::vector<GraspSpec> antipodal_candidates(const Workspace& workspace, const Eigen::Vector2d& box_lower,
+                                            const Eigen::Vector2d& box_upper, int count, double friction,
+                                            std::uint64_t seed) {
+  workspace.validate();
+  if (workspace.dim() != 2) throw usage_error("antipodal candidates: 2-D workspaces only");
+  if (count < 1) throw usage_error("antipodal candidates: --candidates must be >= 1");
+  const Eigen::Vector2d centre = 0.5 * (box_lower + box_upper);
+  const double half = 0.5 * (box_upper - box_lower).norm();
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> angle(0.0, 3.14159265358979323846), offset(-half, half);
+  std::vector<GraspSpec> out;
+  int attempts = 0;
+  while (static_cast<int>(out.size()) < count) {
+    if (++attempts > 100 * count) throw numerical_error("antipodal candidates: the workspace leaves no room for lines");
+    const double th = angle(rng), s = offset(rng);
+    const Eigen::Vector2d u(std::cos(th), std::sin(th)), perp(-u.y(), u.x());
+    const Eigen::Vector2d p = centre + s * perp;
+    if (!workspace.contains(p)) continue;
+    GraspSpec spec;
+    spec.friction = friction;
+    spec.workspace = workspace;
+    bool ok = true;
+    for (const double sign : {1.0, -1.0}) {
+      const Eigen::VectorXd dir = sign * u;  // the line heads along dir and passes through p
+      LineOfAction back{p, -dir};
+      const double r = exit_distance(workspace, back);
+      if (!(r > 1e-6)) ok = false;
+      spec.lines.push_back({Eigen::VectorXd(p - (1.0 - 1e-9) * r * dir), dir});
+    }
+    if (!ok) continue;
+    try {
+      spec.validate("candidate");
+    } catch (const Error&) {
+      continue;
+    }
+    out.push_back(spec);
+  }
+  return out;
+}
+
+void object_bounding_box(const gp::GaussianProcess& gp, const Workspace& workspace, int resolution,
+                         Eigen::Vector2d& lower, Eigen::Vector2d& upper) {
+  EvaluationOptions o;
+  o.com_resolution = resolution;
+  o.com_samples = 0;
+  const auto com = expected_center_of_mass(gp, workspace, o);
+  const Eigen::VectorXd mu = gp.predict_mean(com.grid);
+  bool any = false;
+  lower = workspace.upper.head<2>();
+  upper = workspace.lower.head<2>();
+  for (Eigen::Index k = 0; k < mu.size(); ++k)
+    if (mu[k] < 0) {
+      lower = lower.cwiseMin(com.grid.col(k).head<2>());
+      upper = upper.cwiseMax(com.grid.col(k).head<2>());
+      any = true;
+    }
+  if (!any) throw numerical_error("ranking: the GPIS mean is positive everywhere on the grid (no object)");
+}
+
+RankCriterion parse_rank_criterion(const std::string& text) {
+  if (text == "ql") return RankCriterion::LowerQuality;
+  if (text == "qloc") return RankCriterion::LocalLowerQuality;
+  if (text == "eq") return RankCriterion::ExpectedQuality;
+  if (text == "pfc") return RankCriterion::ForceClosure;
+  throw usage_error("--by: '" + text + "' is not one of ql (Q_l = Q(ḡ) − b), qloc (Q(ḡ) − b_loc), eq (E[Q]), pfc (P(force closure))");
+}
+
+std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
+                                             const RankOptions& options) {
+  if (candidates.empty()) throw usage_error("ranking: no candidates");
+  if (options.threads < 1) throw usage_error("ranking: --threads must be >= 1");
+  const CenterOfMass com = expected_center_of_mass(gp, candidates.front().workspace, options.evaluation);
+  const auto n = static_cast<long>(candidates.size());
+  std::vector<RankedCandidate> ranked(static_cast<std::size_t>(n));
+  std::atomic<long> next{0}, done{0};
+  std::exception_ptr failure;
+  std::mutex failure_mutex;
+  const bool mc = options.criterion == RankCriterion::ExpectedQuality || options.criterion == RankCriterion::ForceClosure;
+  auto work = [&]() {
+    omp_set_num_threads(1);  // this thread's OpenMP regions (kernel assembly) stay serial
+    for (long i = next++; i < n; i = next++) {
+      try {
+        const auto& spec = candidates[static_cast<std::size_t>(i)];
+        EvaluationOptions eo = options.evaluation;
+        eo.seed = options.evaluation.seed + static_cast<std::uint64_t>(i);  // per candidate, thread-independent
+        const auto ev = evaluate_grasp(gp, spec, eo, &com);
+        RankedCandidate r;
+        r.index = static_cast<int>(i);
+        r.status = ev.status;
+        r.valid = ev.expected_valid;
+        r.expected_quality = ev.expected_quality;
+        r.lower_quality = ev.lower_quality;
+        r.local_lower_quality = ev.local_lower_quality;
+        r.bound = ev.expected_valid ? ev.lipschitz.bound : 0.0;
+        r.local_bound = ev.local.available ? ev.local.bound : 0.0;
+        r.p_miss_max = ev.p_miss_max;
+        if (mc) {
+          auto mo = options.monte_carlo;
+          mo.seed = options.monte_carlo.seed + static_cast<std::uint64_t>(i);
+          std::vector<DiscretisedLine> lines;
+          for (const auto& l : ev.lines) lines.push_back(l.line);
+          const auto q = monte_carlo_quality(gp, lines, com.grid, spec.friction, mo);
+          r.mc_mean = q.mean;
+          r.mc_p_force_closure = q.p_force_closure;
+        }
+        switch (options.criterion) {
+          case RankCriterion::LowerQuality: r.score = r.lower_quality; break;
+          case RankCriterion::LocalLowerQuality: r.score = r.local_lower_quality; break;
+          case RankCriterion::ExpectedQuality: r.score = r.mc_mean; break;
+          case RankCriterion::ForceClosure: r.score = r.mc_p_force_closure; break;
+        }
+        ranked[static_cast<std::size_t>(i)] = r;
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(failure_mutex);
+        if (!failure) failure = std::current_exception();
+        next = n;
+      }
+      ++done;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < options.threads; ++t) pool.emplace_back(work);
+  if (options.progress) {
+    // The calling thread reports progress and works too (progress between candidates).
+    std::thread reporter_free_worker(work);
+    while (done.load() < n && !failure) {
+      options.progress(done.load(), n);
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    reporter_free_worker.join();
+  } else {
+    work();
+  }
+  for (auto& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+  if (options.progress) options.progress(n, n);
+  const bool by_bound = !mc;
+  std::stable_sort(ranked.begin(), ranked.end(), [by_bound](const RankedCandidate& a, const RankedCandidate& b) {
+    if (by_bound && a.valid != b.valid) return a.valid;
+    return a.score > b.score || (a.score == b.score && a.index < b.index);
+  });
+  return ranked;
+}
+
+}  // namespace gpis::grasp

@@ -1,0 +1,254 @@
+// Grasp files, the grasp evaluation (eq. 14, Q(ḡ), b, b_loc), the joint Monte Carlo quality
+// and the ranking, on small GPIS fits with fixed hyperparameters (no optimiser: fast, exact).
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "gpis/error.h"
+#include "gpis/grasp/grasp_candidates.h"
+#include "gpis/grasp/grasp_evaluation.h"
+#include "gpis/grasp/grasp_file.h"
+#include "gpis/grasp/quality_monte_carlo.h"
+
+using namespace gpis;
+using namespace gpis::grasp;
+
+namespace {
+
+// SDF observations of a disc (radius 1.5) or an annulus (radii 1 and 2) on a 13 x 13 grid over
+// [-3, 3]^2; with `half` only the nodes with y <= 0.5 are observed (the far side is uncertain).
+gp::GaussianProcess fit_shape(bool annulus, bool half) {
+  gp::TrainingData d;
+  std::vector<Eigen::Vector2d> xs;
+  std::vector<double> ys;
+  for (int i = 0; i < 13; ++i)
+    for (int j = 0; j < 13; ++j) {
+      const Eigen::Vector2d x(-3.0 + 0.5 * i, -3.0 + 0.5 * j);
+      if (half && x.y() > 0.5) continue;
+      const double r = x.norm();
+      xs.push_back(x);
+      ys.push_back(annulus ? std::abs(r - 1.5) - 0.5 : r - 1.5);
+    }
+  d.X.resize(2, static_cast<Eigen::Index>(xs.size()));
+  d.y.resize(d.X.cols());
+  for (Eigen::Index k = 0; k < d.X.cols(); ++k) {
+    d.X.col(k) = xs[static_cast<std::size_t>(k)];
+    d.y[k] = ys[static_cast<std::size_t>(k)];
+  }
+  d.noise_var = Eigen::VectorXd::Constant(d.X.cols(), 1e-3);
+  gp::GaussianProcess g(gp::Kernel::Create("se", 2), d);
+  Eigen::VectorXd theta = g.log_params();
+  theta[0] = std::log(1.0);
+  for (int p = 1; p < theta.size(); ++p) theta[p] = std::log(1.0);
+  g.set_log_params(theta);
+  g.fit();
+  return g;
+}
+
+Workspace box() {
+  Workspace w;
+  w.lower = Eigen::Vector2d(-3, -3);
+  w.upper = Eigen::Vector2d(3, 3);
+  return w;
+}
+
+GraspSpec antipodal(double y, double friction = 0.5) {
+  GraspSpec s;
+  s.friction = friction;
+  s.workspace = box();
+  s.points_per_line = 31;
+  s.lines.push_back({Eigen::Vector2d(-3, y), Eigen::Vector2d(1, 0)});
+  s.lines.push_back({Eigen::Vector2d(3, y), Eigen::Vector2d(-1, 0)});
+  return s;
+}
+
+EvaluationOptions fast_options() {
+  EvaluationOptions o;
+  o.com_resolution = 25;
+  o.com_samples = 1000;
+  return o;
+}
+
+QualityMonteCarlo run_mc(const gp::GaussianProcess& g, const GraspEvaluation& ev, Eigen::Index n, std::uint64_t seed) {
+  std::vector<DiscretisedLine> lines;
+  for (const auto& l : ev.lines) lines.push_back(l.line);
+  QualityMonteCarloOptions mo;
+  mo.samples = n;
+  mo.seed = seed;
+  return monte_carlo_quality(g, lines, ev.com.grid, ev.spec.friction, mo);
+}
+
+bool has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+std::string error_of(const std::string& json) {
+  try {
+    (void)parse_grasp_json(json, "g.json");
+  } catch (const Error& e) {
+    CHECK(e.category() == ErrorCategory::Input);
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST_CASE("grasp file: round trip and errors name the file and the key", "[grasp_evaluation]") {
+  const GraspSpec s = antipodal(0.2);
+  const GraspSpec back = parse_grasp_json(grasp_to_json(s), "x");
+  REQUIRE(back.lines.size() == 2);
+  CHECK(back.lines[1].start.isApprox(s.lines[1].start));
+  CHECK(back.friction == s.friction);
+  CHECK(back.points_per_line == 31);
+  const std::string ws = R"("workspace": {"lower": [0, 0], "upper": [10, 10]})";
+  const std::string c2 = R"("contacts": [{"start": [0, 5], "direction": [1, 0]}, {"start": [10, 5], "direction": [-1, 0]}])";
+  CHECK(error_of("{\"friction\": 0.5, " + ws + ", " + c2 + "}").empty());
+  const std::string one = R"("contacts": [{"start": [0, 5], "direction": [1, 0]}])";
+  CHECK(has(error_of("{\"friction\": 0.5, " + ws + ", " + one + "}"), "g.json: contacts: at least 2"));
+  CHECK(has(error_of("{\"friction\": 0, " + ws + ", " + c2 + "}"), "g.json: friction"));
+  CHECK(has(error_of("{\"friction\": -1, " + ws + ", " + c2 + "}"), "g.json: friction"));
+  // NaN cannot be written in JSON; tools write null, which is rejected with the key.
+  const std::string nan = R"("contacts": [{"start": [null, 5], "direction": [1, 0]}, {"start": [10, 5], "direction": [-1, 0]}])";
+  CHECK(has(error_of("{\"friction\": 0.5, " + ws + ", " + nan + "}"), "g.json: contacts[0].start"));
+  const std::string outside = R"("contacts": [{"start": [-1, 5], "direction": [1, 0]}, {"start": [10, 5], "direction": [-1, 0]}])";
+  CHECK(has(error_of("{\"friction\": 0.5, " + ws + ", " + outside + "}"), "contacts[0].start: lies outside"));
+  CHECK(has(error_of("{\"friction\": 0.5, " + c2 + "}"), "g.json: workspace"));
+  CHECK(has(error_of("not json"), "g.json: not valid JSON"));
+  CHECK_THROWS_AS(read_grasp_file("/nonexistent/grasp.json"), Error);
+}
+
+TEST_CASE("evaluation of an antipodal grasp on a disc: eq. 14, Q(ḡ), b, b_loc", "[grasp_evaluation]") {
+  const auto g = fit_shape(false, false);
+  const auto ev = evaluate_grasp(g, antipodal(0.0), fast_options());
+  REQUIRE(ev.expected_valid);
+  // The fully observed disc: contacts at x = -1.5 and 1.5 (to within one line step 0.2 and the
+  // GP's fit), inward normals (1, 0) / (-1, 0), z̄ at the centre by symmetry (to a grid cell).
+  CHECK(std::abs(ev.expected.contacts[0].x() + 1.5) < 0.2);
+  CHECK(std::abs(ev.expected.contacts[1].x() - 1.5) < 0.2);
+  CHECK(ev.expected.normals[0].x() > 0.99);
+  CHECK(ev.expected.normals[1].x() < -0.99);
+  CHECK(ev.com.mean.norm() < 0.25);
+  CHECK_FALSE(ev.com.outside_likely);
+  // Q(ḡ) = the exact antipodal quality of the same grasp (independent call).
+  CHECK(ev.expected_quality == Approx(ferrari_canny(ev.expected).quality));
+  CHECK(ev.lipschitz.expected_quality.force_closure);
+  CHECK(ev.lower_quality == Approx(ev.expected_quality - ev.lipschitz.bound));
+  // The derived form carries (1 + tau) on the contact term too: never below eq. 22.
+  CHECK(ev.lipschitz.bound >= ev.lipschitz_paper.bound);
+  REQUIRE(ev.local.available);
+  CHECK(ev.local.bound >= 0.0);
+  CHECK(std::isfinite(ev.local.bound));
+}
+
+TEST_CASE("Monte Carlo quality: deterministic per seed, Theorem 3 per sample, b_loc at its confidence", "[grasp_evaluation]") {
+  const auto g = fit_shape(false, true);  // the far side is unobserved
+  const auto ev = evaluate_grasp(g, antipodal(0.3), fast_options());
+  REQUIRE(ev.expected_valid);
+  const Eigen::Index N = 1000;
+  const auto mc = run_mc(g, ev, N, 7);
+  const auto again = run_mc(g, ev, N, 7);
+  CHECK(mc.quality == again.quality);
+  CHECK(run_mc(g, ev, 50, 8).quality != mc.quality.head(50));
+  CHECK(std::isfinite(mc.mean));
+  CHECK(std::isfinite(mc.variance));
+  long counted = 0;
+  for (auto c : mc.histogram_counts) counted += c;
+  CHECK(counted == N);
+
+  // Theorem 3 per sample (derived form, s = 1): |q(g) − q(ḡ)| <= max_i (1 + tau)(|Δn_i|(1 + |r̄_i|)
+  // + |Δr_i|), with r = c − z. Exact inequality: no tolerance beyond round-off.
+  const double tau = ev.spec.friction;
+  double mean_gap = 0.0, mean_sample_bound = 0.0;
+  long contacts = 0;
+  for (Eigen::Index s = 0; s < N; ++s) {
+    if (mc.outcome[static_cast<std::size_t>(s)] != SampleOutcome::Contact) continue;
+    double bound = 0.0;
+    for (int i = 0; i < 2; ++i) {
+      const Eigen::VectorXd rbar = ev.expected.contacts[static_cast<std::size_t>(i)] - ev.expected.center_of_mass;
+      const Eigen::VectorXd r = mc.contacts[static_cast<std::size_t>(s)].col(i) - mc.com.col(s);
+      const double dn = (mc.normals[static_cast<std::size_t>(s)].col(i) - ev.expected.normals[static_cast<std::size_t>(i)]).norm();
+      bound = std::max(bound, (1 + tau) * (dn * (1 + rbar.norm()) + (r - rbar).norm()));
+    }
+    const double gap = std::abs(mc.quality[s] - ev.expected_quality);
+    CHECK(gap <= bound + 1e-9);
+    mean_gap += gap;
+    mean_sample_bound += bound;
+    ++contacts;
+  }
+  REQUIRE(contacts > N / 2);
+  // So in expectation: |E[Q] − Q(ḡ)| <= E|ΔQ| <= E[max_i b_i(g)] (over the contact draws).
+  CHECK(std::abs(mc.contact_mean - ev.expected_quality) <= mean_sample_bound / contacts + 1e-12);
+  CHECK(mean_gap <= mean_sample_bound);
+  // The Lipschitz b bounds the typical change (b is built from expected deviations, so it is a
+  // bound on E|ΔQ| only up to E max_i vs max_i E; the measured margin is large).
+  CHECK(mean_gap / contacts <= ev.lipschitz.bound);
+
+  // b_loc at confidence 0.99: the violation fraction is binomial; allow 3 standard errors
+  // of a 1 % rate over the contact draws: 0.01 + 3 sqrt(0.01 * 0.99 / n).
+  REQUIRE(ev.local.available);
+  const double violations = bound_violation_fraction(mc, ev.expected_quality, ev.local.bound);
+  CHECK(violations <= 0.01 + 3 * std::sqrt(0.01 * 0.99 / static_cast<double>(contacts)));
+  CHECK(ev.local.bound <= ev.lipschitz.bound);
+}
+
+TEST_CASE("degenerate grasps: misses, parallel normals, a centre of mass outside, bad friction", "[grasp_evaluation]") {
+  const auto g = fit_shape(false, false);
+  auto o = fast_options();
+  o.com_samples = 200;
+  SECTION("lines that miss the object: P(miss) reported, the miss counts as no grasp") {
+    const auto ev = evaluate_grasp(g, antipodal(2.8), o);  // |y| = 2.8 > 1.5: passes above the disc
+    CHECK_FALSE(ev.expected_valid);
+    CHECK(ev.p_miss_max > 0.99);
+    CHECK(ev.expected_quality == o.miss_quality);
+    CHECK(ev.lower_quality == o.miss_quality);
+    const auto mc = run_mc(g, ev, 200, 1);
+    CHECK(mc.p_miss > 0.99);
+    CHECK(mc.mean == Approx(o.miss_quality).margin(0.02));
+    CHECK(std::isfinite(mc.variance));
+  }
+  SECTION("two lines from the same side: parallel normals, no force closure, finite") {
+    GraspSpec s = antipodal(0.3);
+    s.lines[1] = {Eigen::Vector2d(-3, -0.3), Eigen::Vector2d(1, 0)};
+    const auto ev = evaluate_grasp(g, s, o);
+    REQUIRE(ev.expected_valid);
+    CHECK_FALSE(ev.lipschitz.expected_quality.force_closure);
+    CHECK(ev.expected_quality <= 0.0);
+    CHECK(std::isfinite(ev.lower_quality));
+    CHECK(std::isfinite(ev.local.bound));
+  }
+  SECTION("an annulus: the centre of mass lies in the hole, flagged, results finite") {
+    const auto ring = fit_shape(true, false);
+    const auto ev = evaluate_grasp(ring, antipodal(0.0), o);
+    CHECK(ev.com.outside_likely);
+    CHECK(ev.com.mean.norm() < 0.3);
+    REQUIRE(ev.expected_valid);
+    CHECK(std::isfinite(ev.expected_quality));
+  }
+  SECTION("tau <= 0 and fewer than two lines are errors") {
+    CHECK_THROWS_AS(evaluate_grasp(g, antipodal(0.0, 0.0), o), Error);
+    GraspSpec one = antipodal(0.0);
+    one.lines.pop_back();
+    CHECK_THROWS_AS(evaluate_grasp(g, one, o), Error);
+  }
+}
+
+TEST_CASE("ranking: antipodal candidates, same order on 1 and 2 threads", "[grasp_evaluation]") {
+  const auto g = fit_shape(false, true);
+  const auto cands = antipodal_candidates(box(), Eigen::Vector2d(-1.5, -1.5), Eigen::Vector2d(1.5, 1.5), 12, 0.5, 3);
+  REQUIRE(cands.size() == 12);
+  for (const auto& c : cands) CHECK_NOTHROW(c.validate());
+  RankOptions ro;
+  ro.evaluation = fast_options();
+  ro.evaluation.com_samples = 200;
+  ro.evaluation.local_samples = 100;
+  ro.threads = 1;
+  const auto one = rank_candidates(g, cands, ro);
+  ro.threads = 2;
+  const auto two = rank_candidates(g, cands, ro);
+  REQUIRE(one.size() == two.size());
+  for (std::size_t i = 0; i < one.size(); ++i) {
+    CHECK(one[i].index == two[i].index);
+    CHECK(one[i].score == two[i].score);
+    // Valid candidates (every line touches) first, each part by decreasing Q_l.
+    if (i > 0) CHECK((one[i - 1].valid > one[i].valid || (one[i - 1].valid == one[i].valid && one[i - 1].score >= one[i].score)));
+  }
+  CHECK_THROWS_AS(parse_rank_criterion("best"), Error);
+}
