@@ -5,6 +5,7 @@
 
 #include "command.h"
 #include "gpis/error.h"
+#include "gpis/gp/atomic_file.h"
 
 namespace gpis::app {
 std::vector<Command>& commands() {
@@ -18,6 +19,8 @@ CommandRegistration::CommandRegistration(std::string name, std::string descripti
 
 int main(int argc, char** argv) {
   using namespace gpis::app;
+  // SIGINT/SIGTERM remove any half-written output's temporary file, then end the process.
+  gpis::gp::install_interrupt_cleanup();
   CLI::App app{"gpis: Gaussian Process Implicit Surfaces (GPIS) from noisy signed-distance\n"
                "observations, and grasp quality under the shape uncertainty they leave."};
   app.require_subcommand(1);

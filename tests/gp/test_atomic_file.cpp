@@ -1,6 +1,9 @@
 // Output files appear whole or not at all: write to <path>.tmp.<pid>, rename on
 // commit, remove the temporary on any failure.
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <csignal>
 
 #include <catch2/catch.hpp>
 #include <filesystem>
@@ -119,4 +122,58 @@ TEST_CASE("unwritable targets are Io errors naming the path", "[atomic]") {
   }
   CHECK(entries(dir) == 1);  // only the directory itself
   CHECK(fs::is_directory(as_dir / "inside"));
+}
+
+// A signal while an AtomicFile is open: the handler of install_interrupt_cleanup()
+// unlinks the registered temporary and re-raises, so the process still dies of
+// the signal and leaves neither the target nor the temporary. A forked child
+// opens the file, writes part of it, tells the parent through a pipe, and waits.
+TEST_CASE("SIGINT/SIGTERM with an open AtomicFile leave no temporary", "[atomic][signal]") {
+  for (int signal_number : {SIGINT, SIGTERM}) {
+    INFO("signal " << signal_number);
+    const fs::path dir = fresh_dir("signal_" + std::to_string(signal_number));
+    const fs::path target = dir / "out.json";
+    int ready[2];
+    REQUIRE(::pipe(ready) == 0);
+    const pid_t child = ::fork();
+    REQUIRE(child >= 0);
+    if (child == 0) {
+      ::close(ready[0]);
+      gpis::gp::install_interrupt_cleanup();
+      AtomicFile file(target.string());
+      file.stream() << "{\"half\": ";
+      file.stream().flush();
+      const char byte = 'r';
+      if (::write(ready[1], &byte, 1) != 1) ::_exit(10);
+      for (;;) ::pause();  // until the signal ends the process
+    }
+    ::close(ready[1]);
+    char byte = 0;
+    REQUIRE(::read(ready[0], &byte, 1) == 1);
+    ::close(ready[0]);
+    CHECK(entries(dir) == 1);  // the temporary exists while the child waits
+    REQUIRE(::kill(child, signal_number) == 0);
+    int status = 0;
+    REQUIRE(::waitpid(child, &status, 0) == child);
+    CHECK(WIFSIGNALED(status));
+    CHECK(WTERMSIG(status) == signal_number);
+    CHECK(entries(dir) == 0);
+  }
+}
+
+// Committed and discarded files leave the registry, so a later signal removes
+// nothing that belongs to the caller (the committed target survives).
+TEST_CASE("remove_temporary_files spares committed targets", "[atomic][signal]") {
+  const fs::path dir = fresh_dir("registry");
+  {
+    AtomicFile file((dir / "kept.txt").string());
+    file.stream() << "kept";
+    file.commit();
+  }
+  { AtomicFile dropped((dir / "dropped.txt").string()); }
+  AtomicFile open_file((dir / "open.txt").string());
+  CHECK(entries(dir) == 2);  // kept.txt and open.txt's temporary
+  gpis::gp::remove_temporary_files();
+  CHECK(entries(dir) == 1);
+  CHECK(fs::exists(dir / "kept.txt"));
 }

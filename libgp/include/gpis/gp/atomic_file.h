@@ -28,11 +28,23 @@ class AtomicFile {
  private:
   void discard() noexcept;
   std::string path_, temp_path_;
+  int registry_slot_ = -1;  // slot in the interrupt-cleanup registry, -1 if none
   std::ofstream out_;
   bool committed_ = false;
 };
 
 // AtomicFile in one call.
 void write_file_atomically(const std::string& path, const std::string& contents);
+
+// ---- Interrupted runs (SIGINT, SIGTERM, SIGHUP)
+// Every open AtomicFile's temporary path is kept in a small fixed registry
+// (registered on open, unregistered on commit or discard). A signal handler
+// cannot run destructors, so it calls remove_temporary_files(), which only
+// unlink()s the registered paths: async-signal-safe, no allocation, no locks.
+void remove_temporary_files() noexcept;
+// Installs a SIGINT/SIGTERM/SIGHUP handler (signals already ignored stay ignored) that removes the registered temporary
+// files, restores the default action and re-raises the signal (so the process
+// still dies of it and the parent sees the signal).
+void install_interrupt_cleanup();
 
 }  // namespace gpis::gp
