@@ -418,7 +418,8 @@ PointCloud parse_xyz_cloud(std::string_view bytes, const std::string& source) {
     xs.insert(xs.end(), vals, vals + nk);
     ++npoints;
   }
-  if (!layout) throw input_error(located(source, 0, "no points (expected lines of x y z [nx ny nz])"));
+  // A header and no rows is no points too (and Eigen must not block-slice a Map of an empty vector's null data).
+  if (!layout || npoints == 0) throw input_error(located(source, 0, "no points (expected lines of x y z [nx ny nz])"));
   PointCloud cloud;
   cloud.dim = dim;
   const int nk = normals ? 2 * dim : dim;
