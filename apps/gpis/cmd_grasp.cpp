@@ -107,6 +107,7 @@ int run_grasp(const GraspArgs& a) {
   eo.seed = a.seed;
   eo.miss_quality = a.miss_quality;
   eo.confidence = a.confidence;
+  if (spec.dim() == 3) eo.com_resolution = 10;  // 10^3 nodes: the joint Monte Carlo stays ~4000-D
   const auto ev = grasp::evaluate_grasp(*fo.gp, spec, eo);
   const double analytic_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 

@@ -49,6 +49,9 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   Eigen::MatrixXd points(d, P);
   points.leftCols(G) = grid;
   for (int i = 0; i < m; ++i) points.middleCols(offset[static_cast<std::size_t>(i)], lines[static_cast<std::size_t>(i)].size()) = lines[static_cast<std::size_t>(i)].points;
+  if (P * (d + 1) > 12000)
+    throw usage_error("Monte Carlo quality: the joint prediction would have " + std::to_string(P * (d + 1)) +
+                      " entries (> 12000); use a coarser centre-of-mass grid or fewer line points");
   // Joint over f at every point and grad f at the line points only.
   const auto joint = gp.predict_joint(points, true);
   std::vector<Eigen::Index> keep;
