@@ -100,6 +100,11 @@ PlyContents parse_ply(std::string_view bytes, const std::string& source, bool wa
       if (tok.size() != 3 || !parse_integer(tok[2], &n) || n < 0) {
         throw input_error(located(source, ln, "expected 'element <name> <count>' with a count >= 0"));
       }
+      for (const auto& e : elements) {  // a second 'vertex' would mix two elements' property slots
+        if (e.name == tok[1]) {
+          throw input_error(located(source, ln, "element '" + e.name + "' declared twice (expected each element once)"));
+        }
+      }
       elements.push_back({std::string(tok[1]), n, ln, {}});
     } else if (tok[0] == "property") {
       if (elements.empty()) throw input_error(located(source, ln, "property before any element"));
