@@ -223,7 +223,8 @@ PlyContents parse_ply(std::string_view bytes, const std::string& source, bool wa
               if (!parse_number(tok[t], &dv)) {
                 throw input_error(located(source, here, e.name + " " + std::to_string(i) + ": '" + std::string(tok[t]) + "' is not a number"));
               }
-              idx = static_cast<long long>(dv);
+              // Out of long long's range is UB to convert; -1 is rejected as an index later.
+              idx = std::fabs(dv) < 9.0e18 ? static_cast<long long>(dv) : -1;
             }
             if (take) out.face_indices.push_back(idx);
           }
@@ -305,7 +306,8 @@ PlyContents parse_ply(std::string_view bytes, const std::string& source, bool wa
         const bool take = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
         if (take) {
           for (std::size_t q = 0; q < len; ++q) {
-            out.face_indices.push_back(static_cast<long long>(read_scalar(bytes.data() + pos + q * isz, p.type, big)));
+            const double index = read_scalar(bytes.data() + pos + q * isz, p.type, big);
+            out.face_indices.push_back(std::fabs(index) < 9.0e18 ? static_cast<long long>(index) : -1);  // as above
           }
           out.face_offsets.push_back(static_cast<long long>(out.face_indices.size()));
         }
