@@ -30,13 +30,15 @@ int main(int argc, char** argv) {
       MatrixXd K;
       gp.kernel().gram_symmetric(data.X, K, false);
       K.diagonal() += data.noise_var;
+      // The work buffer is allocated once, so neither side pays page faults; the
+      // copy into it is timed alone and subtracted.
+      MatrixXd A(n, n);
       const double potrf_s = bench::best_seconds(3, [&] {
-        MatrixXd A = K;  // the copy is not timed separately; it is O(n^2)
+        A = K;
         int info = 0;
         dpotrf_("L", &n, A.data(), &n, &info);
       });
-      MatrixXd copy_only = K;
-      const double copy_s = bench::best_seconds(3, [&] { copy_only = K; });
+      const double copy_s = bench::best_seconds(3, [&] { A = K; });
       const double assembly_s = bench::best_seconds(3, [&] { gp.kernel().gram_symmetric(data.X, K, false); });
       const MatrixXd Q = bench::sphere_sdf(1000, dim, 8).X;
       const double predict_s = bench::best_seconds(3, [&] { volatile double v = gp.predict(Q).variance[0]; (void)v; });
