@@ -53,6 +53,7 @@ struct RenderArgs {
   std::string object, source = "tsdf", out;
   int resolution = 25;
   double noise = -1.0;  // tsdf: sigma per cell in grid cells (default 0.05); depth: sigma0 (frame default)
+  bool noise_given = false;  // --noise was on the command line (then it must be > 0)
   double depth_coeff = -1.0;
   std::uint64_t seed = 1;
   double truncation = 1.0;
@@ -70,6 +71,10 @@ Eigen::VectorXd to_eigen(const std::vector<double>& v) {
 }
 
 int run_render(const RenderArgs& a) {
+  if (a.noise_given && !(a.noise > 0 && std::isfinite(a.noise)))
+    throw usage_error("--noise: " + std::to_string(a.noise) + " (expected a finite value > 0)");
+  if (a.resolution < 2)
+    throw usage_error("--resolution: " + std::to_string(a.resolution) + " (expected >= 2)");
   const auto& info = inputs::find_object(a.object);
   const int dim = info.dim;
   for (const auto* v : {&a.view, &a.look_at}) {
@@ -177,7 +182,8 @@ const CommandRegistration render_registration{
       sub.add_option("--resolution", a->resolution, "tsdf: nodes per axis over the workspace")->capture_default_str();
       sub.add_option("--noise", a->noise,
                      "tsdf: per-node noise sigma in grid cells (default 0.05); depth: sigma0 of "
-                     "sigma(z) = sigma0 + k z^2 in world units (default: 0.02 in 2-D, 1.2e-3 m in 3-D)");
+                     "sigma(z) = sigma0 + k z^2 in world units (default: 0.02 in 2-D, 1.2e-3 m in 3-D)")
+          ->each([a](const std::string&) { a->noise_given = true; });
       sub.add_option("--depth-coeff", a->depth_coeff,
                      "depth: k of sigma(z) = sigma0 + k z^2 (default: 1e-4 in 2-D, 1.9e-3 /m in 3-D)");
       sub.add_option("--seed", a->seed, "Random seed (same seed, same file)")->capture_default_str();
