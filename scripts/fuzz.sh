@@ -9,13 +9,16 @@
 #   GPIS_FUZZ_NO_BUILD=1  run the targets already built in <build> (several runs side by side)
 # A crash stops the script with a non-zero status; the crash input is left in
 # <build>/artifacts/<target>/ (copy it to tests/fuzz/regressions/<target>/).
-# Needs clang-14 and libclang-rt-14-dev (scripts/setup.sh --fuzz).
+# Needs clang-14 and libclang-rt-14-dev: runs scripts/setup.sh --fuzz first (idempotent), and python3.
+# CI: scripts/fuzz.sh 60 (every target 60 s).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 repo=$(pwd)
 seconds=${1:-60}
 shift || true
 build=${GPIS_FUZZ_BUILD:-$repo/build-fuzz}
+mkdir -p "$build"
+build=$(cd "$build" && pwd)
 corpus_root=${GPIS_FUZZ_CORPUS:-$build/corpus}
 all_targets=(fuzz_csv_training fuzz_csv_points fuzz_model_json fuzz_text_grid fuzz_npy fuzz_point_cloud fuzz_mesh)
 targets=("$@")
@@ -32,6 +35,12 @@ elif [[ "${GPIS_FUZZ_SNAPSHOT:-0}" == 1 ]]; then
 fi
 
 if [[ "${GPIS_FUZZ_NO_BUILD:-0}" != 1 ]]; then
+  bash "$repo/scripts/setup.sh" --fuzz   # idempotent: installs only what is missing
+  command -v python3 >/dev/null || { echo "fuzz: python3 is needed for tests/fuzz/make_seeds.py" >&2; exit 1; }
+  # a cache made from another source folder (snapshot vs working tree) cannot be reused
+  if [[ -f "$build/CMakeCache.txt" ]] && ! grep -qx "CMAKE_HOME_DIRECTORY:INTERNAL=$source_dir" "$build/CMakeCache.txt"; then
+    rm -rf "$build/CMakeCache.txt" "$build/CMakeFiles"
+  fi
   CXX=${CXX:-clang++-14}
   CC=${CC:-clang-14}
   cmake -S "$source_dir" -B "$build" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g -O1" \
@@ -49,10 +58,12 @@ for t in "${targets[@]}"; do
   artifacts="$build/artifacts/$t"
   mkdir -p "$corpus" "$artifacts"
   echo "fuzz: $t for ${seconds}s (corpus $corpus)"
+  set +e  # keep the fuzzer's status (set -e with pipefail would exit before the message below)
   "$build/tests/fuzz/$t" -max_total_time="$seconds" -max_len=8192 \
     -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -print_final_stats=1 \
     -artifact_prefix="$artifacts/" "$corpus" "$build/seeds/$t" 2>&1 | tee "$build/$t.log" | grep -E "^#|stat::|ERROR|SUMMARY|Done" | tail -n 12
   status=${PIPESTATUS[0]}
+  set -e
   if [[ $status -ne 0 ]]; then
     echo "fuzz: $t FAILED (status $status); inputs in $artifacts" >&2
     exit "$status"
