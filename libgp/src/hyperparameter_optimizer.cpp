@@ -10,15 +10,11 @@
 #include <thread>
 
 #include "gpis/error.h"
+#include "gpis/solvers/blas_threads.h"
 
 #ifdef _OPENMP
 #include <omp.h>
 #endif
-
-extern "C" {
-int openblas_get_num_threads(void);
-void openblas_set_num_threads(int num_threads);
-}
 
 namespace gpis::gp {
 
@@ -212,16 +208,14 @@ OptimizationReport optimize_hyperparameters(GaussianProcess& gp, const Optimizer
       }
     }
   };
-  const int saved_blas_threads = openblas_get_num_threads();
-  if (serial_starts) openblas_set_num_threads(1);
-  std::vector<std::unique_ptr<GaussianProcess>> copies;
-  for (int w = 0; w < workers; ++w) copies.push_back(std::make_unique<GaussianProcess>(gp));
   {  // workers are always fresh threads, so the caller's OpenMP setting is untouched
+    const solvers::BlasThreads blas(serial_starts ? 1 : 0);  // restored after the starts
+    std::vector<std::unique_ptr<GaussianProcess>> copies;
+    for (int w = 0; w < workers; ++w) copies.push_back(std::make_unique<GaussianProcess>(gp));
     std::vector<std::thread> pool;
     for (int w = 0; w < workers; ++w) pool.emplace_back(worker, std::ref(*copies[static_cast<size_t>(w)]));
     for (auto& t : pool) t.join();
   }
-  openblas_set_num_threads(saved_blas_threads);
 
   for (size_t i = 0; i < report.starts.size(); ++i) {
     const auto& s = report.starts[i];

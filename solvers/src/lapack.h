@@ -13,23 +13,4 @@ int openblas_get_num_threads(void);
 void openblas_set_num_threads(int num_threads);
 }
 
-namespace gpis::solvers {
-// Sets OpenBLAS' thread count for the lifetime of the object (threads > 0), then restores it.
-class BlasThreads {
- public:
-  explicit BlasThreads(int threads) {
-    if (threads > 0) {
-      saved_ = openblas_get_num_threads();
-      openblas_set_num_threads(threads);
-    }
-  }
-  ~BlasThreads() {
-    if (saved_ > 0) openblas_set_num_threads(saved_);
-  }
-  BlasThreads(const BlasThreads&) = delete;
-  BlasThreads& operator=(const BlasThreads&) = delete;
-
- private:
-  int saved_ = 0;
-};
-}  // namespace gpis::solvers
+#include "gpis/solvers/blas_threads.h"  // BlasThreads
