@@ -16,6 +16,8 @@ option(GPIS_BUILD_BENCHMARKS "Build the benchmark apps" ON)
 option(GPIS_NATIVE "Compile for this machine's CPU (-march=native)" OFF)
 option(GPIS_WERROR "Treat warnings in the project's own code as errors" OFF)
 option(GPIS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(GPIS_MPI "Build `gpis batch` with MPI when an MPI library is found" ON)
+option(GPIS_REQUIRE_MPI "Fail the configuration when MPI is not found (CI)" OFF)
 option(GPIS_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only; scripts/fuzz.sh)" OFF)
 if(GPIS_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -38,11 +40,18 @@ find_package(OpenMP REQUIRED)           # threaded kernel assembly
 find_package(nlohmann_json 3 REQUIRED)   # model files and JSON reports
 find_package(CHOLMOD)                    # sparse back end (cmake/FindCHOLMOD.cmake)
 find_package(Qhull CONFIG REQUIRED)      # convex hulls for Ferrari-Canny (libqhull_r)
+if(GPIS_MPI)
+  find_package(MPI COMPONENTS C)         # `mpirun -np K gpis batch` (OpenMPI); optional
+  if(GPIS_REQUIRE_MPI AND NOT MPI_C_FOUND)
+    message(FATAL_ERROR "GPIS_REQUIRE_MPI: no MPI found (scripts/setup.sh installs libopenmpi-dev)")
+  endif()
+endif()
 
 add_subdirectory(solvers)
 add_subdirectory(libgp)
 add_subdirectory(libinputs)
 add_subdirectory(libgrasp)
+add_subdirectory(libpipeline)
 add_subdirectory(apps)
 
 if(GPIS_BUILD_TESTS)

@@ -12,6 +12,7 @@ packages=(
   libsuitesparse-dev libnlopt-cxx-dev
   catch2 libqhull-dev libcli11-dev nlohmann-json3-dev libnanoflann-dev
   gnuplot-nox
+  libopenmpi-dev openmpi-bin
 )
 for flag in "$@"; do
   case "$flag" in

@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export GPIS_BUILD_DIR=${GPIS_BUILD_DIR:-build}
 echo "== build ($GPIS_BUILD_DIR, Release, -Werror)"
-bash scripts/build.sh -DGPIS_WERROR=ON > "$GPIS_BUILD_DIR.build.log" 2>&1 || { tail -80 "$GPIS_BUILD_DIR.build.log"; exit 1; }
+bash scripts/build.sh -DGPIS_WERROR=ON -DGPIS_REQUIRE_MPI=ON > "$GPIS_BUILD_DIR.build.log" 2>&1 || { tail -80 "$GPIS_BUILD_DIR.build.log"; exit 1; }
 
 echo "== tests"
 if [[ "${GPIS_TEST_LABEL:-}" == "slow" ]]; then

@@ -8,8 +8,7 @@
 
 #include "command.h"
 #include "gpis/gp/atomic_file.h"
-#include "gpis/grasp/grasp_evaluation.h"
-#include "gpis/grasp/quality_monte_carlo.h"
+#include "gpis/pipeline/grasp_job.h"
 #include "grasp_common.h"
 
 namespace gpis::app {
@@ -28,15 +27,6 @@ struct GraspArgs {
   double confidence = 0.99;
   bool json_out = false;
 };
-
-std::vector<double> vec(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
-
-json lipschitz_json(const grasp::LipschitzBoundResult& r) {
-  return {{"bound", r.bound}, {"contact_bounds", r.contact_bounds}, {"lower_quality", r.lower_quality},
-          {"quality_scale", r.quality_scale}, {"bound_scale", r.bound_scale},
-          {"normalised_quality", r.normalised_quality}, {"normalised_bound", r.normalised_bound},
-          {"normalised_lower_quality", r.normalised_lower_quality}};
-}
 
 void plot_report(const std::string& output, const FittedObject& fo, const grasp::GraspEvaluation& ev,
                  const grasp::QualityMonteCarlo* mc) {
@@ -89,107 +79,26 @@ void plot_report(const std::string& output, const FittedObject& fo, const grasp:
 }
 
 int run_grasp(const GraspArgs& a) {
-  if (a.samples < 0) throw usage_error("--samples must be >= 0");
-  if (!(a.confidence > 0.0 && a.confidence < 1.0)) throw usage_error("--confidence must be in (0, 1)");
+  pipeline::GraspJobOptions jo;
+  jo.samples = a.samples;
+  jo.seed = a.seed;
+  jo.miss_quality = a.miss_quality;
+  jo.confidence = a.confidence;
+  jo.validate();
   if (!a.plot.empty()) (void)grasping::terminal_for(a.plot);
   std::optional<grasp::GraspSpec> file_spec;
   if (!a.grasp_file.empty()) file_spec = grasp::read_grasp_file(a.grasp_file);  // before the slow fit
   grasping::Progress progress("", 0);
   progress.note("fitting the GPIS ...");
-  const FittedObject fo = grasping::fit_object(a.object, a.data, a.seed, a.restarts);
-  const grasp::GraspSpec spec = file_spec ? *file_spec : grasping::default_grasp(fo, a.friction);
-  if (spec.dim() != fo.workspace.dim())
-    throw input_error(a.grasp_file + ": workspace: the grasp is " + std::to_string(spec.dim()) + "-D but the object is " +
-                      std::to_string(fo.workspace.dim()) + "-D");
-
-  const auto t0 = std::chrono::steady_clock::now();
-  grasp::EvaluationOptions eo;
-  eo.seed = a.seed;
-  eo.miss_quality = a.miss_quality;
-  eo.confidence = a.confidence;
-  if (spec.dim() == 3) eo.com_resolution = 10;  // 10^3 nodes: the joint Monte Carlo stays ~4000-D
-  const auto ev = grasp::evaluate_grasp(*fo.gp, spec, eo);
-  const double analytic_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-
-  std::optional<grasp::QualityMonteCarlo> mc;
-  double mc_seconds = 0.0;
-  if (a.samples > 0) {
+  const FittedObject fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts});
+  const grasp::GraspSpec spec = file_spec ? *file_spec : pipeline::default_grasp(fo, a.friction);
+  const auto job = pipeline::run_grasp_job(fo, spec, jo, a.grasp_file, [&] {
     progress.note("Monte Carlo over " + std::to_string(a.samples) + " posterior shapes ...");
-    const auto t1 = std::chrono::steady_clock::now();
-    grasp::QualityMonteCarloOptions mo;
-    mo.samples = a.samples;
-    mo.seed = a.seed;
-    mo.miss_quality = a.miss_quality;
-    std::vector<grasp::DiscretisedLine> lines;
-    for (const auto& l : ev.lines) lines.push_back(l.line);
-    mc = grasp::monte_carlo_quality(*fo.gp, lines, ev.com.grid, spec.friction, mo);
-    mc_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-  }
-
-  json j;
-  j["object"] = fo.name;
-  j["fit_seconds"] = fo.fit_seconds;
-  j["log_params"] = vec(fo.gp->log_params());
-  j["param_names"] = fo.gp->param_names();
-  j["grasp"] = json::parse(grasp::grasp_to_json(spec));
-  j["points_per_line"] = ev.lines.front().line.size();
-  j["lines"] = json::array();
-  for (const auto& l : ev.lines) {
-    json lj{{"t", vec(l.line.t)}, {"probability", vec(l.contact.probability)}, {"p_miss", l.contact.p_miss},
-            {"missed", l.missed}, {"contact_jitter", l.contact.jitter_added}};
-    if (!l.missed) {
-      lj["expected_contact"] = vec(l.contact_parameters.mean);
-      lj["contact_deviation"] = l.contact_parameters.expected_deviation;
-      if (!l.normal_undefined) {
-        lj["mean_normal"] = vec(l.normal_parameters.mean_direction);
-        lj["normal_deviation"] = l.normal_parameters.expected_deviation;
-        lj["mean_resultant_length"] = l.normal_parameters.mean_resultant_length;
-      }
-    }
-    j["lines"].push_back(lj);
-  }
-  j["center_of_mass"] = {{"mean", vec(ev.com.mean)}, {"inside_probability", ev.com.inside_probability},
-                         {"outside_likely", ev.com.outside_likely}, {"expected_area", ev.com.expected_area},
-                         {"expected_deviation", ev.com.expected_deviation}, {"samples", ev.com.sampled_distance.size()},
-                         {"jitter", ev.com.jitter_added}};
-  j["status"] = ev.status;
-  j["p_miss_max"] = ev.p_miss_max;
-  j["p_miss_union_bound"] = ev.p_miss_union;
-  j["miss_quality"] = a.miss_quality;
-  j["expected_quality"] = ev.expected_quality;
-  j["lower_quality"] = ev.lower_quality;
-  if (ev.expected_valid) {
-    j["force_closure"] = ev.lipschitz.expected_quality.force_closure;
-    j["lipschitz"] = lipschitz_json(ev.lipschitz);
-    j["lipschitz_paper_eq22"] = lipschitz_json(ev.lipschitz_paper);
-  }
-  if (ev.local.available) {
-    const auto& lb = ev.local;
-    j["local_bound"] = {{"bound", lb.bound}, {"linearised", lb.linearised}, {"sampled", lb.sampled}, {"lower_bound", lb.lower_bound},
-                        {"quality_minus_lower_bound", ev.expected_quality - lb.lower_bound},
-                        {"confidence", lb.confidence}, {"t_low", lb.t_low}, {"t_mean", lb.t_mean}, {"t_high", lb.t_high},
-                        {"angle_low", lb.angle_low}, {"angle_high", lb.angle_high}, {"com_radius", lb.com_radius},
-                        {"gradient", vec(lb.gradient)}, {"local_lower_quality", ev.local_lower_quality},
-                        {"tighter_than_b", lb.bound > 0 ? ev.lipschitz.bound / lb.bound : 0.0}};
-  } else {
-    j["local_bound"] = {{"available", false}, {"reason", ev.local.reason.empty() ? ev.status : ev.local.reason}};
-  }
-  if (mc) {
-    json m{{"samples", mc->samples}, {"seed", a.seed}, {"mean", mc->mean}, {"variance", mc->variance},
-           {"contact_mean", mc->contact_mean}, {"contact_variance", mc->contact_variance},
-           {"p_force_closure", mc->p_force_closure}, {"p_miss", mc->p_miss}, {"p_no_object", mc->p_no_object},
-           {"p_invalid", mc->p_invalid}, {"histogram_edges", mc->histogram_edges},
-           {"histogram_counts", mc->histogram_counts}, {"jitter", mc->jitter_added}, {"joint_size", mc->joint_size}};
-    if (ev.expected_valid) {
-      m["fraction_exceeding_b"] = grasp::bound_violation_fraction(*mc, ev.expected_quality, ev.lipschitz.bound);
-      m["fraction_exceeding_b_paper"] = grasp::bound_violation_fraction(*mc, ev.expected_quality, ev.lipschitz_paper.bound);
-      if (ev.local.available)
-        m["fraction_exceeding_b_loc"] = grasp::bound_violation_fraction(*mc, ev.expected_quality, ev.local.bound);
-    }
-    j["monte_carlo"] = m;
-  }
-  j["analytic_seconds"] = analytic_seconds;
-  j["monte_carlo_seconds"] = mc_seconds;
+  });
+  const auto& ev = job.evaluation;
+  const auto& mc = job.monte_carlo;
+  const double analytic_seconds = job.analytic_seconds, mc_seconds = job.monte_carlo_seconds;
+  const json j = pipeline::grasp_report(fo, spec, job, jo);
   if (!a.plot.empty()) plot_report(a.plot, fo, ev, mc ? &*mc : nullptr);
   if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
   if (a.json_out) {

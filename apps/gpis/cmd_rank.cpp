@@ -49,7 +49,7 @@ int run_rank(const RankArgs& a) {
   if (!a.candidates_file.empty()) candidates = read_candidates(a.candidates_file);
   grasping::Progress note("", 0);
   note.note("fitting the GPIS ...");
-  const auto fo = grasping::fit_object(a.object, a.data, a.seed, a.restarts);
+  const auto fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts});
   if (fo.workspace.dim() != 2) throw usage_error("gpis rank: 2-D objects only (got a " + std::to_string(fo.workspace.dim()) + "-D one)");
   Eigen::Vector2d lo, hi;
   grasp::object_bounding_box(*fo.gp, fo.workspace, 25, lo, hi);

@@ -1,7 +1,6 @@
 #pragma once
-// Shared by `gpis grasp` and `gpis rank`: fit a GPIS to a bundled object (an occluded TSDF
-// view, as `gpis demo`) or to a CSV file, the default grasp, a terminal progress bar, and
-// running gnuplot on a script in a temporary directory.
+// Shared by `gpis grasp`, `gpis rank` and `gpis batch`: a terminal progress bar, and running
+// gnuplot on a script in a temporary directory. (Fitting an object: gpis/pipeline/object_fit.h.)
 #include <unistd.h>
 
 #include <cmath>
@@ -14,23 +13,13 @@
 #include <string>
 
 #include "gpis/error.h"
-#include "gpis/gp/csv_reader.h"
 #include "gpis/gp/gaussian_process.h"
-#include "gpis/gp/hyperparameter_optimizer.h"
 #include "gpis/grasp/grasp_file.h"
-#include "gpis/inputs/objects.h"
-#include "gpis/inputs/tsdf.h"
+#include "gpis/pipeline/object_fit.h"
 
 namespace gpis::app::grasping {
 
-struct FittedObject {
-  std::string name;  // object name or CSV path
-  std::unique_ptr<gp::GaussianProcess> gp;
-  grasp::Workspace workspace;
-  Eigen::VectorXd center;  // a point inside the object's bounding box
-  double spacing = 1.0;
-  double fit_seconds = 0.0;
-};
+using pipeline::FittedObject;
 
 inline bool stderr_is_terminal() { return ::isatty(2) == 1; }
 
@@ -55,77 +44,6 @@ class Progress {
   long total_;
   bool on_;
 };
-
-// Fit as `gpis demo` does: SE kernel, length scales started at 2 grid cells, multi-start LML.
-inline FittedObject fit_object(const std::string& object, const std::string& csv, std::uint64_t seed, int restarts) {
-  const auto t0 = std::chrono::steady_clock::now();
-  FittedObject fo;
-  gp::TrainingData data;
-  if (!csv.empty()) {
-    if (!object.empty()) throw usage_error("give --object or --data, not both");
-    data = gp::read_training_csv(csv);
-    fo.name = csv;
-    const Eigen::MatrixXd& X = data.X;
-    fo.workspace.lower = X.rowwise().minCoeff();
-    fo.workspace.upper = X.rowwise().maxCoeff();
-    try {
-      fo.workspace.validate();
-    } catch (const Error&) {
-      throw input_error(csv + ": the observations do not span a box (the workspace is their bounding box)");
-    }
-    // Centre: the bounding box of the observed points inside (f < 0), else the workspace's centre.
-    Eigen::VectorXd lo = fo.workspace.upper, hi = fo.workspace.lower;
-    bool any = false;
-    for (Eigen::Index k = 0; k < X.cols(); ++k)
-      if (data.y[k] < 0) {
-        lo = lo.cwiseMin(X.col(k));
-        hi = hi.cwiseMax(X.col(k));
-        any = true;
-      }
-    fo.center = any ? Eigen::VectorXd(0.5 * (lo + hi)) : Eigen::VectorXd(0.5 * (fo.workspace.lower + fo.workspace.upper));
-    fo.spacing = (fo.workspace.upper - fo.workspace.lower).maxCoeff() / 24.0;
-  } else {
-    const std::string name = object.empty() ? "marker" : object;
-    const auto& info = inputs::find_object(name);
-    inputs::TsdfOptions tsdf;
-    tsdf.seed = seed;
-    tsdf.occlude = true;
-    const auto rendering = inputs::render_tsdf_full(name, tsdf);
-    data = rendering.data;
-    fo.name = name;
-    fo.workspace.lower = info.workspace_lower;
-    fo.workspace.upper = info.workspace_upper;
-    fo.center = info.center;
-    fo.spacing = rendering.spacing;
-  }
-  fo.gp = std::make_unique<gp::GaussianProcess>(gp::Kernel::Create("se", data.dim), data);
-  Eigen::VectorXd theta = fo.gp->log_params();
-  for (int p = 1; p < theta.size(); ++p) theta[p] = std::log(2.0 * fo.spacing);
-  fo.gp->set_log_params(theta);
-  gp::OptimizerOptions opt;
-  opt.restarts = restarts;
-  opt.seed = seed;
-  (void)gp::optimize_hyperparameters(*fo.gp, opt);
-  if (!fo.gp->fitted()) fo.gp->fit();
-  fo.fit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return fo;
-}
-
-// Two antipodal lines through the object's centre from outside, along x (2-D and 3-D).
-inline grasp::GraspSpec default_grasp(const FittedObject& fo, double friction) {
-  grasp::GraspSpec spec;
-  spec.friction = friction;
-  spec.workspace = fo.workspace;
-  const int d = fo.workspace.dim();
-  Eigen::VectorXd a = fo.center, b = fo.center, dir = Eigen::VectorXd::Zero(d);
-  a[0] = fo.workspace.lower[0];
-  b[0] = fo.workspace.upper[0];
-  dir[0] = 1.0;
-  spec.lines.push_back({a, dir});
-  spec.lines.push_back({b, -dir});
-  spec.validate("default grasp");
-  return spec;
-}
 
 // Runs gnuplot on `script` (written to dir/plot.gp). Throws Io naming the output on failure.
 inline void run_gnuplot(const std::filesystem::path& dir, const std::string& script, const std::string& output) {

@@ -1,0 +1,48 @@
+#pragma once
+// Stage 2 of the job: one grasp on a fitted object — the analytic evaluation (distributions,
+// z̄, Q(ḡ), b, b_loc, Q_l; libgrasp's evaluate_grasp) and the Monte Carlo quality over joint
+// posterior shapes — and its JSON report. `gpis grasp` prints this report and `gpis batch`
+// writes one per (object, grasp), so both carry the same fields.
+//
+// Report fields whose name ends in "_seconds" are timings; every other field is a pure
+// function of the inputs and the seed.
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "gpis/grasp/grasp_evaluation.h"
+#include "gpis/grasp/quality_monte_carlo.h"
+#include "gpis/pipeline/object_fit.h"
+
+namespace gpis::pipeline {
+
+struct GraspJobOptions {
+  long samples = 1000;         // Monte Carlo shapes (0: none)
+  std::uint64_t seed = 1;
+  double miss_quality = -1.0;  // the quality of a shape a line misses
+  double confidence = 0.99;    // of the local bound b_loc
+  void validate() const;       // Usage errors naming the flag
+};
+
+struct GraspJobResult {
+  grasp::GraspEvaluation evaluation;
+  std::optional<grasp::QualityMonteCarlo> monte_carlo;
+  double analytic_seconds = 0.0, monte_carlo_seconds = 0.0;
+};
+
+// Throws Input ("source: workspace: ...") when the grasp's dimension is not the object's.
+// `before_monte_carlo` (may be empty) is called between the two parts, for progress notes.
+GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobOptions& options,
+                             const std::string& source = "grasp", const std::function<void()>& before_monte_carlo = {});
+
+nlohmann::json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobResult& result,
+                            const GraspJobOptions& options);
+
+// A copy of a report (or of anything holding reports) without its timing fields ("*_seconds"),
+// for comparing runs: what remains is identical for the same inputs and seed.
+nlohmann::json without_timings(const nlohmann::json& report);
+
+}  // namespace gpis::pipeline

@@ -1,0 +1,72 @@
+#pragma once
+// A batch manifest (JSON): objects × grasps, and the settings of every item. Schema:
+//   {
+//     "settings": {"samples": 200, "seed": 1, "restarts": 1, "friction": 0.5,
+//                  "miss_quality": -1, "confidence": 0.99},          // all optional
+//     "objects": [ "marker",                                         // a bundled name
+//                  {"name": "tape", "id": "tape-a"},                 // id: optional, unique
+//                  {"data": "scans/mug.csv", "grasps": [...]} ],     // a CSV; own grasp list
+//     "grasps": [ "default",                                         // antipodal pair along x
+//                 {"file": "pinch.json"},                            // a grasp file
+//                 {"grasp": {...grasp file schema...}, "id": "wide"},// inline
+//                 {"candidates": 20, "seed": 3, "points": 25} ]      // generated antipodal (2-D)
+//   }
+// "grasps" is the list of every object without its own; absent, it is ["default"]. Relative
+// paths are relative to the manifest's folder. An item is one (object, grasp), or one
+// generated candidate; its key "<object id>/<grasp id>" (and "#k" for candidate k) names
+// it in the results. Items are numbered object by object, in manifest order.
+//
+// The manifest's structure is checked here (Input errors "MANIFEST: objects[2]: ..."); files
+// it names are read when their item runs, so a missing one fails that item only.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "gpis/pipeline/grasp_job.h"
+#include "gpis/pipeline/object_fit.h"
+
+namespace gpis::pipeline {
+
+struct BatchSettings {
+  GraspJobOptions job;  // samples, seed, miss_quality, confidence
+  int restarts = 1;
+  double friction = 0.5;  // of "default" and generated grasps
+};
+
+struct GraspEntry {
+  enum class Kind { Default, File, Inline, Candidates };
+  Kind kind = Kind::Default;
+  std::string id = "default";
+  std::string path;         // File: resolved path
+  std::string text;         // Inline: the grasp's JSON
+  int count = 0;            // Candidates
+  std::uint64_t seed = 1;   // Candidates
+  int points = 25;          // Candidates: points per line
+};
+
+struct ObjectEntry {
+  std::string id;
+  ObjectSource source;
+  std::vector<GraspEntry> grasps;
+};
+
+struct Item {
+  std::size_t object = 0;  // index in Manifest::objects
+  std::size_t grasp = 0;   // index in the object's grasps
+  int candidate = -1;      // for Candidates entries
+  std::string key;
+};
+
+struct Manifest {
+  std::string path;
+  BatchSettings settings;
+  std::vector<ObjectEntry> objects;
+  std::vector<Item> items;                              // every item, in order
+  std::vector<std::vector<std::size_t>> object_items;   // per object, its item indices
+};
+
+// `source` names the manifest in messages and its folder resolves relative paths.
+Manifest parse_manifest(const std::string& text, const std::string& source);
+Manifest read_manifest(const std::string& path);
+
+}  // namespace gpis::pipeline

@@ -1,0 +1,207 @@
+#include "gpis/pipeline/manifest.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "gpis/error.h"
+
+namespace gpis::pipeline {
+namespace {
+
+using json = nlohmann::json;
+namespace fs = std::filesystem;
+
+struct Context {
+  std::string source;
+  fs::path folder;
+  [[noreturn]] void fail(const std::string& where, const std::string& what) const {
+    throw input_error(source + ": " + where + ": " + what);
+  }
+  std::string resolve(const std::string& p) const {
+    const fs::path path(p);
+    return path.is_absolute() || folder.empty() ? p : (folder / path).lexically_normal().string();
+  }
+};
+
+void check_keys(const Context& c, const std::string& where, const json& j, const std::set<std::string>& allowed) {
+  for (auto it = j.begin(); it != j.end(); ++it)
+    if (!allowed.count(it.key())) {
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+      c.fail(where, "unknown key '" + it.key() + "' (expected " + list + ")");
+    }
+}
+
+std::string text_of(const Context& c, const std::string& where, const json& j) {
+  if (!j.is_string() || j.get<std::string>().empty()) c.fail(where, "expected a non-empty string");
+  return j.get<std::string>();
+}
+
+double number_of(const Context& c, const std::string& where, const json& j) {
+  if (!j.is_number()) c.fail(where, "expected a number");
+  const double v = j.get<double>();
+  if (!std::isfinite(v)) c.fail(where, "expected a finite number");
+  return v;
+}
+
+long long integer_of(const Context& c, const std::string& where, const json& j, long long lo, long long hi) {
+  const double v = number_of(c, where, j);
+  if (v != std::floor(v) || v < static_cast<double>(lo) || v > static_cast<double>(hi))
+    c.fail(where, "expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + j.dump());
+  return static_cast<long long>(v);
+}
+
+std::string stem(const std::string& path) { return fs::path(path).stem().string(); }
+
+GraspEntry parse_grasp(const Context& c, const std::string& where, const json& j, std::size_t index,
+                       const BatchSettings& settings) {
+  GraspEntry g;
+  if (j.is_string()) {
+    if (j.get<std::string>() != "default") c.fail(where, "'" + j.get<std::string>() + "': the only named grasp is \"default\"");
+    g.id = "default";
+    return g;
+  }
+  if (!j.is_object()) c.fail(where, "expected \"default\" or an object with file, grasp or candidates");
+  check_keys(c, where, j, {"file", "grasp", "candidates", "seed", "points", "id"});
+  const int kinds = static_cast<int>(j.contains("file")) + j.contains("grasp") + j.contains("candidates");
+  if (kinds != 1) c.fail(where, "give exactly one of file, grasp and candidates");
+  if ((j.contains("seed") || j.contains("points")) && !j.contains("candidates"))
+    c.fail(where, "seed and points belong to candidates");
+  if (j.contains("file")) {
+    g.kind = GraspEntry::Kind::File;
+    g.path = c.resolve(text_of(c, where + ": file", j["file"]));
+    g.id = stem(g.path);
+  } else if (j.contains("grasp")) {
+    g.kind = GraspEntry::Kind::Inline;
+    if (!j["grasp"].is_object()) c.fail(where + ": grasp", "expected an object (the grasp file schema)");
+    g.text = j["grasp"].dump();
+    g.id = "g" + std::to_string(index);
+  } else {
+    g.kind = GraspEntry::Kind::Candidates;
+    g.count = static_cast<int>(integer_of(c, where + ": candidates", j["candidates"], 1, 1000000));
+    g.seed = j.contains("seed") ? static_cast<std::uint64_t>(integer_of(c, where + ": seed", j["seed"], 0,
+                                                                        std::numeric_limits<int>::max()))
+                                : settings.job.seed;
+    if (j.contains("points")) g.points = static_cast<int>(integer_of(c, where + ": points", j["points"], 2, 100000));
+    g.id = "candidates";
+  }
+  if (j.contains("id")) g.id = text_of(c, where + ": id", j["id"]);
+  return g;
+}
+
+std::vector<GraspEntry> parse_grasps(const Context& c, const std::string& where, const json& j,
+                                     const BatchSettings& settings) {
+  if (!j.is_array() || j.empty()) c.fail(where, "expected a non-empty array of grasps");
+  std::vector<GraspEntry> out;
+  std::set<std::string> ids;
+  for (std::size_t i = 0; i < j.size(); ++i) {
+    const std::string w = where + "[" + std::to_string(i) + "]";
+    out.push_back(parse_grasp(c, w, j[i], i, settings));
+    if (!ids.insert(out.back().id).second) c.fail(w, "grasp id '" + out.back().id + "' repeats (give \"id\")");
+  }
+  return out;
+}
+
+BatchSettings parse_settings(const Context& c, const json& j) {
+  BatchSettings s;
+  if (!j.is_object()) c.fail("settings", "expected an object");
+  check_keys(c, "settings", j, {"samples", "seed", "restarts", "friction", "miss_quality", "confidence"});
+  if (j.contains("samples")) s.job.samples = static_cast<long>(integer_of(c, "settings: samples", j["samples"], 0, 100000000));
+  if (j.contains("seed"))
+    s.job.seed = static_cast<std::uint64_t>(integer_of(c, "settings: seed", j["seed"], 0, std::numeric_limits<int>::max()));
+  if (j.contains("restarts")) s.restarts = static_cast<int>(integer_of(c, "settings: restarts", j["restarts"], 0, 1000));
+  if (j.contains("friction")) {
+    s.friction = number_of(c, "settings: friction", j["friction"]);
+    if (!(s.friction > 0)) c.fail("settings: friction", "expected tau > 0");
+  }
+  if (j.contains("miss_quality")) s.job.miss_quality = number_of(c, "settings: miss_quality", j["miss_quality"]);
+  if (j.contains("confidence")) {
+    s.job.confidence = number_of(c, "settings: confidence", j["confidence"]);
+    if (!(s.job.confidence > 0 && s.job.confidence < 1)) c.fail("settings: confidence", "expected a value in (0, 1)");
+  }
+  return s;
+}
+
+}  // namespace
+
+Manifest parse_manifest(const std::string& text, const std::string& source) {
+  Context c{source, fs::path(source).parent_path()};
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::exception& e) {
+    throw input_error(source + ": not valid JSON (" + std::string(e.what()) + ")");
+  }
+  if (!j.is_object()) c.fail("top level", "expected an object with \"objects\"");
+  check_keys(c, "top level", j, {"settings", "objects", "grasps"});
+  Manifest m;
+  m.path = source;
+  if (j.contains("settings")) m.settings = parse_settings(c, j["settings"]);
+  if (!j.contains("objects")) c.fail("objects", "missing (a non-empty array of objects)");
+  const json& objects = j["objects"];
+  if (!objects.is_array() || objects.empty()) c.fail("objects", "expected a non-empty array");
+  const std::vector<GraspEntry> common =
+      j.contains("grasps") ? parse_grasps(c, "grasps", j["grasps"], m.settings) : std::vector<GraspEntry>{GraspEntry{}};
+  m.objects.reserve(objects.size());
+  std::set<std::string> ids;
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    const std::string w = "objects[" + std::to_string(i) + "]";
+    const json& o = objects[i];
+    ObjectEntry e;
+    if (o.is_string()) {
+      e.source.bundled = text_of(c, w, o);
+      e.id = e.source.bundled;
+      e.grasps = common;
+    } else {
+      if (!o.is_object()) c.fail(w, "expected a bundled object's name or an object with name or data");
+      check_keys(c, w, o, {"name", "data", "id", "grasps"});
+      if (o.contains("name") == o.contains("data")) c.fail(w, "give exactly one of name and data");
+      if (o.contains("name")) {
+        e.source.bundled = text_of(c, w + ": name", o["name"]);
+        e.id = e.source.bundled;
+      } else {
+        e.source.csv = c.resolve(text_of(c, w + ": data", o["data"]));
+        e.id = stem(e.source.csv);
+      }
+      if (o.contains("id")) e.id = text_of(c, w + ": id", o["id"]);
+      e.grasps = o.contains("grasps") ? parse_grasps(c, w + ": grasps", o["grasps"], m.settings) : common;
+    }
+    if (e.id.find('/') != std::string::npos) c.fail(w, "object id '" + e.id + "' contains '/' (give \"id\")");
+    if (!ids.insert(e.id).second) c.fail(w, "object id '" + e.id + "' repeats (give \"id\")");
+    m.objects.push_back(std::move(e));
+  }
+  m.object_items.resize(m.objects.size());
+  for (std::size_t o = 0; o < m.objects.size(); ++o) {
+    const auto& obj = m.objects[o];
+    for (std::size_t g = 0; g < obj.grasps.size(); ++g) {
+      const auto& entry = obj.grasps[g];
+      const int n = entry.kind == GraspEntry::Kind::Candidates ? entry.count : 1;
+      for (int k = 0; k < n; ++k) {
+        Item item;
+        item.object = o;
+        item.grasp = g;
+        item.candidate = entry.kind == GraspEntry::Kind::Candidates ? k : -1;
+        item.key = obj.id + "/" + entry.id + (item.candidate >= 0 ? "#" + std::to_string(k) : "");
+        m.object_items[o].push_back(m.items.size());
+        m.items.push_back(std::move(item));
+      }
+    }
+  }
+  return m;
+}
+
+Manifest read_manifest(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw input_error(path + ": cannot open the manifest");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return parse_manifest(s.str(), path);
+}
+
+}  // namespace gpis::pipeline

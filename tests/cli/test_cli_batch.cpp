@@ -1,0 +1,203 @@
+// `gpis batch` end to end (issue 8): the same results with 1 thread, 2 threads and under
+// `mpirun -np 2`; a run killed mid-way and rerun is complete without duplicates; failed items
+// are marked and the batch goes on.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "gpis/pipeline/grasp_job.h"
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+
+struct Result {
+  int code = -1;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+struct Scratch {
+  fs::path dir = fs::temp_directory_path() / ("gpis_test_cli_batch_" + std::to_string(::getpid()));
+  Scratch() { fs::create_directories(dir); }
+  ~Scratch() {
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+  }
+};
+
+std::string quoted(const fs::path& p) { return "'" + p.string() + "'"; }
+
+Result shell(const Scratch& s, const std::string& command) {
+  const fs::path out = s.dir / "stdout.txt", err = s.dir / "stderr.txt";
+  const int status = std::system((command + " >" + quoted(out) + " 2>" + quoted(err)).c_str());
+  Result r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = slurp(out);
+  r.err = slurp(err);
+  return r;
+}
+
+std::string gpis_batch(const fs::path& manifest, const fs::path& out, const std::string& flags = "") {
+  return std::string("'") + GPIS_EXE + "' batch " + quoted(manifest) + " --out " + quoted(out) + " " + flags;
+}
+
+// The result lines without timings, in file order.
+std::vector<json> results(const fs::path& p) {
+  std::vector<json> lines;
+  std::istringstream in(slurp(p));
+  for (std::string line; std::getline(in, line);) lines.push_back(gpis::pipeline::without_timings(json::parse(line)));
+  return lines;
+}
+
+std::size_t line_count(const fs::path& p) {
+  const std::string s = slurp(p);
+  return static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n'));
+}
+
+// Two objects with two grasps each and one object whose file is missing: 6 items.
+void write_manifest(const fs::path& path, long samples) {
+  std::ofstream(path) << R"({"settings": {"samples": )" << samples << R"(, "restarts": 0},
+    "objects": ["circle", "marker", {"data": "missing.csv"}],
+    "grasps": ["default", {"candidates": 1, "points": 20}]})";
+}
+
+}  // namespace
+
+TEST_CASE("gpis batch: 1 thread, 2 threads and mpirun -np 2 write identical results", "[cli_batch]") {
+  Scratch s;
+  const fs::path manifest = s.dir / "m.json";
+  write_manifest(manifest, 20);
+  const auto one = shell(s, gpis_batch(manifest, s.dir / "one.jsonl", "--threads 1 --quiet"));
+  INFO(one.err);
+  REQUIRE(one.code == 0);
+  CHECK(one.out.find("6 items on 3 objects: ran 6 (2 failed)") != std::string::npos);
+  const auto a = results(s.dir / "one.jsonl");
+  REQUIRE(a.size() == 6);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    CHECK(a[i]["item"] == i);  // sorted by item
+    CHECK(a[i]["outcome"] == (i < 4 ? "done" : "failed"));
+  }
+  CHECK(a[4]["error"].get<std::string>().find("missing.csv: cannot open") != std::string::npos);
+
+  const auto two = shell(s, gpis_batch(manifest, s.dir / "two.jsonl", "--threads 2 --quiet --json"));
+  INFO(two.err);
+  REQUIRE(two.code == 0);
+  const auto summary = json::parse(two.out);
+  CHECK(summary["run"] == 6);
+  CHECK(summary["failed"] == 2);
+  CHECK(summary["threads"] == 2);
+  CHECK(results(s.dir / "two.jsonl") == a);
+
+#ifdef GPIS_MPIEXEC
+  const auto mpi = shell(s, std::string("'") + GPIS_MPIEXEC + "' --allow-run-as-root --oversubscribe -np 2 " +
+                                gpis_batch(manifest, s.dir / "mpi.jsonl", "--quiet --json"));
+  INFO(mpi.err);
+  REQUIRE(mpi.code == 0);
+  CHECK(json::parse(mpi.out)["ranks"] == 2);
+  CHECK(results(s.dir / "mpi.jsonl") == a);
+#else
+  FAIL("this build has no MPI (GPIS_MPIEXEC): the mpirun -np 2 run is not tested; scripts/setup.sh installs libopenmpi-dev");
+#endif
+}
+
+TEST_CASE("gpis batch: a run killed mid-way and rerun is complete, with no duplicates", "[cli_batch]") {
+  Scratch s;
+  const fs::path manifest = s.dir / "m.json", out = s.dir / "r.jsonl", clean = s.dir / "clean.jsonl";
+  write_manifest(manifest, 60);
+  REQUIRE(shell(s, gpis_batch(manifest, clean, "--quiet")).code == 0);
+
+  // Start a run and SIGKILL it once two items are written.
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    const std::string cmd = "exec " + gpis_batch(manifest, out, "--quiet --threads 1") + " >/dev/null 2>&1";
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (line_count(out) < 2 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  REQUIRE(WIFSIGNALED(status));  // killed, not finished
+  const std::size_t before = line_count(out);
+  REQUIRE(before >= 2);
+  REQUIRE(before < 6);
+  // And as if the kill had hit a write: half a line at the end.
+  { std::ofstream(out, std::ios::app) << R"({"key":"marker/def)"; }
+
+  const auto rerun = shell(s, gpis_batch(manifest, out));
+  INFO(rerun.err);
+  REQUIRE(rerun.code == 0);
+  CHECK(rerun.err.find("dropped a partial last line") != std::string::npos);
+  CHECK(rerun.out.find("skipped " + std::to_string(before) + " already finished") != std::string::npos);
+  const auto lines = results(out);
+  std::set<std::string> keys;
+  for (const auto& l : lines) keys.insert(l["key"].get<std::string>());
+  CHECK(keys.size() == lines.size());  // no duplicates
+  CHECK(lines == results(clean));      // complete, and the same as an uninterrupted run
+  // A third run has nothing left to do.
+  const auto again = shell(s, gpis_batch(manifest, out));
+  CHECK(again.code == 0);
+  CHECK(again.out.find("ran 0 (0 failed), skipped 6") != std::string::npos);
+  CHECK(results(out) == lines);
+}
+
+TEST_CASE("gpis batch: --out of another manifest is refused, --overwrite starts over", "[cli_batch]") {
+  Scratch s;
+  const fs::path manifest = s.dir / "m.json", other = s.dir / "other.json", out = s.dir / "r.jsonl";
+  std::ofstream(manifest) << R"({"settings": {"samples": 0}, "objects": ["circle"]})";
+  std::ofstream(other) << R"({"settings": {"samples": 0}, "objects": ["marker"]})";
+  REQUIRE(shell(s, gpis_batch(manifest, out, "--quiet")).code == 0);
+  const auto refused = shell(s, gpis_batch(other, out, "--quiet"));
+  CHECK(refused.code == 3);
+  CHECK(refused.err == "gpis: error: " + out.string() +
+                           ":1: item 'circle/default' is not in this manifest (the output of another batch? use "
+                           "another --out or --overwrite)\n");
+  CHECK(results(out).size() == 1);  // untouched
+  const auto over = shell(s, gpis_batch(other, out, "--quiet --overwrite"));
+  CHECK(over.code == 0);
+  const auto lines = results(out);
+  REQUIRE(lines.size() == 1);
+  CHECK(lines[0]["key"] == "marker/default");
+}
+
+TEST_CASE("gpis batch: a result line carries every field of the gpis grasp report", "[cli_batch]") {
+  Scratch s;
+  const fs::path manifest = s.dir / "m.json", out = s.dir / "r.jsonl";
+  std::ofstream(manifest) << R"({"settings": {"samples": 20, "restarts": 0}, "objects": ["marker"]})";
+  REQUIRE(shell(s, gpis_batch(manifest, out, "--quiet")).code == 0);
+  const auto grasp = shell(s, std::string("'") + GPIS_EXE + "' grasp --object marker --samples 20 --restarts 0 --json");
+  REQUIRE(grasp.code == 0);
+  const json report = json::parse(grasp.out);
+  const json line = json::parse(slurp(out));
+  for (auto it = report.begin(); it != report.end(); ++it) CHECK(line.contains(it.key()));
+  for (const char* added : {"key", "item", "object_id", "grasp_id", "outcome"}) CHECK(line.contains(added));
+  CHECK(line.size() == report.size() + 5);
+  // gpis grasp runs BLAS and OpenMP on every core, the batch on one thread per item, so sums
+  // differ in the last digits (seen: 1e-11 relative in Q); the values agree far closer than
+  // the Monte Carlo error.
+  CHECK(line["expected_quality"].get<double>() == Approx(report["expected_quality"].get<double>()).epsilon(1e-6));
+  CHECK(line["monte_carlo"]["mean"].get<double>() == Approx(report["monte_carlo"]["mean"].get<double>()).epsilon(1e-4));
+  CHECK(line["status"] == report["status"]);
+}

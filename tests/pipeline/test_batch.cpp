@@ -1,0 +1,127 @@
+// run_worker: every item delivered once, results independent of the thread count and of the
+// order the objects are handed out in, and failed items marked without stopping the batch.
+#include <unistd.h>
+
+#include <algorithm>
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+
+#include "gpis/pipeline/batch.h"
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+using namespace gpis::pipeline;
+
+namespace {
+
+struct CollectingSink final : ResultSink {
+  std::mutex mutex;
+  std::map<std::size_t, std::string> lines;
+  int deliveries = 0;
+  void deliver(std::size_t item, const std::string& line) override {
+    std::lock_guard<std::mutex> lock(mutex);
+    lines[item] = line;
+    ++deliveries;
+  }
+};
+
+// The manifest's objects, last first.
+struct ReversedSource final : WorkSource {
+  std::vector<ObjectAssignment> queue;
+  std::mutex mutex;
+  explicit ReversedSource(const Manifest& m) {
+    for (std::size_t o = m.objects.size(); o-- > 0;) queue.push_back({o, m.object_items[o]});
+  }
+  std::optional<ObjectAssignment> next() override {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (queue.empty()) return std::nullopt;
+    auto a = queue.front();
+    queue.erase(queue.begin());
+    return a;
+  }
+};
+
+std::map<std::size_t, json> run(const Manifest& m, WorkSource& source, int threads, int* deliveries = nullptr) {
+  CollectingSink sink;
+  run_worker(m, source, sink, {threads});
+  if (deliveries) *deliveries = sink.deliveries;
+  std::map<std::size_t, json> out;
+  for (const auto& [item, line] : sink.lines) out[item] = without_timings(json::parse(line));
+  return out;
+}
+
+struct Folder {
+  fs::path dir = fs::temp_directory_path() / ("gpis_test_batch_" + std::to_string(::getpid()));
+  Folder() { fs::create_directories(dir); }
+  ~Folder() {
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+  }
+};
+
+}  // namespace
+
+TEST_CASE("batch: results do not depend on threads or on the order objects are handed out", "[batch]") {
+  const auto m = parse_manifest(R"({"settings": {"samples": 10, "restarts": 0},
+      "objects": ["circle", "marker"], "grasps": ["default", {"candidates": 2, "points": 15}]})", "m.json");
+  REQUIRE(m.items.size() == 6);
+  ManifestSource one(m, nullptr), two(m, nullptr);
+  ReversedSource reversed(m);
+  int deliveries = 0;
+  const auto a = run(m, one, 1, &deliveries);
+  CHECK(deliveries == 6);
+  const auto b = run(m, two, 2);
+  const auto c = run(m, reversed, 2);
+  REQUIRE(a.size() == 6);
+  for (std::size_t i = 0; i < 6; ++i) {
+    INFO("item " << i);
+    CHECK(a.at(i)["outcome"] == "done");
+    CHECK(a.at(i)["key"] == m.items[i].key);
+    CHECK(a.at(i)["item"] == i);
+    CHECK(a.at(i)["monte_carlo"]["samples"] == 10);
+    CHECK(a.at(i) == b.at(i));
+    CHECK(a.at(i) == c.at(i));
+  }
+  CHECK(a.at(2)["candidate"] == 1);
+  CHECK(a.at(2)["points_per_line"] == 15);
+  CHECK(a.at(0).count("candidate") == 0);
+  CHECK(a.at(0)["object_id"] == "circle");
+  CHECK(a.at(3)["grasp_id"] == "default");
+}
+
+TEST_CASE("batch: a missing file, a bad grasp and a fit that fails mark their items failed", "[batch]") {
+  Folder f;
+  // All observations on the line x = 1: no box to be the workspace, so the fit fails.
+  std::ofstream(f.dir / "flat.csv") << "x,y,f,noise\n1,0,1,0.01\n1,1,0,0.01\n1,2,-1,0.01\n";
+  std::ofstream(f.dir / "m.json") << R"({"settings": {"samples": 0},
+      "objects": ["circle", {"data": "missing.csv"}, {"data": "flat.csv"}, "no-such-object"],
+      "grasps": ["default", {"file": "absent.json"}, {"grasp": {"friction": 0.5, "contacts": []}, "id": "bad"},
+                 {"candidates": 1}]})";
+  const auto m = read_manifest((f.dir / "m.json").string());
+  REQUIRE(m.items.size() == 16);
+  ManifestSource source(m, nullptr);
+  const auto r = run(m, source, 2);
+  REQUIRE(r.size() == 16);
+  auto error = [&](const std::string& key) -> std::string {
+    for (const auto& [i, j] : r)
+      if (j["key"] == key) return j["outcome"] == "failed" ? j["error"].get<std::string>() : "done";
+    return "absent";
+  };
+  CHECK(error("circle/default") == "done");
+  CHECK(error("circle/candidates#0") == "done");
+  CHECK(error("circle/absent").find((f.dir / "absent.json").string()) == 0);
+  CHECK(error("circle/bad").find(": circle/bad: workspace: missing") != std::string::npos);
+  CHECK(error("missing/default").find((f.dir / "missing.csv").string() + ": cannot open") == 0);
+  CHECK(error("flat/default").find("flat.csv: the observations do not span a box") != std::string::npos);
+  CHECK(error("no-such-object/default").find("unknown object 'no-such-object'") == 0);
+  CHECK(is_failed_line(json{{"outcome", "failed"}}.dump()));
+  CHECK(!is_failed_line(json{{"outcome", "done"}, {"error", "\"outcome\":\"failed\""}}.dump()));
+}
+
+TEST_CASE("batch: without_timings drops exactly the *_seconds fields, at any depth", "[batch]") {
+  const json j = {{"fit_seconds", 1.0}, {"seconds", 2.0}, {"a", {{"x_seconds", 3}, {"y", 4}}}, {"l", {{{"z_seconds", 5}}}}};
+  CHECK(without_timings(j) == json{{"seconds", 2.0}, {"a", {{"y", 4}}}, {"l", {json::object()}}});
+}

@@ -1,0 +1,82 @@
+// The batch manifest: items and keys in order, settings, relative paths, and errors that name
+// the manifest and the place in it.
+#include <catch2/catch.hpp>
+
+#include "gpis/error.h"
+#include "gpis/pipeline/manifest.h"
+
+using gpis::pipeline::GraspEntry;
+using gpis::pipeline::parse_manifest;
+
+TEST_CASE("manifest: objects x grasps give items in object order with unique keys", "[manifest]") {
+  const auto m = parse_manifest(R"({
+      "settings": {"samples": 7, "seed": 3, "restarts": 2, "friction": 0.4, "miss_quality": -2, "confidence": 0.9},
+      "objects": ["marker", {"name": "tape", "id": "tape-a"},
+                  {"data": "scans/mug.csv", "grasps": [{"file": "g/pinch.json"}]}],
+      "grasps": ["default", {"grasp": {"friction": 0.5}, "id": "wide"}, {"candidates": 3, "seed": 9, "points": 11}]})",
+                                "/data/batches/m.json");
+  CHECK(m.settings.job.samples == 7);
+  CHECK(m.settings.job.seed == 3);
+  CHECK(m.settings.restarts == 2);
+  CHECK(m.settings.friction == 0.4);
+  CHECK(m.settings.job.miss_quality == -2);
+  CHECK(m.settings.job.confidence == 0.9);
+  REQUIRE(m.objects.size() == 3);
+  CHECK(m.objects[1].id == "tape-a");
+  CHECK(m.objects[2].id == "mug");
+  CHECK(m.objects[2].source.csv == "/data/batches/scans/mug.csv");
+  CHECK(m.objects[2].grasps[0].path == "/data/batches/g/pinch.json");
+  CHECK(m.objects[0].grasps[2].kind == GraspEntry::Kind::Candidates);
+  CHECK(m.objects[0].grasps[2].seed == 9);
+  CHECK(m.objects[0].grasps[2].points == 11);
+  // 5 items (default, wide, 3 candidates) for each of two objects, then the mug's one.
+  REQUIRE(m.items.size() == 11);
+  const std::vector<std::string> first = {"marker/default", "marker/wide", "marker/candidates#0", "marker/candidates#1",
+                                          "marker/candidates#2", "tape-a/default"};
+  for (std::size_t i = 0; i < first.size(); ++i) CHECK(m.items[i].key == first[i]);
+  CHECK(m.items[10].key == "mug/pinch");
+  CHECK(m.items[4].candidate == 2);
+  CHECK(m.items[1].candidate == -1);
+  REQUIRE(m.object_items.size() == 3);
+  CHECK(m.object_items[1].front() == 5);
+  CHECK(m.object_items[2] == std::vector<std::size_t>{10});
+}
+
+TEST_CASE("manifest: defaults are one default grasp and the gpis grasp settings", "[manifest]") {
+  const auto m = parse_manifest(R"({"objects": ["circle"]})", "m.json");
+  REQUIRE(m.items.size() == 1);
+  CHECK(m.items[0].key == "circle/default");
+  const gpis::pipeline::GraspJobOptions defaults;
+  CHECK(m.settings.job.samples == defaults.samples);
+  CHECK(m.settings.job.seed == defaults.seed);
+  CHECK(m.settings.job.confidence == defaults.confidence);
+  // A candidate generator's seed defaults to the settings' seed.
+  const auto s = parse_manifest(R"({"settings": {"seed": 5}, "objects": ["circle"], "grasps": [{"candidates": 1}]})", "m.json");
+  CHECK(s.objects[0].grasps[0].seed == 5);
+}
+
+TEST_CASE("manifest: structural errors name the manifest and the place", "[manifest]") {
+  auto message = [](const std::string& text) -> std::string {
+    try {
+      (void)parse_manifest(text, "b.json");
+    } catch (const gpis::Error& e) {
+      CHECK(e.category() == gpis::ErrorCategory::Input);
+      return e.what();
+    }
+    return "no error";
+  };
+  CHECK(message("[1, 2]") == "b.json: top level: expected an object with \"objects\"");
+  CHECK(message(R"({"objects": ["a/b"]})").find("b.json: objects[0]: object id 'a/b' contains '/'") == 0);
+  CHECK(message(R"({"objects": [{"data": "x/m.csv"}, {"data": "y/m.csv"}]})") ==
+        "b.json: objects[1]: object id 'm' repeats (give \"id\")");
+  CHECK(message(R"({"objects": [{"name": "marker", "grasps": []}]})") ==
+        "b.json: objects[0]: grasps: expected a non-empty array of grasps");
+  CHECK(message(R"({"objects": ["marker"], "grasps": [{"file": "g.json", "seed": 2}]})") ==
+        "b.json: grasps[0]: seed and points belong to candidates");
+  CHECK(message(R"({"objects": ["marker"], "grasps": [{"candidates": 2.5}]})").find("grasps[0]: candidates: expected an integer") !=
+        std::string::npos);
+  CHECK(message(R"({"objects": ["marker"], "settings": {"confidence": 1}})") ==
+        "b.json: settings: confidence: expected a value in (0, 1)");
+  CHECK(message(R"({"objects": ["marker"], "grasps": [{"grasp": [1]}]})") ==
+        "b.json: grasps[0]: grasp: expected an object (the grasp file schema)");
+}
