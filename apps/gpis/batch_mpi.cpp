@@ -183,7 +183,7 @@ int run_batch_mpi(const BatchArgs& a) {
   if (log->truncated_bytes() > 0 && !a.quiet)
     std::fprintf(stderr, "gpis batch: %s: dropped a partial last line (%zu bytes) of an interrupted run\n", a.out.c_str(),
                  log->truncated_bytes());
-  pipeline::ManifestSource source(*manifest, log.get());
+  pipeline::ManifestSource source(*manifest, log.get(), mpi.size);
   pipeline::BatchProgress progress(source.pending_items());
   pipeline::LogSink sink(*log, progress);
   ProgressPrinter printer(progress, a.quiet);

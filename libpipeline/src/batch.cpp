@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <condition_variable>
 #include <exception>
 #include <list>
@@ -128,9 +129,17 @@ class Scheduler {
         // Under the lock: a remote source's round trip is short, and a thread here has nothing else to do.
         auto a = source_.next();
         if (a && !a->items.empty()) {
-          auto o = std::make_shared<ObjectState>();
-          o->assignment = std::move(*a);
-          objects_.push_back(std::move(o));
+          // Another piece of an object this process holds joins its fit.
+          auto held = std::find_if(objects_.begin(), objects_.end(),
+                                   [&](const auto& o) { return o->assignment.object == a->object; });
+          if (held != objects_.end()) {
+            auto& items = (*held)->assignment.items;
+            items.insert(items.end(), a->items.begin(), a->items.end());
+          } else {
+            auto o = std::make_shared<ObjectState>();
+            o->assignment = std::move(*a);
+            objects_.push_back(std::move(o));
+          }
         } else if (!a) {
           source_done_ = true;
         }
@@ -193,7 +202,8 @@ class Scheduler {
 
 }  // namespace
 
-ManifestSource::ManifestSource(const Manifest& manifest, const ResultLog* already_finished) {
+ManifestSource::ManifestSource(const Manifest& manifest, const ResultLog* already_finished, int consumers)
+    : consumers_(static_cast<std::size_t>(std::max(1, consumers))) {
   for (std::size_t o = 0; o < manifest.objects.size(); ++o) {
     ObjectAssignment a;
     a.object = o;
@@ -207,7 +217,20 @@ ManifestSource::ManifestSource(const Manifest& manifest, const ResultLog* alread
 std::optional<ObjectAssignment> ManifestSource::next() {
   std::lock_guard<std::mutex> lock(mutex_);
   if (next_ >= queue_.size()) return std::nullopt;
-  return queue_[next_++];
+  const ObjectAssignment& current = queue_[next_];
+  const std::size_t remaining_objects = queue_.size() - next_, left = current.items.size() - offset_;
+  std::size_t take = left;
+  if (remaining_objects < consumers_) take = (left + consumers_ - 1) / consumers_;
+  ObjectAssignment piece;
+  piece.object = current.object;
+  piece.items.assign(current.items.begin() + static_cast<std::ptrdiff_t>(offset_),
+                     current.items.begin() + static_cast<std::ptrdiff_t>(offset_ + take));
+  offset_ += take;
+  if (offset_ == current.items.size()) {
+    ++next_;
+    offset_ = 0;
+  }
+  return piece;
 }
 
 BatchProgress::BatchProgress(std::size_t total) : total_(total), start_(std::chrono::steady_clock::now()) {}

@@ -125,3 +125,31 @@ TEST_CASE("batch: without_timings drops exactly the *_seconds fields, at any dep
   const json j = {{"fit_seconds", 1.0}, {"seconds", 2.0}, {"a", {{"x_seconds", 3}, {"y", 4}}}, {"l", {{{"z_seconds", 5}}}}};
   CHECK(without_timings(j) == json{{"seconds", 2.0}, {"a", {{"y", 4}}}, {"l", {json::object()}}});
 }
+
+TEST_CASE("batch: with several consumers the tail objects are split into guided pieces", "[batch]") {
+  const auto m = parse_manifest(R"({"objects": ["a", "b", "c"], "grasps": [{"candidates": 4}]})", "m.json");
+  ManifestSource source(m, nullptr, 2);
+  std::vector<std::pair<std::size_t, std::size_t>> pieces;  // (object, items)
+  std::vector<std::size_t> all;
+  while (auto a = source.next()) {
+    pieces.emplace_back(a->object, a->items.size());
+    all.insert(all.end(), a->items.begin(), a->items.end());
+  }
+  // a and b whole (as many objects left as consumers), then c in ceil(k/2) pieces: 2, 1, 1.
+  const std::vector<std::pair<std::size_t, std::size_t>> expected = {{0, 4}, {1, 4}, {2, 2}, {2, 1}, {2, 1}};
+  CHECK(pieces == expected);
+  std::vector<std::size_t> order(12);
+  for (std::size_t i = 0; i < 12; ++i) order[i] = i;
+  CHECK(all == order);  // every item once
+}
+
+TEST_CASE("batch: pieces of one object in one process share its fit and give the same results", "[batch]") {
+  const auto m = parse_manifest(R"({"settings": {"samples": 5, "restarts": 0},
+      "objects": ["circle"], "grasps": ["default", {"candidates": 3, "points": 12}]})", "m.json");
+  ManifestSource whole(m, nullptr), pieces(m, nullptr, 4);  // pieces: 1 + 1 + 1 + 1
+  const auto a = run(m, whole, 1);
+  const auto b = run(m, pieces, 2);
+  REQUIRE(a.size() == 4);
+  REQUIRE(b.size() == 4);
+  for (std::size_t i = 0; i < 4; ++i) CHECK(a.at(i) == b.at(i));
+}

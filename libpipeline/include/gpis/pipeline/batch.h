@@ -46,16 +46,22 @@ class ResultSink {
   virtual void deliver(std::size_t item, const std::string& line) = 0;
 };
 
-// The manifest's objects in order, with only their unfinished items (objects with none are skipped).
+// The manifest's objects in order, with only their unfinished items (objects with none are
+// skipped). With several consumers (MPI ranks) the tail is split: once fewer objects remain than
+// consumers, each request gets ceil(k / consumers) of the current object's k remaining items
+// (guided scheduling), so no rank idles while another finishes a whole object. A rank that gets
+// a second piece of an object it holds adds it to the fit it has; a piece may cost another rank
+// one extra fit of that object.
 class ManifestSource final : public WorkSource {
  public:
-  ManifestSource(const Manifest& manifest, const ResultLog* already_finished);
+  ManifestSource(const Manifest& manifest, const ResultLog* already_finished, int consumers = 1);
   std::optional<ObjectAssignment> next() override;
   std::size_t pending_items() const { return pending_items_; }
 
  private:
   std::vector<ObjectAssignment> queue_;
-  std::size_t next_ = 0, pending_items_ = 0;
+  std::size_t next_ = 0, offset_ = 0, pending_items_ = 0;  // offset_: items of queue_[next_] handed out
+  std::size_t consumers_;
   std::mutex mutex_;
 };
 
