@@ -1,8 +1,4 @@
 // gpis: Gaussian Process Implicit Surfaces and grasp quality under shape uncertainty.
-#include <malloc.h>
-
-#include <cstdlib>
-#include <cstring>
 
 #include <exception>
 #include <iostream>
@@ -10,6 +6,7 @@
 
 #include "command.h"
 #include "gpis/error.h"
+#include "gpis/gp/allocator.h"
 #include "gpis/gp/atomic_file.h"
 
 namespace gpis::app {
@@ -24,16 +21,7 @@ CommandRegistration::CommandRegistration(std::string name, std::string descripti
 
 int main(int argc, char** argv) {
   using namespace gpis::app;
-  // Serve every allocation from the heap and keep freed memory (up to 256 MB) for reuse, instead
-  // of mmap'ing and unmapping each large block: the grasp pipeline allocates and frees many
-  // MB-sized matrices, and the page faults on fresh mmap'd pages (which also serialise threads)
-  // had cost about half the run time (docs/benchmarks.md). A user's own GLIBC_TUNABLES malloc
-  // settings win.
-  const char* tunables = std::getenv("GLIBC_TUNABLES");
-  if (!tunables || !std::strstr(tunables, "glibc.malloc.")) {
-    mallopt(M_MMAP_MAX, 0);
-    mallopt(M_TRIM_THRESHOLD, 256 * 1024 * 1024);
-  }
+  gpis::gp::keep_freed_memory_for_reuse();  // large matrices reuse heap memory (gpis/gp/allocator.h)
   // SIGINT/SIGTERM remove any half-written output's temporary file, then end the process.
   gpis::gp::install_interrupt_cleanup();
   CLI::App app{"gpis: Gaussian Process Implicit Surfaces (GPIS) from noisy signed-distance\n"
