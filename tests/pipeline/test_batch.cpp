@@ -153,3 +153,20 @@ TEST_CASE("batch: pieces of one object in one process share its fit and give the
   REQUIRE(b.size() == 4);
   for (std::size_t i = 0; i < 4; ++i) CHECK(a.at(i) == b.at(i));
 }
+
+TEST_CASE("batch: the progress line counts items and failures and estimates the time left", "[batch]") {
+  BatchProgress progress(4);
+  CHECK(progress.line().find("0/4 items, 0 failed") == 0);
+  CHECK(progress.line().find("left") == std::string::npos);  // no estimate before the first item
+  progress.add(false);
+  progress.add(true);
+  CHECK(progress.done() == 2);
+  CHECK(progress.failed() == 1);
+  const std::string line = progress.line();
+  CHECK(line.find("2/4 items, 1 failed, ") == 0);
+  CHECK(line.find(" items/s, about ") != std::string::npos);
+  CHECK(line.substr(line.size() - 7) == " s left");
+  progress.add(false);
+  progress.add(false);
+  CHECK(progress.line().find("left") == std::string::npos);  // done
+}
