@@ -20,6 +20,7 @@
 #include <string>
 
 #include "command.h"
+#include "solver_flags.h"
 #include "gpis/error.h"
 #include "gpis/gp/atomic_file.h"
 #include "gpis/gp/csv_reader.h"
@@ -36,6 +37,7 @@ namespace {
 
 struct ContactArgs {
   std::string object, data, start, direction, out, plot;
+  SolverFlags solver;
   int points = 100;
   long samples = 100000;
   std::uint64_t seed = 1;
@@ -178,7 +180,9 @@ int run_contact(const ContactArgs& a) {
   if (w.dim() != 2) throw usage_error("gpis contact: only 2-D objects are supported for now");
   grasp::LineOfAction line{start, direction};
   (void)grasp::exit_distance(w, line);  // the bad-line errors before any fitting
-  gp::GaussianProcess gp(gp::Kernel::Create("se", w.dim()), data);
+  gp::GpOptions gp_options;
+  gp_options.solver = checked(a.solver);
+  gp::GaussianProcess gp(gp::Kernel::Create("se", w.dim()), data, gp_options);
   Eigen::VectorXd theta = gp.log_params();
   theta(0) = std::log(a.signal_std);
   for (Eigen::Index p = 1; p < theta.size(); ++p) theta(p) = std::log(a.length_scale);
@@ -274,6 +278,7 @@ const gpis::app::CommandRegistration registration{
       sub.add_option("--seed", a->seed, "seed (rendering, QMC shifts, Monte Carlo; default 1)")->type_name("S");
       sub.add_option("--length-scale", a->length_scale, "SE length scale (default 2)")->type_name("L");
       sub.add_option("--signal-std", a->signal_std, "SE signal standard deviation (default 1)")->type_name("S");
+      add_solver_flags(sub, a->solver);
       sub.add_option("--restarts", a->restarts, "optimise the hyperparameters with this many random starts (default: fixed)")->type_name("N");
       sub.add_option("--com-resolution", a->com_resolution, "centre-of-mass grid cells per axis (default 100)")->type_name("R");
       sub.add_flag("!--no-paper", a->paper, "skip the paper's formula (3a; one MVN CDF per point, slow)");

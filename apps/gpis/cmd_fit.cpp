@@ -21,6 +21,7 @@
 #include "gpis/gp/kernel.h"
 #include "gpis/gp/model_io.h"
 #include "gpis/solvers/solver.h"
+#include "solver_flags.h"
 
 namespace {
 
@@ -111,9 +112,10 @@ std::string format_vector(const Eigen::VectorXd& v) {
 }
 
 struct FitArgs {
-  std::string data, out, kernel = "se", solver = "dense", noise = "variance", mean = "max", normals = "ignore";
+  std::string data, out, kernel = "se", noise = "variance", mean = "max", normals = "ignore";
   std::string normal_noise = "0.1", restarts = "0", seed = "1", lower, upper, init, global, jitter_max, threads = "0";
   bool optimize = false, isotropic = false, json = false;
+  gpis::app::SolverFlags solver;
 };
 
 int run_fit(const FitArgs& a) {
@@ -125,15 +127,11 @@ int run_fit(const FitArgs& a) {
   if (std::find(kernels.begin(), kernels.end(), a.kernel) == kernels.end()) {
     throw usage_error("--kernel: unknown kernel '" + a.kernel + "' (expected one of " + join(kernels) + ")");
   }
-  const auto solver_names = solvers::SolverNames();
-  if (std::find(solver_names.begin(), solver_names.end(), a.solver) == solver_names.end()) {
-    throw usage_error("--solver: unknown solver '" + a.solver + "' (expected one of " + join(solver_names) + ")");
-  }
   const NoiseChoice noise = parse_noise(a.noise);
   GpOptions options;
   options.mean = PriorMean::Parse(a.mean);
   options.learn_noise = noise.learn;
-  options.solver.type = a.solver;
+  options.solver = gpis::app::checked(a.solver);
   if (!a.jitter_max.empty()) {
     options.solver.jitter_max = parse_double("--jitter-max", a.jitter_max, "a relative jitter >= 0");
     if (options.solver.jitter_max < 0.0) throw usage_error("--jitter-max: negative (expected a relative jitter >= 0)");
@@ -318,7 +316,7 @@ const gpis::app::CommandRegistration registration{
       sub.add_option("--kernel", a->kernel, "se|matern32|matern52|thinplate|wendland2|wendland4 (default se)")
           ->type_name("NAME");
       sub.add_flag("--isotropic", a->isotropic, "one shared length scale instead of one per dimension (ARD)");
-      sub.add_option("--solver", a->solver, "training back end (default dense)")->type_name("NAME");
+      gpis::app::add_solver_flags(sub, a->solver);
       sub.add_option("--noise", a->noise,
                      "noise model, comma-separated: std|variance (what the noise column holds; default variance),\n"
                      "fixed:S (ignore the column, every value has standard deviation S), learn (learn one scale s,\n"

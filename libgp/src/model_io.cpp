@@ -232,6 +232,14 @@ std::string model_to_json(const GaussianProcess& gp, const OptimizationReport* r
       {"threads", so.threads},
       {"tolerance", so.tolerance},
       {"max_iterations", so.max_iterations},
+      {"preconditioner", so.preconditioner},
+      {"preconditioner_rank", so.preconditioner_rank},
+      {"probe_vectors", so.probe_vectors},
+      {"lanczos_steps", so.lanczos_steps},
+      {"inducing", so.inducing},
+      {"selection", so.selection},
+      {"variance", so.variance},
+      {"seed", so.seed},
   };
   model["fit"] = {
       {"lml", gp.log_marginal_likelihood()},
@@ -338,6 +346,16 @@ ParsedModel parse_model(const std::string& text, const std::string& source) {
   options.solver.threads = static_cast<int>(r.integer(s, "solver", "threads"));
   options.solver.tolerance = r.number(s, "solver", "tolerance");
   options.solver.max_iterations = static_cast<int>(r.integer(s, "solver", "max_iterations"));
+  // The back ends' own settings (absent from files written before they were saved: defaults).
+  auto& so = options.solver;
+  if (s.contains("preconditioner")) so.preconditioner = r.text(s, "solver", "preconditioner");
+  if (s.contains("preconditioner_rank")) so.preconditioner_rank = static_cast<int>(r.integer(s, "solver", "preconditioner_rank"));
+  if (s.contains("probe_vectors")) so.probe_vectors = static_cast<int>(r.integer(s, "solver", "probe_vectors"));
+  if (s.contains("lanczos_steps")) so.lanczos_steps = static_cast<int>(r.integer(s, "solver", "lanczos_steps"));
+  if (s.contains("inducing")) so.inducing = static_cast<int>(r.integer(s, "solver", "inducing"));
+  if (s.contains("selection")) so.selection = r.text(s, "solver", "selection");
+  if (s.contains("variance")) so.variance = r.text(s, "solver", "variance");
+  if (s.contains("seed")) so.seed = static_cast<std::uint64_t>(r.integer(s, "solver", "seed"));
   at_key(r, "solver.type", [&] { return solvers::Solver::Create(options.solver); });
 
   // ---- data

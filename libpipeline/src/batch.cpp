@@ -162,6 +162,7 @@ class Scheduler {
       fs.seed = manifest_.settings.job.seed;
       fs.restarts = manifest_.settings.restarts;
       fs.threads = 1;
+      fs.solver = manifest_.settings.solver;
       fitted = std::make_unique<FittedObject>(fit_object(entry.source, fs));
     } catch (const Error& e) {
       error = e.what();

@@ -1,5 +1,6 @@
 #include "gpis/pipeline/manifest.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -108,10 +109,50 @@ std::vector<GraspEntry> parse_grasps(const Context& c, const std::string& where,
   return out;
 }
 
+std::string choice_of(const Context& c, const std::string& where, const json& j, const std::vector<std::string>& allowed) {
+  const std::string v = text_of(c, where, j);
+  if (std::find(allowed.begin(), allowed.end(), v) == allowed.end()) {
+    std::string list;
+    for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+    c.fail(where, "'" + v + "' is not one of " + list);
+  }
+  return v;
+}
+
+solvers::SolverOptions parse_solver(const Context& c, const json& j) {
+  solvers::SolverOptions o;
+  const std::string w = "settings: solver";
+  if (j.is_string()) {
+    o.type = choice_of(c, w, j, solvers::SolverNames());
+    return o;
+  }
+  if (!j.is_object()) c.fail(w, "expected a back end's name or an object with \"type\"");
+  check_keys(c, w, j, {"type", "inducing", "selection", "variance", "tolerance", "max_iterations", "preconditioner",
+                       "preconditioner_rank", "probes"});
+  if (!j.contains("type")) c.fail(w, "missing \"type\"");
+  o.type = choice_of(c, w + ": type", j["type"], solvers::SolverNames());
+  if (j.contains("inducing")) o.inducing = static_cast<int>(integer_of(c, w + ": inducing", j["inducing"], 1, 100000000));
+  if (j.contains("selection")) o.selection = choice_of(c, w + ": selection", j["selection"], {"random", "farthest", "greedy"});
+  if (j.contains("variance")) o.variance = choice_of(c, w + ": variance", j["variance"], {"sor", "dtc", "fitc"});
+  if (j.contains("tolerance")) {
+    o.tolerance = number_of(c, w + ": tolerance", j["tolerance"]);
+    if (!(o.tolerance > 0)) c.fail(w + ": tolerance", "expected a tolerance > 0");
+  }
+  if (j.contains("max_iterations"))
+    o.max_iterations = static_cast<int>(integer_of(c, w + ": max_iterations", j["max_iterations"], 1, 100000000));
+  if (j.contains("preconditioner"))
+    o.preconditioner = choice_of(c, w + ": preconditioner", j["preconditioner"], {"none", "jacobi", "pivchol"});
+  if (j.contains("preconditioner_rank"))
+    o.preconditioner_rank = static_cast<int>(integer_of(c, w + ": preconditioner_rank", j["preconditioner_rank"], 0, 100000));
+  if (j.contains("probes")) o.probe_vectors = static_cast<int>(integer_of(c, w + ": probes", j["probes"], 1, 100000));
+  return o;
+}
+
 BatchSettings parse_settings(const Context& c, const json& j) {
   BatchSettings s;
   if (!j.is_object()) c.fail("settings", "expected an object");
-  check_keys(c, "settings", j, {"samples", "seed", "restarts", "friction", "miss_quality", "confidence"});
+  check_keys(c, "settings", j, {"samples", "seed", "restarts", "friction", "miss_quality", "confidence", "solver"});
+  if (j.contains("solver")) s.solver = parse_solver(c, j["solver"]);
   if (j.contains("samples")) s.job.samples = static_cast<long>(integer_of(c, "settings: samples", j["samples"], 0, 100000000));
   if (j.contains("seed"))
     s.job.seed = static_cast<std::uint64_t>(integer_of(c, "settings: seed", j["seed"], 0, std::numeric_limits<int>::max()));

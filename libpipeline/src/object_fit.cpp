@@ -52,7 +52,9 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
     fo.center = info.center;
     fo.spacing = rendering.spacing;
   }
-  fo.gp = std::make_unique<gp::GaussianProcess>(gp::Kernel::Create("se", data.dim), data);
+  gp::GpOptions options;
+  options.solver = settings.solver;
+  fo.gp = std::make_unique<gp::GaussianProcess>(gp::Kernel::Create("se", data.dim), data, options);
   Eigen::VectorXd theta = fo.gp->log_params();
   for (int p = 1; p < theta.size(); ++p) theta[p] = std::log(2.0 * fo.spacing);
   fo.gp->set_log_params(theta);

@@ -201,3 +201,26 @@ TEST_CASE("gpis batch: a result line carries every field of the gpis grasp repor
   CHECK(line["monte_carlo"]["mean"].get<double>() == Approx(report["monte_carlo"]["mean"].get<double>()).epsilon(1e-4));
   CHECK(line["status"] == report["status"]);
 }
+
+TEST_CASE("gpis grasp and fit take the back end and its settings as flags, and the model file keeps them", "[cli_batch]") {
+  Scratch s;
+  const auto sor = shell(s, std::string("'") + GPIS_EXE + "' grasp --object circle --samples 0 --restarts 0 --solver sor "
+                                "--inducing 60 --selection greedy --json");
+  INFO(sor.err);
+  REQUIRE(sor.code == 0);
+  CHECK(json::parse(sor.out)["status"] == "ok");
+  const auto bad = shell(s, std::string("'") + GPIS_EXE + "' grasp --object circle --solver sor --selection best");
+  CHECK(bad.code == 2);
+  CHECK(bad.err.find("--selection: best not in {random,farthest,greedy}") != std::string::npos);
+  const fs::path model = s.dir / "m.json";
+  const auto fit = shell(s, std::string("'") + GPIS_EXE + "' fit --data '" + GPIS_SOURCE_DIR +
+                                "/tests/cli/corpus/good.csv' --solver cg --cg-tol 1e-7 --max-iter 50 --preconditioner jacobi "
+                                "--out " + quoted(model));
+  INFO(fit.err);
+  REQUIRE(fit.code == 0);
+  const json solver = json::parse(slurp(model))["solver"];
+  CHECK(solver["type"] == "cg");
+  CHECK(solver["tolerance"] == 1e-7);
+  CHECK(solver["max_iterations"] == 50);
+  CHECK(solver["preconditioner"] == "jacobi");
+}

@@ -80,3 +80,18 @@ TEST_CASE("manifest: structural errors name the manifest and the place", "[manif
   CHECK(message(R"({"objects": ["marker"], "grasps": [{"grasp": [1]}]})") ==
         "b.json: grasps[0]: grasp: expected an object (the grasp file schema)");
 }
+
+TEST_CASE("manifest: the training back end is a setting, by name or with its options", "[manifest]") {
+  CHECK(parse_manifest(R"({"objects": ["circle"]})", "m.json").settings.solver.type == "dense");
+  CHECK(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": "cg"}})", "m.json").settings.solver.type == "cg");
+  const auto m = parse_manifest(R"({"objects": ["circle"], "settings": {"solver": {"type": "sor", "inducing": 50,
+      "selection": "greedy", "variance": "fitc"}}})", "m.json");
+  CHECK(m.settings.solver.type == "sor");
+  CHECK(m.settings.solver.inducing == 50);
+  CHECK(m.settings.solver.selection == "greedy");
+  CHECK(m.settings.solver.variance == "fitc");
+  CHECK_THROWS_WITH(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": "qr"}})", "m.json"),
+                    Catch::StartsWith("m.json: settings: solver: 'qr' is not one of dense"));
+  CHECK_THROWS_WITH(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": {"inducing": 5}}})", "m.json"),
+                    "m.json: settings: solver: missing \"type\"");
+}

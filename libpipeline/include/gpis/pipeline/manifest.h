@@ -2,7 +2,11 @@
 // A batch manifest (JSON): objects × grasps, and the settings of every item. Schema:
 //   {
 //     "settings": {"samples": 200, "seed": 1, "restarts": 1, "friction": 0.5,
-//                  "miss_quality": -1, "confidence": 0.99},          // all optional
+//                  "miss_quality": -1, "confidence": 0.99,
+//                  "solver": "dense" | {"type": "sor", "inducing": 200, "selection": "greedy",
+//                                       "variance": "fitc", "tolerance": 1e-8, "max_iterations": 1000,
+//                                       "preconditioner": "pivchol", "preconditioner_rank": 100,
+//                                       "probes": 16}},                  // all optional
 //     "objects": [ "marker",                                         // a bundled name
 //                  {"name": "tape", "id": "tape-a"},                 // id: optional, unique
 //                  {"data": "scans/mug.csv", "grasps": [...]} ],     // a CSV; own grasp list
@@ -31,6 +35,7 @@ struct BatchSettings {
   GraspJobOptions job;  // samples, seed, miss_quality, confidence
   int restarts = 1;
   double friction = 0.5;  // of "default" and generated grasps
+  solvers::SolverOptions solver;  // the training back end of every object's fit
 };
 
 struct GraspEntry {

@@ -21,6 +21,7 @@ struct FitSettings {
   std::uint64_t seed = 1;  // the rendering and the optimiser's random starts
   int restarts = 1;        // random starts besides the initial guess
   int threads = 0;         // optimiser threads (0: all cores); results do not depend on it
+  solvers::SolverOptions solver;  // the training back end (default dense)
 };
 
 struct FittedObject {
