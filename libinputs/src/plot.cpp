@@ -73,8 +73,11 @@ std::string num(double v) { return detail::format_double(v); }
 
 void default_plot_box(const gp::GaussianProcess& gp, Eigen::VectorXd* lower, Eigen::VectorXd* upper) {
   const gp::TrainingData& d = gp.data();
+  // Block copies, not `all << d.X, d.grad_X`: without gradients grad_X may be 0 x 0 (validate()
+  // allows it), and Eigen's comma initializer then fails its size assertion (debug builds).
   Eigen::MatrixXd all(d.dim, d.X.cols() + d.grad_X.cols());
-  all << d.X, d.grad_X;
+  all.leftCols(d.X.cols()) = d.X;
+  if (d.grad_X.cols() > 0) all.rightCols(d.grad_X.cols()) = d.grad_X;
   Eigen::VectorXd lo = all.rowwise().minCoeff(), hi = all.rowwise().maxCoeff();
   const Eigen::VectorXd pad = (0.05 * (hi - lo)).cwiseMax(1e-6 * (1.0 + lo.cwiseAbs().maxCoeff()));
   *lower = lo - pad;

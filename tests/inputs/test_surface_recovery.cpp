@@ -195,6 +195,39 @@ TEST_CASE("each seed object loads and fits", "[inputs][recovery][seed]") {
   }
 }
 
+// Found by scripts/sanitize.sh (Debug, Eigen assertions on): with no gradient observations
+// grad_X is 0 x 0, and the box was built with a comma initializer that asserts on it.
+TEST_CASE("default plot box: with and without gradient observations (0 x 0 grad_X)", "[inputs][plot]") {
+  gp::TrainingData d;
+  d.dim = 2;
+  d.X.resize(2, 3);
+  d.X << 0.0, 1.0, 2.0,
+         0.0, 4.0, 1.0;
+  d.y = Eigen::Vector3d(0.0, 0.5, -0.5);
+  d.noise_var = Eigen::Vector3d::Constant(0.01);
+  REQUIRE(d.grad_X.rows() == 0);
+  REQUIRE(d.grad_X.cols() == 0);
+  d.validate();
+  Eigen::VectorXd lo, hi;
+  default_plot_box(fit_se(d, 1.0, 1.0), &lo, &hi);
+  REQUIRE(lo.size() == 2);
+  REQUIRE(hi.size() == 2);
+  CHECK(lo(0) == Approx(-0.1));  // 5% of the extent (2, 4) as padding
+  CHECK(hi(0) == Approx(2.1));
+  CHECK(lo(1) == Approx(-0.2));
+  CHECK(hi(1) == Approx(4.2));
+
+  d.grad_X = (Eigen::MatrixXd(2, 1) << 6.0, -4.0).finished();  // gradients widen the box
+  d.grad = (Eigen::MatrixXd(2, 1) << 1.0, 0.0).finished();
+  d.grad_noise_var = Eigen::VectorXd::Constant(1, 0.01);
+  d.validate();
+  default_plot_box(fit_se(d, 1.0, 1.0), &lo, &hi);
+  CHECK(lo(0) == Approx(-0.3));
+  CHECK(hi(0) == Approx(6.3));
+  CHECK(lo(1) == Approx(-4.4));
+  CHECK(hi(1) == Approx(4.4));
+}
+
 TEST_CASE("gpis plot: a PNG and an SVG of a 2-D GPIS and a slice of a 3-D one", "[inputs][plot]") {
   if (std::system("gnuplot --version > /dev/null 2>&1") != 0) {
     WARN("skipped: gnuplot is not installed");
