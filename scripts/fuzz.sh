@@ -4,7 +4,7 @@
 # Usage: scripts/fuzz.sh [seconds] [target ...]
 #   GPIS_FUZZ_BUILD   build directory        (default <repo>/build-fuzz)
 #   GPIS_FUZZ_CORPUS  working corpora root   (default <build>/corpus; seeds from tests/fuzz/make_seeds.py)
-#   GPIS_FUZZ_SNAPSHOT=1  fuzz the committed tree (git archive HEAD into <build>/src), not the
+#   GPIS_FUZZ_SNAPSHOT=1  fuzz the committed tree (HEAD checked out into <build>/src), not the
 #                     working tree (useful while uncommitted work elsewhere does not build)
 #   GPIS_FUZZ_NO_BUILD=1  run the targets already built in <build> (several runs side by side)
 # A crash stops the script with a non-zero status; the crash input is left in
@@ -29,8 +29,10 @@ if [[ "${GPIS_FUZZ_NO_BUILD:-0}" == 1 ]]; then
   :
 elif [[ "${GPIS_FUZZ_SNAPSHOT:-0}" == 1 ]]; then
   source_dir=$build/src
-  rm -rf "$source_dir" && mkdir -p "$source_dir"
-  git -C "$repo" archive HEAD | tar -x -C "$source_dir"
+  # HEAD's files through a private index: only the files that changed since the last snapshot are
+  # rewritten (git archive would give every file a new time stamp and force a full rebuild)
+  mkdir -p "$source_dir"
+  GIT_INDEX_FILE="$build/src.index" git -C "$repo" --work-tree="$source_dir" read-tree --reset -u HEAD
   echo "fuzz: building the committed tree $(git -C "$repo" rev-parse --short HEAD)"
 fi
 

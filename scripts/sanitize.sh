@@ -7,7 +7,7 @@
 # Usage: scripts/sanitize.sh [extra ctest arguments]
 #   GPIS_ASAN_BUILD  build directory             (default build-asan)
 #   GPIS_JOBS        parallel build and test jobs (default nproc)
-#   GPIS_ASAN_SNAPSHOT=1  test the committed tree (git archive HEAD into <build>/src), not the
+#   GPIS_ASAN_SNAPSHOT=1  test the committed tree (HEAD checked out into <build>/src), not the
 #                    working tree (while uncommitted work elsewhere in the tree does not build)
 # The build and the test times are printed separately on the last line.
 set -euo pipefail
@@ -21,8 +21,10 @@ build=$(cd "$build" && pwd)
 source_dir=$repo
 if [[ "${GPIS_ASAN_SNAPSHOT:-0}" == 1 ]]; then
   source_dir=$build/src
-  rm -rf "$source_dir" && mkdir -p "$source_dir"
-  git -C "$repo" archive HEAD | tar -x -C "$source_dir"
+  # HEAD's files through a private index: only the files that changed since the last snapshot are
+  # rewritten (git archive would give every file a new time stamp and force a full rebuild)
+  mkdir -p "$source_dir"
+  GIT_INDEX_FILE="$build/src.index" git -C "$repo" --work-tree="$source_dir" read-tree --reset -u HEAD
   # the tests read optional seed data from <source>/../shared; point it at the repository's
   if [[ -d "$repo/../shared" ]]; then ln -sfn "$(cd "$repo/../shared" && pwd)" "$build/shared"; fi
   echo "== sanitize: testing the committed tree $(git -C "$repo" rev-parse --short HEAD)"
