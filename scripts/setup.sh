@@ -17,7 +17,7 @@ packages=(
 for flag in "$@"; do
   case "$flag" in
     --bench) packages+=(python3-sklearn python3-numpy) ;;
-    --fuzz) packages+=(clang-14 libclang-rt-14-dev libomp-14-dev) ;;
+    --fuzz) packages+=(clang-14 libclang-rt-14-dev libomp-14-dev python3) ;;
     *) echo "setup: unknown flag $flag (expected --bench or --fuzz)" >&2; exit 2 ;;
   esac
 done

@@ -108,7 +108,12 @@ TEST_CASE("gpis batch: 1 thread, 2 threads and mpirun -np 2 write identical resu
   CHECK(results(s.dir / "two.jsonl") == a);
 
 #ifdef GPIS_MPIEXEC
-  const auto mpi = shell(s, std::string("'") + GPIS_MPIEXEC + "' --allow-run-as-root --oversubscribe -np 2 " +
+  // Open MPI never frees its start-up state: LeakSanitizer reports ~120 KB in ~3300 blocks even for
+  // an MPI hello program, from plugins it has unloaded (so suppressions cannot name them). In the
+  // sanitizer build the ranks therefore run without leak detection; ASan and UBSan stay on.
+  const char* asan = std::getenv("ASAN_OPTIONS");
+  const std::string rank_env = "env ASAN_OPTIONS='" + std::string(asan ? asan : "") + (asan ? ":" : "") + "detect_leaks=0' ";
+  const auto mpi = shell(s, rank_env + "'" + GPIS_MPIEXEC + "' --allow-run-as-root --oversubscribe -np 2 " +
                                 gpis_batch(manifest, s.dir / "mpi.jsonl", "--quiet --json"));
   INFO(mpi.err);
   REQUIRE(mpi.code == 0);
