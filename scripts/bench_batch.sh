@@ -44,7 +44,7 @@ fits = {l["object_id"]: l["fit_seconds"] for l in one if l["outcome"] == "done"}
 grasp_costs = [l["analytic_seconds"] + l["monte_carlo_seconds"] for l in one if l["outcome"] == "done"]
 fit_mean = sum(fits.values()) / len(fits)
 grasp_mean = sum(grasp_costs) / len(grasp_costs)
-wall1 = runs["threads1"]["seconds"]
+wall1 = json.load(open(os.path.join(work, "threads1.%d.summary.json" % reps)))["seconds"]  # the run the lines are from
 overhead = (wall1 - sum(fits.values()) - sum(grasp_costs)) / len(one)
 # Dex-Net 1.0 scale: 10^4 objects x 250 grasps, each object fitted once.
 objects, grasps = 10_000, 250
