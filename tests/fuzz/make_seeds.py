@@ -159,6 +159,28 @@ def cloud_mesh_seeds(root):
           b"".join(struct.pack("<3f", *p) for p in pts) + b"".join(struct.pack("<B3i", 3, *f) for f in faces))
 
 
+def batch_seeds(root):
+    grasp = {"friction": 0.5, "workspace": {"lower": [1, 1], "upper": [25, 25]}, "points_per_line": 30,
+             "contacts": [{"start": [1, 12.7], "direction": [1, 0]}, {"start": [25, 12.7], "direction": [-1, 0]}]}
+    write(root, "fuzz_grasp_json", "two_contacts.json", json.dumps(grasp, indent=1))
+    g3 = {"friction": 0.3, "workspace": {"lower": [0, 0, 0], "upper": [1, 1, 1]},
+          "contacts": [{"start": [0, 0.5, 0.5], "direction": [1, 0, 0]}, {"start": [1, 0.5, 0.5], "direction": [-1, 0, 0]},
+                       {"start": [0.5, 0, 0.5], "direction": [0, 1, 0]}]}
+    write(root, "fuzz_grasp_json", "three_contacts_3d.json", json.dumps(g3))
+    write(root, "fuzz_grasp_json", "no_contacts.json", '{"friction": 0.5, "contacts": []}')
+    manifest = {"settings": {"samples": 10, "seed": 2, "restarts": 0, "friction": 0.4, "miss_quality": -1,
+                             "confidence": 0.9, "solver": {"type": "sor", "inducing": 20, "selection": "greedy"}},
+                "objects": ["marker", {"name": "tape", "id": "t"}, {"data": "a/b.csv", "grasps": [{"file": "g.json"}]}],
+                "grasps": ["default", {"grasp": grasp, "id": "inline"}, {"candidates": 3, "seed": 4, "points": 12}]}
+    write(root, "fuzz_manifest", "full.json", json.dumps(manifest, indent=1))
+    write(root, "fuzz_manifest", "minimal.json", '{"objects": ["circle"]}')
+    keys = ["circle/default", "circle/candidates#0", "circle/candidates#2", "marker/candidates#1"]
+    lines = "".join(json.dumps({"item": i, "key": k, "outcome": "done"}) + "\n" for i, k in enumerate(keys))
+    write(root, "fuzz_batch_results", "four_lines.jsonl", lines)
+    write(root, "fuzz_batch_results", "partial_last_line.jsonl", lines + '{"key": "marker/def')
+    write(root, "fuzz_batch_results", "foreign_key.jsonl", '{"key": "other/default"}\n')
+
+
 def main():
     if len(sys.argv) != 2:
         sys.exit("usage: make_seeds.py OUTDIR")
@@ -168,6 +190,7 @@ def main():
     text_grid_seeds(root)
     npy_seeds(root)
     cloud_mesh_seeds(root)
+    batch_seeds(root)
 
 
 if __name__ == "__main__":
