@@ -14,23 +14,41 @@ struct SolverFlags {
   solvers::SolverOptions options;  // defaults: SolverOptions'
 };
 
+// "'X' is not WHAT" unless the value is a number > `above` (or >= `from` when inclusive).
+inline CLI::Validator number_check(double bound, bool inclusive, const std::string& what) {
+  return CLI::Validator(
+      [=](std::string& text) -> std::string {
+        try {
+          std::size_t used = 0;
+          const double v = std::stod(text, &used);
+          if (used == text.size() && (inclusive ? v >= bound : v > bound)) return {};
+        } catch (const std::exception&) {
+        }
+        return "'" + text + "' is not " + what;
+      },
+      what);
+}
+
 inline void add_solver_flags(CLI::App& sub, SolverFlags& f) {
+  const auto positive = number_check(0, false, "a number > 0");
+  const auto count = number_check(1, true, "an integer >= 1");
+  const auto non_negative = number_check(0, true, "an integer >= 0");
   auto& o = f.options;
   std::string names;
   for (const auto& n : solvers::SolverNames()) names += (names.empty() ? "" : "|") + n;
   sub.add_option("--solver", o.type, "training back end: " + names + " (default dense)")->type_name("NAME");
   sub.add_option("--cg-tol", o.tolerance, "cg: relative residual tolerance (default 1e-8)")
-      ->check(CLI::PositiveNumber)->type_name("TOL");
+      ->check(positive)->type_name("TOL");
   sub.add_option("--max-iter", o.max_iterations, "cg: maximum iterations per solve (default 1000)")
-      ->check(CLI::PositiveNumber)->type_name("N");
+      ->check(count)->type_name("N");
   sub.add_option("--preconditioner", o.preconditioner, "cg: none|jacobi|pivchol (default pivchol)")
       ->check(CLI::IsMember({"none", "jacobi", "pivchol"}))->type_name("NAME");
   sub.add_option("--preconditioner-rank", o.preconditioner_rank, "cg: rank k of the pivoted Cholesky (default 100)")
-      ->check(CLI::NonNegativeNumber)->type_name("K");
+      ->check(non_negative)->type_name("K");
   sub.add_option("--probes", o.probe_vectors, "cg: probe vectors of the log-det and trace estimates (default 16)")
-      ->check(CLI::PositiveNumber)->type_name("N");
+      ->check(count)->type_name("N");
   sub.add_option("--inducing", o.inducing, "sor/sod: m, inducing points or active-set size (default 1000, at most n)")
-      ->check(CLI::PositiveNumber)->type_name("M");
+      ->check(count)->type_name("M");
   sub.add_option("--selection", o.selection, "sor/sod: random|farthest|greedy inducing points (default farthest)")
       ->check(CLI::IsMember({"random", "farthest", "greedy"}))->type_name("RULE");
   sub.add_option("--sor-variance", o.variance, "sor: predictive variance sor|dtc|fitc (default dtc)")
