@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command.h"
+#include "solver_flags.h"
 #include "gpis/error.h"
 #include "gpis/gp/atomic_file.h"
 #include "gpis/gp/hyperparameter_optimizer.h"
@@ -18,6 +19,7 @@ namespace gpis::app {
 namespace {
 
 struct DemoArgs {
+  SolverFlags solver;
   std::string object = "marker";
   std::string kernel = "se";
   int resolution = 25;
@@ -43,7 +45,9 @@ int run_demo(const DemoArgs& a) {
   if (!(a.noise > 0)) throw usage_error("--noise must be > 0");
   const auto rendering = inputs::render_tsdf_full(a.object, tsdf);
 
-  gp::GaussianProcess gp(gp::Kernel::Create(a.kernel, info.dim), rendering.data);
+  gp::GpOptions gp_options;
+  gp_options.solver = checked(a.solver);
+  gp::GaussianProcess gp(gp::Kernel::Create(a.kernel, info.dim), rendering.data, gp_options);
   // Start the length scales at a few grid cells: the scale of the surface detail.
   Eigen::VectorXd theta = gp.log_params();
   for (int p = 1; p < theta.size(); ++p) theta[p] = std::log(2.0 * rendering.spacing);
@@ -124,6 +128,7 @@ CommandRegistration registration{
       sub.add_option("--kernel", a->kernel, "se|matern32|matern52|thinplate|wendland2|wendland4 (default se)");
       sub.add_option("--resolution", a->resolution, "TSDF nodes per axis (default 25, as the paper)")->type_name("N");
       sub.add_option("--noise", a->noise, "TSDF noise sigma in grid cells (default 0.05)")->type_name("S");
+      add_solver_flags(sub, a->solver);
       sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 3)");
       sub.add_option("--seed", a->seed, "seed of the noise and the random starts (default 1)")->type_name("S");
       sub.add_flag("--full-view", a->full_view, "observe every node instead of one occluded view");
