@@ -15,7 +15,6 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 namespace {
-constexpr double kLog2Pi = 1.8378770664093454836;
 constexpr Index kQueryChunk = 1024;
 }  // namespace
 
