@@ -69,12 +69,10 @@ int main(int argc, char** argv) {
       eo.seed = seed;
       const auto ev = grasp::evaluate_grasp(g, spec, eo);
       const auto t2 = std::chrono::steady_clock::now();
-      std::vector<grasp::DiscretisedLine> lines;
-      for (const auto& l : ev.lines) lines.push_back(l.line);
       grasp::QualityMonteCarloOptions mo;
       mo.samples = samples;
       mo.seed = seed;
-      const auto mc = grasp::monte_carlo_quality(g, lines, ev.com.grid, spec.friction, mo);
+      const auto mc = grasp::monte_carlo_quality(g, ev, spec.friction, mo);
       const auto t3 = std::chrono::steady_clock::now();
       row["status"] = ev.status;
       row["E_Q"] = mc.mean;

@@ -116,9 +116,7 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
         if (mc) {
           auto mo = options.monte_carlo;
           mo.seed = options.monte_carlo.seed + static_cast<std::uint64_t>(i);
-          std::vector<DiscretisedLine> lines;
-          for (const auto& l : ev.lines) lines.push_back(l.line);
-          const auto q = monte_carlo_quality(gp, lines, com.grid, spec.friction, mo);
+          const auto q = monte_carlo_quality(gp, ev, spec.friction, mo);
           r.mc_mean = q.mean;
           r.mc_p_force_closure = q.p_force_closure;
         }

@@ -1,6 +1,8 @@
 // Monte Carlo grasp quality over joint posterior shapes (see quality_monte_carlo.h).
 #include "gpis/grasp/quality_monte_carlo.h"
 
+#include "gpis/grasp/grasp_evaluation.h"
+
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
@@ -193,6 +195,13 @@ double bound_violation_fraction(const QualityMonteCarlo& mc, double reference, d
       if (std::abs(mc.quality[s] - reference) > bound) ++violations;
     }
   return contacts > 0 ? static_cast<double>(violations) / static_cast<double>(contacts) : 0.0;
+}
+
+QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const GraspEvaluation& evaluation,
+                                      double friction, const QualityMonteCarloOptions& options) {
+  std::vector<DiscretisedLine> lines;
+  for (const auto& l : evaluation.lines) lines.push_back(l.line);
+  return monte_carlo_quality(gp, lines, evaluation.com.grid, friction, options);
 }
 
 }  // namespace gpis::grasp

@@ -51,9 +51,7 @@ GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec&
     mo.samples = options.samples;
     mo.seed = options.seed;
     mo.miss_quality = options.miss_quality;
-    std::vector<grasp::DiscretisedLine> lines;
-    for (const auto& l : r.evaluation.lines) lines.push_back(l.line);
-    r.monte_carlo = grasp::monte_carlo_quality(*object.gp, lines, r.evaluation.com.grid, spec.friction, mo);
+    r.monte_carlo = grasp::monte_carlo_quality(*object.gp, r.evaluation, spec.friction, mo);
     r.monte_carlo_seconds = seconds_since(t1);
   }
   return r;

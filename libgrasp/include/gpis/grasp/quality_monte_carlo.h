@@ -59,6 +59,11 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
                                       const Eigen::MatrixXd& grid, double friction,
                                       const QualityMonteCarloOptions& options = {});
 
+struct GraspEvaluation;
+// The same over an evaluated grasp: its discretised lines and its centre-of-mass grid.
+QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const GraspEvaluation& evaluation,
+                                      double friction, const QualityMonteCarloOptions& options = {});
+
 // Over the Contact draws: the fraction with |Q − reference| > bound (0 when there are none).
 double bound_violation_fraction(const QualityMonteCarlo& mc, double reference, double bound);
 
