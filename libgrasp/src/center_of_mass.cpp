@@ -10,6 +10,11 @@
 
 namespace gpis::grasp {
 
+Eigen::Index com_chunk(Eigen::Index observations) {
+  constexpr Eigen::Index kBudget = Eigen::Index{1} << 22;  // doubles per cross-covariance block (32 MB)
+  return std::max<Eigen::Index>(256, kBudget / std::max<Eigen::Index>(observations, 1));
+}
+
 Eigen::MatrixXd workspace_cells(const Workspace& workspace, int resolution) {
   workspace.validate();
   if (resolution < 1) throw usage_error("centre of mass: resolution must be >= 1");
@@ -67,14 +72,15 @@ CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen
 
 CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
                                      const CenterOfMassOptions& options) {
-  if (options.chunk < 1) throw usage_error("centre of mass: chunk must be >= 1");
+  if (options.chunk < 0) throw usage_error("centre of mass: chunk must be >= 0 (0: automatic)");
   if (workspace.dim() != gp.data().dim)
     throw usage_error("centre of mass: workspace and GP dimensions differ");
   const Eigen::MatrixXd cells = workspace_cells(workspace, options.resolution);
   const Eigen::Index n = cells.cols();
+  const Eigen::Index chunk = options.chunk > 0 ? options.chunk : com_chunk(gp.data().num_observations());
   Eigen::VectorXd mean(n), variance(n);
-  for (Eigen::Index start = 0; start < n; start += options.chunk) {
-    const Eigen::Index B = std::min(options.chunk, n - start);
+  for (Eigen::Index start = 0; start < n; start += chunk) {
+    const Eigen::Index B = std::min(chunk, n - start);
     const Eigen::MatrixXd Q = cells.middleCols(start, B);
     if (gp.data().num_gradients() == 0) {
       // Fast path, values only: the kernel's vectorised Gram matrix is the exact

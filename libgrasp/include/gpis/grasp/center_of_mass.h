@@ -17,8 +17,17 @@ namespace gpis::grasp {
 
 struct CenterOfMassOptions {
   int resolution = 100;        // cells per axis (2-D: resolution^2, 3-D: resolution^3 cells)
-  Eigen::Index chunk = 1000;  // prediction batch (small: the temporaries stay in cache and reused memory)
+  // Cells per prediction batch; 0 (the default): com_chunk(observations), the largest
+  // batch whose cross-covariance fits in 32 MB, so that a 100 x 100 grid on a few
+  // hundred observations is one kernel Gram and one triangular solve with 10^4
+  // right-hand sides (BLAS-3). Small batches cost more than they save: each one
+  // starts and stops the kernel's OpenMP team and the BLAS threads, which then
+  // spin against each other on a small machine (docs/benchmarks.md, issue 5).
+  Eigen::Index chunk = 0;
 };
+
+// The automatic batch: max(256, 2^22 / observations) cells.
+Eigen::Index com_chunk(Eigen::Index observations);
 
 struct CenterOfMass {
   Eigen::VectorXd mean;              // z_bar (NaN when degenerate)
