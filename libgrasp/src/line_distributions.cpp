@@ -85,6 +85,7 @@ LineValidation validate_line_distributions(const LineDistributions& d, Eigen::In
   v.samples = samples;
   v.seed = seed;
   v.mc_jitter = mc.jitter_added;
+  v.mc_covariance_error = mc.covariance_error;
   v.contact_histogram = with_miss_bin(mc.contact_fraction, mc.p_miss);
   const Eigen::VectorXd exact = with_miss_bin(d.contact.probability, d.contact.p_miss);
   v.contact_exact = compare_distributions(exact, v.contact_histogram);

@@ -89,3 +89,31 @@ TEST_CASE("near-deterministic line: normal at the crossing is the inward mean no
     CHECK((mc.normals.col(static_cast<Eigen::Index>(j)) - inward).norm() <= 1e-3);
   }
 }
+
+TEST_CASE("low-rank joint factor reproduces the covariance within its reported residual", "[mc]") {
+  const auto J = small_joint(40);  // n = 120, numerically low rank
+  const JointFactor F = factor_joint(J);
+  CHECK(F.rank == F.L.cols());
+  CHECK(F.rank < J.cov.rows());
+  const double max_var = J.cov.diagonal().maxCoeff();
+  CHECK(F.residual_variance <= 1e-12 * max_var);
+  // |cov - L L^T|_ij <= sqrt(R_ii R_jj) <= residual (R the PSD Schur complement), plus round-off.
+  const Eigen::MatrixXd R = J.cov - F.L * F.L.transpose();
+  CHECK(R.cwiseAbs().maxCoeff() <= F.residual_variance + 1e-13 * max_var);
+}
+
+TEST_CASE("Monte Carlo output does not depend on the thread count", "[mc]") {
+  const auto J = small_joint(30);
+  CHECK(sample_joint(J, 5000, 3, nullptr, 1) == sample_joint(J, 5000, 3, nullptr, 3));
+  MonteCarloOptions o;
+  o.samples = 20000;
+  o.chunk = 1000;
+  o.seed = 9;
+  o.threads = 1;
+  const auto a = monte_carlo_first_contact(J, o);
+  o.threads = 4;
+  const auto b = monte_carlo_first_contact(J, o);
+  CHECK(a.contact_fraction == b.contact_fraction);
+  CHECK(a.contact_index == b.contact_index);
+  CHECK(a.normals == b.normals);
+}

@@ -13,8 +13,9 @@
 // Monte Carlo validation (item 7) of all of it: validate_line_distributions.
 //
 // Controlled jitter: 3b factorises Var(f) + jitter * max Var f (reported as
-// contact.jitter_added); the Monte Carlo factor escalates its own jitter
-// (reported as LineValidation::mc_jitter). A line with P(miss) = 1 (certain miss)
+// contact.jitter_added); the Monte Carlo factor is a low-rank pivoted Cholesky
+// that adds none (LineValidation::mc_jitter is 0) and drops a residual variance of
+// at most 1e-12 * max variance (LineValidation::mc_covariance_error). A line with P(miss) = 1 (certain miss)
 // has no contact or normal parameters: has_contact is false and they are empty.
 #include <Eigen/Core>
 #include <cstdint>
@@ -74,6 +75,7 @@ struct LineValidation {
   Eigen::Index samples = 0;
   std::uint64_t seed = 0;
   double mc_jitter = 0.0;
+  double mc_covariance_error = 0.0;    // monte_carlo.h: bound on |sampled cov - cov| entrywise
   Eigen::VectorXd contact_histogram;   // T + 1 (last: miss), sums to 1
   Eigen::VectorXd normal_histogram;    // bins, sums to 1 (empty if no sampled contact)
   Divergence contact_exact;            // p = analytic 3b (+ miss), q = MC
