@@ -14,6 +14,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "gpis/gp/allocator.h"
 #include "gpis/grasp/contact_distribution.h"
 #include "gpis/grasp/divergence.h"
 #include "gpis/grasp/monte_carlo.h"
@@ -75,6 +76,7 @@ Eigen::VectorXd with_miss(const Eigen::VectorXd& p, double miss) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  gpis::gp::keep_freed_memory_for_reuse();  // what the gpis binary does first (gpis/gp/allocator.h)
   const Eigen::Index reference_samples = argc > 1 ? std::atol(argv[1]) : 10000000;
   const Eigen::Index T = 100;
   const auto J = se_disc_joint(T, 0.01, 0.3);
@@ -92,20 +94,36 @@ int main(int argc, char** argv) {
   out["reference_seconds"] = seconds_since(t0);
   out["reference_p_miss"] = ref.p_miss;
   const Eigen::VectorXd ref_hist = with_miss(ref.contact_fraction, ref.p_miss);
+  // The reference's own noise: TV between two independent references of the same size
+  // (expected ~ 0.5 sum_k sqrt(2 p_k (1 - p_k) / (pi N)) * sqrt(2)).
+  {
+    MonteCarloOptions o2 = ref_opt;
+    o2.seed = 4048;
+    const MonteCarloContact ref2 = monte_carlo_first_contact(J, o2);
+    out["reference_vs_second_reference_tv"] = total_variation(with_miss(ref2.contact_fraction, ref2.p_miss), ref_hist);
+    double expected = 0.0;
+    for (Eigen::Index k = 0; k < ref_hist.size(); ++k)
+      expected += 0.5 * std::sqrt(2.0 * ref_hist(k) * (1.0 - ref_hist(k)) / (M_PI * reference_samples));
+    out["reference_expected_tv_noise"] = expected;
+  }
 
   // 3b at increasing lattice sizes.
   nlohmann::json exact = nlohmann::json::array();
-  for (std::int64_t points : {32, 64, 128, 256, 512, 1024, 4096}) {
+  for (std::int64_t points : {32, 64, 128, 256, 512, 1024, 4096, 16384, 65536}) {
     ContactOptions o;
     o.points_per_shift = points;
     o.shifts = 8;
-    const int reps = points <= 512 ? 20 : 3;
+    const int reps = points <= 512 ? 20 : (points <= 4096 ? 3 : 1);
     ContactDistribution d;
     t0 = Clock::now();
     for (int r = 0; r < reps; ++r) d = first_contact_distribution(J, o);
     const double sec = seconds_since(t0) / reps;
     const Eigen::VectorXd h = with_miss(d.probability, d.p_miss);
+    // TV expected from the estimator's own noise alone: E|e| = sqrt(2/pi) se per bin.
+    const double noise_tv =
+        0.5 * std::sqrt(2.0 / M_PI) * (d.std_error.sum() + d.p_miss_std_error);
     exact.push_back({{"points_per_shift", points},
+                     {"expected_tv_from_std_error", noise_tv},
                      {"shifts", o.shifts},
                      {"ms", 1e3 * sec},
                      {"tv_vs_reference", total_variation(h, ref_hist)},
@@ -139,15 +157,20 @@ int main(int argc, char** argv) {
   }
   out["paper_3a"] = paper;
 
-  // Joint Monte Carlo: 10^5 full joint samples (GEMM) and the first-contact MC with normals.
-  t0 = Clock::now();
-  double cpu0 = cpu_seconds();
-  double jitter = 0.0;
-  const Eigen::MatrixXd X = sample_joint(J, 100000, 7, &jitter);
-  out["joint_samples_1e5_seconds"] = seconds_since(t0);
-  out["joint_samples_1e5_cpu_seconds"] = cpu_seconds() - cpu0;
-  out["joint_jitter"] = jitter;
-  out["joint_checksum"] = X.col(0).sum();
+  // Joint Monte Carlo: 10^5 full joint samples (n = 300 rows), twice: the first call
+  // faults in its 240 MB result, the second reuses freed memory (the allocator setting).
+  for (const char* key : {"joint_samples_1e5_first_call", "joint_samples_1e5_second_call"}) {
+    t0 = Clock::now();
+    double cpu0 = cpu_seconds();
+    double covariance_error = 0.0;
+    const Eigen::MatrixXd X = sample_joint(J, 100000, 7, &covariance_error);
+    out[key] = {{"seconds", seconds_since(t0)},
+                {"cpu_seconds", cpu_seconds() - cpu0},
+                {"covariance_error", covariance_error},
+                {"checksum", X.col(0).sum()}};
+  }
+  out["joint_factor_rank"] = factor_joint(J).rank;
+  double cpu0 = 0.0;
   MonteCarloOptions mc;
   mc.samples = 100000;
   t0 = Clock::now();
