@@ -53,6 +53,9 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f) {
       ->check(CLI::IsMember({"random", "farthest", "greedy"}))->type_name("RULE");
   sub.add_option("--sor-variance", o.variance, "sor: predictive variance sor|dtc|fitc (default dtc)")
       ->check(CLI::IsMember({"sor", "dtc", "fitc"}))->type_name("KIND");
+  sub.add_option("--ordering", o.ordering,
+                 "sparse: fill-reducing ordering amd|metis|auto (default amd; see docs/benchmarks.md)")
+      ->check(CLI::IsMember({"amd", "metis", "auto"}))->type_name("NAME");
 }
 
 // Usage error naming --solver for an unknown back end.

@@ -239,6 +239,7 @@ std::string model_to_json(const GaussianProcess& gp, const OptimizationReport* r
       {"inducing", so.inducing},
       {"selection", so.selection},
       {"variance", so.variance},
+      {"ordering", so.ordering},
       {"seed", so.seed},
   };
   model["fit"] = {
@@ -355,6 +356,7 @@ ParsedModel parse_model(const std::string& text, const std::string& source) {
   if (s.contains("inducing")) so.inducing = static_cast<int>(r.integer(s, "solver", "inducing"));
   if (s.contains("selection")) so.selection = r.text(s, "solver", "selection");
   if (s.contains("variance")) so.variance = r.text(s, "solver", "variance");
+  if (s.contains("ordering")) so.ordering = r.text(s, "solver", "ordering");
   if (s.contains("seed")) so.seed = static_cast<std::uint64_t>(r.integer(s, "solver", "seed"));
   at_key(r, "solver.type", [&] { return solvers::Solver::Create(options.solver); });
 

@@ -79,10 +79,15 @@ Summary ConjugateGradient::compute(const CovarianceSource& A) {
   if (pc != "none" && pc != "jacobi" && pc != "pivchol")
     return fatal("--preconditioner must be none, jacobi or pivchol (got '" + pc + "')");
 
+  const double working = 8.0 * static_cast<double>(n) *
+                         (6.0 * std::max(1, options_.probe_vectors + 1) +
+                          (pc == "pivchol" ? static_cast<double>(options_.preconditioner_rank) : 0.0));
+  if (refuse_memory(working, "cg: the preconditioner and the block of right-hand sides", summary_)) return summary_;
   const double bytes = 8.0 * static_cast<double>(n) * static_cast<double>(n);
   const VectorXd noise = A.noise_diagonal();
   VectorXd diagA;
-  if (bytes <= options_.max_matrix_gb * 1e9) {
+  const double available = static_cast<double>(available_memory_bytes());
+  if (bytes <= options_.max_matrix_gb * 1e9 && (available <= 0 || bytes + working < 0.8 * available)) {
     A.assemble_lower(A_);
     // Mirror the lower triangle (row j of the upper part from column j of the lower).
 #pragma omp parallel for schedule(dynamic, 64) if (n >= 4096)

@@ -34,6 +34,9 @@ Summary DenseCholesky::compute(const CovarianceSource& A) {
     summary_.message = "dense back end: no observations";
     return summary_;
   }
+  if (refuse_memory(8.0 * n * static_cast<double>(n),
+                    "dense back end: the " + std::to_string(n) + " x " + std::to_string(n) + " covariance", summary_))
+    return summary_;
   L_.resize(n, n);
   A.assemble_lower(L_);
   const VectorXd diagonal = L_.diagonal();

@@ -91,4 +91,30 @@ std::size_t peak_memory_bytes() {
   return 0;
 }
 
+std::size_t available_memory_bytes() {
+  std::ifstream meminfo("/proc/meminfo");
+  std::string line;
+  while (std::getline(meminfo, line)) {
+    if (line.rfind("MemAvailable:", 0) == 0) {
+      std::istringstream in(line.substr(13));
+      std::size_t kb = 0;
+      in >> kb;
+      return kb * 1024;
+    }
+  }
+  return 0;
+}
+
+bool refuse_memory(double bytes, const std::string& what, Summary& s) {
+  const double available = static_cast<double>(available_memory_bytes());
+  if (available <= 0 || bytes <= available) return false;
+  std::ostringstream msg;
+  msg.precision(3);
+  msg << what << " needs " << bytes / 1e9 << " GB and the machine has " << available / 1e9
+      << " GB available: refused (use a back end that scales further, or fewer points)";
+  s.termination = TerminationType::FAILURE;
+  s.message = msg.str();
+  return true;
+}
+
 }  // namespace gpis::solvers

@@ -70,20 +70,6 @@ cholmod_dense dense_view(MatrixXd& M) {
 
 }  // namespace
 
-std::size_t available_memory_bytes() {
-  std::ifstream meminfo("/proc/meminfo");
-  std::string line;
-  while (std::getline(meminfo, line)) {
-    if (line.rfind("MemAvailable:", 0) == 0) {
-      std::istringstream in(line.substr(13));
-      std::size_t kb = 0;
-      in >> kb;
-      return kb * 1024;
-    }
-  }
-  return 0;
-}
-
 // ------------------------------------------------------------------ state
 struct SparseCholmod::Impl {
   cholmod_common common{};
@@ -276,7 +262,10 @@ void SparseCholmod::Impl::selected_inverse(SelectedInverse& S) {
 }
 
 // ------------------------------------------------------------------ solver
-SparseCholmod::SparseCholmod(const SolverOptions& options) : options_(options), impl_(std::make_unique<Impl>()) {}
+SparseCholmod::SparseCholmod(const SolverOptions& options) : options_(options), impl_(std::make_unique<Impl>()) {
+  const std::string& o = options.ordering;
+  ordering_ = o == "metis" ? Ordering::METIS : o == "auto" ? Ordering::Automatic : Ordering::AMD;
+}
 SparseCholmod::~SparseCholmod() = default;
 
 Index SparseCholmod::update_capacity_left() const {
@@ -302,6 +291,9 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
     return summary_;
   };
   if (n == 0) return fail(TerminationType::FATAL_ERROR, "no observations");
+  const std::string& on = options_.ordering;
+  if (on != "amd" && on != "metis" && on != "auto")
+    return fail(TerminationType::FATAL_ERROR, "--ordering must be amd, metis or auto (got '" + on + "')");
   const double available = static_cast<double>(available_memory_bytes());
   std::ostringstream warn;
   if (!A.has_compact_support()) {

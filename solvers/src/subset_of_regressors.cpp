@@ -86,6 +86,11 @@ Summary SubsetOfRegressors::compute(const CovarianceSource& A) {
   }
   fitc_ = options_.variance == "fitc";
   sor_variance_ = options_.variance == "sor";
+  // K_fu, its scaled copy for the rank-n update, and (FITC) L_uu^{-1} K_uf: n x m each.
+  const double nm = 8.0 * static_cast<double>(n) * options_.inducing;
+  if (refuse_memory((fitc_ ? 3 : 2) * nm, "sor: the n x m cross covariance (n = " + std::to_string(n) +
+                                              ", m = " + std::to_string(options_.inducing) + ")", summary_))
+    return summary_;
   InducingSet set;
   try {
     set = select_inducing(A, options_.inducing, options_.selection, options_.seed);
@@ -121,13 +126,21 @@ Summary SubsetOfRegressors::compute(const CovarianceSource& A) {
     summary_.message = "sor: the noise variances must be positive and finite (SoR needs Lambda > 0)";
     return summary_;
   }
-  // S = K_uu + K_uf Lambda^{-1} K_fu by one BLAS rank-n update (dsyrk).
+  // S = K_uu + K_uf Lambda^{-1} K_fu by BLAS rank-k updates (dsyrk) over blocks of
+  // rows of Lambda^{-1/2} K_fu (one block-sized buffer, not a second n x m matrix).
   MatrixXd S = Luu_ * Luu_.transpose();  // K_uu with the jitter actually used
   {
-    const MatrixXd Phi = lambda_.cwiseInverse().cwiseSqrt().asDiagonal() * Kfu_;
-    const int mi = static_cast<int>(m), ni = static_cast<int>(n);
+    constexpr Index kRows = 8192;
+    const VectorXd scale = lambda_.cwiseInverse().cwiseSqrt();
+    MatrixXd Phi(std::min(kRows, n), m);
+    const int mi = static_cast<int>(m);
     const double one = 1.0;
-    dsyrk_("L", "T", &mi, &ni, &one, Phi.data(), &ni, &one, S.data(), &mi);
+    for (Index r0 = 0; r0 < n; r0 += kRows) {
+      const Index len = std::min(kRows, n - r0);
+      Phi.topRows(len) = scale.segment(r0, len).asDiagonal() * Kfu_.middleRows(r0, len);
+      const int li = static_cast<int>(len), ld = static_cast<int>(Phi.rows());
+      dsyrk_("L", "T", &mi, &li, &one, Phi.data(), &ld, &one, S.data(), &mi);
+    }
   }
   S.triangularView<Eigen::StrictlyUpper>() = S.transpose();
   if (!cholesky_with_jitter(S, options_, LS_, summary_)) {
@@ -270,6 +283,13 @@ Summary SubsetOfData::compute(const CovarianceSource& A) {
   summary_ = Summary{};
   size_ = A.size();
   if (!check_size("sod", options_.inducing, size_, summary_)) return summary_;
+  // The farthest and greedy rules keep the n x m columns they compute.
+  if (options_.selection != "random" &&
+      refuse_memory(8.0 * static_cast<double>(size_) * options_.inducing,
+                    "sod: " + options_.selection + " selection's n x m columns (n = " + std::to_string(size_) +
+                        ", m = " + std::to_string(options_.inducing) + ")",
+                    summary_))
+    return summary_;
   try {
     u_ = select_inducing(A, options_.inducing, options_.selection, options_.seed).indices;
   } catch (const Error& e) {

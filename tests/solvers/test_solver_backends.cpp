@@ -126,3 +126,32 @@ TEST_CASE("calls before a successful compute are refused", "[solvers]") {
     CHECK_THROWS_AS(solver->log_determinant(), gpis::Error);
   }
 }
+
+namespace {
+// A covariance far larger than any machine: only size() may be asked, everything else
+// would allocate and so must not be reached.
+class HugeSource final : public CovarianceSource {
+ public:
+  Index size() const override { return 2'000'000'000; }
+  int num_params() const override { return 2; }
+  [[noreturn]] static void reached() { throw std::logic_error("the back end allocated before checking memory"); }
+  void assemble_lower(MatrixXd&) const override { reached(); }
+  void multiply(const MatrixXd&, MatrixXd&) const override { reached(); }
+  MatrixXd block(const std::vector<Index>&, const std::vector<Index>&) const override { reached(); }
+  VectorXd noise_diagonal() const override { reached(); }
+  VectorXd contract_param_gradient(const MatrixXd&) const override { reached(); }
+};
+}  // namespace
+
+TEST_CASE("every back end estimates its memory first and refuses with the numbers", "[solvers]") {
+  const HugeSource huge;
+  for (const auto& name : SolverNames()) {
+    INFO("back end " << name);
+    SolverOptions options;
+    options.type = name;
+    auto solver = Solver::Create(options);
+    const Summary s = solver->compute(huge);
+    CHECK(s.termination == TerminationType::FAILURE);
+    CHECK_THAT(s.message, Catch::Contains("GB") && Catch::Contains("available"));
+  }
+}

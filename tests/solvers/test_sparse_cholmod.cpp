@@ -232,9 +232,12 @@ TEST_CASE("sparse: row-add update gives the same solve, log det and gradient as 
   const VectorXd theta = theta_default(), radii = radii_default();
   const CompactSource head(X, n, theta, radii, 0.04), mid(X, n + m / 2, theta, radii, 0.04),
       full(X, n + m, theta, radii, 0.04);
+  const auto ordering = GENERATE(SparseCholmod::Ordering::AMD, SparseCholmod::Ordering::METIS);
   SparseCholmod updated(SolverOptions{});
+  updated.set_ordering(ordering);
   updated.set_update_capacity(m);
   REQUIRE(updated.compute(head).ok());
+  INFO(updated.stats().ordering);
   CHECK(updated.update_capacity_left() == m);
   // Two batches: the second row-adds onto an already simplicial factor.
   REQUIRE(updated.add_observations(mid, m / 2).ok());

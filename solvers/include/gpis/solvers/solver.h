@@ -123,6 +123,9 @@ struct SolverOptions {
   std::string selection = "farthest";      // random | farthest | greedy
   std::string variance = "dtc";            // sor | dtc | fitc (sor back end)
   std::uint64_t seed = 1;                  // random selection and cg probes
+  // Compact kernel with CHOLMOD (sparse): fill-reducing ordering amd | metis | auto
+  // (auto: CHOLMOD's choice, AMD and METIS when AMD fills badly).
+  std::string ordering = "amd";
 };
 
 class Solver {
@@ -198,5 +201,11 @@ std::vector<std::string> SolverNames();
 
 // Peak resident set size of this process in bytes (VmHWM), 0 if unknown.
 std::size_t peak_memory_bytes();
+// MemAvailable from /proc/meminfo in bytes (0 if unknown).
+std::size_t available_memory_bytes();
+// The estimate-first memory check every back end makes before it allocates: when
+// `bytes` (what `what` needs) exceeds what the machine has available, sets s to
+// FAILURE with both numbers and returns true (the caller refuses).
+bool refuse_memory(double bytes, const std::string& what, Summary& s);
 
 }  // namespace gpis::solvers

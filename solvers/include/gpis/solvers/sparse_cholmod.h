@@ -16,7 +16,9 @@ namespace gpis::solvers {
 
 class SparseCholmod final : public Solver {
  public:
-  enum class Ordering { Automatic, AMD, METIS };  // Automatic: CHOLMOD's default (AMD, METIS if AMD fills badly)
+  // Automatic: CHOLMOD's default (AMD, METIS if AMD fills badly). SolverOptions::ordering
+  // sets it by name; set_ordering() overrides.
+  enum class Ordering { Automatic, AMD, METIS };
 
   explicit SparseCholmod(const SolverOptions& options);
   ~SparseCholmod() override;
@@ -69,8 +71,5 @@ class SparseCholmod final : public Solver {
   Stats stats_;
   std::unique_ptr<Impl> impl_;
 };
-
-// MemAvailable from /proc/meminfo in bytes (0 if unknown).
-std::size_t available_memory_bytes();
 
 }  // namespace gpis::solvers
