@@ -46,15 +46,17 @@ struct Entry {
   double value;
 };
 
-// For each query column q (of Q), the points of X within the support with the row
-// filter keep(row, q), as sorted (row, k) entries; the diagonal gets noise[row] when row == q.
+// For each query column j = first.. of Q, the points of X within the support with the
+// row filter keep(row, j), as sorted (row, k) entries. When noise is given (Q is X),
+// the diagonal gets noise[row] where row == j.
 template <class Keep>
-std::vector<std::vector<Entry>> neighbour_columns(const Kernel& kernel, const Points& X, Index first,
-                                                  const VectorXd& noise, Keep keep) {
+std::vector<std::vector<Entry>> neighbour_columns(const Kernel& kernel, const Points& X, const Points& Q,
+                                                  Index first, const VectorXd* noise, Keep keep) {
   const double radius = checked_radius(kernel, X);
+  if (Q.rows() != X.rows()) throw usage_error("compact Gram: the queries and the points differ in dimension");
   const PointCloud cloud{X};
   const Tree tree(static_cast<size_t>(X.rows()), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-  const Index cols = X.cols() - first;
+  const Index cols = Q.cols() - first;
   std::vector<std::vector<Entry>> columns(static_cast<size_t>(cols));
   const double r2 = radius * radius;
   const nanoflann::SearchParams params(32, 0.0f, false);
@@ -64,7 +66,7 @@ std::vector<std::vector<Entry>> neighbour_columns(const Kernel& kernel, const Po
 #pragma omp for schedule(dynamic, 256)
     for (Index c = 0; c < cols; ++c) {
       const Index j = first + c;
-      const double* xj = X.col(j).data();
+      const double* xj = Q.col(j).data();
       found.clear();
       tree.radiusSearch(xj, r2, found, params);
       auto& column = columns[static_cast<size_t>(c)];
@@ -74,7 +76,7 @@ std::vector<std::vector<Entry>> neighbour_columns(const Kernel& kernel, const Po
         const Index row = static_cast<Index>(i);
         if (!keep(row, j)) continue;
         double v = kernel.value(X.col(row).data(), xj);
-        if (row == j) v += noise[row];
+        if (noise && row == j) v += (*noise)[row];
         else if (v == 0.0) continue;
         column.push_back({static_cast<int>(row), v});
       }
@@ -116,14 +118,19 @@ void check_noise(const Points& X, const VectorXd& noise) {
 
 Sparse compact_gram_lower(const Kernel& kernel, const Points& X, const VectorXd& noise) {
   check_noise(X, noise);
-  const auto columns = neighbour_columns(kernel, X, 0, noise, [](Index row, Index j) { return row >= j; });
+  const auto columns = neighbour_columns(kernel, X, X, 0, &noise, [](Index row, Index j) { return row >= j; });
   return to_sparse(X.cols(), columns);
 }
 
 Sparse compact_gram_columns(const Kernel& kernel, const Points& X, const VectorXd& noise, Index first) {
   check_noise(X, noise);
   if (first < 0 || first > X.cols()) throw usage_error("compact Gram: first column out of range");
-  const auto columns = neighbour_columns(kernel, X, first, noise, [](Index, Index) { return true; });
+  const auto columns = neighbour_columns(kernel, X, X, first, &noise, [](Index, Index) { return true; });
+  return to_sparse(X.cols(), columns);
+}
+
+Sparse compact_cross_gram(const Kernel& kernel, const Points& X, const Points& Q) {
+  const auto columns = neighbour_columns(kernel, X, Q, 0, nullptr, [](Index, Index) { return true; });
   return to_sparse(X.cols(), columns);
 }
 

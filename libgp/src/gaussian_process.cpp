@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <vector>
 
 #include "gpis/error.h"
 #include "gpis/gp/compact_gram.h"
@@ -16,6 +17,12 @@ using Eigen::VectorXd;
 
 namespace {
 constexpr Index kQueryChunk = 1024;
+// Queries per block of the dense cross covariance: at most kQueryChunk, and at most
+// about 2^26 entries (512 MB) however many observations there are.
+Index query_chunk(Index observations, int width) {
+  const Index cap = (Index{1} << 26) / std::max<Index>(1, observations * width);
+  return std::clamp<Index>(cap, 1, kQueryChunk);
+}
 }  // namespace
 
 // ---------------------------------------------------------------- prior mean
@@ -341,8 +348,36 @@ const solvers::Summary& GaussianProcess::fit() {
   residual_.head(data_.num_values()).array() -= mean_value_;
   alpha_ = solver_->predictive_weights(residual_);
   if (!alpha_.allFinite()) throw numerical_error("solve produced non-finite weights (" + s.message + ")");
+  keep_weighted_observations();
   fitted_ = true;
   return solver_->summary();
+}
+
+void GaussianProcess::keep_weighted_observations() {
+  weighted_data_ = TrainingData{};
+  weighted_alpha_.resize(0);
+  const Index n = data_.num_values(), m = data_.num_gradients();
+  const int dim = data_.dim;
+  std::vector<Index> values, gradients;
+  for (Index i = 0; i < n; ++i)
+    if (alpha_[i] != 0.0) values.push_back(i);
+  for (Index a = 0; a < m; ++a)
+    if (!alpha_.segment(n + a * dim, dim).isZero(0.0)) gradients.push_back(a);
+  const Index kept = static_cast<Index>(values.size() + gradients.size());
+  if (2 * kept > n + m) return;  // dense weights: the full data is as cheap
+  weighted_data_.dim = dim;
+  weighted_data_.X.resize(dim, static_cast<Index>(values.size()));
+  weighted_data_.grad_X.resize(dim, static_cast<Index>(gradients.size()));
+  weighted_alpha_.resize(weighted_data_.num_observations());
+  for (size_t c = 0; c < values.size(); ++c) {
+    weighted_data_.X.col(static_cast<Index>(c)) = data_.X.col(values[c]);
+    weighted_alpha_[static_cast<Index>(c)] = alpha_[values[c]];
+  }
+  const Index offset = static_cast<Index>(values.size());
+  for (size_t c = 0; c < gradients.size(); ++c) {
+    weighted_data_.grad_X.col(static_cast<Index>(c)) = data_.grad_X.col(gradients[c]);
+    weighted_alpha_.segment(offset + static_cast<Index>(c) * dim, dim) = alpha_.segment(n + gradients[c] * dim, dim);
+  }
 }
 
 const solvers::Summary& GaussianProcess::summary() const { return solver_->summary(); }
@@ -454,11 +489,22 @@ MatrixXd GaussianProcess::prior_covariance(const Points& Q, bool with_gradient) 
 VectorXd GaussianProcess::predict_mean(const Points& Q) const {
   require_fitted("predict");
   check_queries(Q, data_.dim);
+  const bool subset = weighted_alpha_.size() > 0;
+  if (!subset && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius())) {
+    // Compact kernel: the cross covariance is sparse (a radius search per query).
+    const Eigen::SparseMatrix<double> C = compact_cross_gram(*kernel_, data_.X, Q);
+    VectorXd mean = C.transpose() * alpha_;
+    mean.array() += mean_value_;
+    return mean;
+  }
+  const TrainingData& data = subset ? weighted_data_ : data_;
+  const VectorXd& weights = subset ? weighted_alpha_ : alpha_;
   VectorXd mean(Q.cols());
-  for (Index c0 = 0; c0 < Q.cols(); c0 += kQueryChunk) {
-    const Index len = std::min(kQueryChunk, Q.cols() - c0);
-    const MatrixXd C = cross_point_major(*kernel_, data_, Q.middleCols(c0, len), false);
-    mean.segment(c0, len) = (C.transpose() * alpha_).array() + mean_value_;
+  const Index chunk = query_chunk(data.num_observations(), 1);
+  for (Index c0 = 0; c0 < Q.cols(); c0 += chunk) {
+    const Index len = std::min(chunk, Q.cols() - c0);
+    const MatrixXd C = cross_point_major(*kernel_, data, Q.middleCols(c0, len), false);
+    mean.segment(c0, len) = (C.transpose() * weights).array() + mean_value_;
   }
   return mean;
 }
@@ -476,8 +522,9 @@ Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
     out.gradient_cov.resize(dim, dim * q);
   }
   MatrixXd B(dim + 1, dim + 1);
-  for (Index c0 = 0; c0 < q; c0 += kQueryChunk) {
-    const Index len = std::min(kQueryChunk, q - c0);
+  const Index chunk = query_chunk(data_.num_observations(), w);
+  for (Index c0 = 0; c0 < q; c0 += chunk) {
+    const Index len = std::min(chunk, q - c0);
     const MatrixXd C = cross_point_major(*kernel_, data_, Q.middleCols(c0, len), with_gradient);
     const VectorXd mu = C.transpose() * alpha_;
     MatrixXd prior(w, len * w);

@@ -145,11 +145,18 @@ class StationaryKernel final : public Kernel {
     K.resize(n, m);
     const MatrixXd Xs = scaled_rows(X), Ys = scaled_rows(Y);
     const double sf2 = signal_variance();
-#pragma omp parallel for schedule(static)
+    // Threads over blocks of rows for every column, so that one or a few columns
+    // (a subset method's selection asks one at a time) are parallel too.
+    constexpr Index kRows = 4096;
+    const Index row_blocks = (n + kRows - 1) / kRows;
+#pragma omp parallel for collapse(2) schedule(static)
     for (Index j = 0; j < m; ++j) {
-      Eigen::ArrayXd s = (Xs.col(0).array() - Ys(j, 0)).square();
-      for (int k = 1; k < dim_; ++k) s += (Xs.col(k).array() - Ys(j, k)).square();
-      K.col(j) = sf2 * Profile::value(s);
+      for (Index b = 0; b < row_blocks; ++b) {
+        const Index r0 = b * kRows, len = std::min(kRows, n - r0);
+        Eigen::ArrayXd s = (Xs.col(0).segment(r0, len).array() - Ys(j, 0)).square();
+        for (int k = 1; k < dim_; ++k) s += (Xs.col(k).segment(r0, len).array() - Ys(j, k)).square();
+        K.col(j).segment(r0, len) = sf2 * Profile::value(s);
+      }
     }
   }
 

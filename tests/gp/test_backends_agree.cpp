@@ -5,6 +5,7 @@
 // round-off of K_uu^{-1} (cond ~1e4 at l = 0.25): compared at 1e-7.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "gpis/error.h"
@@ -168,4 +169,43 @@ TEST_CASE("a subset larger than the data is refused by the GP", "[gp][backends]"
   CHECK_THROWS_WITH(gp.fit(), Catch::Contains("--inducing") && Catch::Contains("n = 30"));
   GaussianProcess sod = make_gp("sod", 30, std::log(0.5), [](GpOptions& o) { o.solver.inducing = 0; });
   CHECK_THROWS_AS(sod.fit(), gpis::Error);
+}
+
+namespace {
+// The two means are sums of k(x_i, q) alpha_i in different orders (or without the
+// zero terms): each is within n eps sum_i |k(x_i, q) alpha_i| of the exact sum.
+void check_same_mean(const GaussianProcess& gp, const MatrixXd& Q) {
+  const VectorXd fast = gp.predict_mean(Q), full = gp.predict(Q, false).mean;
+  const MatrixXd C = gp.cross_covariance(Q, false);
+  const VectorXd bound = 2.0 * static_cast<double>(C.rows()) * std::numeric_limits<double>::epsilon() *
+                         (C.cwiseAbs().transpose() * gp.alpha().cwiseAbs());
+  for (Index i = 0; i < Q.cols(); ++i) CHECK(std::abs(fast[i] - full[i]) <= bound[i]);
+}
+}  // namespace
+
+TEST_CASE("predict_mean equals the mean of predict() on every back end, m < n and compact kernels", "[gp][backends]") {
+  // predict_mean reads only the observations with a weight (sor, sod: the m chosen
+  // points) and, for a compact kernel, a sparse cross covariance; predict() builds the
+  // full dense one. Same posterior mean up to summation order.
+  const int n = 300;
+  MatrixXd Q(2, 400);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-2.2, 2.2);
+  for (Index i = 0; i < Q.size(); ++i) Q.data()[i] = u(rng);
+  for (const std::string name : {"dense", "cg", "sor", "sod"}) {
+    INFO("back end " << name);
+    GaussianProcess gp = make_gp(name, n, std::log(0.25), [](GpOptions& o) { o.solver.inducing = 80; });
+    REQUIRE(gp.fit().termination != gpis::solvers::TerminationType::FAILURE);
+    check_same_mean(gp, Q);
+  }
+  for (const std::string name : {"dense", "sparse"}) {
+    INFO("wendland2, back end " << name);
+    GpOptions o;
+    o.solver.type = name;
+    auto k = Kernel::Create("wendland2", 2);
+    k->set_log_params((VectorXd(2) << 0.0, std::log(0.6)).finished());
+    GaussianProcess gp(std::move(k), circle_data(n, 21), o);
+    REQUIRE(gp.fit().ok());
+    check_same_mean(gp, Q);
+  }
 }

@@ -21,6 +21,9 @@ Eigen::SparseMatrix<double> compact_gram_lower(const Kernel& kernel, const Point
 Eigen::SparseMatrix<double> compact_gram_columns(const Kernel& kernel, const Points& X,
                                                  const Eigen::VectorXd& noise, Eigen::Index first);
 
+// K(X, Q): n x q, the pairs within the support (rows sorted).
+Eigen::SparseMatrix<double> compact_cross_gram(const Kernel& kernel, const Points& X, const Points& Q);
+
 // g_p = sum over the stored entries (i >= j) of the lower-triangular W of
 // W_ij dk(x_i, x_j)/dtheta_p, off-diagonal entries twice: tr(W dK/dtheta_p) for the
 // symmetric W that W's lower triangle stands for (the LML gradient, eq. 6).

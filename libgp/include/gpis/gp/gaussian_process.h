@@ -106,6 +106,7 @@ class GaussianProcess {
  private:
   class Source;
   void require_fitted(const char* what) const;
+  void keep_weighted_observations();
   std::unique_ptr<Kernel> kernel_;
   TrainingData data_;
   GpOptions options_;
@@ -114,6 +115,11 @@ class GaussianProcess {
   std::unique_ptr<solvers::Solver> solver_;
   Eigen::VectorXd residual_;  // y - m
   Eigen::VectorXd alpha_;     // A^{-1} (y - m), eq. 6
+  // The observations with a non-zero weight, when they are a small part of the data
+  // (subset back ends put weights on the m inducing points only): the posterior mean
+  // needs the cross covariance of these alone. Empty when every observation is used.
+  TrainingData weighted_data_;
+  Eigen::VectorXd weighted_alpha_;
   bool fitted_ = false;
 };
 
