@@ -2,7 +2,6 @@
 
 #include <cblas.h>
 #if defined(__linux__)
-#include <sys/mman.h>
 #endif
 
 #include <algorithm>
@@ -70,23 +69,6 @@ void for_blocks(Eigen::Index samples, Eigen::Index chunk, int threads, const Bod
   for (auto& th : pool) th.join();
 }
 
-// Asks the kernel to back [p, p + bytes) with transparent huge pages before it is first
-// written (Linux, THP in "madvise" or "always" mode; otherwise a no-op). A 10^5-sample
-// joint draw at T = 100 is a 240 MB result: in 4 KB pages its first touch cost ~0.8 s
-// of page faults on the benchmark VM, in 2 MB pages ~0.03 s. Only the 2 MB-aligned
-// interior is advised, so no memory outside the block is affected.
-void advise_huge_pages(void* p, std::size_t bytes) {
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  constexpr std::uintptr_t kHuge = std::uintptr_t{1} << 21;
-  const auto begin = reinterpret_cast<std::uintptr_t>(p);
-  const std::uintptr_t first = (begin + kHuge - 1) & ~(kHuge - 1), last = (begin + bytes) & ~(kHuge - 1);
-  if (last > first) (void)madvise(reinterpret_cast<void*>(first), last - first, MADV_HUGEPAGE);
-#else
-  (void)p;
-  (void)bytes;
-#endif
-}
-
 int resolve_threads(int threads) {
   if (threads < 0) throw usage_error("monte carlo: threads must be >= 0 (0: one per core)");
   if (threads > 0) return threads;
@@ -131,7 +113,7 @@ Eigen::MatrixXd sample_joint(const gp::JointPrediction& joint, Eigen::Index N, s
   if (covariance_error) *covariance_error = F.residual_variance;
   const Eigen::Index n = F.mean.size(), r = F.L.cols();
   Eigen::MatrixXd out(n, N);
-  advise_huge_pages(out.data(), sizeof(double) * static_cast<std::size_t>(out.size()));
+  solvers::advise_huge_pages(out.data(), sizeof(double) * static_cast<std::size_t>(out.size()));
   constexpr Eigen::Index kChunk = 2048;
   for_blocks(N, kChunk, nthreads, [&](Eigen::Index b, Eigen::Index start, Eigen::Index B) {
     NormalSampler normal(block_seed(seed, static_cast<std::uint64_t>(b)));

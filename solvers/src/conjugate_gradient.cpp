@@ -12,11 +12,10 @@
 #include "gpis/solvers/inducing_selection.h"
 
 extern "C" {
-void dgemv_(const char* trans, const int* m, const int* n, const double* alpha, const double* a, const int* lda,
-            const double* x, const int* incx, const double* beta, double* y, const int* incy);
-void dgemm_(const char* ta, const char* tb, const int* m, const int* n, const int* k, const double* alpha,
-            const double* a, const int* lda, const double* b, const int* ldb, const double* beta, double* c,
-            const int* ldc);
+void dsymv_(const char* uplo, const int* n, const double* alpha, const double* a, const int* lda, const double* x,
+            const int* incx, const double* beta, double* y, const int* incy);
+void dsymm_(const char* side, const char* uplo, const int* m, const int* n, const double* alpha, const double* a,
+            const int* lda, const double* b, const int* ldb, const double* beta, double* c, const int* ldc);
 }
 
 namespace gpis::solvers {
@@ -88,10 +87,11 @@ Summary ConjugateGradient::compute(const CovarianceSource& A) {
   VectorXd diagA;
   const double available = static_cast<double>(available_memory_bytes());
   if (bytes <= options_.max_matrix_gb * 1e9 && (available <= 0 || bytes + working < 0.8 * available)) {
+    // The lower triangle only: products read it through dsymv/dsymm (half the memory
+    // traffic of a general product, and no transposition pass).
+    A_.resize(n, n);
+    advise_huge_pages(A_.data(), static_cast<std::size_t>(bytes));
     A.assemble_lower(A_);
-    // Mirror the lower triangle (row j of the upper part from column j of the lower).
-#pragma omp parallel for schedule(dynamic, 64) if (n >= 4096)
-    for (Index j = 0; j < n; ++j) A_.row(j).tail(n - j - 1) = A_.col(j).tail(n - j - 1).transpose();
     diagA = A_.diagonal();
   } else {
     source_ = A.persistent_copy();
@@ -115,12 +115,8 @@ Summary ConjugateGradient::compute(const CovarianceSource& A) {
   } else if (pc == "pivchol") {
     std::vector<Index> all(static_cast<size_t>(n));
     std::iota(all.begin(), all.end(), Index{0});
-    auto column = [&](Index p) -> VectorXd {
-      if (source_) return A.block(all, {p});
-      VectorXd c = A_.col(p);
-      c[p] -= noise[p];
-      return c;
-    };
+    // Kernel columns from the source (an explicit A_ holds only its lower triangle).
+    auto column = [&](Index p) -> VectorXd { return A.block(all, {p}); };
     PivotedCholesky pchol = pivoted_cholesky(diagA - noise, column, options_.preconditioner_rank, 1e-12, false);
     L_ = std::move(pchol.L);
     D_ = noise + pchol.residual_diagonal;
@@ -159,8 +155,8 @@ MatrixXd ConjugateGradient::multiply(const MatrixXd& X) const {
   // spins badly on a loaded machine for the many small products of a CG run).
   const int n = static_cast<int>(A_.rows()), k = static_cast<int>(X.cols()), one_i = 1;
   const double one = 1.0, zero = 0.0;
-  if (k == 1) dgemv_("N", &n, &n, &one, A_.data(), &n, X.data(), &one_i, &zero, Y.data(), &one_i);
-  else if (k > 1) dgemm_("N", "N", &n, &k, &n, &one, A_.data(), &n, X.data(), &n, &zero, Y.data(), &n);
+  if (k == 1) dsymv_("L", &n, &one, A_.data(), &n, X.data(), &one_i, &zero, Y.data(), &one_i);
+  else if (k > 1) dsymm_("L", "L", &n, &k, &one, A_.data(), &n, X.data(), &n, &zero, Y.data(), &n);
   return Y;
 }
 

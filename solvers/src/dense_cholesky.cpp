@@ -38,6 +38,7 @@ Summary DenseCholesky::compute(const CovarianceSource& A) {
                     "dense back end: the " + std::to_string(n) + " x " + std::to_string(n) + " covariance", summary_))
     return summary_;
   L_.resize(n, n);
+  advise_huge_pages(L_.data(), sizeof(double) * static_cast<std::size_t>(L_.size()));
   A.assemble_lower(L_);
   const VectorXd diagonal = L_.diagonal();
   if (!diagonal.allFinite() || (diagonal.array() <= 0).any()) {

@@ -1,5 +1,8 @@
 #include "gpis/solvers/solver.h"
 
+#include <sys/mman.h>
+
+#include <cstdint>
 #include <fstream>
 #include <sstream>
 
@@ -103,6 +106,18 @@ std::size_t available_memory_bytes() {
     }
   }
   return 0;
+}
+
+void advise_huge_pages(void* p, std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::uintptr_t kHuge = std::uintptr_t{1} << 21;
+  const auto begin = reinterpret_cast<std::uintptr_t>(p);
+  const std::uintptr_t first = (begin + kHuge - 1) & ~(kHuge - 1), last = (begin + bytes) & ~(kHuge - 1);
+  if (last > first) (void)madvise(reinterpret_cast<void*>(first), last - first, MADV_HUGEPAGE);
+#else
+  (void)p;
+  (void)bytes;
+#endif
 }
 
 bool refuse_memory(double bytes, const std::string& what, Summary& s) {

@@ -207,5 +207,10 @@ std::size_t available_memory_bytes();
 // `bytes` (what `what` needs) exceeds what the machine has available, sets s to
 // FAILURE with both numbers and returns true (the caller refuses).
 bool refuse_memory(double bytes, const std::string& what, Summary& s);
+// Asks the kernel to back [p, p + bytes) with transparent huge pages before it is first
+// written (Linux with THP in "madvise" or "always" mode; otherwise a no-op). On the
+// benchmark VM a 4 KB page fault costs ~3 us: a 3.2 GB matrix's first touch ~2.4 s in
+// 4 KB pages. Only the 2 MB-aligned interior is advised.
+void advise_huge_pages(void* p, std::size_t bytes);
 
 }  // namespace gpis::solvers
