@@ -30,6 +30,57 @@ inline gp::TrainingData sphere_sdf(int n, int dim, std::uint64_t seed) {
   return d;
 }
 
+// Points on a torus (major radius 1, minor 0.35), area-uniform, n/3 of them with
+// their two offsets at +-eps along the normal (f = +-eps): 3-D surface data of an
+// object, as a scan gives it. Noise variance noise_var on every value.
+constexpr double kTorusMajor = 1.0, kTorusMinor = 0.35;
+constexpr double kTorusArea = 4 * 3.14159265358979323846 * 3.14159265358979323846 * kTorusMajor * kTorusMinor;
+
+inline gp::TrainingData torus_shell(Eigen::Index n, double eps, std::uint64_t seed, double noise_var = 1e-4) {
+  constexpr double pi = 3.14159265358979323846;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  const Eigen::Index base = n / 3;
+  gp::TrainingData d;
+  d.dim = 3;
+  d.X.resize(3, 3 * base);
+  d.y.resize(3 * base);
+  d.noise_var = Eigen::VectorXd::Constant(3 * base, noise_var);
+  for (Eigen::Index i = 0; i < base;) {
+    const double a = 2 * pi * u(rng), b = 2 * pi * u(rng);
+    // area element (R + r cos b): rejection against its maximum
+    if (u(rng) * (kTorusMajor + kTorusMinor) > kTorusMajor + kTorusMinor * std::cos(b)) continue;
+    const Eigen::Vector3d normal(std::cos(b) * std::cos(a), std::cos(b) * std::sin(a), std::sin(b));
+    const Eigen::Vector3d p = Eigen::Vector3d(kTorusMajor * std::cos(a), kTorusMajor * std::sin(a), 0) + kTorusMinor * normal;
+    for (int layer = 0; layer < 3; ++layer) {
+      const double f = (layer - 1) * eps;
+      d.X.col(3 * i + layer) = p + f * normal;
+      d.y[3 * i + layer] = f;
+    }
+    ++i;
+  }
+  return d;
+}
+
+// Support radius of a compact kernel with about `neighbours` torus_shell points
+// within it (three layers over the area).
+inline double torus_support_for(Eigen::Index n, double neighbours) {
+  return std::sqrt(neighbours * kTorusArea / (static_cast<double>(n) * 3.14159265358979323846));
+}
+
+// q query points near the data: random data points moved by up to +-jitter per coordinate.
+inline Eigen::MatrixXd near_data_queries(const gp::TrainingData& d, Eigen::Index q, double jitter, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<Eigen::Index> pick(0, d.X.cols() - 1);
+  std::uniform_real_distribution<double> u(-jitter, jitter);
+  Eigen::MatrixXd Q(d.dim, q);
+  for (Eigen::Index i = 0; i < q; ++i) {
+    const Eigen::Index j = pick(rng);
+    for (int k = 0; k < d.dim; ++k) Q(k, i) = d.X(k, j) + u(rng);
+  }
+  return Q;
+}
+
 inline void write_csv(const gp::TrainingData& d, const std::string& path) {
   std::ofstream out(path);
   out.precision(17);

@@ -27,37 +27,8 @@ using Eigen::VectorXd;
 
 namespace {
 
-constexpr double kMajor = 1.0, kMinor = 0.35;  // torus radii
-constexpr double kPi = 3.14159265358979323846;
-const double kArea = 4 * kPi * kPi * kMajor * kMinor;
-
-// n points: n/3 surface points (area-uniform on the torus) and their two normal offsets.
-gp::TrainingData torus_shell(Index n, double eps, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> u(0, 1);
-  const Index base = n / 3;
-  gp::TrainingData d;
-  d.dim = 3;
-  d.X.resize(3, 3 * base);
-  d.y.resize(3 * base);
-  d.noise_var = VectorXd::Constant(3 * base, 1e-4);
-  for (Index i = 0; i < base;) {
-    const double a = 2 * kPi * u(rng), b = 2 * kPi * u(rng);
-    if (u(rng) * (kMajor + kMinor) > kMajor + kMinor * std::cos(b)) continue;  // area element (R + r cos b)
-    const Eigen::Vector3d normal(std::cos(b) * std::cos(a), std::cos(b) * std::sin(a), std::sin(b));
-    const Eigen::Vector3d p = Eigen::Vector3d(kMajor * std::cos(a), kMajor * std::sin(a), 0) + kMinor * normal;
-    for (int layer = 0; layer < 3; ++layer) {
-      const double f = (layer - 1) * eps;
-      d.X.col(3 * i + layer) = p + f * normal;
-      d.y[3 * i + layer] = f;
-    }
-    ++i;
-  }
-  return d;
-}
-
-// Support radius for about `neighbours` points within it: three layers over the area.
-double support_for(Index n, double neighbours) { return std::sqrt(neighbours * kArea / (static_cast<double>(n) * kPi)); }
+gp::TrainingData torus_shell(Index n, double eps, std::uint64_t seed) { return bench::torus_shell(n, eps, seed); }
+double support_for(Index n, double neighbours) { return bench::torus_support_for(n, neighbours); }
 
 std::unique_ptr<gp::Kernel> wendland(double support) {
   auto k = gp::Kernel::Create("wendland2", 3);
@@ -107,13 +78,7 @@ double since(std::chrono::steady_clock::time_point t0) {
 }
 
 MatrixXd near_surface_queries(const gp::TrainingData& d, Index q, double jitter, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_int_distribution<Index> pick(0, d.X.cols() - 1);
-  std::uniform_real_distribution<double> u(-jitter, jitter);
-  MatrixXd Q(3, q);
-  for (Index i = 0; i < q; ++i)
-    for (int k = 0; k < 3; ++k) Q(k, i) = d.X(k, pick(rng)) + u(rng);
-  return Q;
+  return bench::near_data_queries(d, q, jitter, seed);
 }
 
 }  // namespace
@@ -122,6 +87,7 @@ int main(int argc, char** argv) {
   const Index max_n = argc > 1 ? std::atol(argv[1]) : 1000000;
   const double neighbours = argc > 2 ? std::atof(argv[2]) : 40.0;
   const bool sizes = argc <= 3 || std::string(argv[3]) != "update";
+  const std::string ordering = argc > 4 ? argv[4] : "amd";  // amd | metis | auto
   nlohmann::json out;
   out["benchmark"] = "sparse_scaling";
   out["object"] = "torus R=1 r=0.35, n/3 surface points + two layers at +-eps along the normal, eps = 0.3 support";
@@ -135,6 +101,7 @@ int main(int argc, char** argv) {
     const gp::TrainingData d = torus_shell(n, 0.3 * support, 1);
     gp::GpOptions o;
     o.solver.type = "sparse";
+    o.solver.ordering = ordering;
     gp::GaussianProcess model(wendland(support), d, o);
     const auto t0 = std::chrono::steady_clock::now();
     const solvers::Summary s = model.fit();
