@@ -80,12 +80,14 @@ Eigen::VectorXd CovarianceSource::contract_kernel_gradient_diagonal(const Eigen:
   return contract_param_gradient(W) - contract_noise_gradient(w);
 }
 
-std::size_t peak_memory_bytes() {
-  std::ifstream status("/proc/self/status");
+namespace {
+// The "key: N kB" line of a /proc file, in bytes (0 if absent).
+std::size_t proc_kb_field(const char* path, const std::string& key) {
+  std::ifstream file(path);
   std::string line;
-  while (std::getline(status, line)) {
-    if (line.rfind("VmHWM:", 0) == 0) {
-      std::istringstream in(line.substr(6));
+  while (std::getline(file, line)) {
+    if (line.rfind(key, 0) == 0) {
+      std::istringstream in(line.substr(key.size()));
       std::size_t kb = 0;
       in >> kb;
       return kb * 1024;
@@ -93,20 +95,11 @@ std::size_t peak_memory_bytes() {
   }
   return 0;
 }
+}  // namespace
 
-std::size_t available_memory_bytes() {
-  std::ifstream meminfo("/proc/meminfo");
-  std::string line;
-  while (std::getline(meminfo, line)) {
-    if (line.rfind("MemAvailable:", 0) == 0) {
-      std::istringstream in(line.substr(13));
-      std::size_t kb = 0;
-      in >> kb;
-      return kb * 1024;
-    }
-  }
-  return 0;
-}
+std::size_t peak_memory_bytes() { return proc_kb_field("/proc/self/status", "VmHWM:"); }
+
+std::size_t available_memory_bytes() { return proc_kb_field("/proc/meminfo", "MemAvailable:"); }
 
 void advise_huge_pages(void* p, std::size_t bytes) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
