@@ -150,24 +150,35 @@ int main(int argc, char** argv) {
     const auto k = wendland(support);
     const PointsSource head(*k, d.X, n, 1e-4), full(*k, d.X, n + add, 1e-4);
     nlohmann::json upd;
-    solvers::SparseCholmod updated(solvers::SolverOptions{});
-    updated.set_update_capacity(add);
-    auto t0 = std::chrono::steady_clock::now();
-    if (!updated.compute(head).ok()) return 1;
-    upd["fit_with_capacity_s"] = since(t0);
-    t0 = std::chrono::steady_clock::now();
-    const solvers::Summary su = updated.add_observations(full, add);
-    upd["update_100_s"] = since(t0);
-    upd["update_status"] = su.message;
     solvers::SparseCholmod refit(solvers::SolverOptions{});
-    t0 = std::chrono::steady_clock::now();
+    auto t0 = std::chrono::steady_clock::now();
     if (!refit.compute(full).ok()) return 1;
     upd["refit_s"] = since(t0);
-    upd["speedup"] = upd["refit_s"].get<double>() / upd["update_100_s"].get<double>();
     const VectorXd r = d.y.head(n + add);
-    const VectorXd a = updated.solve(r), b = refit.solve(r);
-    upd["relative_solve_difference"] = (a - b).norm() / b.norm();
-    upd["logdet_difference"] = updated.log_determinant() - refit.log_determinant();
+    t0 = std::chrono::steady_clock::now();
+    const VectorXd b = refit.solve(r);
+    upd["refit_solve_s"] = since(t0);
+    for (auto [name, method] : {std::pair{"bordered", solvers::SparseCholmod::UpdateMethod::Bordered},
+                                std::pair{"rowadd", solvers::SparseCholmod::UpdateMethod::RowAdd}}) {
+      nlohmann::json u;
+      solvers::SparseCholmod updated(solvers::SolverOptions{});
+      updated.set_update_capacity(add, method);
+      t0 = std::chrono::steady_clock::now();
+      if (!updated.compute(head).ok()) return 1;
+      u["fit_with_capacity_s"] = since(t0);
+      t0 = std::chrono::steady_clock::now();
+      const solvers::Summary su = updated.add_observations(full, add);
+      u["update_100_s"] = since(t0);
+      u["update_status"] = su.message;
+      u["speedup"] = upd["refit_s"].get<double>() / u["update_100_s"].get<double>();
+      t0 = std::chrono::steady_clock::now();
+      const VectorXd a = updated.solve(r);
+      u["solve_s"] = since(t0);
+      u["relative_solve_difference"] = (a - b).norm() / b.norm();
+      u["logdet_difference"] = updated.log_determinant() - refit.log_determinant();
+      upd[name] = u;
+      std::cerr << name << ": " << u.dump() << std::endl;
+    }
     out["update_vs_refit_n1e5"] = upd;
     nlohmann::json ord;
     for (auto [name, o] : {std::pair{"AMD", solvers::SparseCholmod::Ordering::AMD},

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <sstream>
 #include <vector>
@@ -81,6 +82,23 @@ struct SparseCholmod::Impl {
   Sparse A_lower;           // pattern (and values) of A, original order, lower triangle
   // Columns added by add_observations since A_lower was last rebuilt: (first, N x m block).
   std::vector<std::pair<Index, Sparse>> pending;
+  // The factor covers observations [0, factor_size); a bordered update appends the
+  // K observations [factor_size, size) as the block [L 0; W^T L_S]:
+  Index factor_size = 0;
+  std::vector<Index> border_rows;  // the rows (factor order, sorted) where W can be nonzero
+  MatrixXd border_W;  // border_rows x K: L^{-1} P A(covered, border) on those rows
+  MatrixXd border_L;  // K x K lower: Cholesky factor of the Schur complement A_BB - W^T W
+  Index border() const { return border_L.rows(); }
+  void clear_border() {
+    border_rows.clear();
+    border_W.resize(0, 0);
+    border_L.resize(0, 0);
+  }
+  // The supernodal tree, for sparse forward solves (built on first use per factor).
+  std::vector<Index> super_of_col, super_parent;
+  // W = L^{-1} P B for the sparse B (covered rows) on the supernodal factor, on the rows
+  // where it can be nonzero only; see the definition.
+  void forward_sparse(const Sparse& B, std::vector<Index>& rows, MatrixXd& W);
 
   Impl() {
     cholmod_l_start(&common);
@@ -97,6 +115,8 @@ struct SparseCholmod::Impl {
   void free_factor() {
     if (L) cholmod_l_free_factor(&L, &common);
     L = nullptr;
+    super_of_col.clear();
+    super_parent.clear();
   }
 
   // The pattern of A with the pending columns merged in.
@@ -154,6 +174,38 @@ struct SparseCholmod::Impl {
     }
   };
   void selected_inverse(SelectedInverse& S);
+
+  // B^T A^{-1} B = V1^T V1 + V2^T V2 with V1 = D^{-1/2} L^{-1} P B_1 (n_total rows) and
+  // V2 = L_S^{-1} (B_2 - W^T V1) (K rows, none without a border); visit(c0, V1, V2) per
+  // chunk of columns starting at c0.
+  template <class Visit>
+  void whitened(const MatrixXd& B, Visit visit);
+  // P^T L^{-T} D^{-1/2} V: the adjoint of V1's map, the covered rows.
+  MatrixXd unwhiten(MatrixXd V);
+
+  // Entries of A^{-1} in the original order: the Takahashi recursion on the kept
+  // factor, corrected by the border by the block inverse
+  //   A^{-1} = [A11^{-1} + M S^{-1} M^T, -M S^{-1}; -S^{-1} M^T, S^{-1}], M = A11^{-1} A12.
+  struct InverseEntries {
+    SelectedInverse base;
+    const std::vector<Long>* pinv = nullptr;
+    Index covered = 0;
+    MatrixXd Ut;    // K x covered: (M L_S^{-T})^T, so (M S^{-1} M^T)(a, b) = Ut_a . Ut_b
+    MatrixXd Tt;    // K x covered: (M S^{-1})^T
+    MatrixXd Sinv;  // K x K
+    double at(Index a, Index b) const {
+      if (a < b) std::swap(a, b);
+      if (a < covered) {
+        const Index pa = (*pinv)[static_cast<size_t>(a)], pb = (*pinv)[static_cast<size_t>(b)];
+        double z = base.at(std::max(pa, pb), std::min(pa, pb));
+        if (Ut.rows() > 0) z += Ut.col(a).dot(Ut.col(b));
+        return z;
+      }
+      if (b < covered) return -Tt(a - covered, b);
+      return Sinv(a - covered, b - covered);
+    }
+  };
+  void inverse_entries(InverseEntries& E);
 };
 
 // Z = A^{-1} on the pattern of L + L^T by the Takahashi recursion, panel by panel
@@ -269,7 +321,9 @@ SparseCholmod::SparseCholmod(const SolverOptions& options) : options_(options), 
 SparseCholmod::~SparseCholmod() = default;
 
 Index SparseCholmod::update_capacity_left() const {
-  return impl_->L ? impl_->reserved_end - size_ : 0;
+  if (!impl_->L) return 0;
+  const Index left = update_method_ == UpdateMethod::RowAdd ? impl_->reserved_end - size_ : capacity_ - impl_->border();
+  return std::max<Index>(0, left);
 }
 
 Summary SparseCholmod::compute(const CovarianceSource& A) {
@@ -278,6 +332,7 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
   Impl& m = *impl_;
   m.free_factor();
   m.pending.clear();
+  m.clear_border();
   summary_ = Summary{};
   stats_ = Stats{};
   size_ = A.size();
@@ -330,12 +385,15 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
   }
   const double scale = diag_sum / static_cast<double>(n);
 
-  // ---- CHOLMOD copy of A (+) I_capacity, lower triangle (stype -1)
-  const Index N = n + capacity_;
+  // ---- CHOLMOD copy of A (+) I_reserve, lower triangle (stype -1); identity rows are
+  // reserved only for row-adds (a bordered update needs none)
+  const Index reserve = update_method_ == UpdateMethod::RowAdd ? capacity_ : 0;
+  const Index N = n + reserve;
   m.n_total = N;
+  m.factor_size = n;
   m.reserved_end = N;
   cholmod_sparse* S = cholmod_l_allocate_sparse(static_cast<size_t>(N), static_cast<size_t>(N),
-                                                static_cast<size_t>(nnz + capacity_), true, true, -1,
+                                                static_cast<size_t>(nnz + reserve), true, true, -1,
                                                 CHOLMOD_REAL, &m.common);
   if (!S) return fail(TerminationType::FAILURE, std::string("cannot allocate the sparse matrix (") +
                                                      status_name(m.common.status) + ")");
@@ -372,7 +430,7 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
   stats_.ordering = c.method[c.selected].ordering == CHOLMOD_METIS ? "METIS"
                     : c.method[c.selected].ordering == CHOLMOD_NESDIS ? "NESDIS"
                                                                       : "AMD";
-  if (capacity_ > 0) {
+  if (reserve > 0) {
     std::vector<Long> perm(static_cast<size_t>(N));
     const Long* Pa = static_cast<const Long*>(m.L->Perm);
     for (Index k = 0; k < n; ++k) perm[static_cast<size_t>(k)] = Pa[k];
@@ -456,7 +514,9 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
   }
   std::ostringstream msg;
   msg << "sparse CHOLMOD supernodal LL' of " << n << " x " << n << " (" << stats_.ordering << " ordering";
-  if (capacity_ > 0) msg << ", room for " << capacity_ << " added observations";
+  if (capacity_ > 0)
+    msg << ", room for " << capacity_ << " added observations ("
+        << (update_method_ == UpdateMethod::RowAdd ? "row-add" : "bordered") << ")";
   msg << "): nnz(A) = " << 2 * nnz - n << " (" << neighbours << " per row), nnz(L) = " << stats_.nnz_L << ", "
       << stats_.flops << " flops, factor " << human_bytes(stats_.factor_bytes) << "; assemble "
       << stats_.assemble_seconds << " s, analyse " << stats_.analyse_seconds << " s, factorise "
@@ -477,34 +537,22 @@ void SparseCholmod::require_factor(const char* what) const {
     throw numerical_error(std::string("sparse back end: ") + what + " before a successful compute()");
 }
 
-MatrixXd SparseCholmod::solve(const MatrixXd& B) const {
-  require_factor("solve");
-  if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
-  if (B.cols() == 0) return B;
-  Impl& m = *impl_;
-  MatrixXd padded = MatrixXd::Zero(m.n_total, B.cols());
-  padded.topRows(size_) = B;
-  cholmod_dense b = dense_view(padded);
-  cholmod_dense* x = cholmod_l_solve(CHOLMOD_A, m.L, &b, &m.common);
-  if (!x) throw numerical_error(std::string("sparse back end: cholmod_solve failed (") + status_name(m.common.status) + ")");
-  MatrixXd X = Eigen::Map<const MatrixXd>(static_cast<const double*>(x->x), m.n_total, B.cols()).topRows(size_);
-  cholmod_l_free_dense(&x, &m.common);
-  return X;
+namespace {
+// 1 / sqrt(D) of a simplicial LDL' factor (after row-adds): D is each column's first entry.
+VectorXd inverse_sqrt_d(const cholmod_factor* L) {
+  const Long* lp = static_cast<const Long*>(L->p);
+  const double* lx = static_cast<const double*>(L->x);
+  VectorXd out(static_cast<Index>(L->n));
+  for (Index k = 0; k < out.size(); ++k) out[k] = 1.0 / std::sqrt(lx[lp[k]]);
+  return out;
 }
 
-namespace {
 // V = D^{-1/2} L^{-1} P B (so B^T A^{-1} B = V^T V), for the columns of B in chunks.
 template <class Visit>
 void whitened_chunks(const cholmod_factor* Lc, cholmod_common* c, Index n_total, const MatrixXd& B, Visit visit) {
   cholmod_factor* L = const_cast<cholmod_factor*>(Lc);  // CHOLMOD's solve does not modify L
   constexpr Index kChunk = 256;
-  VectorXd inv_sqrt_d;
-  if (!L->is_ll) {  // simplicial LDL' after row-adds: D is the first entry of each column
-    const Long* lp = static_cast<const Long*>(L->p);
-    const double* lx = static_cast<const double*>(L->x);
-    inv_sqrt_d.resize(n_total);
-    for (Index k = 0; k < n_total; ++k) inv_sqrt_d[k] = 1.0 / std::sqrt(lx[lp[k]]);
-  }
+  const VectorXd inv_sqrt_d = L->is_ll ? VectorXd() : inverse_sqrt_d(L);
   for (Index c0 = 0; c0 < B.cols(); c0 += kChunk) {
     const Index len = std::min(kChunk, B.cols() - c0);
     MatrixXd padded = MatrixXd::Zero(n_total, len);
@@ -522,14 +570,84 @@ void whitened_chunks(const cholmod_factor* Lc, cholmod_common* c, Index n_total,
 }
 }  // namespace
 
+template <class Visit>
+void SparseCholmod::Impl::whitened(const MatrixXd& B, Visit visit) {
+  const Index K = border();
+  whitened_chunks(L, &common, n_total, B.topRows(factor_size), [&](Index c0, const Eigen::Map<MatrixXd>& V1) {
+    MatrixXd V2 = B.block(factor_size, c0, K, V1.cols());
+    if (K > 0) {
+      V2.noalias() -= border_W.transpose() * V1(border_rows, Eigen::all);
+      border_L.triangularView<Eigen::Lower>().solveInPlace(V2);
+    }
+    visit(c0, V1, V2);
+  });
+}
+
+MatrixXd SparseCholmod::Impl::unwhiten(MatrixXd V) {
+  if (!L->is_ll) V = inverse_sqrt_d(L).asDiagonal() * V;
+  cholmod_dense v = dense_view(V);
+  cholmod_dense* y = cholmod_l_solve(CHOLMOD_Lt, L, &v, &common);
+  cholmod_dense* x = y ? cholmod_l_solve(CHOLMOD_Pt, L, y, &common) : nullptr;
+  if (y) cholmod_l_free_dense(&y, &common);
+  if (!x) throw numerical_error(std::string("sparse back end: cholmod_solve failed (") + status_name(common.status) + ")");
+  MatrixXd X = Eigen::Map<const MatrixXd>(static_cast<const double*>(x->x), n_total, V.cols()).topRows(factor_size);
+  cholmod_l_free_dense(&x, &common);
+  return X;
+}
+
+void SparseCholmod::Impl::inverse_entries(InverseEntries& E) {
+  selected_inverse(E.base);
+  E.pinv = &pinv;
+  E.covered = factor_size;
+  const Index K = border();
+  if (K == 0) return;
+  MatrixXd W = MatrixXd::Zero(n_total, K);
+  W(border_rows, Eigen::all) = border_W;
+  const MatrixXd M = unwhiten(std::move(W));  // A11^{-1} A12, covered x K
+  E.Ut = border_L.triangularView<Eigen::Lower>().solve(M.transpose());
+  E.Tt = border_L.transpose().triangularView<Eigen::Upper>().solve(E.Ut);
+  MatrixXd Linv = MatrixXd::Identity(K, K);
+  border_L.triangularView<Eigen::Lower>().solveInPlace(Linv);
+  E.Sinv = Linv.transpose() * Linv;
+}
+
+MatrixXd SparseCholmod::solve(const MatrixXd& B) const {
+  require_factor("solve");
+  if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
+  if (B.cols() == 0) return B;
+  Impl& m = *impl_;
+  if (m.border() > 0) {  // forward through [L 0; W^T L_S], then back through its transpose
+    const Index nf = m.factor_size, K = m.border();
+    MatrixXd X(size_, B.cols());
+    m.whitened(B, [&](Index c0, const Eigen::Map<MatrixXd>& V1, const MatrixXd& V2) {
+      const MatrixXd X2 = m.border_L.transpose().triangularView<Eigen::Upper>().solve(V2);
+      MatrixXd R = V1;
+      R(m.border_rows, Eigen::all) -= m.border_W * X2;
+      X.block(0, c0, nf, V1.cols()) = m.unwhiten(std::move(R));
+      X.block(nf, c0, K, V1.cols()) = X2;
+    });
+    return X;
+  }
+  MatrixXd padded = MatrixXd::Zero(m.n_total, B.cols());
+  padded.topRows(size_) = B;
+  cholmod_dense b = dense_view(padded);
+  cholmod_dense* x = cholmod_l_solve(CHOLMOD_A, m.L, &b, &m.common);
+  if (!x) throw numerical_error(std::string("sparse back end: cholmod_solve failed (") + status_name(m.common.status) + ")");
+  MatrixXd X = Eigen::Map<const MatrixXd>(static_cast<const double*>(x->x), m.n_total, B.cols()).topRows(size_);
+  cholmod_l_free_dense(&x, &m.common);
+  return X;
+}
+
 MatrixXd SparseCholmod::inverse_quadratic(const MatrixXd& B) const {
   require_factor("inverse_quadratic");
   if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
-  // Q = V^T V with V = L^{-1} P B: keep V when it fits, else Q block by block.
-  const Index m = B.cols();
-  MatrixXd V(impl_->n_total, m);
-  whitened_chunks(impl_->L, &impl_->common, impl_->n_total, B,
-                  [&](Index c0, const Eigen::Map<MatrixXd>& Vc) { V.middleCols(c0, Vc.cols()) = Vc; });
+  // Q = V1^T V1 + V2^T V2: keep V when it fits, else Q block by block.
+  const Index m = B.cols(), K = impl_->border();
+  MatrixXd V(impl_->n_total + K, m);
+  impl_->whitened(B, [&](Index c0, const Eigen::Map<MatrixXd>& V1, const MatrixXd& V2) {
+    V.block(0, c0, V1.rows(), V1.cols()) = V1;
+    V.block(V1.rows(), c0, K, V1.cols()) = V2;
+  });
   MatrixXd Q(m, m);
   Q.triangularView<Eigen::Lower>() = V.transpose() * V;
   Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
@@ -545,12 +663,13 @@ MatrixXd SparseCholmod::inverse_quadratic_blocks(const MatrixXd& B, int block) c
   const Index per = std::max<Index>(1, 256 / block) * block;
   for (Index c0 = 0; c0 < B.cols(); c0 += per) {
     const Index len = std::min(per, B.cols() - c0);
-    const MatrixXd Bc = B.middleCols(c0, len);
-    MatrixXd V(impl_->n_total, len);
-    whitened_chunks(impl_->L, &impl_->common, impl_->n_total, Bc,
-                    [&](Index s, const Eigen::Map<MatrixXd>& Vc) { V.middleCols(s, Vc.cols()) = Vc; });
-    for (Index g = 0; g < len; g += block)
-      out.middleCols(c0 + g, block).noalias() = V.middleCols(g, block).transpose() * V.middleCols(g, block);
+    impl_->whitened(B.middleCols(c0, len), [&](Index s, const Eigen::Map<MatrixXd>& V1, const MatrixXd& V2) {
+      for (Index g = 0; g < V1.cols(); g += block) {
+        auto Q = out.middleCols(c0 + s + g, block);
+        Q.noalias() = V1.middleCols(g, block).transpose() * V1.middleCols(g, block);
+        Q.noalias() += V2.middleCols(g, block).transpose() * V2.middleCols(g, block);
+      }
+    });
   }
   return out;
 }
@@ -573,24 +692,34 @@ double SparseCholmod::log_determinant() const {
     const double* lx = static_cast<const double*>(L->x);
     for (size_t j = 0; j < L->n; ++j) sum += (L->is_ll ? 2 : 1) * std::log(lx[lp[j]]);
   }
-  return sum;  // the reserved identity rows add log 1 = 0
+  // The reserved identity rows add log 1 = 0; the border adds log det S.
+  for (Index k = 0; k < impl_->border(); ++k) sum += 2 * std::log(impl_->border_L(k, k));
+  return sum;
 }
 
 Sparse SparseCholmod::selected_inverse() const {
   require_factor("selected_inverse");
-  Impl::SelectedInverse Z;
-  impl_->selected_inverse(Z);
-  const cholmod_factor* L = impl_->L;
-  const Long* P = static_cast<const Long*>(L->Perm);
+  Impl::InverseEntries Z;
+  impl_->inverse_entries(Z);
+  const Index covered = impl_->factor_size;
+  const Long* P = static_cast<const Long*>(impl_->L->Perm);
   std::vector<Eigen::Triplet<double>> t;
-  t.reserve(Z.z.size());
-  for (const auto& p : Z.panels)
+  t.reserve(Z.base.z.size());
+  for (const auto& p : Z.base.panels)
     for (Index j = 0; j < p.ncols; ++j)
       for (Index r = j; r < p.nrows; ++r) {
         const Index a = P[p.rows[r]], b = P[p.first + j];
-        if (a >= size_ || b >= size_) continue;  // reserved rows
-        t.emplace_back(std::max(a, b), std::min(a, b), Z.z[p.z_offset + static_cast<size_t>(r + j * p.nrows)]);
+        if (a >= covered || b >= covered) continue;  // reserved rows
+        double z = Z.base.z[p.z_offset + static_cast<size_t>(r + j * p.nrows)];
+        if (Z.Ut.rows() > 0) z += Z.Ut.col(a).dot(Z.Ut.col(b));
+        t.emplace_back(std::max(a, b), std::min(a, b), z);
       }
+  if (impl_->border() > 0) {  // the added rows, on the pattern of A
+    const Sparse& A = impl_->pattern();
+    for (Index j = 0; j < A.outerSize(); ++j)
+      for (Sparse::InnerIterator it(A, j); it; ++it)
+        if (it.row() >= covered) t.emplace_back(it.row(), j, Z.at(it.row(), j));
+  }
   Sparse out(size_, size_);
   out.setFromTriplets(t.begin(), t.end());
   return out;
@@ -600,17 +729,13 @@ VectorXd SparseCholmod::lml_gradient(const CovarianceSource& A, const VectorXd& 
   require_factor("lml_gradient");
   if (alpha.size() != size_) throw usage_error("sparse back end: alpha has the wrong length");
   BlasThreads threads(options_.threads);
-  Impl::SelectedInverse Z;
-  impl_->selected_inverse(Z);
+  Impl::InverseEntries Z;
+  impl_->inverse_entries(Z);
   // W = alpha alpha^T - A^{-1} on the pattern of A (where dA/dtheta can be nonzero),
   // in the lower triangle; 1/2 tr(W dA/dtheta_p) is the gradient of eq. 6.
   Sparse W = impl_->pattern();
-  const auto& pinv = impl_->pinv;
   for (Index j = 0; j < W.outerSize(); ++j)
-    for (Sparse::InnerIterator it(W, j); it; ++it) {
-      const Index a = pinv[static_cast<size_t>(it.row())], b = pinv[static_cast<size_t>(j)];
-      it.valueRef() = alpha[it.row()] * alpha[j] - Z.at(std::max(a, b), std::min(a, b));
-    }
+    for (Sparse::InnerIterator it(W, j); it; ++it) it.valueRef() = alpha[it.row()] * alpha[j] - Z.at(it.row(), j);
   return 0.5 * A.contract_param_gradient_sparse(W);
 }
 
@@ -623,17 +748,29 @@ Summary SparseCholmod::add_observations(const CovarianceSource& updated, Index n
     throw usage_error("sparse back end: add_observations expects the source with " + std::to_string(n) + " + " +
                       std::to_string(new_count) + " observations, got " + std::to_string(updated.size()));
   if (new_count == 0) return summary_;
-  if (new_count > update_capacity_left()) {
+  const Index K = m.border(), K_new = K + new_count;
+  Summary memory;
+  const bool too_big = update_method_ == UpdateMethod::Bordered &&
+                       refuse_memory(8.0 * static_cast<double>(m.n_total) * static_cast<double>(3 * K_new),
+                                     "the border of " + std::to_string(K_new) + " added observations", memory);
+  // A bordered update extends a supernodal factor (not one that row-adds made simplicial).
+  const bool not_super = update_method_ == UpdateMethod::Bordered && !m.L->is_super;
+  if (new_count > update_capacity_left() || too_big || not_super) {
     const Index left = update_capacity_left();
     compute(updated);
-    summary_.message = "capacity for added observations exhausted (" + std::to_string(left) + " left, " +
-                       std::to_string(new_count) + " asked): refitted; " + summary_.message;
+    summary_.message = (too_big     ? memory.message
+                        : not_super ? std::string("the factor is no longer supernodal (row-adds made it simplicial)")
+                                    : "capacity for added observations exhausted (" + std::to_string(left) + " left, " +
+                                          std::to_string(new_count) + " asked)") +
+                       ": refitted; " + summary_.message;
     return summary_;
   }
+  BlasThreads threads(options_.threads);
   Sparse C;
   updated.assemble_sparse_columns(n, C);
   if (C.rows() != N || C.cols() != new_count)
     throw usage_error("sparse back end: assemble_sparse_columns returned the wrong size");
+  if (update_method_ == UpdateMethod::Bordered) return add_bordered(std::move(C), start);
   cholmod_common& c = m.common;
   cholmod_factor* L = m.L;
   if (L->is_super || L->is_ll) {  // row-adds modify a simplicial LDL' factor (with room to grow)
@@ -709,6 +846,7 @@ Summary SparseCholmod::add_observations(const CovarianceSource& updated, Index n
   }
   m.pending.emplace_back(n, std::move(C));
   size_ = N;
+  m.factor_size = N;
   std::ostringstream msg;
   msg << "sparse CHOLMOD: added " << new_count << " observations (" << n << " -> " << N
       << ") by cholmod_rowadd on the simplicial LDL' factor (assemble and convert " << convert_seconds
@@ -716,6 +854,152 @@ Summary SparseCholmod::add_observations(const CovarianceSource& updated, Index n
   summary_.termination = TerminationType::SUCCESS;
   summary_.message = msg.str();
   summary_.iterations = static_cast<int>(new_count);
+  summary_.seconds = seconds_since(start);
+  summary_.peak_memory_bytes = peak_memory_bytes();
+  return summary_;
+}
+
+// W = L^{-1} P B restricted to where it can be nonzero: the columns of the supernodes
+// on the paths from B's nonzeros to the root of the supernodal tree (the reach). Each
+// supernode on it, children first, does X_J = L_JJ^{-1} X_J and X_R -= L_RJ X_J in dense
+// blocks over the right-hand sides that are nonzero there. CHOLMOD's supernodal solve
+// takes dense right-hand sides only (all n rows: 1.9 s for 100 columns at n = 1e5),
+// and its sparse-set solve one simplicial column at a time.
+void SparseCholmod::Impl::forward_sparse(const Sparse& B, std::vector<Index>& rows, MatrixXd& W) {
+  const Long* super = static_cast<const Long*>(L->super);
+  const Long* pi = static_cast<const Long*>(L->pi);
+  const Long* px = static_cast<const Long*>(L->px);
+  const Long* ls = static_cast<const Long*>(L->s);
+  const double* lx = static_cast<const double*>(L->x);
+  const Index ns = static_cast<Index>(L->nsuper), k = B.cols();
+  if (super_of_col.empty()) {
+    super_of_col.resize(static_cast<size_t>(n_total));
+    super_parent.assign(static_cast<size_t>(ns), -1);
+    for (Index t = 0; t < ns; ++t)
+      for (Long c = super[t]; c < super[t + 1]; ++c) super_of_col[static_cast<size_t>(c)] = t;
+    for (Index t = 0; t < ns; ++t) {
+      const Long ncols = super[t + 1] - super[t];
+      if (pi[t + 1] - pi[t] > ncols) super_parent[static_cast<size_t>(t)] = super_of_col[static_cast<size_t>(ls[pi[t] + ncols])];
+    }
+  }
+  std::vector<char> on_path(static_cast<size_t>(ns), 0);
+  std::vector<Index> order;
+  for (Index j = 0; j < k; ++j)
+    for (Sparse::InnerIterator it(B, j); it; ++it)
+      for (Index t = super_of_col[static_cast<size_t>(pinv[static_cast<size_t>(it.row())])]; t >= 0 && !on_path[static_cast<size_t>(t)];
+           t = super_parent[static_cast<size_t>(t)]) {
+        on_path[static_cast<size_t>(t)] = 1;
+        order.push_back(t);
+      }
+  std::sort(order.begin(), order.end());  // a parent's index exceeds its children's
+  std::vector<Index> compact(static_cast<size_t>(n_total), -1);
+  rows.clear();
+  for (Index t : order)
+    for (Long c = super[t]; c < super[t + 1]; ++c) {
+      compact[static_cast<size_t>(c)] = static_cast<Index>(rows.size());
+      rows.push_back(c);
+    }
+  W = MatrixXd::Zero(static_cast<Index>(rows.size()), k);
+  for (Index j = 0; j < k; ++j)
+    for (Sparse::InnerIterator it(B, j); it; ++it)
+      W(compact[static_cast<size_t>(pinv[static_cast<size_t>(it.row())])], j) += it.value();
+  std::vector<Index> active;
+  MatrixXd XJ, Y;
+  for (Index t : order) {
+    const Index first = super[t], c = super[t + 1] - first, nr = pi[t + 1] - pi[t], r = nr - c;
+    const Index o = compact[static_cast<size_t>(first)];
+    active.clear();
+    for (Index j = 0; j < k; ++j)
+      if (!W.block(o, j, c, 1).isZero(0)) active.push_back(j);
+    if (active.empty()) continue;
+    const Eigen::Map<const MatrixXd> Lt(lx + px[t], nr, c);
+    XJ = W(Eigen::seqN(o, c), active);
+    Lt.topRows(c).triangularView<Eigen::Lower>().solveInPlace(XJ);
+    W(Eigen::seqN(o, c), active) = XJ;
+    if (r == 0) continue;
+    Y.noalias() = Lt.bottomRows(r) * XJ;
+    const Long* R = ls + pi[t] + c;
+    for (Index q = 0; q < r; ++q) {
+      const Index row = compact[static_cast<size_t>(R[q])];
+      if (row < 0) throw numerical_error("sparse back end: forward solve left its reach (internal error)");
+      for (size_t a = 0; a < active.size(); ++a) W(row, active[a]) -= Y(q, static_cast<Index>(a));
+    }
+  }
+}
+
+// The k columns C (all N rows) of the observations [n, N) join the border: with
+// B1 = C's covered rows, W_new = L^{-1} P B1 (on its reach); against the K observations
+// already in the border, X = L_S^{-1} (C_old - W^T W_new); and the new diagonal block
+// of the Schur complement's factor is chol(C_new - W_new^T W_new - X^T X).
+Summary SparseCholmod::add_bordered(Sparse C, std::chrono::steady_clock::time_point start) {
+  Impl& m = *impl_;
+  const Index nf = m.factor_size, K = m.border(), n = size_, k = C.cols(), N = n + k;
+  const double assemble_seconds = seconds_since(start);
+  std::vector<Eigen::Triplet<double>> b1;
+  MatrixXd C_old = MatrixXd::Zero(K, k), C_new = MatrixXd::Zero(k, k);
+  for (Index col = 0; col < k; ++col)
+    for (Sparse::InnerIterator it(C, col); it; ++it) {
+      const Index i = it.row();
+      if (i < nf) b1.emplace_back(i, col, it.value());
+      else if (i < n) C_old(i - nf, col) = it.value();
+      else C_new(i - n, col) = it.value();
+    }
+  C_new.diagonal().array() += m.jitter;  // what the factor's own diagonal carries
+  Sparse B1(nf, k);
+  B1.setFromTriplets(b1.begin(), b1.end());
+  const auto t_solve = std::chrono::steady_clock::now();
+  std::vector<Index> new_rows;
+  MatrixXd W_new;
+  m.forward_sparse(B1, new_rows, W_new);
+  // The border's rows become the union of the old and the new reach.
+  std::vector<Index> rows;
+  std::set_union(m.border_rows.begin(), m.border_rows.end(), new_rows.begin(), new_rows.end(), std::back_inserter(rows));
+  MatrixXd W = MatrixXd::Zero(static_cast<Index>(rows.size()), K + k);
+  auto place = [&](const std::vector<Index>& from, const MatrixXd& block, Index col0) {
+    size_t u = 0;
+    for (size_t q = 0; q < from.size(); ++q) {
+      while (rows[u] < from[q]) ++u;
+      W.block(static_cast<Index>(u), col0, 1, block.cols()) = block.row(static_cast<Index>(q));
+    }
+  };
+  place(m.border_rows, m.border_W, 0);
+  place(new_rows, W_new, K);
+  MatrixXd X = C_old;
+  if (K > 0) {
+    X.noalias() -= W.leftCols(K).transpose() * W.rightCols(k);
+    m.border_L.triangularView<Eigen::Lower>().solveInPlace(X);
+  }
+  MatrixXd S = C_new;
+  S.noalias() -= W.rightCols(k).transpose() * W.rightCols(k);
+  S.noalias() -= X.transpose() * X;
+  const Eigen::LLT<MatrixXd> schur(S);
+  Summary out = summary_;
+  out.seconds = seconds_since(start);
+  if (schur.info() != Eigen::Success) {
+    out.termination = TerminationType::FAILURE;
+    out.message = "sparse back end: the covariance with the " + std::to_string(k) +
+                  " added observations is not positive definite (their Schur complement has no Cholesky factor; "
+                  "duplicate points or too little noise?): nothing added, the factorisation of " +
+                  std::to_string(n) + " observations is kept";
+    return out;
+  }
+  m.border_rows = std::move(rows);
+  m.border_W = std::move(W);
+  MatrixXd Ls = MatrixXd::Zero(K + k, K + k);
+  Ls.topLeftCorner(K, K) = m.border_L;
+  Ls.bottomLeftCorner(k, K) = X.transpose();
+  Ls.bottomRightCorner(k, k) = schur.matrixL();
+  m.border_L = std::move(Ls);
+  m.pending.emplace_back(n, std::move(C));
+  size_ = N;
+  std::ostringstream msg;
+  msg << "sparse CHOLMOD: added " << k << " observations (" << n << " -> " << N
+      << ") by a bordered update of the supernodal factor of " << nf << " (assemble " << assemble_seconds
+      << " s, forward solve on " << new_rows.size() << " of " << m.n_total << " rows and Schur complement "
+      << seconds_since(t_solve) << " s); border " << K + k << ", room for " << update_capacity_left() << " more";
+  summary_.termination = TerminationType::SUCCESS;
+  summary_.message = msg.str();
+  summary_.iterations = static_cast<int>(k);
   summary_.seconds = seconds_since(start);
   summary_.peak_memory_bytes = peak_memory_bytes();
   return summary_;

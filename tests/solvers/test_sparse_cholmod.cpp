@@ -226,25 +226,29 @@ TEST_CASE("sparse: K diagonal or nearly dense is warned with its cost", "[solver
   CHECK_THAT(wide.message, Catch::Contains("nearly dense") && Catch::Contains("flops"));
 }
 
-TEST_CASE("sparse: row-add update gives the same solve, log det and gradient as a refit", "[solvers][sparse]") {
+TEST_CASE("sparse: bordered and row-add updates give the same solve, log det and gradient as a refit",
+          "[solvers][sparse]") {
   const Index n = 400, m = 60;
   const MatrixXd X = random_points(n + m, 2, 21);
   const VectorXd theta = theta_default(), radii = radii_default();
   const CompactSource head(X, n, theta, radii, 0.04), mid(X, n + m / 2, theta, radii, 0.04),
       full(X, n + m, theta, radii, 0.04);
   const auto ordering = GENERATE(SparseCholmod::Ordering::AMD, SparseCholmod::Ordering::METIS);
+  const auto method = GENERATE(SparseCholmod::UpdateMethod::Bordered, SparseCholmod::UpdateMethod::RowAdd);
+  const bool bordered = method == SparseCholmod::UpdateMethod::Bordered;
   SparseCholmod updated(SolverOptions{});
   updated.set_ordering(ordering);
-  updated.set_update_capacity(m);
+  updated.set_update_capacity(m, method);
   REQUIRE(updated.compute(head).ok());
   INFO(updated.stats().ordering);
   CHECK(updated.update_capacity_left() == m);
-  // Two batches: the second row-adds onto an already simplicial factor.
+  // Two batches: the second extends an existing border, or row-adds onto an already
+  // simplicial factor.
   REQUIRE(updated.add_observations(mid, m / 2).ok());
   const Summary s = updated.add_observations(full, m / 2);
   INFO(s.message);
   REQUIRE(s.ok());
-  CHECK_THAT(s.message, Catch::Contains("cholmod_rowadd"));
+  CHECK_THAT(s.message, Catch::Contains(bordered ? "bordered update of the supernodal factor" : "cholmod_rowadd"));
   CHECK(updated.size() == n + m);
   CHECK(updated.update_capacity_left() == 0);
 
@@ -255,8 +259,13 @@ TEST_CASE("sparse: row-add update gives the same solve, log det and gradient as 
   const VectorXd a = updated.solve(r), b = refit.solve(r);
   CHECK((a - b).norm() <= 1e-10 * b.norm());
   CHECK(updated.log_determinant() == Approx(refit.log_determinant()).epsilon(1e-12));
-  const MatrixXd B = MatrixXd::Identity(n + m, 3);
+  // Columns that touch the old rows and the added ones.
+  MatrixXd B = MatrixXd::Zero(n + m, 4);
+  B(0, 0) = B(n + 1, 1) = B(n + m - 1, 2) = 1;
+  B.col(3) = r;
   CHECK((updated.inverse_quadratic(B) - refit.inverse_quadratic(B)).norm() <= 1e-10 * refit.inverse_quadratic(B).norm());
+  const MatrixXd Qb = updated.inverse_quadratic_blocks(B, 2), Qr = refit.inverse_quadratic_blocks(B, 2);
+  CHECK((Qb - Qr).norm() <= 1e-10 * Qr.norm());
   const VectorXd ga = updated.lml_gradient(full, a), gb = refit.lml_gradient(full, b);
   for (int p = 0; p < 2; ++p) CHECK(ga[p] == Approx(gb[p]).epsilon(1e-9));
   const Sparse Za = updated.selected_inverse();
@@ -268,10 +277,34 @@ TEST_CASE("sparse: row-add update gives the same solve, log det and gradient as 
 
   // Beyond the reserved capacity the back end refits and says so.
   SparseCholmod small(SolverOptions{});
-  small.set_update_capacity(5);
+  small.set_update_capacity(5, method);
   REQUIRE(small.compute(head).ok());
   const Summary refitted = small.add_observations(full, m);
   REQUIRE(refitted.ok());
   CHECK_THAT(refitted.message, Catch::Contains("refitted"));
   CHECK((small.solve(r) - b).norm() <= 1e-10 * b.norm());
+}
+
+TEST_CASE("sparse: a bordered update that is not positive definite keeps the old factorisation", "[solvers][sparse]") {
+  const Index n = 300;
+  MatrixXd X = random_points(n + 1, 2, 5);
+  X.col(n) = X.col(7);  // the added point duplicates an old one...
+  const VectorXd theta = theta_default(), radii = radii_default();
+  // ...and its covariances are scaled up 3x: its Schur complement is k(0)(1 - 9) + noise < 0.
+  const CompactSource head(X, n, theta, radii, 1e-3), full(X, n + 1, theta, radii, 1e-3, 3.0);
+  SparseCholmod solver(SolverOptions{});
+  solver.set_update_capacity(10);
+  REQUIRE(solver.compute(head).ok());
+  VectorXd r(n);
+  for (Index i = 0; i < n; ++i) r[i] = std::sin(3.0 * X(0, i));
+  const VectorXd before = solver.solve(r);
+  const double logdet = solver.log_determinant();
+  const Summary s = solver.add_observations(full, 1);
+  INFO(s.message);
+  CHECK(s.termination == gpis::solvers::TerminationType::FAILURE);
+  CHECK_THAT(s.message, Catch::Contains("not positive definite") && Catch::Contains("kept"));
+  CHECK(solver.size() == n);
+  CHECK(solver.update_capacity_left() == 10);
+  CHECK(solver.solve(r) == before);
+  CHECK(solver.log_determinant() == logdet);
 }

@@ -4,10 +4,11 @@
 // supernodal LL' with a fill-reducing ordering (AMD or METIS); log det A from the
 // factor's diagonal; the LML gradient (eq. 6) from the sparse inverse on the
 // pattern of L + L^T by the Takahashi recursion (the algorithm of GPstuff's spinv);
-// predictive variances by forward solves with L; and incremental updates by
-// CHOLMOD row-adds into capacity reserved at compute() time.
+// predictive variances by forward solves with L; and incremental updates, either by a
+// bordered block Cholesky that keeps the supernodal factor or by CHOLMOD row-adds.
 //
 // CHOLMOD stays behind this header (pimpl): users of gpis_solvers never see it.
+#include <chrono>
 #include <memory>
 
 #include "gpis/solvers/solver.h"
@@ -34,21 +35,37 @@ class SparseCholmod final : public Solver {
   Eigen::VectorXd lml_gradient(const CovarianceSource& A, const Eigen::VectorXd& alpha) const override;
 
   void set_ordering(Ordering ordering) { ordering_ = ordering; }
-  // Room for this many observations to be added later by add_observations(): the next
-  // compute() factorises A (+) I of size n + capacity, the identity part last in the
-  // ordering and invisible to every other call.
-  void set_update_capacity(Eigen::Index capacity) { capacity_ = capacity < 0 ? 0 : capacity; }
+
+  // How add_observations() brings new observations into the factorisation.
+  //  Bordered (default): block Cholesky. The supernodal factor L of the first n
+  //    observations is kept; the k new ones get the border W = L^{-1} P A_12 (one
+  //    forward solve with k right-hand sides) and the dense Cholesky factor of their
+  //    Schur complement A_22 - W^T W. Every solve, log det, quadratic form and the
+  //    Takahashi gradient then go through [L 0; W^T L_S].
+  //  RowAdd: one cholmod_rowadd per observation on the simplicial LDL' form of the
+  //    factor (the first call converts it), into identity rows reserved at compute().
+  enum class UpdateMethod { Bordered, RowAdd };
+  // Room for this many observations to be added later by add_observations() before it
+  // refits instead (Bordered: the border holds n x capacity doubles at most; RowAdd:
+  // the next compute() factorises A (+) I of size n + capacity, the identity part last
+  // in the ordering and invisible to every other call).
+  void set_update_capacity(Eigen::Index capacity, UpdateMethod method = UpdateMethod::Bordered) {
+    capacity_ = capacity < 0 ? 0 : capacity;
+    update_method_ = method;
+  }
   Eigen::Index update_capacity_left() const;
 
   // `updated` is the source with the observations size()..updated.size()-1 appended.
-  // Adds them to the factor by one cholmod_rowadd each (a rank-2 modification of the
-  // simplicial LDL' factor; the first call converts the supernodal factor). When the
-  // reserved capacity is too small it refits by compute() and says so in the message.
-  // Returns the summary (seconds: time of this call).
+  // Adds them by the UpdateMethod chosen with set_update_capacity(). When the capacity
+  // is too small it refits by compute() and says so in the message. A bordered update
+  // that finds the enlarged covariance not positive definite fails and leaves the
+  // factorisation as it was. Returns the summary (seconds: time of this call).
   Summary add_observations(const CovarianceSource& updated, Eigen::Index new_count);
 
   // Z = A^{-1} on the pattern of L + L^T (the Takahashi recursion), in the original
   // order of the observations: the lower triangle (i >= j) as a size() x size() matrix.
+  // After a bordered update: on the kept factor's pattern, plus the pattern of A in the
+  // added rows and columns.
   Eigen::SparseMatrix<double> selected_inverse() const;
 
   // Facts about the last factorisation (zero before one).
@@ -65,9 +82,11 @@ class SparseCholmod final : public Solver {
  private:
   struct Impl;
   void require_factor(const char* what) const;
+  Summary add_bordered(Eigen::SparseMatrix<double> C, std::chrono::steady_clock::time_point start);
   SolverOptions options_;
   Ordering ordering_ = Ordering::AMD;
   Eigen::Index capacity_ = 0;
+  UpdateMethod update_method_ = UpdateMethod::Bordered;
   Stats stats_;
   std::unique_ptr<Impl> impl_;
 };
