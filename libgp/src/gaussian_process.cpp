@@ -344,12 +344,56 @@ const solvers::Summary& GaussianProcess::fit() {
   const solvers::Summary& s = solver_->compute(source);
   if (s.termination == solvers::TerminationType::FAILURE || s.termination == solvers::TerminationType::FATAL_ERROR)
     throw numerical_error(s.message);
+  update_weights(s);
+  return solver_->summary();
+}
+
+void GaussianProcess::update_weights(const solvers::Summary& s) {
+  if (options_.mean.kind == PriorMean::Kind::MaxObserved) mean_value_ = data_.y.maxCoeff();
   residual_ = data_.observation_vector();
   residual_.head(data_.num_values()).array() -= mean_value_;
   alpha_ = solver_->predictive_weights(residual_);
   if (!alpha_.allFinite()) throw numerical_error("solve produced non-finite weights (" + s.message + ")");
   keep_weighted_observations();
   fitted_ = true;
+}
+
+const solvers::Summary& GaussianProcess::add_observations(const Points& X, const VectorXd& y, const VectorXd& noise_var) {
+  if (X.rows() != data_.dim || X.cols() != y.size() || y.size() != noise_var.size())
+    throw usage_error("add_observations: expected " + std::to_string(data_.dim) + " x k points with k values and k noise "
+                      "variances, got " + std::to_string(X.rows()) + " x " + std::to_string(X.cols()) + ", " +
+                      std::to_string(y.size()) + " and " + std::to_string(noise_var.size()));
+  const TrainingData before = data_;
+  const bool was_fitted = fitted_;
+  const Index n = data_.num_values(), k = X.cols();
+  data_.X.conservativeResize(Eigen::NoChange, n + k);
+  data_.X.rightCols(k) = X;
+  data_.y.conservativeResize(n + k);
+  data_.y.tail(k) = y;
+  data_.noise_var.conservativeResize(n + k);
+  data_.noise_var.tail(k) = noise_var;
+  try {
+    data_.validate("added observations");
+    if (!fitted_ || data_.num_gradients() > 0) {
+      fit();
+      return solver_->summary();
+    }
+    fitted_ = false;
+    Source source(*this);
+    const solvers::Summary s = solver_->add_observations(source, k);
+    if (s.termination == solvers::TerminationType::FAILURE || s.termination == solvers::TerminationType::FATAL_ERROR)
+      throw numerical_error(s.message);
+    update_weights(s);
+  } catch (...) {
+    // Back to the model before the call (a failed bordered update keeps the old factor;
+    // a failed refit has none, so refit the old data).
+    data_ = before;
+    if (was_fitted) {
+      if (solver_->size() != data_.num_observations() || !solver_->summary().ok()) fit();
+      else update_weights(solver_->summary());
+    }
+    throw;
+  }
   return solver_->summary();
 }
 

@@ -113,6 +113,16 @@ void advise_huge_pages(void* p, std::size_t bytes) {
 #endif
 }
 
+Summary Solver::add_observations(const CovarianceSource& updated, Eigen::Index new_count) {
+  if (new_count < 0 || updated.size() != size_ + new_count)
+    throw usage_error(name() + " back end: add_observations expects the source with " + std::to_string(size_) + " + " +
+                      std::to_string(new_count) + " observations, got " + std::to_string(updated.size()));
+  Summary s = compute(updated);
+  s.message = "refitted (the " + name() + " back end has no incremental update): " + s.message;
+  summary_.message = s.message;
+  return s;
+}
+
 bool refuse_memory(double bytes, const std::string& what, Summary& s) {
   const double available = static_cast<double>(available_memory_bytes());
   if (available <= 0 || bytes <= available) return false;

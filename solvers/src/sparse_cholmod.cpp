@@ -314,7 +314,8 @@ void SparseCholmod::Impl::selected_inverse(SelectedInverse& S) {
 }
 
 // ------------------------------------------------------------------ solver
-SparseCholmod::SparseCholmod(const SolverOptions& options) : options_(options), impl_(std::make_unique<Impl>()) {
+SparseCholmod::SparseCholmod(const SolverOptions& options)
+    : options_(options), capacity_(std::max(0, options.update_capacity)), impl_(std::make_unique<Impl>()) {
   const std::string& o = options.ordering;
   ordering_ = o == "metis" ? Ordering::METIS : o == "auto" ? Ordering::Automatic : Ordering::AMD;
 }

@@ -209,3 +209,57 @@ TEST_CASE("predict_mean equals the mean of predict() on every back end, m < n an
     check_same_mean(gp, Q);
   }
 }
+
+TEST_CASE("add_observations gives the posterior of a refit on every back end", "[gp][backends]") {
+  // sparse borders its factor (exact: same posterior to round-off); the others refit
+  // through the interface's default. Then a second batch, and a failed batch that
+  // leaves the model as it was.
+  const int n = 240, k = 30;
+  const TrainingData all = circle_data(n + 2 * k, 33);
+  auto first = [&](int count) {
+    TrainingData d;
+    d.dim = 2;
+    d.X = all.X.leftCols(count);
+    d.y = all.y.head(count);
+    d.noise_var = all.noise_var.head(count);
+    return d;
+  };
+  MatrixXd Q(2, 50);
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> u(-2.2, 2.2);
+  for (Index i = 0; i < Q.size(); ++i) Q.data()[i] = u(rng);
+  for (const std::string name : {"sparse", "dense", "cg"}) {
+    INFO("back end " << name);
+    GpOptions o;
+    o.solver.type = name;
+    o.solver.tolerance = 1e-12;
+    auto kernel = [] {
+      auto kw = Kernel::Create("wendland2", 2);
+      kw->set_log_params((VectorXd(2) << 0.0, std::log(0.6)).finished());
+      return kw;
+    };
+    GaussianProcess updated(kernel(), first(n), o), refit(kernel(), first(n + 2 * k), o);
+    REQUIRE(updated.fit().ok());
+    REQUIRE(refit.fit().ok());
+    for (int batch = 0; batch < 2; ++batch) {
+      const Index at = n + batch * k;
+      const auto s = updated.add_observations(all.X.middleCols(at, k), all.y.segment(at, k), all.noise_var.segment(at, k));
+      INFO(s.message);
+      REQUIRE(s.ok());
+      CHECK_THAT(s.message, Catch::Contains(name == "sparse" ? "bordered update" : "refitted"));
+    }
+    CHECK(updated.data().num_values() == n + 2 * k);
+    const Prediction a = updated.predict(Q), b = refit.predict(Q);
+    CHECK((a.mean - b.mean).cwiseAbs().maxCoeff() <= 1e-9 * (1 + b.mean.cwiseAbs().maxCoeff()));
+    CHECK((a.variance - b.variance).cwiseAbs().maxCoeff() <= 1e-9 * b.variance.cwiseAbs().maxCoeff());
+    CHECK(updated.log_marginal_likelihood() == Approx(refit.log_marginal_likelihood()).epsilon(1e-10));
+
+    // A point with a non-finite value is refused and changes nothing.
+    const VectorXd before = updated.predict_mean(Q);
+    MatrixXd bad = all.X.leftCols(1);
+    CHECK_THROWS_AS(updated.add_observations(bad, VectorXd::Constant(1, std::nan("")), VectorXd::Constant(1, 0.01)),
+                    gpis::Error);
+    CHECK(updated.data().num_values() == n + 2 * k);
+    CHECK(updated.predict_mean(Q) == before);
+  }
+}

@@ -78,6 +78,13 @@ class GaussianProcess {
   // when the back end reports FAILURE or FATAL_ERROR; NO_CONVERGENCE is returned.
   const solvers::Summary& fit();
   bool fitted() const { return fitted_; }
+  // New value observations (columns of X, their values y and noise variances) as
+  // they arrive, at the current hyperparameters: the back end's incremental update
+  // (sparse: a bordered factor, see SparseCholmod) or a refit where it has none; then
+  // the weights. Value observations stay ahead of gradient observations, so a model
+  // with gradient observations refits. Throws like fit(); on failure the data and
+  // the fit are as before the call.
+  const solvers::Summary& add_observations(const Points& X, const Eigen::VectorXd& y, const Eigen::VectorXd& noise_var);
   const solvers::Summary& summary() const;
   const solvers::Solver& solver() const;
 
@@ -107,6 +114,7 @@ class GaussianProcess {
   class Source;
   void require_fitted(const char* what) const;
   void keep_weighted_observations();
+  void update_weights(const solvers::Summary& s);
   std::unique_ptr<Kernel> kernel_;
   TrainingData data_;
   GpOptions options_;

@@ -126,6 +126,9 @@ struct SolverOptions {
   // Compact kernel with CHOLMOD (sparse): fill-reducing ordering amd | metis | auto
   // (auto: CHOLMOD's choice, AMD and METIS when AMD fills badly).
   std::string ordering = "amd";
+  // sparse: observations add_observations() may append to the factor as a border
+  // before the next one refits (the border costs ~8 bytes x its rows x this at most).
+  int update_capacity = 1000;
 };
 
 class Solver {
@@ -138,6 +141,10 @@ class Solver {
   // Factorise A. Returns (and keeps) the summary; on anything but SUCCESS the
   // other calls are invalid unless the summary says otherwise.
   virtual Summary compute(const CovarianceSource& A) = 0;
+  // `updated` is the source of compute() with new_count observations appended. Back ends
+  // with an incremental update override this (sparse: a bordered factor); the default
+  // refits by compute(updated) and says so in the message.
+  virtual Summary add_observations(const CovarianceSource& updated, Eigen::Index new_count);
   const Summary& summary() const { return summary_; }
   Eigen::Index size() const { return size_; }
 

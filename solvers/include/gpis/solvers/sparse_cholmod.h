@@ -60,7 +60,7 @@ class SparseCholmod final : public Solver {
   // is too small it refits by compute() and says so in the message. A bordered update
   // that finds the enlarged covariance not positive definite fails and leaves the
   // factorisation as it was. Returns the summary (seconds: time of this call).
-  Summary add_observations(const CovarianceSource& updated, Eigen::Index new_count);
+  Summary add_observations(const CovarianceSource& updated, Eigen::Index new_count) override;
 
   // Z = A^{-1} on the pattern of L + L^T (the Takahashi recursion), in the original
   // order of the observations: the lower triangle (i >= j) as a size() x size() matrix.
