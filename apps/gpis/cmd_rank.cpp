@@ -62,14 +62,7 @@ int run_rank(const RankArgs& a) {
   grasp::RankOptions ro;
   ro.criterion = criterion;
   ro.threads = a.threads;
-  ro.evaluation.seed = a.seed;
-  // Lighter settings than `gpis grasp` for speed (1000 candidates): 2.5° normal bins,
-  // 4 x 128 lattice points per line, 200 interior points for b_loc, 500 COM draws.
-  ro.evaluation.local_samples = 200;
-  ro.evaluation.bins.n_angle = 72;
-  ro.evaluation.contact.shifts = 4;
-  ro.evaluation.contact.points_per_shift = 128;
-  ro.evaluation.com_samples = 500;
+  ro.evaluation = grasp::ranking_evaluation_options(a.seed);  // lighter than `gpis grasp`'s, for speed
   ro.monte_carlo.samples = a.samples;
   ro.monte_carlo.seed = a.seed;
   grasping::Progress bar("candidates", static_cast<long>(candidates.size()));

@@ -76,6 +76,17 @@ void object_bounding_box(const gp::GaussianProcess& gp, const Workspace& workspa
   if (!any) throw numerical_error("ranking: the GPIS mean is positive everywhere on the grid (no object)");
 }
 
+EvaluationOptions ranking_evaluation_options(std::uint64_t seed) {
+  EvaluationOptions o;
+  o.seed = seed;
+  o.local_samples = 200;
+  o.bins.n_angle = 72;
+  o.contact.shifts = 4;
+  o.contact.points_per_shift = 128;
+  o.com_samples = 500;
+  return o;
+}
+
 RankCriterion parse_rank_criterion(const std::string& text) {
   if (text == "ql") return RankCriterion::LowerQuality;
   if (text == "qloc") return RankCriterion::LocalLowerQuality;

@@ -39,6 +39,10 @@ struct RankedCandidate {
   std::string status;
 };
 
+// The lighter evaluation settings `gpis rank` uses for many candidates: 2.5° normal bins,
+// 4 x 128 lattice points per line, 200 interior points for b_loc, 500 COM draws.
+EvaluationOptions ranking_evaluation_options(std::uint64_t seed);
+
 struct RankOptions {
   RankCriterion criterion = RankCriterion::LowerQuality;
   int threads = 2;
