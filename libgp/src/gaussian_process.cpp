@@ -566,6 +566,32 @@ Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
     out.gradient_cov.resize(dim, dim * q);
   }
   MatrixXd B(dim + 1, dim + 1);
+  if (!with_gradient && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius())) {
+    // Compact kernel: a sparse cross covariance (radius search), and the back end's
+    // sparse path for the variances (the sparse back end solves on their reach).
+    constexpr Index kChunk = 1024;
+    for (Index c0 = 0; c0 < q; c0 += kChunk) {
+      const Index len = std::min(kChunk, q - c0);
+      const Eigen::SparseMatrix<double> C = compact_cross_gram(*kernel_, data_.X, Q.middleCols(c0, len));
+      MatrixXd prior(1, len);
+      for (Index t = 0; t < len; ++t) {
+        const double* qt = Q.col(c0 + t).data();
+        kernel_->block(qt, qt, B);
+        prior(0, t) = B(0, 0);
+      }
+      out.mean.segment(c0, len) = (C.transpose() * alpha_).array() + mean_value_;
+      const MatrixXd post = solver_->predictive_covariance_blocks_sparse(C, prior, 1);
+      for (Index t = 0; t < len; ++t) {
+        double v = post(0, t);
+        if (!(v >= 0)) {
+          ++out.clamped_variances;
+          v = 0;
+        }
+        out.variance[c0 + t] = v;
+      }
+    }
+    return out;
+  }
   const Index chunk = query_chunk(data_.num_observations(), w);
   for (Index c0 = 0; c0 < q; c0 += chunk) {
     const Index len = std::min(chunk, q - c0);

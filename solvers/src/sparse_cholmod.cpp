@@ -177,9 +177,17 @@ struct SparseCholmod::Impl {
 
   // B^T A^{-1} B = V1^T V1 + V2^T V2 with V1 = D^{-1/2} L^{-1} P B_1 (n_total rows) and
   // V2 = L_S^{-1} (B_2 - W^T V1) (K rows, none without a border); visit(c0, V1, V2) per
-  // chunk of columns starting at c0.
+  // chunk of columns starting at c0, rows). With quadratic_only (the caller reads V1^T V1
+  // or scatters V1 by `rows`) a mostly zero B_1 is solved on its reach only: V1 then
+  // holds just the rows (factor order) where it can be nonzero, and rows points at
+  // their list; otherwise rows is null and V1 has all n_total rows.
   template <class Visit>
-  void whitened(const MatrixXd& B, Visit visit);
+  void whitened(const MatrixXd& B, Visit visit, bool quadratic_only = false);
+  // The reach path of whitened() for B = [B1; B2] with B1 sparse (covered rows), in
+  // chunks of kReachChunk columns.
+  static constexpr Index kReachChunk = 128;  // the reach of 128 compact-kernel columns: ~2e4 of 1e5 rows
+  template <class Visit>
+  void whitened_sparse(const Sparse& B1, const MatrixXd& B2, Visit visit);
   // P^T L^{-T} D^{-1/2} V: the adjoint of V1's map, the covered rows.
   MatrixXd unwhiten(MatrixXd V);
 
@@ -572,16 +580,45 @@ void whitened_chunks(const cholmod_factor* Lc, cholmod_common* c, Index n_total,
 }  // namespace
 
 template <class Visit>
-void SparseCholmod::Impl::whitened(const MatrixXd& B, Visit visit) {
+void SparseCholmod::Impl::whitened(const MatrixXd& B, Visit visit, bool quadratic_only) {
   const Index K = border();
+  const Index nonzeros = (B.topRows(factor_size).array() != 0.0).count();
+  if (quadratic_only && L->is_super && nonzeros <= B.cols() * std::max<Index>(64, factor_size / 100)) {
+    const Sparse B1 = B.topRows(factor_size).sparseView();
+    whitened_sparse(B1, B.bottomRows(K), visit);
+    return;
+  }
   whitened_chunks(L, &common, n_total, B.topRows(factor_size), [&](Index c0, const Eigen::Map<MatrixXd>& V1) {
     MatrixXd V2 = B.block(factor_size, c0, K, V1.cols());
     if (K > 0) {
       V2.noalias() -= border_W.transpose() * V1(border_rows, Eigen::all);
       border_L.triangularView<Eigen::Lower>().solveInPlace(V2);
     }
-    visit(c0, V1, V2);
+    visit(c0, V1, V2, static_cast<const std::vector<Index>*>(nullptr));
   });
+}
+
+template <class Visit>
+void SparseCholmod::Impl::whitened_sparse(const Sparse& B1, const MatrixXd& B2, Visit visit) {
+  const Index K = border();
+  std::vector<Index> rows;
+  MatrixXd V1;
+  for (Index c0 = 0; c0 < B1.cols(); c0 += kReachChunk) {
+    const Index len = std::min(kReachChunk, B1.cols() - c0);
+    forward_sparse(B1.middleCols(c0, len), rows, V1);
+    MatrixXd V2 = B2.middleCols(c0, len);
+    if (K > 0) {  // V1 on the border's rows (both row lists are sorted)
+      MatrixXd G = MatrixXd::Zero(static_cast<Index>(border_rows.size()), len);
+      size_t u = 0;
+      for (size_t q = 0; q < border_rows.size(); ++q) {
+        while (u < rows.size() && rows[u] < border_rows[q]) ++u;
+        if (u < rows.size() && rows[u] == border_rows[q]) G.row(static_cast<Index>(q)) = V1.row(static_cast<Index>(u));
+      }
+      V2.noalias() -= border_W.transpose() * G;
+      border_L.triangularView<Eigen::Lower>().solveInPlace(V2);
+    }
+    visit(c0, V1, V2, &rows);
+  }
 }
 
 MatrixXd SparseCholmod::Impl::unwhiten(MatrixXd V) {
@@ -620,7 +657,7 @@ MatrixXd SparseCholmod::solve(const MatrixXd& B) const {
   if (m.border() > 0) {  // forward through [L 0; W^T L_S], then back through its transpose
     const Index nf = m.factor_size, K = m.border();
     MatrixXd X(size_, B.cols());
-    m.whitened(B, [&](Index c0, const Eigen::Map<MatrixXd>& V1, const MatrixXd& V2) {
+    m.whitened(B, [&](Index c0, const auto& V1, const MatrixXd& V2, const std::vector<Index>*) {
       const MatrixXd X2 = m.border_L.transpose().triangularView<Eigen::Upper>().solve(V2);
       MatrixXd R = V1;
       R(m.border_rows, Eigen::all) -= m.border_W * X2;
@@ -642,13 +679,17 @@ MatrixXd SparseCholmod::solve(const MatrixXd& B) const {
 MatrixXd SparseCholmod::inverse_quadratic(const MatrixXd& B) const {
   require_factor("inverse_quadratic");
   if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
-  // Q = V1^T V1 + V2^T V2: keep V when it fits, else Q block by block.
-  const Index m = B.cols(), K = impl_->border();
-  MatrixXd V(impl_->n_total + K, m);
-  impl_->whitened(B, [&](Index c0, const Eigen::Map<MatrixXd>& V1, const MatrixXd& V2) {
-    V.block(0, c0, V1.rows(), V1.cols()) = V1;
-    V.block(V1.rows(), c0, K, V1.cols()) = V2;
-  });
+  // Q = V^T V with V = [V1; V2], V1 scattered to its rows where it was solved on a reach.
+  const Index m = B.cols(), K = impl_->border(), nt = impl_->n_total;
+  MatrixXd V = MatrixXd::Zero(nt + K, m);
+  impl_->whitened(
+      B,
+      [&](Index c0, const auto& V1, const MatrixXd& V2, const std::vector<Index>* rows) {
+        if (rows) V(*rows, Eigen::seqN(c0, V1.cols())) = V1;
+        else V.block(0, c0, nt, V1.cols()) = V1;
+        V.block(nt, c0, K, V1.cols()) = V2;
+      },
+      true);
   MatrixXd Q(m, m);
   Q.triangularView<Eigen::Lower>() = V.transpose() * V;
   Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
@@ -660,17 +701,46 @@ MatrixXd SparseCholmod::inverse_quadratic_blocks(const MatrixXd& B, int block) c
   if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
   if (block <= 0 || B.cols() % block != 0) throw usage_error("sparse back end: columns are not a whole number of blocks");
   MatrixXd out(block, B.cols());
-  // Chunks hold whole blocks: 256 is a multiple of 1, 2, 4 but not of 3; use a block-aligned split.
-  const Index per = std::max<Index>(1, 256 / block) * block;
+  // Chunks hold whole blocks (whitened() splits at 128 columns on the reach path, 256 otherwise).
+  const Index per = std::max<Index>(1, Impl::kReachChunk / block) * block;
   for (Index c0 = 0; c0 < B.cols(); c0 += per) {
     const Index len = std::min(per, B.cols() - c0);
-    impl_->whitened(B.middleCols(c0, len), [&](Index s, const Eigen::Map<MatrixXd>& V1, const MatrixXd& V2) {
-      for (Index g = 0; g < V1.cols(); g += block) {
-        auto Q = out.middleCols(c0 + s + g, block);
-        Q.noalias() = V1.middleCols(g, block).transpose() * V1.middleCols(g, block);
-        Q.noalias() += V2.middleCols(g, block).transpose() * V2.middleCols(g, block);
-      }
-    });
+    impl_->whitened(
+        B.middleCols(c0, len),
+        [&](Index s, const auto& V1, const MatrixXd& V2, const std::vector<Index>*) {
+          for (Index g = 0; g < V1.cols(); g += block) {
+            auto Q = out.middleCols(c0 + s + g, block);
+            Q.noalias() = V1.middleCols(g, block).transpose() * V1.middleCols(g, block);
+            Q.noalias() += V2.middleCols(g, block).transpose() * V2.middleCols(g, block);
+          }
+        },
+        true);
+  }
+  return out;
+}
+
+MatrixXd SparseCholmod::predictive_covariance_blocks_sparse(const Sparse& C, const MatrixXd& P, int block) const {
+  require_factor("predictive_covariance_blocks_sparse");
+  if (C.rows() != size_) throw usage_error("sparse back end: cross covariance has the wrong number of rows");
+  if (block <= 0 || C.cols() % block != 0 || P.rows() != block || P.cols() != C.cols())
+    throw usage_error("sparse back end: columns are not a whole number of blocks");
+  if (!impl_->L->is_super) return Solver::predictive_covariance_blocks_sparse(C, P, block);  // after row-adds
+  const Index nf = impl_->factor_size, K = impl_->border();
+  const Sparse C1 = C.topRows(nf);
+  const MatrixXd C2 = C.bottomRows(K);
+  MatrixXd out = P;
+  // Whole blocks per reach chunk: solve block-aligned column ranges.
+  const Index per = std::max<Index>(1, Impl::kReachChunk / block) * block;
+  for (Index c0 = 0; c0 < C.cols(); c0 += per) {
+    const Index len = std::min(per, C.cols() - c0);
+    impl_->whitened_sparse(C1.middleCols(c0, len), C2.middleCols(c0, len),
+                           [&](Index, const MatrixXd& V1, const MatrixXd& V2, const std::vector<Index>*) {
+                             for (Index g = 0; g < V1.cols(); g += block) {
+                               auto Q = out.middleCols(c0 + g, block);
+                               Q.noalias() -= V1.middleCols(g, block).transpose() * V1.middleCols(g, block);
+                               Q.noalias() -= V2.middleCols(g, block).transpose() * V2.middleCols(g, block);
+                             }
+                           });
   }
   return out;
 }

@@ -143,6 +143,18 @@ TEST_CASE("sparse: solve, log det and quadratic forms agree with dense Cholesky"
     const MatrixXd blocks = solver.inverse_quadratic_blocks(B, 2);
     for (int g = 0; g < 2; ++g)
       CHECK((blocks.middleCols(2 * g, 2) - Qref.block(2 * g, 2 * g, 2, 2)).norm() <= 1e-10 * Qref.norm());
+    // Columns with a few nonzeros (what a compact cross covariance is) go through the
+    // forward solve on their reach: the same quadratic forms. 300 columns: three chunks.
+    MatrixXd Bs = MatrixXd::Zero(400, 300);
+    for (Index c = 0; c < 300; ++c)
+      for (Index e = 0; e < 5; ++e) Bs((37 * c + 101 * e) % 400, c) = std::sin(0.3 * static_cast<double>(c + 7 * e)) + 1.5;
+    const MatrixXd Qs = solver.inverse_quadratic(Bs), Qsref = Bs.transpose() * llt.solve(Bs);
+    CHECK((Qs - Qsref).norm() <= 1e-10 * Qsref.norm());
+    const MatrixXd bs = solver.inverse_quadratic_blocks(Bs, 3);
+    double worst = 0;
+    for (Index g = 0; g < 100; ++g)
+      worst = std::max(worst, (bs.middleCols(3 * g, 3) - Qsref.block(3 * g, 3 * g, 3, 3)).norm());
+    CHECK(worst <= 1e-10 * Qsref.norm());
   }
 }
 
@@ -266,6 +278,14 @@ TEST_CASE("sparse: bordered and row-add updates give the same solve, log det and
   CHECK((updated.inverse_quadratic(B) - refit.inverse_quadratic(B)).norm() <= 1e-10 * refit.inverse_quadratic(B).norm());
   const MatrixXd Qb = updated.inverse_quadratic_blocks(B, 2), Qr = refit.inverse_quadratic_blocks(B, 2);
   CHECK((Qb - Qr).norm() <= 1e-10 * Qr.norm());
+  // Sparse columns (the reach path, then through the border), old rows and added ones.
+  MatrixXd Bs = MatrixXd::Zero(n + m, 40);
+  for (Index c = 0; c < 40; ++c)
+    for (Index e = 0; e < 4; ++e) Bs((53 * c + 97 * e) % (n + m), c) = 1.0 + 0.1 * static_cast<double>(e);
+  const MatrixXd Qs = updated.inverse_quadratic(Bs), Qsr = refit.inverse_quadratic(Bs);
+  CHECK((Qs - Qsr).norm() <= 1e-10 * Qsr.norm());
+  const MatrixXd Qsb = updated.inverse_quadratic_blocks(Bs, 2), Qsbr = refit.inverse_quadratic_blocks(Bs, 2);
+  CHECK((Qsb - Qsbr).norm() <= 1e-10 * Qsbr.norm());
   const VectorXd ga = updated.lml_gradient(full, a), gb = refit.lml_gradient(full, b);
   for (int p = 0; p < 2; ++p) CHECK(ga[p] == Approx(gb[p]).epsilon(1e-9));
   const Sparse Za = updated.selected_inverse();

@@ -186,6 +186,12 @@ class Solver {
                                                        int block) const {
     return P - inverse_quadratic_blocks(C, block);
   }
+  // The same for a sparse C (a compact kernel's cross covariance). The default
+  // densifies C; the sparse back end solves on the reach of its nonzeros.
+  virtual Eigen::MatrixXd predictive_covariance_blocks_sparse(const Eigen::SparseMatrix<double>& C,
+                                                              const Eigen::MatrixXd& P, int block) const {
+    return predictive_covariance_blocks(Eigen::MatrixXd(C), P, block);
+  }
   // Full posterior covariance of the queries: P - C^T A^{-1} C.
   virtual Eigen::MatrixXd predictive_covariance(const Eigen::MatrixXd& C, const Eigen::MatrixXd& P) const {
     return P - inverse_quadratic(C);
