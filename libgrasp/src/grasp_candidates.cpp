@@ -14,6 +14,7 @@
 
 #include "gpis/error.h"
 #include "gpis/grasp/quality_monte_carlo.h"
+#include "gpis/solvers/blas_threads.h"
 
 namespace gpis::grasp {
 
@@ -146,6 +147,9 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
       ++done;
     }
   };
+  // Parallelism is across candidates: BLAS runs single-threaded in every worker (restored after),
+  // as in a batch. Workers sharing OpenBLAS's threads were slower on 2 threads than on 1.
+  const solvers::BlasThreads blas(1);
   std::vector<std::thread> pool;
   for (int t = 1; t < options.threads; ++t) pool.emplace_back(work);
   if (options.progress) {

@@ -8,7 +8,8 @@
 //
 // Ranking evaluates every candidate with evaluate_grasp (sharing one centre of mass) on
 // `threads` std::threads. GaussianProcess predictions are const; the kernel assembly inside
-// predict_joint uses OpenMP, so every worker sets omp_set_num_threads(1) for itself.
+// predict_joint uses OpenMP, so every worker sets omp_set_num_threads(1) for itself, and OpenBLAS
+// runs on one thread while the workers run (solvers::BlasThreads, restored afterwards).
 #include <functional>
 #include <string>
 #include <vector>
