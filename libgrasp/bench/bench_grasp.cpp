@@ -3,13 +3,14 @@
 // <= 5 s; 1000 candidate grasps on one 2-D object ranked by Q_l <= 10 s on 2 cores.
 //
 // It calls what `gpis grasp --data FILE` and `gpis rank --data FILE --by ql` call
-// (pipeline::fit_object, pipeline::default_grasp, pipeline::run_grasp_job; object_bounding_box,
-// antipodal_candidates, ranking_evaluation_options, rank_candidates), then splits the analytic
-// part into its stages by calling each stage of evaluate_grasp again on the same inputs: the
-// centre of mass (eq. 14, with its 1000 joint draws), the contact and normal distributions of
-// every line, Q(ḡ) by Ferrari–Canny, the bounds (b in both forms, which recompute Q(ḡ), and
-// b_loc), and the Monte Carlo quality. Every time is the median over the repetitions (all of
-// them are printed too). Prints JSON; {"skipped": ...} when the seed object is absent.
+// (pipeline::fit_object, pipeline::default_grasp, pipeline::run_grasp_job, which times its
+// analytic and Monte Carlo parts; object_bounding_box, antipodal_candidates,
+// ranking_evaluation_options, rank_candidates). Then it times the analytic part once more
+// (warm: the job's call is the process's first of its sizes) and stage by stage, each stage of
+// evaluate_grasp called again on the same inputs: the centre of mass (eq. 14, with its 1000
+// joint draws), the contact and normal distributions of every line, Q(ḡ) by Ferrari–Canny, the
+// Lipschitz bound in both forms (each recomputes Q(ḡ)) and b_loc. Every time is the median over
+// the repetitions (all runs are printed too). JSON; {"skipped": ...} when the seed object is absent.
 //   bench_grasp [--object NAME] [--samples N] [--candidates N] [--threads N] [--reps R]
 //               [--seed S] [seed-objects dir]      (default dir: $GPIS_SHARED_DIR/data/seed-objects,
 //                                                   else <repo>/../shared/data/seed-objects)
@@ -130,6 +131,8 @@ int main(int argc, char** argv) {
     eo.seed = jo.seed;
     eo.miss_quality = jo.miss_quality;
     eo.confidence = jo.confidence;
+    // The whole analytic part once more, warm (the job's call is the process's first of its sizes).
+    grasp_t.add("evaluate_grasp_again", seconds([&] { (void)grasp::evaluate_grasp(*fo.gp, spec, eo); }));
     grasp_t.add("center_of_mass", seconds([&] { (void)grasp::expected_center_of_mass(*fo.gp, spec.workspace, eo); }));
     const Eigen::Index T = grasp::points_per_line(spec, eo);
     grasp_t.add("distributions", seconds([&] {
