@@ -1,5 +1,7 @@
 #include "gpis/solvers/dense_cholesky.h"
 
+#include <omp.h>
+
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -104,7 +106,24 @@ MatrixXd DenseCholesky::whiten(const MatrixXd& B) const {
   MatrixXd V = B;
   const int n = as_int(size_), m = as_int(B.cols());
   const double one = 1.0;
-  if (m > 0) dtrsm_("L", "L", "N", "N", &n, &m, &one, L_.data(), &n, V.data(), &n);
+  if (m == 0) return V;
+  // Many right-hand sides: the columns are split over OpenMP threads, each calling a
+  // single-threaded dtrsm, so the thread pool that built the cross covariance (the
+  // kernels' OpenMP Gram) also solves, instead of OpenBLAS's own threads competing with
+  // its spinning workers for the same cores. Only where BLAS would have used threads.
+  const int threads = omp_in_parallel() ? 1 : std::min(omp_get_max_threads(), blas_threads());
+  if (threads > 1 && m >= 256 * threads) {
+    const BlasThreads single(1);
+    const int per = (m + threads - 1) / threads;
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (int t = 0; t < threads; ++t) {
+      const int c0 = t * per, len = std::min(per, m - c0);
+      if (len > 0)
+        dtrsm_("L", "L", "N", "N", &n, &len, &one, L_.data(), &n, V.data() + static_cast<Index>(c0) * n, &n);
+    }
+    return V;
+  }
+  dtrsm_("L", "L", "N", "N", &n, &m, &one, L_.data(), &n, V.data(), &n);
   return V;
 }
 
