@@ -4,12 +4,11 @@
 //  * the paper's formula (3a) with one Genz-Bretz MVN CDF per t, timed in the
 //    same run at the same per-CDF error target;
 //  * 10^5 joint Monte Carlo samples of (f, grad f) at T = 100 (joint size 300);
-//  * a prototype conditional Monte Carlo estimator of 3b (conditional_first_contact below),
-//    against the same reference.
+//  * 3b by the conditional Monte Carlo estimator (ContactMethod::Conditional), against
+//    the same reference.
 // Synthetic joint Gaussian: squared-exponential GP (s2 = 0.01, l = 0.3) around
 // the signed distance of a disc (centre (1, 0.1), radius 0.4), line from (0,0)
 // along +x over length 2. Prints JSON.
-#include <Eigen/QR>
 #include <chrono>
 #include <ctime>
 #include <cmath>
@@ -80,84 +79,6 @@ Eigen::VectorXd with_miss(const Eigen::VectorXd& p, double miss) {
   return out;
 }
 
-// PROTOTYPE (not in the library; issue 5, 3b speed): conditional Monte Carlo for the
-// exact discrete first-contact distribution. With the low-rank factor f = m + L z
-// (monte_carlo.h), rotate z so that its first coordinate s lies along v = L^T 1 / |L^T 1|
-// (the direction that moves every f_k together): f = a(w) + b s, w the other rank - 1
-// coordinates. Given w, {f_0..f_k > 0} is an interval of s, so P(f_0..f_k > 0 | w) is
-// Phi(hi_k) - Phi(lo_k) exactly, for every k in one pass, and P(first = k | w) telescopes.
-// w is integrated by a randomly shifted Richtmyer lattice (tent periodisation) with
-// `shifts` shifts for the error estimate. The integrand is then continuous in w, which
-// the line-order separation of variables is not (see docs/benchmarks.md).
-struct Conditional {
-  Eigen::VectorXd probability;  // T + 1 (last: miss)
-  Eigen::VectorXd std_error;    // T + 1
-  int rank = 0;
-};
-Conditional conditional_first_contact(const gpis::gp::JointPrediction& joint, std::int64_t points, int shifts,
-                                      std::uint64_t seed) {
-  const Eigen::Index T = joint.T;
-  gpis::gp::JointPrediction values;
-  values.T = T;
-  values.with_gradient = false;
-  values.mean = joint.mean.head(T);
-  values.cov = joint.cov.topLeftCorner(T, T);
-  const JointFactor F = factor_joint(values);
-  const int r = F.rank;
-  Conditional out;
-  out.rank = r;
-  Eigen::VectorXd v = F.L.transpose() * Eigen::VectorXd::Ones(T);
-  v.normalize();
-  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(v);
-  const Eigen::MatrixXd Q = qr.householderQ();  // first column +-v, orthonormal
-  const Eigen::MatrixXd LQ = F.L * Q;
-  const Eigen::VectorXd b = LQ.col(0);
-  const Eigen::MatrixXd A = LQ.rightCols(r - 1);
-  const RichtmyerLattice lattice(r - 1);
-  std::mt19937_64 rng(seed);
-  Eigen::MatrixXd est(T + 1, shifts);
-  Eigen::MatrixXd W(r - 1, points), Aw;
-  std::vector<double> w(static_cast<std::size_t>(r - 1));
-  // |x| > 8.5: Phi(-|x|) < 1e-17, below the resolution of probabilities near 1.
-  auto upper = [](double x) { return x < -8.5 ? 1.0 : (x > 8.5 ? 0.0 : normal_cdf(-x)); };  // P(Z > x)
-  for (int s = 0; s < shifts; ++s) {
-    Eigen::VectorXd shift(r - 1);
-    for (int i = 0; i < r - 1; ++i) shift(i) = uniform_from_bits(rng());
-    for (std::int64_t k = 0; k < points; ++k) {
-      lattice.point(k + 1, shift, w.data());
-      for (int i = 0; i < r - 1; ++i) W(i, k) = normal_quantile(std::min(std::max(w[static_cast<std::size_t>(i)], 1e-16), 1.0 - 1e-16));
-    }
-    Aw.noalias() = A * W;
-    Aw.colwise() += values.mean;
-    Eigen::VectorXd p = Eigen::VectorXd::Zero(T + 1);
-    for (std::int64_t k = 0; k < points; ++k) {
-      double lo = -INFINITY, hi = INFINITY, prev = 1.0;
-      for (Eigen::Index j = 0; j < T && prev > 0.0; ++j) {
-        const double a = Aw(j, k), bj = b(j);
-        bool changed = false;
-        if (bj > 0.0) {
-          const double c = -a / bj;
-          if (c > lo) lo = c, changed = true;
-        } else if (bj < 0.0) {
-          const double c = -a / bj;
-          if (c < hi) hi = c, changed = true;
-        } else if (a <= 0.0) {
-          hi = -INFINITY, changed = true;
-        }
-        if (!changed) continue;
-        const double mass = hi <= lo ? 0.0 : std::max(0.0, upper(lo) - upper(hi));
-        p(j) += prev - mass;
-        prev = mass;
-      }
-      p(T) += prev;
-    }
-    est.col(s) = p / static_cast<double>(points);
-  }
-  out.probability = est.rowwise().mean();
-  const Eigen::MatrixXd c = est.colwise() - out.probability;
-  out.std_error = (c.rowwise().squaredNorm() / (static_cast<double>(shifts) * (shifts - 1))).cwiseSqrt();
-  return out;
-}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -219,22 +140,28 @@ int main(int argc, char** argv) {
   }
   out["exact_3b"] = exact;
 
-  // The conditional Monte Carlo prototype above, same reference.
+  // 3b by ContactMethod::Conditional (contact_distribution.h), same reference.
   nlohmann::json conditional = nlohmann::json::array();
-  for (std::int64_t points : {128, 256, 512, 1024, 4096}) {
+  for (std::int64_t points : {64, 128, 256, 512, 1024, 4096}) {
     const int reps = points <= 1024 ? 5 : 1;
-    Conditional c;
+    ContactOptions o;
+    o.method = ContactMethod::Conditional;
+    o.points_per_shift = points;
+    o.shifts = 8;
+    ContactDistribution c;
     t0 = Clock::now();
-    for (int r = 0; r < reps; ++r) c = conditional_first_contact(J, points, 8, 1);
+    for (int r = 0; r < reps; ++r) c = first_contact_distribution(J, o);
     const double sec = seconds_since(t0) / reps;
+    const Eigen::VectorXd h = with_miss(c.probability, c.p_miss);
     conditional.push_back({{"points_per_shift", points},
                            {"shifts", 8},
-                           {"rank", c.rank},
+                           {"rank", c.factor_rank},
                            {"ms", 1e3 * sec},
-                           {"tv_vs_reference", total_variation(c.probability, ref_hist)},
-                           {"expected_tv_from_std_error", 0.5 * std::sqrt(2.0 / M_PI) * c.std_error.sum()}});
+                           {"tv_vs_reference", total_variation(h, ref_hist)},
+                           {"expected_tv_from_std_error",
+                            0.5 * std::sqrt(2.0 / M_PI) * (c.std_error.sum() + c.p_miss_std_error)}});
   }
-  out["conditional_mc_prototype"] = conditional;
+  out["conditional_3b"] = conditional;
 
   // 3a: one MVN orthant CDF per t (paper's formula) at per-CDF error 1e-3 and 1e-4.
   nlohmann::json paper = nlohmann::json::array();

@@ -1,5 +1,6 @@
 #include "gpis/grasp/contact_distribution.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -8,6 +9,7 @@
 #include <vector>
 
 #include "gpis/error.h"
+#include "gpis/grasp/monte_carlo.h"
 
 namespace gpis::grasp {
 
@@ -68,6 +70,111 @@ ContactDistribution first_contact_distribution(const gp::JointPrediction& joint,
   return first_contact_distribution(m, S, options);
 }
 
+namespace {
+// Per-shift estimates of P(first = k) (T x M) and P(miss) (1 x M) into the summary:
+// means, standard errors over the shifts, prefixes by telescoping.
+void summarise_shifts(const Eigen::MatrixXd& first_s, const Eigen::RowVectorXd& miss, ContactDistribution& out) {
+  const Eigen::Index T = first_s.rows(), M = first_s.cols();
+  out.probability = first_s.rowwise().mean();
+  const Eigen::MatrixXd centred = first_s.colwise() - out.probability;
+  out.std_error = (centred.rowwise().squaredNorm() / (static_cast<double>(M) * (M - 1))).cwiseSqrt();
+  out.p_miss = miss.mean();
+  out.p_miss_std_error =
+      std::sqrt((miss.array() - out.p_miss).square().sum() / (static_cast<double>(M) * (M - 1)));
+  out.prefix.resize(T);
+  double mass = 1.0;
+  for (Eigen::Index k = 0; k < T; ++k) out.prefix(k) = (mass -= out.probability(k));
+}
+
+// ContactMethod::Conditional (see the header).
+ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& cov_f,
+                                              const ContactOptions& options) {
+  const Eigen::Index T = mean_f.size();
+  gp::JointPrediction values;
+  values.T = T;
+  values.with_gradient = false;
+  values.mean = mean_f;
+  values.cov = cov_f;
+  const JointFactor F = factor_joint(values);
+  const int r = F.rank;
+  ContactDistribution out;
+  out.covariance_error = F.residual_variance;
+  out.factor_rank = r;
+  const int M = options.shifts;
+  out.shifts = M;
+  // Rotation: first column of Q along v = L^T 1.
+  Eigen::VectorXd v = F.L.transpose() * Eigen::VectorXd::Ones(T);
+  Eigen::MatrixXd Q = Eigen::MatrixXd::Identity(r, r);
+  if (v.norm() > 0.0) {
+    v.normalize();
+    Q = Eigen::HouseholderQR<Eigen::MatrixXd>(v).householderQ();
+  }
+  const Eigen::MatrixXd LQ = F.L * Q;
+  const Eigen::VectorXd b = LQ.col(0);
+  const Eigen::MatrixXd A = LQ.rightCols(r - 1);
+  const int dw = r - 1;
+  const RichtmyerLattice lattice(std::max(dw, 1));
+  std::mt19937_64 rng(options.seed);
+  Eigen::MatrixXd shift(std::max(dw, 1), M);
+  for (int s = 0; s < M; ++s)
+    for (Eigen::Index i = 0; i < shift.rows(); ++i) shift(i, s) = uniform_from_bits(rng());
+  // P(Z > x); beyond |x| = 8.5 it is within 1e-17 of 0 or 1.
+  auto upper = [](double x) { return x < -8.5 ? 1.0 : (x > 8.5 ? 0.0 : normal_cdf(-x)); };
+  Eigen::MatrixXd first_sum = Eigen::MatrixXd::Zero(T, M);
+  Eigen::RowVectorXd miss_sum = Eigen::RowVectorXd::Zero(M);
+  constexpr Eigen::Index kChunk = 512;
+  Eigen::MatrixXd W(dw, kChunk), Aw(T, kChunk);
+  std::vector<double> w(static_cast<std::size_t>(std::max(dw, 1)));
+  auto pass = [&](int s, std::int64_t first, std::int64_t last) {
+    for (std::int64_t start = first; start <= last; start += kChunk) {
+      const Eigen::Index B = static_cast<Eigen::Index>(std::min<std::int64_t>(kChunk, last - start + 1));
+      for (Eigen::Index c = 0; c < B; ++c) {
+        lattice.point(start + c, shift.col(s), w.data());
+        for (int i = 0; i < dw; ++i)
+          W(i, c) = normal_quantile(std::min(std::max(w[static_cast<std::size_t>(i)], 1e-16), 1.0 - 1e-16));
+      }
+      if (dw > 0) Aw.leftCols(B).noalias() = A * W.leftCols(B);
+      else Aw.leftCols(B).setZero();
+      Aw.leftCols(B).colwise() += F.mean;
+      for (Eigen::Index c = 0; c < B; ++c) {
+        double lo = -INFINITY, hi = INFINITY, prev = 1.0;
+        for (Eigen::Index j = 0; j < T && prev > 0.0; ++j) {
+          const double a = Aw(j, c), bj = b(j);
+          bool changed = false;
+          if (bj > 0.0) {
+            if (-a / bj > lo) lo = -a / bj, changed = true;
+          } else if (bj < 0.0) {
+            if (-a / bj < hi) hi = -a / bj, changed = true;
+          } else if (!(a > 0.0)) {
+            hi = -INFINITY, changed = true;
+          }
+          if (!changed) continue;
+          const double mass = hi <= lo ? 0.0 : std::min(prev, std::max(0.0, upper(lo) - upper(hi)));
+          first_sum(j, s) += prev - mass;
+          prev = mass;
+        }
+        miss_sum(s) += prev;
+      }
+    }
+  };
+  std::int64_t done = 0, target = dw > 0 ? options.points_per_shift : 1;  // rank <= 1: exact in one point
+  while (true) {
+    for (int s = 0; s < M; ++s) pass(s, done + 1, target);
+    done = target;
+    summarise_shifts(first_sum / static_cast<double>(done), miss_sum / static_cast<double>(done), out);
+    const double worst = std::max(out.std_error.maxCoeff(), out.p_miss_std_error);
+    if (dw == 0 || options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance ||
+        2 * done > options.max_points_per_shift)
+      break;
+    target = 2 * done;
+  }
+  out.points_per_shift = done;
+  out.probability = out.probability.cwiseMax(0.0);
+  out.starts_inside_likely = out.probability(0) > 0.5;
+  return out;
+}
+}  // namespace
+
 ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
                                                const Eigen::MatrixXd& cov_f,
                                                const ContactOptions& options) {
@@ -76,6 +183,9 @@ ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
   if (options.points_per_shift < 1)
     throw usage_error("contact distribution: points_per_shift must be >= 1");
   const Eigen::Index T = mean_f.size();
+  // Zero variance along the line takes the line-order path's deterministic answer.
+  if (options.method == ContactMethod::Conditional && cov_f.diagonal().maxCoeff() > 0.0)
+    return conditional_first_contact(mean_f, cov_f, options);
   if (!(options.jitter >= 0.0)) throw usage_error("contact distribution: jitter must be >= 0");
   const double jitter = options.jitter * cov_f.diagonal().maxCoeff();
   Eigen::MatrixXd cov_j = cov_f;
@@ -155,14 +265,8 @@ ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
     Eigen::MatrixXd first_s(T, M);
     first_s.row(0) = Eigen::RowVectorXd::Ones(M) - prefix_s.row(0);
     for (Eigen::Index k = 1; k < T; ++k) first_s.row(k) = prefix_s.row(k - 1) - prefix_s.row(k);
-    out.probability = first_s.rowwise().mean();
+    summarise_shifts(first_s, prefix_s.row(T - 1), out);
     out.prefix = prefix_s.rowwise().mean();
-    const Eigen::MatrixXd centred = first_s.colwise() - out.probability;
-    out.std_error = (centred.rowwise().squaredNorm() / (static_cast<double>(M) * (M - 1))).cwiseSqrt();
-    const Eigen::RowVectorXd miss = prefix_s.row(T - 1);
-    out.p_miss = out.prefix(T - 1);
-    out.p_miss_std_error =
-        std::sqrt((miss.array() - out.p_miss).square().sum() / (static_cast<double>(M) * (M - 1)));
     const double worst = std::max(out.std_error.maxCoeff(), out.p_miss_std_error);
     if (out.degenerate || options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance ||
         2 * done > options.max_points_per_shift)

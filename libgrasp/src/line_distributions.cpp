@@ -41,7 +41,9 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
   if (options.normal_model == NormalModel::FirstCrossing) {
     fc = first_contact_gradients(out.joint, options.contact);
     out.contact = fc.contact;  // same pass: the weights match the gradients
-    if (options.contact.abs_tolerance > 0.0)  // error-controlled 3b on top, if asked
+    // Error-controlled or conditional 3b on top, if asked (the normals keep the line-order
+    // pass's own weights).
+    if (options.contact.abs_tolerance > 0.0 || options.contact.method == ContactMethod::Conditional)
       out.contact = first_contact_distribution(out.joint, options.contact);
   } else {
     out.contact = first_contact_distribution(out.joint, options.contact);

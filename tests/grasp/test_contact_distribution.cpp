@@ -35,12 +35,16 @@ Eigen::VectorXd empirical_first(const Eigen::MatrixXd& F) {
 }  // namespace
 
 TEST_CASE("exact first-contact distribution matches brute-force Monte Carlo", "[contact]") {
+  const auto method = GENERATE(ContactMethod::LineOrder, ContactMethod::Conditional);
+  const bool conditional = method == ContactMethod::Conditional;
+  INFO((conditional ? "conditional" : "line order"));
   for (Eigen::Index T : {8, 40}) {
     const auto J = disc_line(T);
     Eigen::VectorXd m;
     Eigen::MatrixXd S;
     split_values(J, m, S);
     ContactOptions opt;
+    opt.method = method;
     opt.points_per_shift = 8192;
     const ContactDistribution d = first_contact_distribution(J, opt);
     REQUIRE(d.probability.size() == T);
@@ -63,6 +67,9 @@ TEST_CASE("exact first-contact distribution matches brute-force Monte Carlo", "[
       const double se_mc = std::sqrt(std::max(p * (1.0 - p), 1e-12) / static_cast<double>(N));
       INFO("T = " << T << " k = " << k << " analytic " << p << " +- " << se_qmc << " MC " << h(k));
       if (p >= 1e-4) CHECK(std::abs(p - h(k)) <= 4.5 * (se_mc + se_qmc) + 1e-6);
+      // The conditional estimator's integrand is smooth: a bin that sampling reaches
+      // (here: at least 20 of 4e5 paths) never comes out exactly 0.
+      if (conditional && h(k) * static_cast<double>(N) >= 20) CHECK(p > 0.0);
       cdf += p;
       cdf_mc += h(k);
       cdf_var_qmc += se_qmc * se_qmc;  // (upper bound up to correlations; indicative)
@@ -78,10 +85,13 @@ TEST_CASE("highly correlated fine lines stay consistent with sampling", "[contac
   Eigen::VectorXd m;
   Eigen::MatrixXd S;
   split_values(J, m, S);
+  const auto method = GENERATE(ContactMethod::LineOrder, ContactMethod::Conditional);
   ContactOptions opt;
+  opt.method = method;
   opt.points_per_shift = 4096;
   const ContactDistribution d = first_contact_distribution(J, opt);
-  CHECK(d.jitter_added == Approx(1e-10 * 0.02));  // reported controlled jitter
+  if (method == ContactMethod::LineOrder) CHECK(d.jitter_added == Approx(1e-10 * 0.02));  // reported controlled jitter
+  else CHECK(d.covariance_error <= 1e-12 * 0.02);  // the factor's dropped residual, reported
   CHECK(d.probability.allFinite());
   CHECK(d.probability.sum() + d.p_miss == Approx(1.0).epsilon(1e-12));
   const Eigen::Index N = 200000;

@@ -58,7 +58,22 @@
 
 namespace gpis::grasp {
 
+// How first_contact_distribution integrates (both give P(first = k) for every k in one
+// pass, with standard errors over random lattice shifts):
+//  * LineOrder: the Genz-Bretz separation of variables in line order (above).
+//  * Conditional: conditional Monte Carlo on the low-rank factor f = m + L z of
+//    monte_carlo.h (rank r, dropped residual reported as covariance_error). z is
+//    rotated so that its first coordinate s lies along L^T 1 (the direction that
+//    moves every f_k together): f = a(w) + b s, w the other r - 1 coordinates. Given
+//    w, {f_0..f_k > 0} is an interval of s, so P(f_0..f_k > 0 | w) = Phi(hi_k) -
+//    Phi(lo_k) exactly for every k in one sweep, and P(first = k | w) telescopes; w is
+//    integrated on the shifted Richtmyer lattice. The integrand is continuous in w
+//    (the line-order one is close to an indicator for smooth kernels), so its error
+//    falls faster, and no bin that sampling can reach comes out exactly 0.
+enum class ContactMethod { LineOrder, Conditional };
+
 struct ContactOptions {
+  ContactMethod method = ContactMethod::LineOrder;
   int shifts = 8;                        // independent random lattice shifts (>= 2)
   std::int64_t points_per_shift = 256;   // lattice points per shift (first round)
   // If > 0, the point count doubles until 3 * max_k std_error <= abs_tolerance
@@ -79,7 +94,9 @@ struct ContactDistribution {
   double p_miss = 0.0;          // P(all f > 0) = prefix(T-1)
   double p_miss_std_error = 0.0;
   int deterministic_steps = 0;  // steps with zero conditional variance
-  double jitter_added = 0.0;    // absolute value added to each variance
+  double jitter_added = 0.0;    // absolute value added to each variance (LineOrder)
+  double covariance_error = 0.0;  // largest dropped residual variance of the factor (Conditional)
+  int factor_rank = 0;          // rank of the factor (Conditional)
   bool degenerate = false;      // every step deterministic (zero variance along the line)
   bool starts_inside_likely = false;  // P(first = 0) > 1/2
   std::int64_t points_per_shift = 0;

@@ -28,7 +28,8 @@ struct FirstContactGradients {
   std::vector<bool> defined;                // per k: weight > 0 and moments finite
 };
 
-// options.points_per_shift x options.shifts paths (abs_tolerance is ignored: one round).
+// options.points_per_shift x options.shifts paths (abs_tolerance is ignored: one round;
+// always the line-order pass, whatever options.method says).
 FirstContactGradients first_contact_gradients(const gp::JointPrediction& joint,
                                               const ContactOptions& options = {});
 
