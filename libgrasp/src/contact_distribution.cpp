@@ -86,6 +86,28 @@ void summarise_shifts(const Eigen::MatrixXd& first_s, const Eigen::RowVectorXd& 
   for (Eigen::Index k = 0; k < T; ++k) out.prefix(k) = (mass -= out.probability(k));
 }
 
+// Rounds of lattice points per shift, doubling until 3 standard errors meet
+// options.abs_tolerance or the cap (one round if asked): run(first, last) adds the
+// points first..last of every shift, summarise(done) fills out from `done` points.
+template <class Run, class Summarise>
+void refine(const ContactOptions& options, bool one_round, std::int64_t first_target, ContactDistribution& out,
+            Run run, Summarise summarise) {
+  std::int64_t done = 0, target = first_target;
+  while (true) {
+    run(done + 1, target);
+    done = target;
+    summarise(done);
+    const double worst = std::max(out.std_error.maxCoeff(), out.p_miss_std_error);
+    if (one_round || options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance ||
+        2 * done > options.max_points_per_shift)
+      break;
+    target = 2 * done;
+  }
+  out.points_per_shift = done;
+  out.probability = out.probability.cwiseMax(0.0);
+  out.starts_inside_likely = out.probability(0) > 0.5;
+}
+
 // ContactMethod::Conditional (see the header).
 ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& cov_f,
                                               const ContactOptions& options) {
@@ -157,20 +179,15 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
       }
     }
   };
-  std::int64_t done = 0, target = dw > 0 ? options.points_per_shift : 1;  // rank <= 1: exact in one point
-  while (true) {
-    for (int s = 0; s < M; ++s) pass(s, done + 1, target);
-    done = target;
-    summarise_shifts(first_sum / static_cast<double>(done), miss_sum / static_cast<double>(done), out);
-    const double worst = std::max(out.std_error.maxCoeff(), out.p_miss_std_error);
-    if (dw == 0 || options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance ||
-        2 * done > options.max_points_per_shift)
-      break;
-    target = 2 * done;
-  }
-  out.points_per_shift = done;
-  out.probability = out.probability.cwiseMax(0.0);
-  out.starts_inside_likely = out.probability(0) > 0.5;
+  // rank <= 1: exact in one point
+  refine(
+      options, dw == 0, dw > 0 ? options.points_per_shift : 1, out,
+      [&](std::int64_t first, std::int64_t last) {
+        for (int s = 0; s < M; ++s) pass(s, first, last);
+      },
+      [&](std::int64_t done) {
+        summarise_shifts(first_sum / static_cast<double>(done), miss_sum / static_cast<double>(done), out);
+      });
   return out;
 }
 }  // namespace
@@ -254,28 +271,20 @@ ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
     }
   };
 
-  std::int64_t done = 0;
-  std::int64_t target = out.degenerate ? 1 : options.points_per_shift;
-  Eigen::MatrixXd prefix_s(T, M);
-  while (true) {
-    for (int s = 0; s < M; ++s) pass(s, done + 1, target);
-    done = target;
-    prefix_s = prefix_sum / static_cast<double>(done);
-    // P(first = k) per shift: prefix(k-1) - prefix(k).
-    Eigen::MatrixXd first_s(T, M);
-    first_s.row(0) = Eigen::RowVectorXd::Ones(M) - prefix_s.row(0);
-    for (Eigen::Index k = 1; k < T; ++k) first_s.row(k) = prefix_s.row(k - 1) - prefix_s.row(k);
-    summarise_shifts(first_s, prefix_s.row(T - 1), out);
-    out.prefix = prefix_s.rowwise().mean();
-    const double worst = std::max(out.std_error.maxCoeff(), out.p_miss_std_error);
-    if (out.degenerate || options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance ||
-        2 * done > options.max_points_per_shift)
-      break;
-    target = 2 * done;
-  }
-  out.points_per_shift = done;
-  out.probability = out.probability.cwiseMax(0.0);
-  out.starts_inside_likely = out.probability(0) > 0.5;
+  refine(
+      options, out.degenerate, out.degenerate ? 1 : options.points_per_shift, out,
+      [&](std::int64_t first, std::int64_t last) {
+        for (int s = 0; s < M; ++s) pass(s, first, last);
+      },
+      [&](std::int64_t done) {
+        const Eigen::MatrixXd prefix_s = prefix_sum / static_cast<double>(done);
+        // P(first = k) per shift: prefix(k-1) - prefix(k).
+        Eigen::MatrixXd first_s(T, M);
+        first_s.row(0) = Eigen::RowVectorXd::Ones(M) - prefix_s.row(0);
+        for (Eigen::Index k = 1; k < T; ++k) first_s.row(k) = prefix_s.row(k - 1) - prefix_s.row(k);
+        summarise_shifts(first_s, prefix_s.row(T - 1), out);
+        out.prefix = prefix_s.rowwise().mean();
+      });
   return out;
 }
 
