@@ -1035,13 +1035,17 @@ Summary SparseCholmod::add_bordered(Sparse C, std::chrono::steady_clock::time_po
   };
   place(m.border_rows, m.border_W, 0);
   place(new_rows, W_new, K);
+  // The products read copies of W's column blocks: in the Debug sanitizer build the
+  // product of two column blocks of the same matrix came out 0.05 off a plain loop
+  // (Release agreed; cause not found), and the copies are small (reach x k).
+  const MatrixXd W_old = W.leftCols(K), W_add = W.rightCols(k);
   MatrixXd X = C_old;
   if (K > 0) {
-    X.noalias() -= W.leftCols(K).transpose() * W.rightCols(k);
+    X.noalias() -= W_old.transpose() * W_add;
     m.border_L.triangularView<Eigen::Lower>().solveInPlace(X);
   }
   MatrixXd S = C_new;
-  S.noalias() -= W.rightCols(k).transpose() * W.rightCols(k);
+  S.noalias() -= W_add.transpose() * W_add;
   S.noalias() -= X.transpose() * X;
   const Eigen::LLT<MatrixXd> schur(S);
   Summary out = summary_;
