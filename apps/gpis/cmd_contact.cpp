@@ -4,6 +4,9 @@
 // n_bar, E||c - c_bar||, E||n - n_bar||, the expected centre of mass (eq. 14),
 // and their Monte Carlo validation (plain KL, the paper's KL, TV). JSON out,
 // written atomically; optional plot in the style of the paper's Figs. 4-8.
+// 2-D and 3-D: in 3-D the normals live on S^2 (equal-area bins), the centre-of-mass
+// grid defaults to 20 cells per axis, and there is no figure (--plot is refused;
+// the JSON's "figure" says so).
 #if defined(GPIS_HAVE_GRASP) && defined(GPIS_HAVE_INPUTS)
 
 #include <unistd.h>
@@ -37,15 +40,28 @@ namespace {
 
 struct ContactArgs {
   std::string object, data, start, direction, out, plot;
+  std::string method = "line";  // 3b estimator: line | conditional
   SolverFlags solver;
   int points = 100;
+  int resolution = 25;  // --object: TSDF nodes per axis
+  bool resolution_given = false;
   long samples = 100000;
   std::uint64_t seed = 1;
+  // In grid cells unless given: 2 and 1 cells (a cell: the rendering's node spacing for
+  // --object, 1 for 2-D --data, the data's largest bounding-box side / 24 for 3-D --data).
   double length_scale = 2.0, signal_std = 1.0;
+  bool length_scale_given = false, signal_std_given = false;
   int restarts = -1;  // -1: fixed hyperparameters
-  int com_resolution = 100;
+  int com_resolution = 100;  // 3-D: 20 unless given
+  bool com_resolution_given = false;
   bool paper = true;
 };
+
+grasp::ContactMethod parse_method(const std::string& text) {
+  if (text == "line") return grasp::ContactMethod::LineOrder;
+  if (text == "conditional") return grasp::ContactMethod::Conditional;
+  throw usage_error("--method: unknown method '" + text + "' (expected line or conditional)");
+}
 
 Eigen::VectorXd parse_vector(const std::string& text, const char* option) {
   std::vector<double> v;
@@ -55,7 +71,7 @@ Eigen::VectorXd parse_vector(const std::string& text, const char* option) {
     char* end = nullptr;
     const double x = std::strtod(item.c_str(), &end);
     if (item.empty() || end == item.c_str() || *end != '\0' || !std::isfinite(x))
-      throw usage_error(std::string(option) + ": '" + text + "' is not a comma-separated list of numbers (expected x,y)");
+      throw usage_error(std::string(option) + ": '" + text + "' is not a comma-separated list of numbers (expected x,y or x,y,z)");
     v.push_back(x);
   }
   if (v.size() != 2 && v.size() != 3)
@@ -158,16 +174,29 @@ int run_contact(const ContactArgs& a) {
     const std::string ext = std::filesystem::path(a.plot).extension().string();
     if (ext != ".png" && ext != ".svg") throw usage_error("--plot: '" + a.plot + "' must end in .png or .svg");
   }
+  const grasp::ContactMethod method = parse_method(a.method);
+  if (a.resolution_given && a.object.empty())
+    throw usage_error("--resolution: applies to --object only (a --data CSV is used as it is)");
+  if (a.com_resolution_given && a.com_resolution < 1)
+    throw usage_error("--com-resolution must be >= 1, got " + std::to_string(a.com_resolution));
   const Eigen::VectorXd start = parse_vector(a.start, "--start");
   const Eigen::VectorXd direction = parse_vector(a.direction, "--direction");
   gp::TrainingData data;
   grasp::Workspace w;
+  double cell = 1.0;  // grid cell: the unit of the default hyperparameters
   if (!a.object.empty()) {
     const auto& info = inputs::find_object(a.object);
+    const int max_resolution = info.dim == 2 ? 400 : 40;
+    if (a.resolution < 4 || a.resolution > max_resolution)
+      throw usage_error("--resolution: " + std::to_string(a.resolution) + " is out of range (4.." +
+                        std::to_string(max_resolution) + " for a " + std::to_string(info.dim) + "-D object)");
     inputs::TsdfOptions t;
     t.occlude = true;
     t.seed = a.seed;
-    data = inputs::render_tsdf(a.object, t);
+    t.resolution = a.resolution;
+    const inputs::TsdfRendering r = inputs::render_tsdf_full(a.object, t);
+    data = r.data;
+    cell = r.spacing;
     w.lower = info.workspace_lower;
     w.upper = info.workspace_upper;
   } else {
@@ -176,16 +205,22 @@ int run_contact(const ContactArgs& a) {
     w.upper = data.X.rowwise().maxCoeff();
   }
   w.validate();
-  if (start.size() != w.dim()) throw usage_error("--start: the data are " + std::to_string(w.dim()) + "-D");
-  if (w.dim() != 2) throw usage_error("gpis contact: only 2-D objects are supported for now");
+  const int dim = w.dim();
+  if (!a.data.empty() && dim == 3) cell = (w.upper - w.lower).maxCoeff() / 24.0;
+  if (start.size() != dim) throw usage_error("--start: the data are " + std::to_string(dim) + "-D");
+  if (direction.size() != dim) throw usage_error("--direction: the data are " + std::to_string(dim) + "-D");
+  if (dim == 3 && !a.plot.empty())
+    throw usage_error("--plot: the figure is 2-D only (level-set contours, normal angles); not available for 3-D data");
   grasp::LineOfAction line{start, direction};
   (void)grasp::exit_distance(w, line);  // the bad-line errors before any fitting
   gp::GpOptions gp_options;
   gp_options.solver = checked(a.solver);
   gp::GaussianProcess gp(gp::Kernel::Create("se", w.dim()), data, gp_options);
+  const double length_scale = a.length_scale_given ? a.length_scale : a.length_scale * cell;
+  const double signal_std = a.signal_std_given ? a.signal_std : a.signal_std * cell;
   Eigen::VectorXd theta = gp.log_params();
-  theta(0) = std::log(a.signal_std);
-  for (Eigen::Index p = 1; p < theta.size(); ++p) theta(p) = std::log(a.length_scale);
+  theta(0) = std::log(signal_std);
+  for (Eigen::Index p = 1; p < theta.size(); ++p) theta(p) = std::log(length_scale);
   gp.set_log_params(theta);
   if (a.restarts >= 0) {
     gp::OptimizerOptions o;
@@ -198,40 +233,63 @@ int run_contact(const ContactArgs& a) {
   grasp::LineDistributionOptions o;
   o.T = a.points;
   o.contact.seed = a.seed;
+  o.contact.method = method;
   o.contact.points_per_shift = 2048;
   o.paper_formula = a.paper;
   const grasp::LineDistributions d = grasp::line_distributions(gp, line, w, o);
   const grasp::LineValidation v = grasp::validate_line_distributions(d, a.samples, a.seed + 1);
   grasp::CenterOfMassOptions co;
-  co.resolution = a.com_resolution;
+  co.resolution = a.com_resolution_given || dim == 2 ? a.com_resolution : 20;
   const grasp::CenterOfMass com = grasp::expected_center_of_mass(gp, w, co);
 
   nlohmann::json j;
-  j["input"] = a.object.empty() ? nlohmann::json{{"data", a.data}} : nlohmann::json{{"object", a.object}};
+  j["input"] = a.object.empty() ? nlohmann::json{{"data", a.data}}
+                                 : nlohmann::json{{"object", a.object}, {"resolution", a.resolution}};
+  j["dimension"] = dim;
   j["workspace"] = {{"lower", to_std(w.lower)}, {"upper", to_std(w.upper)}};
-  j["hyperparameters"] = {{"names", gp.param_names()}, {"log_values", to_std(gp.log_params())}};
+  j["hyperparameters"] = {{"names", gp.param_names()}, {"log_values", to_std(gp.log_params())},
+                          {"grid_cell", cell}, {"fixed", a.restarts < 0}};
   j["line"] = {{"a", to_std(d.line.a)}, {"b", to_std(d.line.b)}, {"T", d.line.size()}, {"step", d.line.step},
                {"t", to_std(d.line.t)}};
   j["joint"] = {{"min_f_variance", d.min_f_variance}, {"max_f_variance", d.max_f_variance},
                 {"contact_jitter_added", d.contact.jitter_added}, {"mc_jitter_added", v.mc_jitter}};
-  j["contact"] = {{"exact_3b", to_std(d.contact.probability)}, {"exact_3b_std_error", to_std(d.contact.std_error)},
+  j["contact"] = {{"method", a.method},
+                  {"method_description", method == grasp::ContactMethod::LineOrder
+                                             ? "line-order separation of variables (Genz-Bretz, randomised QMC)"
+                                             : "conditional Monte Carlo on the low-rank factor (randomised QMC)"},
+                  {"shifts", d.contact.shifts}, {"points_per_shift", d.contact.points_per_shift},
+                  {"exact_3b", to_std(d.contact.probability)}, {"exact_3b_std_error", to_std(d.contact.std_error)},
                   {"p_miss", d.contact.p_miss}, {"p_miss_std_error", d.contact.p_miss_std_error},
                   {"starts_inside_likely", d.contact.starts_inside_likely},
                   {"monte_carlo", to_std(v.contact_histogram.head(d.line.size()))},
                   {"monte_carlo_p_miss", v.contact_histogram(d.line.size())}};
+  if (method == grasp::ContactMethod::Conditional) {
+    j["contact"]["factor_rank"] = d.contact.factor_rank;
+    j["contact"]["factor_covariance_error"] = d.contact.covariance_error;
+  }
   if (d.has_paper)
     j["contact"]["paper_3a"] = {{"probability", to_std(d.paper.probability)},
                                 {"probability_with_miss", to_std(d.paper.probability_with_miss)},
                                 {"normaliser", d.paper.normaliser}, {"all_converged", d.paper.all_converged}};
   j["normals"] = {{"sign_convention", "inward, n = -grad f / |grad f|"}, {"model", "first-crossing moments (eq. 13 over 3b)"},
+                  {"weights", "the line-order first-crossing pass (whatever --method)"},
                   {"bins", d.bins.size()}};
+  if (dim == 3)
+    j["normals"]["binning"] = {{"sphere", "S^2, equal-area: polar bands equal in z = cos(theta), azimuth sectors in phi"},
+                               {"polar_bins", d.bins.n_polar}, {"azimuth_bins", d.bins.n_azimuth}};
   if (d.has_contact) {
-    std::vector<double> ang;
-    for (Eigen::Index b = 0; b < d.bins.size(); ++b) {
-      const Eigen::VectorXd u = d.bins.centre(b);
-      ang.push_back(std::atan2(u(1), u(0)));
+    if (dim == 2) {
+      std::vector<double> ang;
+      for (Eigen::Index b = 0; b < d.bins.size(); ++b) {
+        const Eigen::VectorXd u = d.bins.centre(b);
+        ang.push_back(std::atan2(u(1), u(0)));
+      }
+      j["normals"]["bin_centre_angle"] = ang;
+    } else {
+      nlohmann::json centres = nlohmann::json::array();
+      for (Eigen::Index b = 0; b < d.bins.size(); ++b) centres.push_back(to_std(d.bins.centre(b)));
+      j["normals"]["bin_centre"] = centres;
     }
-    j["normals"]["bin_centre_angle"] = ang;
     j["normals"]["analytic"] = to_std(d.normals.probability);
     j["grasp_parameters"] = {{"c_bar", to_std(d.contact_parameters.mean)},
                              {"expected_contact_deviation", d.contact_parameters.expected_deviation}};
@@ -248,8 +306,13 @@ int run_contact(const ContactArgs& a) {
   j["validation"]["paper_kl_definition"] =
       "1/2 (KL(p||q) + KL(q||p)) over the bins where both are non-zero (the authors' code)";
   j["center_of_mass"] = {{"resolution", com.resolution}, {"degenerate", com.degenerate},
-                         {"expected_area", com.expected_size}};
+                         {dim == 2 ? "expected_area" : "expected_volume", com.expected_size}};
   if (!com.degenerate) j["center_of_mass"]["mean"] = to_std(com.mean);
+  if (dim == 2)
+    j["figure"] = {{"available", true}, {"written", a.plot.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.plot)}};
+  else
+    j["figure"] = {{"available", false}, {"written", nullptr},
+                   {"reason", "the figure is 2-D only (level-set contours, normal angles)"}};
   if (!a.plot.empty()) make_plot(a.plot, gp, w, d, v);
   gp::write_file_atomically(a.out, j.dump(2) + "\n");
   std::cout << "gpis contact: P(miss) " << d.contact.p_miss << ", contact TV vs MC " << v.contact_exact.total_variation
@@ -268,23 +331,52 @@ const gpis::app::CommandRegistration registration{
           "discretises the line from --start along --direction to the workspace boundary into --points\n"
           "points, and reports the exact first-contact distribution (3b), the paper's formula (3a), P(miss),\n"
           "the inward normal distribution, c_bar, n_bar, E|c - c_bar|, E|n - n_bar|, the expected centre of\n"
-          "mass (eq. 14) and their Monte Carlo validation (plain KL, the paper's symmetrised KL, TV).");
-      sub.add_option("--object", a->object, "bundled 2-D object (see `gpis objects`)")->type_name("NAME");
-      sub.add_option("--data", a->data, "CSV of observations (x,y,f[,noise])")->type_name("CSV");
-      sub.add_option("--start", a->start, "start of the line, x,y (inside the workspace; required)")->type_name("X,Y");
-      sub.add_option("--direction", a->direction, "direction, dx,dy (non-zero; required)")->type_name("DX,DY");
+          "mass (eq. 14) and their Monte Carlo validation (plain KL, the paper's symmetrised KL, TV).\n"
+          "--method picks the 3b estimator: line (default; line-order separation of variables) or\n"
+          "conditional (conditional Monte Carlo on the low-rank factor); the JSON records it\n"
+          "(contact.method). The normals always use the line-order first-crossing pass.\n"
+          "3-D (x,y,z,f[,noise] CSVs, or a bundled 3-D object such as sphere): --start X,Y,Z and\n"
+          "--direction DX,DY,DZ; normals on S^2 (equal-area bins: 18 polar bands x 36 sectors); the\n"
+          "centre-of-mass grid defaults to 20 cells per axis; there is no figure in 3-D (--plot is\n"
+          "refused, the JSON's figure.available is false). Default hyperparameters are in grid cells\n"
+          "(length scale 2, signal std 1): a cell is the rendering's node spacing for --object (1 for a\n"
+          "2-D object at --resolution 25, 1/24 m for a 3-D one), 1 for 2-D --data, and the data's\n"
+          "largest bounding-box side / 24 for 3-D --data (reported as hyperparameters.grid_cell).");
+      sub.add_option("--object", a->object, "bundled object, 2-D or 3-D (see `gpis objects`)")->type_name("NAME");
+      auto* resolution = sub.add_option("--resolution", a->resolution,
+                     "--object: TSDF nodes per axis (default 25; a 3-D object's 25^3 view is ~14000 observations,"
+                     " slow with the dense solver: try 10)")
+          ->type_name("N");
+      sub.add_option("--data", a->data, "CSV of observations (x,y,f[,noise] or x,y,z,f[,noise])")->type_name("CSV");
+      sub.add_option("--start", a->start, "start of the line, x,y or x,y,z (inside the workspace; required)")
+          ->type_name("X,Y[,Z]");
+      sub.add_option("--direction", a->direction, "direction, dx,dy or dx,dy,dz (non-zero; required)")
+          ->type_name("DX,DY[,DZ]");
+      sub.add_option("--method", a->method,
+                     "3b contact estimator: line (line-order, default) or conditional (conditional MC)")
+          ->type_name("line|conditional");
       sub.add_option("--points", a->points, "line points T (>= 2, default 100)")->type_name("T");
       sub.add_option("--samples", a->samples, "Monte Carlo samples (default 100000)")->type_name("N");
       sub.add_option("--seed", a->seed, "seed (rendering, QMC shifts, Monte Carlo; default 1)")->type_name("S");
-      sub.add_option("--length-scale", a->length_scale, "SE length scale (default 2)")->type_name("L");
-      sub.add_option("--signal-std", a->signal_std, "SE signal standard deviation (default 1)")->type_name("S");
+      auto* length_scale = sub.add_option("--length-scale", a->length_scale, "SE length scale (default 2 grid cells)")
+                               ->type_name("L");
+      auto* signal_std = sub.add_option("--signal-std", a->signal_std,
+                                        "SE signal standard deviation (default 1 grid cell)")->type_name("S");
       add_solver_flags(sub, a->solver);
       sub.add_option("--restarts", a->restarts, "optimise the hyperparameters with this many random starts (default: fixed)")->type_name("N");
-      sub.add_option("--com-resolution", a->com_resolution, "centre-of-mass grid cells per axis (default 100)")->type_name("R");
+      auto* com = sub.add_option("--com-resolution", a->com_resolution,
+                                 "centre-of-mass grid cells per axis (default 100 in 2-D, 20 in 3-D)")->type_name("R");
       sub.add_flag("!--no-paper", a->paper, "skip the paper's formula (3a; one MVN CDF per point, slow)");
       sub.add_option("--out", a->out, "JSON file to write (required; written atomically)")->type_name("FILE.json");
-      sub.add_option("--plot", a->plot, "picture in the style of the paper's Figs. 4-8 (.png or .svg, gnuplot)")->type_name("FILE");
-      return [a]() { return run_contact(*a); };
+      sub.add_option("--plot", a->plot, "picture in the style of the paper's Figs. 4-8 (.png or .svg, gnuplot; 2-D only)")
+          ->type_name("FILE");
+      return [a, resolution, length_scale, signal_std, com]() {
+        a->resolution_given = resolution->count() > 0;
+        a->length_scale_given = length_scale->count() > 0;
+        a->signal_std_given = signal_std->count() > 0;
+        a->com_resolution_given = com->count() > 0;
+        return run_contact(*a);
+      };
     }};
 
 }  // namespace
