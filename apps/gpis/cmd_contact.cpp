@@ -344,8 +344,8 @@ const gpis::app::CommandRegistration registration{
           "largest bounding-box side / 24 for 3-D --data (reported as hyperparameters.grid_cell).");
       sub.add_option("--object", a->object, "bundled object, 2-D or 3-D (see `gpis objects`)")->type_name("NAME");
       auto* resolution = sub.add_option("--resolution", a->resolution,
-                     "--object: TSDF nodes per axis (default 25; a 3-D object's 25^3 view is ~14000 observations,"
-                     " slow with the dense solver: try 10)")
+                     "--object: TSDF nodes per axis (default 25; a 3-D object's 25^3 view is ~14000 observations:"
+                     " ~70 s and 1.6 GB with the dense solver on 2 cores; 10 takes ~1 s)")
           ->type_name("N");
       sub.add_option("--data", a->data, "CSV of observations (x,y,f[,noise] or x,y,z,f[,noise])")->type_name("CSV");
       sub.add_option("--start", a->start, "start of the line, x,y or x,y,z (inside the workspace; required)")
