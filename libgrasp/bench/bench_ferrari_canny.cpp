@@ -67,7 +67,8 @@ int main(int argc, char** argv) {
   };
   const std::vector<Case> cases{{2, 2, 2, HullMethod::Automatic, "automatic (enumeration)", 5.0},
                                 {2, 2, 2, HullMethod::Qhull, "qhull", 5.0},
-                                {3, 4, 8, HullMethod::Automatic, "automatic (qhull)", 50.0}};
+                                {3, 4, 8, HullMethod::Automatic, "automatic (expanding polytope)", 50.0},
+                                {3, 4, 8, HullMethod::Qhull, "qhull", 50.0}};
   for (const Case& c : cases) {
     std::mt19937_64 rng(2024);
     FerrariCannyOptions options;

@@ -36,9 +36,11 @@ struct QualityResult {
 };
 
 enum class HullMethod {
-  Automatic,  // enumeration for 3-D wrench spaces with <= 16 wrenches (2-D grasps), else Qhull
+  Automatic,  // enumeration for 3-D wrench spaces with <= 16 wrenches (2-D grasps), else Expanding
   Qhull,      // Qhull's reentrant library (libqhull_r) in any wrench dimension
   Enumerate,  // exact facet enumeration over point triples; 3-D wrench space (2-D grasps) only
+  Expanding,  // expanding-polytope search (expanding_polytope.h) in wrench dimensions 3..6, with
+              // Qhull when it cannot certify its polytope or in other dimensions
 };
 
 struct FerrariCannyOptions {
