@@ -14,9 +14,11 @@ namespace gpis::grasp {
 namespace {
 
 // Relative tolerances (of the largest point norm): a support point within kBeyond of a facet
-// plane is not beyond it; a facet whose edges' QR has a diagonal below kFlat is flat.
+// plane is not beyond it; a facet whose edges' QR has a diagonal below kFlat is flat; a point
+// set that spans less than kSpan in some direction is flat (start_simplex).
 constexpr double kBeyond = 1e-11;
 constexpr double kFlat = 1e-12;
+constexpr double kSpan = 1e-10;
 
 // A set of point indices below kMaxPoints as a bit mask: ridges compare as two words.
 constexpr int kMaxPoints = 128;
@@ -154,33 +156,23 @@ class ExpandingPolytope {
   }
 
   // The D + 1 points spanning the largest simplex greedily: the point farthest from the
-  // centroid, then repeatedly the point farthest from the affine hull of those chosen.
+  // centroid, then repeatedly the point farthest from the affine hull of those chosen
+  // (pivoted modified Gram–Schmidt on all residuals at once). A set whose residual falls
+  // below kSpan of the point scale is flat: the same threshold as the quality's rank test.
   bool start_simplex() {
     const Vector centroid = points_.rowwise().mean();
     Eigen::Index first = 0;
     (points_.colwise() - centroid).colwise().squaredNorm().maxCoeff(&first);
     std::array<int, D + 1> chosen{};
     chosen[0] = static_cast<int>(first);
-    Eigen::Matrix<double, D, D> basis = Eigen::Matrix<double, D, D>::Zero();
-    const Vector origin_point = points_.col(first);
+    Points residuals = points_.colwise() - Vector(points_.col(first));
     for (int k = 0; k < D; ++k) {
-      int best = -1;
-      double best_norm = 0.0;
-      Vector best_residual = Vector::Zero();
-      for (int i = 0; i < count_; ++i) {
-        Vector r = points_.col(i) - origin_point;
-        for (int pass = 0; pass < 2; ++pass)  // Gram–Schmidt twice: orthogonal to working precision
-          for (int c = 0; c < k; ++c) r -= basis.col(c).dot(r) * basis.col(c);
-        const double norm = r.norm();
-        if (norm > best_norm) {
-          best_norm = norm;
-          best = i;
-          best_residual = r;
-        }
-      }
-      if (best < 0 || best_norm <= kFlat * scale_) return false;  // flat set
-      basis.col(k) = best_residual / best_norm;
-      chosen[static_cast<std::size_t>(k + 1)] = best;
+      Eigen::Index best = 0;
+      const double best_norm2 = residuals.colwise().squaredNorm().maxCoeff(&best);
+      if (!(best_norm2 > kSpan * kSpan * scale_ * scale_)) return false;  // flat set
+      const Vector direction = residuals.col(best) / std::sqrt(best_norm2);
+      residuals -= direction * (direction.transpose() * residuals);
+      chosen[static_cast<std::size_t>(k + 1)] = static_cast<int>(best);
     }
     interior_ = Vector::Zero();
     for (int i : chosen) interior_ += points_.col(i);

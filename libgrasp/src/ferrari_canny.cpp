@@ -290,19 +290,20 @@ QualityResult wrench_set_quality(const Eigen::MatrixXd& wrenches, HullMethod met
     if (!enumerated_min_facet_offset(wrenches, scale, &min_offset))
       return outside_quality(wrenches, scale, "degenerate");
   } else {
-    // A certified expanding polytope with a positive offset proves force closure on its own.
+    // A certified expanding polytope with a positive offset proves force closure on its own;
+    // any result of it proves a full-dimensional set (its starting simplex).
     std::optional<ExpandingPolytopeResult> expanded;
     if (method != HullMethod::Qhull) {
       expanded = expanding_polytope_min_offset(wrenches);
-      if (expanded && expanded->origin_separated) expanded.reset();
-      if (expanded && expanded->min_offset > 1e-12 * scale)
+      if (expanded && !expanded->origin_separated && expanded->min_offset > 1e-12 * scale)
         return {expanded->min_offset, true, "force_closure"};
     }
-    if (!full_rank(wrenches, scale)) return outside_quality(wrenches, scale, "degenerate");
+    if (!expanded && !full_rank(wrenches, scale))
+      return outside_quality(wrenches, scale, "degenerate");
     // The origin outside the hull needs no hull: q = -d(0, W) (cheap, Wolfe).
     const double distance = distance_to_hull(wrenches);
     if (distance > 1e-12 * scale) return {-distance, false, "not_force_closure"};
-    if (expanded) {
+    if (expanded && !expanded->origin_separated) {
       min_offset = expanded->min_offset;
     } else if (!qhull_min_facet_offset(wrenches, &min_offset)) {
       return outside_quality(wrenches, scale, "qhull_failed");
