@@ -152,7 +152,9 @@ LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& wor
   e.missed = !(total > 1e-12);
   if (e.missed) return e;
   e.contact_parameters = contact_parameters(e.line.points, e.contact.probability, e.contact.p_miss);
-  e.normals = marginal_normal_distribution(joint, e.contact.probability, options.bins);
+  DirectionBins bins = options.bins;
+  bins.dim = workspace.dim();  // the bin counts come from the options, the sphere from the data
+  e.normals = marginal_normal_distribution(joint, e.contact.probability, bins);
   try {
     e.normal_parameters = normal_parameters(e.normals);
   } catch (const Error&) {

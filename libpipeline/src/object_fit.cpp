@@ -44,6 +44,9 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
     inputs::TsdfOptions tsdf;
     tsdf.seed = settings.seed;
     tsdf.occlude = true;
+    // 3-D: 12 nodes per axis. At the 2-D default's 25 the occluded sphere gives ~14,000
+    // observations, and the dense fit of `gpis grasp --object sphere` had not finished in 6 min.
+    if (info.dim == 3) tsdf.resolution = 12;
     const auto rendering = inputs::render_tsdf_full(name, tsdf);
     data = rendering.data;
     fo.name = name;
@@ -73,12 +76,16 @@ grasp::GraspSpec default_grasp(const FittedObject& object, double friction) {
   spec.friction = friction;
   spec.workspace = object.workspace;
   const int d = object.workspace.dim();
-  Eigen::VectorXd a = object.center, b = object.center, dir = Eigen::VectorXd::Zero(d);
-  a[0] = object.workspace.lower[0];
-  b[0] = object.workspace.upper[0];
-  dir[0] = 1.0;
-  spec.lines.push_back({a, dir});
-  spec.lines.push_back({b, -dir});
+  // 2-D: one antipodal pair along x. 3-D: pairs along x and y, since two point contacts
+  // cannot resist a torque about the axis through them (their wrenches never span R^6).
+  for (int axis = 0; axis < (d == 3 ? 2 : 1); ++axis) {
+    Eigen::VectorXd a = object.center, b = object.center, dir = Eigen::VectorXd::Zero(d);
+    a[axis] = object.workspace.lower[axis];
+    b[axis] = object.workspace.upper[axis];
+    dir[axis] = 1.0;
+    spec.lines.push_back({a, dir});
+    spec.lines.push_back({b, -dir});
+  }
   spec.validate("default grasp");
   return spec;
 }

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -79,6 +80,40 @@ TEST_CASE("gpis grasp: a good run writes a finite report", "[cli_grasp]") {
   // No NaN anywhere: nlohmann writes a NaN as null.
   CHECK(slurp(report).find("null") == std::string::npos);
   CHECK(j["expected_quality"].get<double>() > -1.0);
+}
+
+TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force closure", "[cli_grasp]") {
+  // Sphere of radius 0.2 at (0.5, 0.5, 0.5); the 3-D default grasp is two antipodal pairs of
+  // lines through the centre, along x and along y.
+  const fs::path report = scratch() / "sphere.json";
+  const auto r = gpis("grasp --object sphere --samples 200 --restarts 0 --out '" + report.string() + "'");
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const std::string text = slurp(report);
+  CHECK(text.find("null") == std::string::npos);  // nothing NaN
+  const auto j = nlohmann::json::parse(text);
+  REQUIRE(j["lines"].size() == 4);
+  for (int i = 0; i < 4; ++i) {
+    INFO("line " << i);
+    const auto& line = j["lines"][i];
+    const int axis = i / 2;
+    const bool from_below = i % 2 == 0;
+    const auto& t = line["t"];
+    const double step = t[1].get<double>() - t[0].get<double>();
+    // The first line point inside lies within one step past the true crossing.
+    const double surface = from_below ? 0.3 : 0.7;
+    const double contact = line["expected_contact"][axis].get<double>();
+    CHECK(std::abs(contact - surface) <= step);
+    // The inward normal points along the line's direction of travel.
+    double norm2 = 0.0;
+    for (int c = 0; c < 3; ++c) norm2 += std::pow(line["mean_normal"][c].get<double>(), 2);
+    CHECK(std::sqrt(norm2) == Approx(1.0).epsilon(1e-9));
+    const double along = line["mean_normal"][axis].get<double>() * (from_below ? 1.0 : -1.0);
+    CHECK(along > 0.9);
+  }
+  CHECK(j["force_closure"] == true);
+  CHECK(j["expected_quality"].get<double>() > 0.0);
+  CHECK(j["monte_carlo"]["p_force_closure"].get<double>() > 0.9);
 }
 
 TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "[cli_grasp]") {

@@ -37,7 +37,8 @@ struct FittedObject {
 // (Input for a bad file or unknown name, Numerical for a fit that fails).
 FittedObject fit_object(const ObjectSource& source, const FitSettings& settings);
 
-// Two antipodal lines through the object's centre from outside, along x (2-D and 3-D).
+// Antipodal lines through the object's centre from outside: along x in 2-D, along x and y in
+// 3-D (two contacts cannot reach force closure there).
 grasp::GraspSpec default_grasp(const FittedObject& object, double friction);
 
 }  // namespace gpis::pipeline
