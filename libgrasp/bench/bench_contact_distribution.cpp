@@ -185,6 +185,26 @@ int main(int argc, char** argv) {
                      {"paper_kl_vs_reference", paper_kl_divergence(h, ref_hist)}});
   }
   out["paper_3a"] = paper;
+  // The speed target: 3b against 3a at the same accuracy. 3a's TV against the reference is its
+  // bias (a finer per-CDF tolerance leaves it unchanged), so "the same accuracy" is the fastest
+  // 3b row, either method, whose TV is no larger than 3a's; speedup = 3a ms / that row's ms.
+  nlohmann::json speedups = nlohmann::json::array();
+  for (const auto& row : paper) {
+    const double paper_tv = row["tv_vs_reference"].get<double>();
+    const double paper_ms = row["ms"].get<double>();
+    nlohmann::json best;
+    for (const auto& [name, rows] : {std::pair{"line_order", &exact}, std::pair{"conditional", &conditional}})
+      for (const auto& r : *rows)
+        if (r["tv_vs_reference"].get<double>() <= paper_tv &&
+            (best.is_null() || r["ms"].get<double>() < best["ms"].get<double>()))
+          best = {{"method", name}, {"points_per_shift", r["points_per_shift"]}, {"ms", r["ms"]},
+                  {"tv_vs_reference", r["tv_vs_reference"]}};
+    nlohmann::json entry{{"paper_tv", paper_tv}, {"paper_ms", paper_ms}, {"fastest_3b_at_least_as_accurate", best}};
+    if (!best.is_null()) entry["speedup"] = paper_ms / best["ms"].get<double>();
+    entry["target_speedup"] = 50.0;
+    speedups.push_back(entry);
+  }
+  out["speedup_3b_over_3a_at_equal_accuracy"] = speedups;
 
   // Joint Monte Carlo: 10^5 full joint samples (n = 300 rows), twice: the first call
   // faults in its 240 MB result, the second reuses freed memory (the allocator setting).
