@@ -7,6 +7,7 @@
 
 #include "gpis/grasp/expanding_polytope.h"
 #include "gpis/grasp/ferrari_canny.h"
+#include "grasp/grasp_fixtures.h"
 
 using gpis::grasp::expanding_polytope_min_offset;
 using gpis::grasp::ferrari_canny;
@@ -15,34 +16,7 @@ using gpis::grasp::Grasp;
 using gpis::grasp::HullMethod;
 using gpis::grasp::wrench_set_quality;
 
-namespace {
-
-Eigen::VectorXd random_unit(std::mt19937_64& rng, int dim) {
-  std::normal_distribution<double> normal(0.0, 1.0);
-  Eigen::VectorXd v(dim);
-  do {
-    for (int c = 0; c < dim; ++c) v(c) = normal(rng);
-  } while (v.norm() < 1e-3);
-  return v.normalized();
-}
-
-// Contacts on the unit sphere, inward normals perturbed by `spread`, friction in [0.3, 1].
-Grasp random_grasp(std::mt19937_64& rng, int contacts, double spread) {
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  Grasp g;
-  g.dim = 3;
-  g.center_of_mass = Eigen::VectorXd::Zero(3);
-  for (int i = 0; i < 3; ++i) g.center_of_mass(i) = 0.2 * (unit(rng) - 0.5);
-  for (int i = 0; i < contacts; ++i) {
-    const Eigen::VectorXd c = random_unit(rng, 3);
-    g.contacts.push_back(c);
-    g.normals.push_back((-c + spread * random_unit(rng, 3)).normalized());
-  }
-  g.friction = 0.3 + 0.7 * unit(rng);
-  return g;
-}
-
-}  // namespace
+using grasp_fixtures::random_grasp;
 
 TEST_CASE("Expanding polytope: cross-polytope and cube in 3..6 dimensions (closed forms)",
           "[grasp][expanding_polytope]") {
@@ -113,7 +87,7 @@ TEST_CASE("Expanding polytope certifies every random 3-D grasp in force closure 
   for (int edges : {4, 8, 16}) {
     qhull.cone_edges = automatic.cone_edges = edges;
     for (int trial = 0; trial < 150; ++trial) {
-      const Grasp g = random_grasp(rng, 3 + trial % 3, 0.5 + 0.5 * (trial % 2));
+      const Grasp g = random_grasp(rng, 3, 3 + trial % 3, 0.5 + 0.5 * (trial % 2));
       INFO("edges " << edges << ", trial " << trial);
       const auto reference = ferrari_canny(g, qhull);
       const auto fast = ferrari_canny(g, automatic);
@@ -153,7 +127,7 @@ TEST_CASE("Expanding polytope refuses what it cannot certify", "[grasp][expandin
     CHECK_FALSE(expanding_polytope_min_offset(nan).has_value());
   }
   SECTION("more than 128 wrenches: the Ferrari–Canny quality falls back to Qhull") {
-    Grasp g = random_grasp(rng, 5, 0.3);
+    Grasp g = random_grasp(rng, 3, 5, 0.3);
     FerrariCannyOptions many, qhull;
     many.cone_edges = 32;  // 160 wrenches
     qhull.cone_edges = 32;

@@ -6,38 +6,17 @@
 #include <random>
 
 #include "gpis/grasp/lipschitz_bound.h"
+#include "grasp/grasp_fixtures.h"
 
 using gpis::grasp::ContactBoundForm;
 using gpis::grasp::ContactDeviation;
 using gpis::grasp::Grasp;
 
+using grasp_fixtures::antipodal_box;
+using grasp_fixtures::random_unit;
+using grasp_fixtures::vec;
+
 namespace {
-
-Eigen::VectorXd vec(std::initializer_list<double> values) {
-  Eigen::VectorXd v(static_cast<Eigen::Index>(values.size()));
-  Eigen::Index i = 0;
-  for (double x : values) v(i++) = x;
-  return v;
-}
-
-Grasp antipodal_box(double half_width, double friction) {
-  Grasp g;
-  g.dim = 2;
-  g.contacts = {vec({-half_width, 0.0}), vec({half_width, 0.0})};
-  g.normals = {vec({1.0, 0.0}), vec({-1.0, 0.0})};
-  g.center_of_mass = vec({0.0, 0.0});
-  g.friction = friction;
-  return g;
-}
-
-Eigen::VectorXd random_unit(std::mt19937_64& rng, int dim) {
-  std::normal_distribution<double> normal(0.0, 1.0);
-  Eigen::VectorXd v(dim);
-  do {
-    for (int c = 0; c < dim; ++c) v(c) = normal(rng);
-  } while (v.norm() < 1e-3);
-  return v.normalized();
-}
 
 // Contacts at distance 0.2..1.2 from a random centre of mass, roughly inward normals.
 Grasp random_grasp(std::mt19937_64& rng, int dim, int contacts) {
