@@ -64,7 +64,8 @@ class ExpandingPolytope {
   }
 
   std::optional<ExpandingPolytopeResult> run() {
-    if (count_ < D + 1 || count_ > kMaxPoints || !(scale_ > 0.0) || !std::isfinite(scale_))
+    // (Squares of the coordinates must not overflow: callers scale the set, as the quality does.)
+    if (count_ < D + 1 || count_ > kMaxPoints || !(scale_ > 0.0) || !std::isfinite(scale_ * scale_))
       return std::nullopt;
     if (!start_simplex()) return std::nullopt;
     Heights heights;

@@ -274,12 +274,10 @@ Eigen::MatrixXd primitive_wrenches(const Grasp& g, const FerrariCannyOptions& op
 
 double distance_to_hull(const Eigen::MatrixXd& points) { return min_norm_point(points).norm(); }
 
-QualityResult wrench_set_quality(const Eigen::MatrixXd& wrenches, HullMethod method) {
-  if (wrenches.cols() == 0 || wrenches.rows() == 0) throw usage_error("wrench set is empty");
-  if (!wrenches.allFinite()) throw usage_error("wrench set has a non-finite entry");
+namespace {
+// wrench_set_quality on a set whose largest wrench norm is 1.
+QualityResult unit_scale_quality(const Eigen::MatrixXd& wrenches, HullMethod method) {
   const Eigen::Index dim = wrenches.rows();
-  if (method == HullMethod::Enumerate && dim != 3)
-    throw usage_error("hull enumeration needs a 3-D wrench space (2-D grasps)");
   const double scale = max_column_norm(wrenches);
   if (scale == 0.0) return {0.0, false, "degenerate"};
   const bool enumerate =
@@ -313,6 +311,22 @@ QualityResult wrench_set_quality(const Eigen::MatrixXd& wrenches, HullMethod met
   if (min_offset > tolerance) return {min_offset, true, "force_closure"};
   if (min_offset >= -tolerance) return {0.0, false, "not_force_closure"};  // on the boundary
   return outside_quality(wrenches, scale, "not_force_closure");
+}
+}  // namespace
+
+QualityResult wrench_set_quality(const Eigen::MatrixXd& wrenches, HullMethod method) {
+  if (wrenches.cols() == 0 || wrenches.rows() == 0) throw usage_error("wrench set is empty");
+  if (!wrenches.allFinite()) throw usage_error("wrench set has a non-finite entry");
+  if (method == HullMethod::Enumerate && wrenches.rows() != 3)
+    throw usage_error("hull enumeration needs a 3-D wrench space (2-D grasps)");
+  const double scale = wrenches.colwise().stableNorm().maxCoeff();
+  if (!std::isfinite(scale)) throw usage_error("wrench set: a wrench's norm overflows a double");
+  if (scale == 0.0) return {0.0, false, "degenerate"};
+  // q is positively homogeneous, q(s W) = s q(W): the hull work runs on W / s, whose norms are
+  // at most 1, so no square or product of entries overflows.
+  QualityResult result = unit_scale_quality(wrenches / scale, method);
+  result.quality *= scale;
+  return result;
 }
 
 QualityResult ferrari_canny(const Grasp& g, const FerrariCannyOptions& options) {

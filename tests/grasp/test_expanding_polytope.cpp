@@ -5,6 +5,7 @@
 #include <limits>
 #include <random>
 
+#include "gpis/error.h"
 #include "gpis/grasp/expanding_polytope.h"
 #include "gpis/grasp/ferrari_canny.h"
 #include "grasp/grasp_fixtures.h"
@@ -134,4 +135,31 @@ TEST_CASE("Expanding polytope refuses what it cannot certify", "[grasp][expandin
     qhull.hull_method = HullMethod::Qhull;
     CHECK(ferrari_canny(g, many).quality == Approx(ferrari_canny(g, qhull).quality).epsilon(1e-12));
   }
+}
+
+TEST_CASE("Wrench-set quality is positively homogeneous, also near the overflow threshold",
+          "[grasp][expanding_polytope]") {
+  // q(s W) = s q(W): the set is scaled to unit norm before any hull work, so wrenches of norm
+  // 1e200 (whose squares overflow) give the same answer scaled; a norm beyond the largest
+  // double is refused.
+  std::mt19937_64 rng(11);
+  FerrariCannyOptions options;
+  int closure = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const Grasp g = random_grasp(rng, 3, 4, 0.5);
+    const Eigen::MatrixXd w = gpis::grasp::primitive_wrenches(g, options);
+    const auto base = wrench_set_quality(w);
+    closure += base.force_closure ? 1 : 0;
+    for (double s : {1e-200, 1e200}) {
+      INFO("trial " << trial << ", scale " << s);
+      const auto scaled = wrench_set_quality(s * w);
+      CHECK(scaled.quality / s == Approx(base.quality).epsilon(1e-12).margin(1e-15));
+      CHECK(scaled.force_closure == base.force_closure);
+      CHECK(scaled.status == base.status);
+    }
+  }
+  CHECK(closure > 5);
+  Eigen::MatrixXd huge = Eigen::MatrixXd::Constant(6, 10, 1e308);
+  huge.col(0) *= -1.0;
+  CHECK_THROWS_AS(wrench_set_quality(huge), gpis::Error);
 }

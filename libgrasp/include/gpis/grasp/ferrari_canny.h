@@ -56,7 +56,8 @@ Eigen::MatrixXd primitive_wrenches(const Grasp& g, const FerrariCannyOptions& op
 QualityResult ferrari_canny(const Grasp& g, const FerrariCannyOptions& options = {});
 
 // The signed quality of an arbitrary set of wrenches (columns), as above. Throws Usage for
-// an empty or non-finite set, or HullMethod::Enumerate on a wrench space other than 3-D.
+// an empty or non-finite set, a wrench whose norm overflows a double, or
+// HullMethod::Enumerate on a wrench space other than 3-D.
 QualityResult wrench_set_quality(const Eigen::MatrixXd& wrenches,
                                  HullMethod method = HullMethod::Automatic);
 
