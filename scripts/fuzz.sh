@@ -21,7 +21,7 @@ mkdir -p "$build"
 build=$(cd "$build" && pwd)
 corpus_root=${GPIS_FUZZ_CORPUS:-$build/corpus}
 all_targets=(fuzz_csv_training fuzz_csv_points fuzz_model_json fuzz_text_grid fuzz_npy fuzz_point_cloud fuzz_mesh
-             fuzz_grasp_json fuzz_manifest fuzz_batch_results)
+             fuzz_grasp_json fuzz_manifest fuzz_batch_results fuzz_wrench_set)
 targets=("$@")
 if [[ ${#targets[@]} -eq 0 ]]; then targets=("${all_targets[@]}"); fi
 

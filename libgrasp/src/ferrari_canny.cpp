@@ -102,9 +102,17 @@ Eigen::VectorXd min_norm_point(const Eigen::MatrixXd& points) {
         if (alpha(c) <= 1e-12) theta = std::min(theta, weights[c] / (weights[c] - alpha(c)));
       std::vector<Eigen::Index> kept;
       std::vector<double> kept_weights;
+      Eigen::Index lightest = 0;
+      double lightest_weight = std::numeric_limits<double>::infinity();
       for (Eigen::Index c = 0; c < k; ++c) {
         const double w = (1.0 - theta) * weights[c] + theta * alpha(c);
-        if (w > 1e-14) {
+        if (w < lightest_weight) lightest_weight = w, lightest = c;
+      }
+      for (Eigen::Index c = 0; c < k; ++c) {
+        const double w = (1.0 - theta) * weights[c] + theta * alpha(c);
+        // Every minor cycle drops at least the lightest point (rounding can leave all of them
+        // above the threshold, which would cycle for ever), so it ends within |corral| cycles.
+        if (w > 1e-14 && c != lightest) {
           kept.push_back(corral[c]);
           kept_weights.push_back(w);
         }

@@ -181,6 +181,27 @@ def batch_seeds(root):
     write(root, "fuzz_batch_results", "foreign_key.jsonl", '{"key": "other/default"}\n')
 
 
+def wrench_seeds(root):
+    """fuzz_wrench_set: one byte (dimension - 3), then the wrenches' doubles column by column."""
+    def pack(dim, columns):
+        return bytes([dim - 3]) + struct.pack("<%dd" % (dim * len(columns)), *[x for c in columns for x in c])
+    for dim in (3, 6):
+        cross = [[(1.0 if i == j else 0.0) * s for i in range(dim)] for j in range(dim) for s in (1.0, -1.0)]
+        write(root, "fuzz_wrench_set", "cross_%dd.bin" % dim, pack(dim, cross))
+    # A 3-D grasp: contacts at +-x and +-y on the unit sphere, inward normals, tau 0.5, 8 cone edges.
+    columns = []
+    for c in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0)):
+        n = [-x for x in c]
+        t1 = (0.0, 0.0, 1.0)
+        t2 = (n[1] * t1[2] - n[2] * t1[1], n[2] * t1[0] - n[0] * t1[2], n[0] * t1[1] - n[1] * t1[0])
+        for e in range(8):
+            a = 2 * math.pi * e / 8
+            f = [n[i] + 0.5 * (math.cos(a) * t1[i] + math.sin(a) * t2[i]) for i in range(3)]
+            torque = (c[1] * f[2] - c[2] * f[1], c[2] * f[0] - c[0] * f[2], c[0] * f[1] - c[1] * f[0])
+            columns.append(f + list(torque))
+    write(root, "fuzz_wrench_set", "grasp_4_contacts.bin", pack(6, columns))
+
+
 def main():
     if len(sys.argv) != 2:
         sys.exit("usage: make_seeds.py OUTDIR")
@@ -191,6 +212,7 @@ def main():
     npy_seeds(root)
     cloud_mesh_seeds(root)
     batch_seeds(root)
+    wrench_seeds(root)
 
 
 if __name__ == "__main__":

@@ -2,8 +2,13 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <random>
+#include <string>
 
 #include "gpis/error.h"
 #include "gpis/grasp/expanding_polytope.h"
@@ -162,4 +167,31 @@ TEST_CASE("Wrench-set quality is positively homogeneous, also near the overflow 
   Eigen::MatrixXd huge = Eigen::MatrixXd::Constant(6, 10, 1e308);
   huge.col(0) *= -1.0;
   CHECK_THROWS_AS(wrench_set_quality(huge), gpis::Error);
+}
+
+TEST_CASE("Wrench-set inputs the fuzzer found (tests/fuzz/regressions/fuzz_wrench_set) now finish",
+          "[grasp][expanding_polytope]") {
+  // Decoded as fuzz_wrench_set does: one byte (dimension - 3), then doubles column by column.
+  // wolfe_minor_cycle_timeout.bin: 7 wrenches in 6-D with subnormal entries; Wolfe's minor cycle
+  // dropped no point under rounding and cycled for ever (it now always drops the lightest).
+  const std::filesystem::path folder =
+      std::filesystem::path(GPIS_SOURCE_DIR) / "tests" / "fuzz" / "regressions" / "fuzz_wrench_set";
+  int replayed = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(folder)) {
+    std::ifstream in(entry.path(), std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    REQUIRE(!bytes.empty());
+    const int dim = 3 + static_cast<unsigned char>(bytes[0]) % 4;
+    const std::size_t count = (bytes.size() - 1) / (sizeof(double) * static_cast<std::size_t>(dim));
+    Eigen::MatrixXd wrenches(dim, static_cast<Eigen::Index>(count));
+    std::memcpy(wrenches.data(), bytes.data() + 1, sizeof(double) * static_cast<std::size_t>(wrenches.size()));
+    INFO(entry.path().filename().string());
+    for (HullMethod method : {HullMethod::Expanding, HullMethod::Qhull}) {
+      const auto q = wrench_set_quality(wrenches, method);
+      CHECK(std::isfinite(q.quality));
+      CHECK(q.force_closure == (q.quality > 0.0));
+    }
+    ++replayed;
+  }
+  CHECK(replayed >= 1);
 }
