@@ -77,6 +77,9 @@ void replay(const std::string& target, const fs::path& file) {
     expect_clean([&] { gpis::inputs::parse_obj_mesh(bytes, path).validate(path); });
     expect_clean([&] { gpis::inputs::parse_stl_mesh(bytes, path).validate(path); });
     expect_clean([&] { gpis::inputs::parse_ply_mesh(bytes, path).validate(path); });
+  } else if (target == "fuzz_wrench_set") {
+    // Replayed by tests/grasp/test_expanding_polytope.cpp: these tests do not link libgrasp.
+    SUCCEED("fuzz_wrench_set inputs are replayed by the grasp tests");
   } else {
     FAIL("regressions folder for an unknown fuzz target '" << target << "'");
   }
