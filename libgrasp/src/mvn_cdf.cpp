@@ -62,13 +62,8 @@ double normal_pdf(double x) { return kInvSqrt2Pi * std::exp(-0.5 * x * x); }
 
 double normal_cdf(double x) { return 0.5 * std::erfc(-x * kInvSqrt2); }
 
-double normal_quantile(double p) {
-  if (std::isnan(p) || p < 0.0 || p > 1.0)
-    throw usage_error("normal_quantile: probability must lie in [0, 1]");
-  if (p == 0.0) return -kInf;
-  if (p == 1.0) return kInf;
-  // Acklam's rational approximation (relative error 1.15e-9), then one Halley
-  // step on Phi(x) - p, which brings it to full double precision.
+double normal_quantile_approx(double p) {
+  // Acklam's rational approximation (relative error 1.15e-9).
   static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02,
                              -2.759285104469687e+02, 1.383577518672690e+02,
                              -3.066479806614716e+01, 2.506628277459239e+00};
@@ -95,6 +90,33 @@ double normal_quantile(double p) {
     x = -(((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
         ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0);
   }
+  return x;
+}
+
+NormalTailTable::NormalTailTable() {
+  const int n = static_cast<int>(-2.0 * kLow * kInvStep) + 2;  // nodes x_0..x_{n-1}, one past the end
+  value_.resize(static_cast<std::size_t>(n));
+  slope_.resize(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    const double x = kLow + i / kInvStep;
+    value_[static_cast<std::size_t>(i)] = normal_cdf(-x);
+    slope_[static_cast<std::size_t>(i)] = -normal_pdf(x) / kInvStep;
+  }
+}
+
+const NormalTailTable& NormalTailTable::instance() {
+  static const NormalTailTable table;
+  return table;
+}
+
+double normal_quantile(double p) {
+  if (std::isnan(p) || p < 0.0 || p > 1.0)
+    throw usage_error("normal_quantile: probability must lie in [0, 1]");
+  if (p == 0.0) return -kInf;
+  if (p == 1.0) return kInf;
+  // Acklam's approximation, then one Halley step on Phi(x) - p, which brings it
+  // to full double precision.
+  double x = normal_quantile_approx(p);
   // Halley refinement; for x > 0 use the upper tail to keep relative accuracy.
   const double e = x > 0.0 ? (1.0 - p) - normal_cdf(-x) : normal_cdf(x) - p;
   const double u = e * kSqrt2Pi * std::exp(0.5 * x * x);

@@ -12,6 +12,8 @@ using gpis::grasp::mvn_orthant_positive;
 using gpis::grasp::mvn_probability;
 using gpis::grasp::normal_cdf;
 using gpis::grasp::normal_quantile;
+using gpis::grasp::normal_quantile_approx;
+using gpis::grasp::NormalTailTable;
 
 namespace {
 const double kPi = std::acos(-1.0);
@@ -146,4 +148,22 @@ TEST_CASE("mvn_probability rejects bad input", "[mvn]") {
   Eigen::Matrix2d indefinite;
   indefinite << 1, 2, 2, 1;
   CHECK_THROWS_AS(mvn_orthant_positive(Eigen::Vector2d::Zero(), indefinite), gpis::Error);
+}
+
+TEST_CASE("the tabulated normal tail and the unrefined quantile meet their stated accuracy", "[mvn]") {
+  const NormalTailTable& table = NormalTailTable::instance();
+  double worst = 0.0;
+  for (double x = -10.0; x <= 10.0; x += 1.0 / 4096.0 + 1e-7)  // off the nodes
+    worst = std::max(worst, std::abs(table.upper(x) - normal_cdf(-x)));
+  CHECK(worst <= 1e-11);
+  CHECK(table.upper(-1e300) == 1.0);
+  CHECK(table.upper(1e300) == 0.0);
+  CHECK(std::isnan(table.upper(std::nan(""))));
+  double rel = 0.0;
+  for (double p = 1e-15; p < 1.0; p = p < 0.5 ? p * 1.37 : 1.0 - (1.0 - p) / 1.37) {
+    if (p > 1.0 - 1e-15) break;
+    const double x = normal_quantile(p);
+    if (std::abs(x) > 1e-3) rel = std::max(rel, std::abs(normal_quantile_approx(p) - x) / std::abs(x));
+  }
+  CHECK(rel <= 1.2e-9);
 }

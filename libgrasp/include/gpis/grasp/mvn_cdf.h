@@ -31,6 +31,35 @@ namespace gpis::grasp {
 double normal_pdf(double x);
 double normal_cdf(double x);       // Phi(x), via erfc
 double normal_quantile(double p);  // Phi^{-1}(p); -inf at 0, +inf at 1; throws Usage outside [0, 1]
+// Acklam's rational approximation to Phi^{-1}(p) alone (relative error <= 1.15e-9, no
+// refinement, no checks: p must lie in (0, 1)). For mapping lattice points to normals,
+// where that error only perturbs the integration rule, at a third of the cost.
+double normal_quantile_approx(double p);
+
+// P(Z > x) by cubic Hermite interpolation of Q and Q' = -phi tabulated at spacing
+// 1/128 on [-8.5, 8.5] (1 and 0 outside, where Q is within 1e-17 of them). Absolute
+// error <= 1e-11 (the interpolation bound h^4/384 max|phi^(3)| is ~5e-12), not
+// relative: for hot loops that sum probabilities (the conditional line pass), at a
+// fraction of erfc's cost. NaN gives NaN.
+class NormalTailTable {
+ public:
+  static const NormalTailTable& instance();
+  double upper(double x) const {
+    if (!(x > kLow)) return x != x ? x : 1.0;
+    if (!(x < -kLow)) return 0.0;
+    const double u = (x - kLow) * kInvStep;
+    const int i = static_cast<int>(u);
+    const double t = u - i, t2 = t * t, t3 = t2 * t;
+    const double* q = &value_[static_cast<std::size_t>(i)];
+    const double* d = &slope_[static_cast<std::size_t>(i)];
+    return (2 * t3 - 3 * t2 + 1) * q[0] + (t3 - 2 * t2 + t) * d[0] + (3 * t2 - 2 * t3) * q[1] + (t3 - t2) * d[1];
+  }
+
+ private:
+  NormalTailTable();
+  static constexpr double kLow = -8.5, kInvStep = 128.0;
+  std::vector<double> value_, slope_;  // Q(x_i) and h Q'(x_i), one node past the end
+};
 
 // Lower-triangular factor L with L L^T ~= cov, computed in the given order
 // without pivoting. When the conditional variance of variable k given
