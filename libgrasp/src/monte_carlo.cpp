@@ -13,6 +13,7 @@
 #include "gpis/grasp/contact_distribution.h"
 #include "gpis/grasp/normal_sampler.h"
 #include "gpis/solvers/inducing_selection.h"
+#include "parallel_blocks.h"
 
 namespace gpis::grasp {
 
@@ -50,30 +51,6 @@ void factor_times(const JointFactor& F, Eigen::Index row0, Eigen::Index m, const
   Y.colwise() += F.mean.segment(row0, m);
 }
 
-// Runs body(block, first sample, count) for every block of `chunk` samples, on up to
-// `threads` threads (each block is independent: its own seeded stream).
-template <class Body>
-void for_blocks(Eigen::Index samples, Eigen::Index chunk, int threads, const Body& body) {
-  const Eigen::Index blocks = (samples + chunk - 1) / chunk;
-  const int T = static_cast<int>(std::max<Eigen::Index>(1, std::min<Eigen::Index>(threads, blocks)));
-  auto run = [&](int t) {
-    for (Eigen::Index b = t; b < blocks; b += T) body(b, b * chunk, std::min(chunk, samples - b * chunk));
-  };
-  if (T == 1) {
-    run(0);
-    return;
-  }
-  std::vector<std::thread> pool;
-  for (int t = 1; t < T; ++t) pool.emplace_back(run, t);
-  run(0);
-  for (auto& th : pool) th.join();
-}
-
-int resolve_threads(int threads) {
-  if (threads < 0) throw usage_error("monte carlo: threads must be >= 0 (0: one per core)");
-  if (threads > 0) return threads;
-  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-}
 }  // namespace
 
 JointFactor factor_joint(const gp::JointPrediction& joint, double relative_floor) {
@@ -108,14 +85,14 @@ JointFactor factor_joint(const gp::JointPrediction& joint, double relative_floor
 Eigen::MatrixXd sample_joint(const gp::JointPrediction& joint, Eigen::Index N, std::uint64_t seed,
                              double* covariance_error, int threads) {
   if (N < 1) throw usage_error("sample_joint: N must be >= 1");
-  const int nthreads = resolve_threads(threads);
+  const int nthreads = detail::resolve_threads(threads, "monte carlo");
   const JointFactor F = factor_joint(joint);
   if (covariance_error) *covariance_error = F.residual_variance;
   const Eigen::Index n = F.mean.size(), r = F.L.cols();
   Eigen::MatrixXd out(n, N);
   solvers::advise_huge_pages(out.data(), sizeof(double) * static_cast<std::size_t>(out.size()));
   constexpr Eigen::Index kChunk = 2048;
-  for_blocks(N, kChunk, nthreads, [&](Eigen::Index b, Eigen::Index start, Eigen::Index B) {
+  detail::for_blocks(N, kChunk, nthreads, [&](Eigen::Index b, Eigen::Index start, Eigen::Index B) {
     NormalSampler normal(block_seed(seed, static_cast<std::uint64_t>(b)));
     Eigen::MatrixXd Z(r, B), Y;
     normal.fill(Z.data(), r * B);  // column j: the standard normals of sample start + j
@@ -129,7 +106,7 @@ MonteCarloContact monte_carlo_first_contact(const gp::JointPrediction& joint,
                                             const MonteCarloOptions& options) {
   if (options.samples < 1) throw usage_error("monte carlo: samples must be >= 1");
   if (options.chunk < 1) throw usage_error("monte carlo: chunk must be >= 1");
-  const int nthreads = resolve_threads(options.threads);
+  const int nthreads = detail::resolve_threads(options.threads, "monte carlo");
   const bool normals = options.normals && joint.with_gradient;
   // Without normals only f is needed: factor its block alone (lower rank than the f rows
   // of the joint factor, hence fewer normals and multiply-adds per sample).
@@ -150,7 +127,7 @@ MonteCarloContact monte_carlo_first_contact(const gp::JointPrediction& joint,
   std::vector<std::vector<int>> first(static_cast<std::size_t>(blocks));
   std::vector<Eigen::MatrixXd> block_normals(static_cast<std::size_t>(blocks));
   std::vector<int> block_zero(static_cast<std::size_t>(blocks), 0);
-  for_blocks(options.samples, options.chunk, nthreads, [&](Eigen::Index b, Eigen::Index, Eigen::Index B) {
+  detail::for_blocks(options.samples, options.chunk, nthreads, [&](Eigen::Index b, Eigen::Index, Eigen::Index B) {
     NormalSampler normal(block_seed(options.seed, static_cast<std::uint64_t>(b)));
     Eigen::MatrixXd Z(r, B), Fv;
     normal.fill(Z.data(), r * B);
