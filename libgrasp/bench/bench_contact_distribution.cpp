@@ -142,26 +142,38 @@ int main(int argc, char** argv) {
 
   // 3b by ContactMethod::Conditional (contact_distribution.h), same reference.
   nlohmann::json conditional = nlohmann::json::array();
-  for (std::int64_t points : {64, 128, 256, 512, 1024, 4096}) {
-    const int reps = points <= 1024 ? 5 : 1;
+  // Each row: the fastest of `reps` calls (the shifts run on `threads` threads; same result).
+  nlohmann::json target;  // the fastest row with TV <= 1e-3 (the speed target)
+  for (int threads : {1, 2})
+  for (std::int64_t points : {64, 128, 256, 512, 1024, 2048, 4096}) {
+    const int reps = points <= 2048 ? 7 : 3;
     ContactOptions o;
     o.method = ContactMethod::Conditional;
     o.points_per_shift = points;
     o.shifts = 8;
+    o.threads = threads;
     ContactDistribution c;
-    t0 = Clock::now();
-    for (int r = 0; r < reps; ++r) c = first_contact_distribution(J, o);
-    const double sec = seconds_since(t0) / reps;
+    double sec = 1e300;
+    for (int r = 0; r < reps; ++r) {
+      t0 = Clock::now();
+      c = first_contact_distribution(J, o);
+      sec = std::min(sec, seconds_since(t0));
+    }
     const Eigen::VectorXd h = with_miss(c.probability, c.p_miss);
+    const double tv = total_variation(h, ref_hist);
+    if (tv <= 1e-3 && (target.is_null() || 1e3 * sec < target["ms"].get<double>()))
+      target = {{"points_per_shift", points}, {"shifts", 8}, {"threads", threads}, {"ms", 1e3 * sec}, {"tv_vs_reference", tv}};
     conditional.push_back({{"points_per_shift", points},
                            {"shifts", 8},
+                           {"threads", threads},
                            {"rank", c.factor_rank},
                            {"ms", 1e3 * sec},
-                           {"tv_vs_reference", total_variation(h, ref_hist)},
+                           {"tv_vs_reference", tv},
                            {"expected_tv_from_std_error",
                             0.5 * std::sqrt(2.0 / M_PI) * (c.std_error.sum() + c.p_miss_std_error)}});
   }
   out["conditional_3b"] = conditional;
+  out["fastest_3b_with_tv_at_most_1e-3"] = target;  // null: no row reached TV <= 1e-3
 
   // 3a: one MVN orthant CDF per t (paper's formula) at per-CDF error 1e-3 and 1e-4.
   nlohmann::json paper = nlohmann::json::array();

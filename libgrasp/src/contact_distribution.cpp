@@ -10,6 +10,9 @@
 
 #include "gpis/error.h"
 #include "gpis/grasp/monte_carlo.h"
+#include "gpis/solvers/blas_threads.h"
+#include "conditional_line_pass.h"
+#include "parallel_blocks.h"
 
 namespace gpis::grasp {
 
@@ -70,9 +73,7 @@ ContactDistribution first_contact_distribution(const gp::JointPrediction& joint,
   return first_contact_distribution(m, S, options);
 }
 
-namespace {
-// Per-shift estimates of P(first = k) (T x M) and P(miss) (1 x M) into the summary:
-// means, standard errors over the shifts, prefixes by telescoping.
+namespace detail {
 void summarise_shifts(const Eigen::MatrixXd& first_s, const Eigen::RowVectorXd& miss, ContactDistribution& out) {
   const Eigen::Index T = first_s.rows(), M = first_s.cols();
   out.probability = first_s.rowwise().mean();
@@ -85,6 +86,10 @@ void summarise_shifts(const Eigen::MatrixXd& first_s, const Eigen::RowVectorXd& 
   double mass = 1.0;
   for (Eigen::Index k = 0; k < T; ++k) out.prefix(k) = (mass -= out.probability(k));
 }
+}  // namespace detail
+
+namespace {
+using detail::summarise_shifts;
 
 // Rounds of lattice points per shift, doubling until 3 standard errors meet
 // options.abs_tolerance or the cap (one round if asked): run(first, last) adds the
@@ -108,7 +113,7 @@ void refine(const ContactOptions& options, bool one_round, std::int64_t first_ta
   out.starts_inside_likely = out.probability(0) > 0.5;
 }
 
-// ContactMethod::Conditional (see the header).
+// ContactMethod::Conditional (see the header and conditional_line_pass.h).
 ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& cov_f,
                                               const ContactOptions& options) {
   const Eigen::Index T = mean_f.size();
@@ -117,73 +122,29 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
   values.with_gradient = false;
   values.mean = mean_f;
   values.cov = cov_f;
+  // Single-threaded BLAS for the small factor: OpenBLAS workers left spinning after a
+  // threaded call compete with the pass below for the cores.
+  const solvers::BlasThreads serial_blas(1);
   const JointFactor F = factor_joint(values);
-  const int r = F.rank;
+  const detail::RotatedLineFactor R = detail::rotate_line_factor(F, T);
   ContactDistribution out;
   out.covariance_error = F.residual_variance;
-  out.factor_rank = r;
+  out.factor_rank = F.rank;
   const int M = options.shifts;
   out.shifts = M;
-  // Rotation: first column of Q along v = L^T 1.
-  Eigen::VectorXd v = F.L.transpose() * Eigen::VectorXd::Ones(T);
-  Eigen::MatrixXd Q = Eigen::MatrixXd::Identity(r, r);
-  if (v.norm() > 0.0) {
-    v.normalize();
-    Q = Eigen::HouseholderQR<Eigen::MatrixXd>(v).householderQ();
-  }
-  const Eigen::MatrixXd LQ = F.L * Q;
-  const Eigen::VectorXd b = LQ.col(0);
-  const Eigen::MatrixXd A = LQ.rightCols(r - 1);
-  const int dw = r - 1;
-  const RichtmyerLattice lattice(std::max(dw, 1));
-  std::mt19937_64 rng(options.seed);
-  Eigen::MatrixXd shift(std::max(dw, 1), M);
-  for (int s = 0; s < M; ++s)
-    for (Eigen::Index i = 0; i < shift.rows(); ++i) shift(i, s) = uniform_from_bits(rng());
-  // P(Z > x); beyond |x| = 8.5 it is within 1e-17 of 0 or 1.
-  auto upper = [](double x) { return x < -8.5 ? 1.0 : (x > 8.5 ? 0.0 : normal_cdf(-x)); };
+  const int threads = detail::resolve_threads(options.threads, "contact distribution");
+  const detail::ConditionalLinePass pass(R, M, options.seed);
   Eigen::MatrixXd first_sum = Eigen::MatrixXd::Zero(T, M);
   Eigen::RowVectorXd miss_sum = Eigen::RowVectorXd::Zero(M);
-  constexpr Eigen::Index kChunk = 512;
-  Eigen::MatrixXd W(dw, kChunk), Aw(T, kChunk);
-  std::vector<double> w(static_cast<std::size_t>(std::max(dw, 1)));
-  auto pass = [&](int s, std::int64_t first, std::int64_t last) {
-    for (std::int64_t start = first; start <= last; start += kChunk) {
-      const Eigen::Index B = static_cast<Eigen::Index>(std::min<std::int64_t>(kChunk, last - start + 1));
-      for (Eigen::Index c = 0; c < B; ++c) {
-        lattice.point(start + c, shift.col(s), w.data());
-        for (int i = 0; i < dw; ++i)
-          W(i, c) = normal_quantile(std::min(std::max(w[static_cast<std::size_t>(i)], 1e-16), 1.0 - 1e-16));
-      }
-      if (dw > 0) Aw.leftCols(B).noalias() = A * W.leftCols(B);
-      else Aw.leftCols(B).setZero();
-      Aw.leftCols(B).colwise() += F.mean;
-      for (Eigen::Index c = 0; c < B; ++c) {
-        double lo = -INFINITY, hi = INFINITY, prev = 1.0;
-        for (Eigen::Index j = 0; j < T && prev > 0.0; ++j) {
-          const double a = Aw(j, c), bj = b(j);
-          bool changed = false;
-          if (bj > 0.0) {
-            if (-a / bj > lo) lo = -a / bj, changed = true;
-          } else if (bj < 0.0) {
-            if (-a / bj < hi) hi = -a / bj, changed = true;
-          } else if (!(a > 0.0)) {
-            hi = -INFINITY, changed = true;
-          }
-          if (!changed) continue;
-          const double mass = hi <= lo ? 0.0 : std::min(prev, std::max(0.0, upper(lo) - upper(hi)));
-          first_sum(j, s) += prev - mass;
-          prev = mass;
-        }
-        miss_sum(s) += prev;
-      }
-    }
-  };
+  const int dw = R.lattice_dim();
   // rank <= 1: exact in one point
   refine(
       options, dw == 0, dw > 0 ? options.points_per_shift : 1, out,
       [&](std::int64_t first, std::int64_t last) {
-        for (int s = 0; s < M; ++s) pass(s, first, last);
+        detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
+          pass.run(static_cast<int>(s), first, last, first_sum.col(s).data(), miss_sum(s),
+                   [](const double*, Eigen::Index, double, double, double) {});
+        });
       },
       [&](std::int64_t done) {
         summarise_shifts(first_sum / static_cast<double>(done), miss_sum / static_cast<double>(done), out);

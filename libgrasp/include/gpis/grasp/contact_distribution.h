@@ -67,7 +67,8 @@ namespace gpis::grasp {
 //    moves every f_k together): f = a(w) + b s, w the other r - 1 coordinates. Given
 //    w, {f_0..f_k > 0} is an interval of s, so P(f_0..f_k > 0 | w) = Phi(hi_k) -
 //    Phi(lo_k) exactly for every k in one sweep, and P(first = k | w) telescopes; w is
-//    integrated on the shifted Richtmyer lattice. The integrand is continuous in w
+//    integrated on the shifted Richtmyer lattice (the rest of the f block rotated to
+//    decreasing variance first; conditional_line_pass.h). The integrand is continuous in w
 //    (the line-order one is close to an indicator for smooth kernels), so its error
 //    falls faster, and no bin that sampling can reach comes out exactly 0.
 enum class ContactMethod { LineOrder, Conditional };
@@ -85,6 +86,9 @@ struct ContactOptions {
   double jitter = 1e-10;
   double singular_tolerance = 1e-12;     // relative conditional variance treated as zero
   std::uint64_t seed = 1;
+  // Conditional: the shifts run on up to this many threads (0: one per core); the
+  // result does not depend on it.
+  int threads = 1;
 };
 
 struct ContactDistribution {

@@ -1,0 +1,192 @@
+#pragma once
+// Internal to gpis_grasp: the conditional Monte Carlo pass along a line
+// (ContactMethod::Conditional, contact_distribution.h), shared by the contact
+// distribution and the first-contact normals (first_contact_normals.h).
+//
+// The factor f = m + L z of monte_carlo.h (rows in joint order: the first T rows
+// are f at the line points, further rows the gradients) is rotated, z = Q (s, w)
+// with Q orthogonal, so that
+//  * s lies along L_f^T 1, the direction that moves every f_k together, and
+//  * the other f columns are orthogonal and in decreasing norm (an SVD of the f
+//    block on the complement of s): the leading lattice coordinates carry the most
+//    variance of f; the coordinates that (to 1e-8 relative) move only the gradients
+//    come last, themselves in decreasing norm of the gradient rows.
+// Any rotation of w is exact (w is isotropic); the order only helps the lattice.
+// Given w every row is a(w) + b s, so {f_0..f_k > 0} is an interval (lo_k, hi_k) of
+// s: P(f_0..f_k > 0 | w) = Phi(hi_k) - Phi(lo_k) for every k in one sweep, and
+// {first = k} given w is the piece of s the k-th constraint cut off.
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "gpis/grasp/contact_distribution.h"
+#include "gpis/grasp/monte_carlo.h"
+#include "gpis/grasp/mvn_cdf.h"
+
+namespace gpis::grasp::detail {
+
+// Per-shift estimates of P(first = k) (T x M) and P(miss) (1 x M) into the summary:
+// means, standard errors over the shifts, prefixes by telescoping (contact_distribution.cpp).
+void summarise_shifts(const Eigen::MatrixXd& first_s, const Eigen::RowVectorXd& miss, ContactDistribution& out);
+
+struct RotatedLineFactor {
+  Eigen::Index T = 0;     // f rows (the first T)
+  Eigen::VectorXd mean;   // n
+  Eigen::VectorXd b;      // n: coefficient of s
+  Eigen::MatrixXd A;      // n x (rank - 1): coefficients of w
+  int lattice_dim() const { return static_cast<int>(A.cols()); }
+};
+
+inline RotatedLineFactor rotate_line_factor(const JointFactor& F, Eigen::Index T) {
+  const Eigen::Index n = F.L.rows(), r = F.L.cols();
+  RotatedLineFactor out;
+  out.T = T;
+  out.mean = F.mean;
+  if (r == 0) {
+    out.b = Eigen::VectorXd::Zero(n);
+    out.A.resize(n, 0);
+    return out;
+  }
+  Eigen::VectorXd v = F.L.topRows(T).transpose() * Eigen::VectorXd::Ones(T);
+  Eigen::MatrixXd Q = Eigen::MatrixXd::Identity(r, r);
+  if (v.norm() > 0.0) {
+    v.normalize();
+    Q = Eigen::HouseholderQR<Eigen::MatrixXd>(v).householderQ();
+  }
+  const Eigen::MatrixXd LQ = F.L * Q;
+  out.b = LQ.col(0);
+  out.A = LQ.rightCols(r - 1);
+  if (r > 1) {
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(out.A.topRows(T), Eigen::ComputeFullV);
+    out.A = out.A * svd.matrixV();
+    // The columns that (numerically) do not move f: ordered by the gradient rows the same way.
+    const Eigen::VectorXd& sv = svd.singularValues();
+    Eigen::Index rank_f = 0;
+    while (rank_f < sv.size() && sv(rank_f) > 1e-8 * sv(0)) ++rank_f;
+    const Eigen::Index rest = out.A.cols() - rank_f;
+    if (n > T && rest > 1) {
+      const Eigen::JacobiSVD<Eigen::MatrixXd> g(out.A.bottomRows(n - T).rightCols(rest), Eigen::ComputeFullV);
+      out.A.rightCols(rest) = out.A.rightCols(rest) * g.matrixV();
+    }
+  }
+  return out;
+}
+
+class ConditionalLinePass {
+ public:
+  ConditionalLinePass(const RotatedLineFactor& factor, int shifts, std::uint64_t seed)
+      : f_(factor), lattice_(std::max(factor.lattice_dim(), 1)),
+        shift_(std::max(factor.lattice_dim(), 1), shifts), tail_(NormalTailTable::instance()) {
+    neg_inv_b_ = Eigen::VectorXd::Zero(factor.T);
+    for (Eigen::Index j = 0; j < factor.T; ++j)
+      if (factor.b(j) != 0.0) neg_inv_b_(j) = -1.0 / factor.b(j);
+    std::mt19937_64 rng(seed);
+    for (int s = 0; s < shifts; ++s)
+      for (Eigen::Index i = 0; i < shift_.rows(); ++i) shift_(i, s) = uniform_from_bits(rng());
+  }
+
+  // P(Z > x), and Phi(hi) - Phi(lo) for lo <= hi (absolute error <= 1e-11, mvn_cdf.h).
+  double upper(double x) const { return tail_.upper(x); }
+  double interval(double lo, double hi) const { return hi > lo ? upper(lo) - upper(hi) : 0.0; }
+
+  // Row `row` of the factor at lattice normals w: mean + A.row(row) w (its s coefficient is b(row)).
+  double row_value(Eigen::Index row, const double* w) const {
+    const int dw = f_.lattice_dim();
+    return f_.mean(row) + (dw > 0 ? f_.A.row(row).dot(Eigen::Map<const Eigen::VectorXd>(w, dw)) : 0.0);
+  }
+
+  // Lattice points first..last (inclusive) of shift s. Every point w is used with its
+  // antithetic -w (the pair shares the quantiles and the product A w), each with weight
+  // 1/2. Adds P(first = k | w) to first_sum[k] and P(miss | w) to miss_sum; for every k
+  // with P(first = k | w) > 0 calls on_contact(w, k, s_lo, s_hi, mass): w the
+  // lattice_dim() normals (or their negatives), (s_lo, s_hi) the interval of s where
+  // first = k, mass its weighted probability. The f rows are formed in blocks of kRows
+  // for the points still undecided, so rows past every point's contact are skipped.
+  template <class OnContact>
+  void run(int s, std::int64_t first, std::int64_t last, double* first_sum, double& miss_sum,
+           OnContact&& on_contact) const {
+    constexpr Eigen::Index kChunk = 256, kRows = 16;
+    const int dw = f_.lattice_dim();
+    const Eigen::Index T = f_.T;
+    // Columns 0..B-1: the lattice points; B..2B-1: their antithetics.
+    Eigen::MatrixXd W(std::max(dw, 1), 2 * kChunk), AW(kRows, kChunk);
+    W.setZero();
+    std::vector<double> u(static_cast<std::size_t>(std::max(dw, 1)));
+    // Per evaluation: the interval (lo, hi) of s with f > 0 so far, Q(lo), Q(hi), its mass.
+    Eigen::ArrayXd lo(2 * kChunk), hi(2 * kChunk), upper_lo(2 * kChunk), upper_hi(2 * kChunk), prev(2 * kChunk);
+    for (std::int64_t start = first; start <= last; start += kChunk) {
+      const Eigen::Index B = static_cast<Eigen::Index>(std::min<std::int64_t>(kChunk, last - start + 1));
+      for (Eigen::Index c = 0; c < B; ++c) {
+        lattice_.point(start + c, shift_.col(s), u.data());
+        for (int i = 0; i < dw; ++i) {
+          W(i, c) = normal_quantile_approx(std::min(std::max(u[static_cast<std::size_t>(i)], 1e-16), 1.0 - 1e-16));
+          W(i, B + c) = -W(i, c);
+        }
+      }
+      const Eigen::Index E = 2 * B;
+      lo.head(E).setConstant(-INFINITY);
+      hi.head(E).setConstant(INFINITY);
+      upper_lo.head(E).setOnes();
+      upper_hi.head(E).setZero();
+      prev.head(E).setConstant(0.5);
+      Eigen::Index active = E;
+      for (Eigen::Index r0 = 0; r0 < T && active > 0; r0 += kRows) {
+        const Eigen::Index rb = std::min(kRows, T - r0);
+        if (dw > 0) AW.topLeftCorner(rb, B).noalias() = f_.A.middleRows(r0, rb) * W.topLeftCorner(dw, B);
+        else AW.topLeftCorner(rb, B).setZero();
+        active = 0;
+        for (Eigen::Index e = 0; e < E; ++e) {
+          if (!(prev(e) > 0.0)) continue;
+          const Eigen::Index c = e < B ? e : e - B;
+          const double sign = e < B ? 1.0 : -1.0;
+          double l = lo(e), h = hi(e), ul = upper_lo(e), uh = upper_hi(e), p = prev(e);
+          for (Eigen::Index i = 0; i < rb && p > 0.0; ++i) {
+            const Eigen::Index j = r0 + i;
+            const double aj = f_.mean(j) + sign * AW(i, c), bj = f_.b(j);
+            double cut_lo, cut_hi;  // the piece of (lo, hi) where f_j <= 0
+            if (bj > 0.0) {
+              const double t = aj * neg_inv_b_(j);
+              if (!(t > l)) continue;
+              cut_lo = l;
+              cut_hi = std::min(t, h);
+              l = t;
+              ul = upper(l);
+            } else if (bj < 0.0) {
+              const double t = aj * neg_inv_b_(j);
+              if (!(t < h)) continue;
+              cut_lo = std::max(t, l);
+              cut_hi = h;
+              h = t;
+              uh = upper(h);
+            } else {
+              if (aj > 0.0) continue;
+              cut_lo = l;
+              cut_hi = h;
+              h = -INFINITY;
+            }
+            const double mass = h <= l ? 0.0 : std::min(p, std::max(0.0, 0.5 * (ul - uh)));
+            const double contact = p - mass;
+            first_sum[j] += contact;
+            if (contact > 0.0) on_contact(W.col(e).data(), j, cut_lo, cut_hi, contact);
+            p = mass;
+          }
+          lo(e) = l, hi(e) = h, upper_lo(e) = ul, upper_hi(e) = uh, prev(e) = p;
+          if (p > 0.0) ++active;
+        }
+      }
+      for (Eigen::Index e = 0; e < E; ++e) miss_sum += prev(e);
+    }
+  }
+
+ private:
+  const RotatedLineFactor& f_;
+  RichtmyerLattice lattice_;
+  Eigen::MatrixXd shift_;
+  const NormalTailTable& tail_;
+  Eigen::VectorXd neg_inv_b_;  // -1 / b_j on the f rows (0 where b_j = 0)
+};
+
+}  // namespace gpis::grasp::detail
