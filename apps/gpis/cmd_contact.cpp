@@ -271,8 +271,12 @@ int run_contact(const ContactArgs& a) {
     j["contact"]["paper_3a"] = {{"probability", to_std(d.paper.probability)},
                                 {"probability_with_miss", to_std(d.paper.probability_with_miss)},
                                 {"normaliser", d.paper.normaliser}, {"all_converged", d.paper.all_converged}};
-  j["normals"] = {{"sign_convention", "inward, n = -grad f / |grad f|"}, {"model", "first-crossing moments (eq. 13 over 3b)"},
-                  {"weights", "the line-order first-crossing pass (whatever --method)"},
+  j["normals"] = {{"sign_convention", "inward, n = -grad f / |grad f|"},
+                  {"model", method == grasp::ContactMethod::Conditional
+                                ? "exact bin probabilities given each lattice point, conditional pass over (f, grad f) (eq. 13 over 3b)"
+                                : "first-crossing moments (eq. 13 over 3b)"},
+                  {"weights", method == grasp::ContactMethod::Conditional ? "the same conditional pass"
+                                                                          : "the line-order first-crossing pass"},
                   {"bins", d.bins.size()}};
   if (dim == 3)
     j["normals"]["binning"] = {{"sphere", "S^2, equal-area: polar bands equal in z = cos(theta), azimuth sectors in phi"},
@@ -334,7 +338,8 @@ const gpis::app::CommandRegistration registration{
           "mass (eq. 14) and their Monte Carlo validation (plain KL, the paper's symmetrised KL, TV).\n"
           "--method picks the 3b estimator: line (default; line-order separation of variables) or\n"
           "conditional (conditional Monte Carlo on the low-rank factor); the JSON records it\n"
-          "(contact.method). The normals always use the line-order first-crossing pass.\n"
+          "(contact.method). The normals follow it: moment-matched over the line-order pass, or, with\n"
+          "conditional, the exact bin probabilities of a conditional pass over (f, grad f).\n"
           "3-D (x,y,z,f[,noise] CSVs, or a bundled 3-D object such as sphere): --start X,Y,Z and\n"
           "--direction DX,DY,DZ; normals on S^2 (equal-area bins: 18 polar bands x 36 sectors); the\n"
           "centre-of-mass grid defaults to 20 cells per axis; there is no figure in 3-D (--plot is\n"

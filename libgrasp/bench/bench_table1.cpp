@@ -3,7 +3,8 @@
 // the object's centre (horizontal from the left edge, vertical from the top
 // edge), a GPIS with fixed hyperparameters (SE, sigma_f = 1, l = 2 grid cells),
 // 3b and its first-crossing normals, 3a, all against N joint Monte Carlo samples.
-// Usage: bench_table1 [N=100000] [docs/table1.md] [T=100]. JSON to stdout.
+// Usage: bench_table1 [N=100000] [docs/table1.md] [T=100] [line|conditional] [normal points
+// per shift = 32768, conditional only]. JSON to stdout.
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -72,6 +73,8 @@ int main(int argc, char** argv) {
   grasp::LineDistributionOptions o;
   o.T = T;
   o.contact.points_per_shift = 4096;
+  o.contact.threads = 2;
+  o.normal_points_per_shift = argc > 5 ? std::atol(argv[5]) : 32768;
   o.contact.method = method == "conditional" ? grasp::ContactMethod::Conditional : grasp::ContactMethod::LineOrder;
   o.paper_formula = true;
   for (const auto& c : cases) {
@@ -116,7 +119,11 @@ int main(int argc, char** argv) {
       << "GPIS: SE kernel, fixed sigma_f = 1, l = 2 grid cells; T = " << T << " line points; 3b ("
       << (method == "conditional" ? "conditional Monte Carlo on the low-rank factor" : "line-order separation of variables")
       << ") with 8 x 4096 lattice\n"
-      << "points; normals from the first-crossing moments (eq. 13 over the line-order pass), 72 angle bins; N = " << N << " joint\n"
+      << (method == "conditional"
+              ? "points; normals: the exact bin probabilities of the conditional pass over (f, grad f) (first_contact_normals.h), 8 x " +
+                    std::to_string(o.normal_points_per_shift) + " lattice points"
+              : std::string("points; normals from the first-crossing moments (eq. 13 over the line-order pass)"))
+      << ", 72 angle bins; N = " << N << " joint\n"
       << "Monte Carlo samples (seed 7). Contact bins: the T points plus a miss bin.\n"
       << "paper KL = 1/2 (KL(p||q) + KL(q||p)) over bins where both are non-zero (the authors' definition);\n"
       << "KL = KL(MC || analytic), plain; TV = total variation.\n\n"

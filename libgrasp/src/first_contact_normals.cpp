@@ -3,9 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <vector>
 
+#include "conditional_line_pass.h"
 #include "gpis/error.h"
 #include "gpis/grasp/mvn_cdf.h"
+#include "gpis/solvers/blas_threads.h"
+#include "parallel_blocks.h"
 
 namespace gpis::grasp {
 
@@ -181,6 +185,175 @@ NormalDistribution first_contact_normal_distribution(const FirstContactGradients
   out.probability /= used;
   out.bin_mean /= used;
   out.quadrature_total /= used;
+  return out;
+}
+
+namespace {
+constexpr double kPiNormals = 3.14159265358979323846;
+
+// Splits an interval of s by the bin boundaries that n(s) = -(c + d s) / |c + d s| crosses.
+class ArcBinner {
+ public:
+  explicit ArcBinner(const DirectionBins& bins) : bins_(bins) {
+    const int nphi = bins.dim == 2 ? bins.n_angle : bins.n_azimuth;
+    for (int e = 0; e < nphi; ++e) {  // edges phi_e = -pi + 2 pi e / nphi (DirectionBins::bin_of)
+      const double phi = -kPiNormals + 2.0 * kPiNormals * e / nphi;
+      edge_x_.push_back(std::cos(phi));
+      edge_y_.push_back(std::sin(phi));
+    }
+    if (bins.dim == 3)
+      for (int i = 1; i < bins.n_polar; ++i) polar_.push_back(-1.0 + 2.0 * i / bins.n_polar);
+  }
+
+  // Adds `mass` (the probability of s in (lo, hi)), split over the bins n(s) visits in
+  // proportion to the Gaussian measure of each piece, to hist; mass * n(midpoint) to mean.
+  void add(const double* c, const double* d, double lo, double hi, double mass,
+           const detail::ConditionalLinePass& pass, double* hist, double* mean, int& zero_pieces) {
+    const int dim = bins_.dim;
+    cuts_.clear();
+    auto keep = [&](double t) {
+      if (t > lo && t < hi) cuts_.push_back(t);
+    };
+    for (std::size_t e = 0; e < edge_x_.size(); ++e) {  // the plane through the z axis and edge e
+      const double ux = edge_x_[e], uy = edge_y_[e];
+      const double cc = c[0] * uy - c[1] * ux, cd = d[0] * uy - d[1] * ux;
+      if (cd != 0.0) keep(-cc / cd);
+    }
+    if (dim == 3) {
+      const double cxy = c[0] * c[0] + c[1] * c[1], dxy = d[0] * d[0] + d[1] * d[1], cdxy = c[0] * d[0] + c[1] * d[1];
+      for (const double z : polar_) {  // n_z = z:  (1 - z^2) g_z^2 - z^2 |g_xy|^2 = 0 (and the mirror root)
+        const double w = 1.0 - z * z, z2 = z * z;
+        const double A2 = w * d[2] * d[2] - z2 * dxy, A1 = 2.0 * (w * c[2] * d[2] - z2 * cdxy),
+                     A0 = w * c[2] * c[2] - z2 * cxy;
+        if (A2 == 0.0) {
+          if (A1 != 0.0) keep(-A0 / A1);
+          continue;
+        }
+        const double disc = A1 * A1 - 4.0 * A2 * A0;
+        if (disc < 0.0) continue;
+        const double q = -0.5 * (A1 + std::copysign(std::sqrt(disc), A1));
+        keep(q / A2);
+        if (q != 0.0) keep(A0 / q);
+      }
+    }
+    double dd = 0.0, cdot = 0.0;
+    for (int i = 0; i < dim; ++i) dd += d[i] * d[i], cdot += c[i] * d[i];
+    if (dd > 0.0) keep(-cdot / dd);  // where |g| is smallest (the gradient may vanish there)
+    std::sort(cuts_.begin(), cuts_.end());
+    pieces_.clear();
+    double total = 0.0, x = lo;
+    for (std::size_t i = 0; i <= cuts_.size(); ++i) {
+      const double y = i < cuts_.size() ? cuts_[i] : hi;
+      const double p = pass.interval(x, y);
+      const double rep = std::isfinite(x) ? (std::isfinite(y) ? 0.5 * (x + y) : x + 1.0)
+                                          : (std::isfinite(y) ? y - 1.0 : 0.0);
+      pieces_.push_back({rep, p});
+      total += p;
+      x = y;
+    }
+    // Round-off can leave a vanishing interval with a positive mass: one piece then.
+    if (!(total > 0.0)) {
+      pieces_.assign(1, {pieces_[pieces_.size() / 2].rep, 1.0});
+      total = 1.0;
+    }
+    const double scale = mass / total;
+    double n[3];
+    for (const Piece& piece : pieces_) {
+      if (!(piece.mass > 0.0)) continue;
+      double norm2 = 0.0;
+      for (int i = 0; i < dim; ++i) {
+        n[i] = -(c[i] + d[i] * piece.rep);
+        norm2 += n[i] * n[i];
+      }
+      if (!(norm2 > 0.0) || !std::isfinite(norm2)) {
+        ++zero_pieces;
+        continue;
+      }
+      const Eigen::Index b = bins_.bin_of(n);
+      const double m = scale * piece.mass, inv = 1.0 / std::sqrt(norm2);
+      hist[b] += m;
+      for (int i = 0; i < dim; ++i) mean[b * dim + i] += m * n[i] * inv;
+    }
+  }
+
+ private:
+  struct Piece {
+    double rep, mass;
+  };
+  const DirectionBins& bins_;
+  std::vector<double> edge_x_, edge_y_, polar_, cuts_;
+  std::vector<Piece> pieces_;
+};
+}  // namespace
+
+FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction& joint,
+                                                      const DirectionBins& bins,
+                                                      const ContactOptions& options) {
+  if (!joint.with_gradient) throw usage_error("first-contact normals: joint has no gradients");
+  bins.validate();
+  if (bins.dim != joint.dim)
+    throw usage_error("first-contact normals: bins are " + std::to_string(bins.dim) + "-D, the joint " +
+                      std::to_string(joint.dim) + "-D");
+  if (options.shifts < 2 || options.points_per_shift < 1)
+    throw usage_error("first-contact normals: need shifts >= 2 and points_per_shift >= 1");
+  Eigen::VectorXd m;
+  Eigen::MatrixXd S;
+  split_values(joint, m, S);  // size checks
+  if (!joint.mean.allFinite() || !joint.cov.allFinite())
+    throw usage_error("first-contact normals: joint mean or covariance not finite");
+  const Eigen::Index T = joint.T, nb = bins.size();
+  const int dim = joint.dim, M = options.shifts;
+  const int threads = detail::resolve_threads(options.threads, "first-contact normals");
+  const solvers::BlasThreads serial_blas(1);
+  const JointFactor F = factor_joint(joint);
+  const detail::RotatedLineFactor R = detail::rotate_line_factor(F, T);
+  const detail::ConditionalLinePass pass(R, M, options.seed);
+  const std::int64_t N = R.lattice_dim() > 0 ? options.points_per_shift : 1;  // rank <= 1: exact in one point
+  Eigen::MatrixXd first_sum = Eigen::MatrixXd::Zero(T, M), hist = Eigen::MatrixXd::Zero(nb, M),
+                  mean_sum = Eigen::MatrixXd::Zero(dim * nb, M);
+  Eigen::RowVectorXd miss_sum = Eigen::RowVectorXd::Zero(M);
+  std::vector<int> zero(static_cast<std::size_t>(M), 0);
+  detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
+    ArcBinner binner(bins);
+    double c[3], d[3];
+    double* h = hist.col(s).data();
+    double* mu = mean_sum.col(s).data();
+    int& z = zero[static_cast<std::size_t>(s)];
+    pass.run(static_cast<int>(s), 1, N, first_sum.col(s).data(), miss_sum(s),
+             [&](const double* w, Eigen::Index k, double lo, double hi, double mass) {
+               for (int i = 0; i < dim; ++i) {
+                 const Eigen::Index row = T + k * dim + i;
+                 c[i] = pass.row_value(row, w);
+                 d[i] = R.b(row);
+               }
+               binner.add(c, d, lo, hi, mass, pass, h, mu, z);
+             });
+  });
+  FirstContactNormals out;
+  ContactDistribution& contact = out.contact;
+  detail::summarise_shifts(first_sum / static_cast<double>(N), miss_sum / static_cast<double>(N), contact);
+  contact.probability = contact.probability.cwiseMax(0.0);
+  contact.points_per_shift = N;
+  contact.shifts = M;
+  contact.factor_rank = F.rank;
+  contact.covariance_error = F.residual_variance;
+  contact.starts_inside_likely = contact.probability(0) > 0.5;
+  for (const int z : zero) out.zero_gradient_pieces += z;
+  NormalDistribution& nd = out.normals;
+  nd.bins = bins;
+  const double binned = hist.sum();
+  if (!(binned > 0.0)) throw usage_error("normal distribution: all contact weights are zero (no contact)");
+  nd.probability = hist.rowwise().sum() / binned;
+  nd.bin_mean = Eigen::Map<const Eigen::MatrixXd>(Eigen::VectorXd(mean_sum.rowwise().sum() / binned).data(), dim, nb);
+  nd.quadrature_total = 1.0;
+  // Per-shift ratio estimates for the standard errors.
+  Eigen::MatrixXd per_shift(nb, M);
+  for (int s = 0; s < M; ++s) {
+    const double t = hist.col(s).sum();
+    per_shift.col(s) = t > 0.0 ? Eigen::VectorXd(hist.col(s) / t) : nd.probability;
+  }
+  const Eigen::MatrixXd centred = per_shift.colwise() - per_shift.rowwise().mean();
+  out.normal_std_error = (centred.rowwise().squaredNorm() / (static_cast<double>(M) * (M - 1))).cwiseSqrt();
   return out;
 }
 

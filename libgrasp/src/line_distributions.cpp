@@ -38,13 +38,23 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
   out.bins = bins;
 
   FirstContactGradients fc;
-  if (options.normal_model == NormalModel::FirstCrossing) {
+  const bool conditional = options.contact.method == ContactMethod::Conditional;
+  FirstContactNormals conditional_normals;
+  if (options.normal_model == NormalModel::FirstCrossing && conditional) {
+    // 3b from the conditional pass over f (lower rank); the normals from the conditional
+    // pass over (f, grad f), exact given the lattice point (first_contact_normals.h).
+    out.contact = first_contact_distribution(out.joint, options.contact);
+    if (options.normal_points_per_shift < 0)
+      throw usage_error("line distributions: normal_points_per_shift must be >= 0");
+    ContactOptions normal_options = options.contact;
+    if (options.normal_points_per_shift > 0) normal_options.points_per_shift = options.normal_points_per_shift;
+    if (out.contact.probability.sum() > 0.0)
+      conditional_normals = conditional_first_contact_normals(out.joint, bins, normal_options);
+  } else if (options.normal_model == NormalModel::FirstCrossing) {
     fc = first_contact_gradients(out.joint, options.contact);
     out.contact = fc.contact;  // same pass: the weights match the gradients
-    // Error-controlled or conditional 3b on top, if asked (the normals keep the line-order
-    // pass's own weights).
-    if (options.contact.abs_tolerance > 0.0 || options.contact.method == ContactMethod::Conditional)
-      out.contact = first_contact_distribution(out.joint, options.contact);
+    // Error-controlled 3b on top, if asked (the normals keep the line-order pass's own weights).
+    if (options.contact.abs_tolerance > 0.0) out.contact = first_contact_distribution(out.joint, options.contact);
   } else {
     out.contact = first_contact_distribution(out.joint, options.contact);
   }
@@ -58,7 +68,7 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
       contact_parameters(out.line.points, out.contact.probability, out.contact.p_miss);
   switch (options.normal_model) {
     case NormalModel::FirstCrossing:
-      out.normals = first_contact_normal_distribution(fc, bins);
+      out.normals = conditional ? conditional_normals.normals : first_contact_normal_distribution(fc, bins);
       break;
     case NormalModel::OnZeroValue:
       out.normals = marginal_normal_distribution(out.joint, out.contact.probability, bins,

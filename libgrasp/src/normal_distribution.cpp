@@ -115,13 +115,17 @@ Eigen::Index DirectionBins::size() const {
 
 Eigen::Index DirectionBins::bin_of(const Eigen::VectorXd& u) const {
   if (u.size() != dim) throw usage_error("direction bins: vector has the wrong dimension");
-  const double norm = u.norm();
+  return bin_of(u.data());
+}
+
+Eigen::Index DirectionBins::bin_of(const double* u) const {
+  const double norm = dim == 2 ? std::hypot(u[0], u[1]) : std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
   if (!(norm > 0.0) || !std::isfinite(norm)) throw usage_error("direction bins: zero or non-finite direction");
-  const double phi = std::atan2(u(1), u(0));
+  const double phi = std::atan2(u[1], u[0]);
   const int nphi = dim == 2 ? n_angle : n_azimuth;
   const int j = std::clamp(static_cast<int>(std::floor((phi + kPi) / (2.0 * kPi) * nphi)), 0, nphi - 1);
   if (dim == 2) return j;
-  const double z = std::clamp(u(2) / norm, -1.0, 1.0);
+  const double z = std::clamp(u[2] / norm, -1.0, 1.0);
   const int i = std::clamp(static_cast<int>(std::floor((z + 1.0) / 2.0 * n_polar)), 0, n_polar - 1);
   return static_cast<Eigen::Index>(i) * n_azimuth + j;
 }

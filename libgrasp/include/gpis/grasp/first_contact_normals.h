@@ -37,4 +37,26 @@ FirstContactGradients first_contact_gradients(const gp::JointPrediction& joint,
 NormalDistribution first_contact_normal_distribution(const FirstContactGradients& gradients,
                                                      const DirectionBins& bins);
 
+// The first contact and its normal from one conditional Monte Carlo pass
+// (ContactMethod::Conditional, contact_distribution.h) over the joint factor of
+// (f, grad f), the factor monte_carlo_first_contact samples. Given the lattice
+// coordinates w, f = a(w) + b s and the gradient at line point k is affine in s too,
+// g_k = c(w) + d s, so on the interval of s where first = k the inward normal
+// n(s) = -g_k / |g_k| sweeps an arc. The bin boundaries it crosses are roots of
+// linear equations in s (angle and azimuth edges) or quadratics (polar edges on S^2),
+// and each piece's probability is a difference of Phi: P(first = k, n in bin | w) is
+// exact, not moment-matched, and summing over k is eq. 13 marginalised over 3b. Only
+// w is integrated (lattice and antithetic, `shifts` random shifts; one round of
+// options.points_per_shift points, abs_tolerance ignored).
+struct FirstContactNormals {
+  ContactDistribution contact;          // 3b from the same pass (joint factor)
+  NormalDistribution normals;           // P(n in bin | contact); bin_mean places each piece's
+                                        // mass at the normal of its midpoint in s
+  Eigen::VectorXd normal_std_error;     // per bin, over the shifts
+  int zero_gradient_pieces = 0;         // pieces whose gradient vanished (skipped)
+};
+FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction& joint,
+                                                      const DirectionBins& bins,
+                                                      const ContactOptions& options = {});
+
 }  // namespace gpis::grasp

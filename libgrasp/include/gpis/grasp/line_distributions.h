@@ -7,7 +7,9 @@
 //   paper     the paper's formula (3a), optional (one MVN CDF per t: slow)
 //   normals   the inward normal n = -grad f/|grad f| marginalised over 3b (eq. 13).
 //             Gradient model: FirstCrossing (default) conditions on the whole
-//             first-crossing event (first_contact_normals.h); OnZeroValue /
+//             first-crossing event (first_contact_normals.h): moment-matched over
+//             the line-order pass, or, with contact.method = Conditional, the
+//             exact bin probabilities of the conditional pass; OnZeroValue /
 //             Unconditioned are the f_k = 0 and the paper's variants.
 //   c_bar, E||c - c_bar||, n_bar, E||n - n_bar|| (conditioned on contact)
 // Monte Carlo validation (item 7) of all of it: validate_line_distributions.
@@ -43,6 +45,10 @@ struct LineDistributionOptions {
     return o;
   }();
   NormalModel normal_model = NormalModel::FirstCrossing;
+  // FirstCrossing with contact.method = Conditional: lattice points per shift of the normals
+  // pass (0: contact.points_per_shift). Its integrand has more dimensions than the contact's
+  // (the gradient rows of the factor), so it needs more points for the same error.
+  std::int64_t normal_points_per_shift = 0;
   int angle_bins = 72;                 // 2-D normal bins
   int polar_bins = 18, azimuth_bins = 36;  // 3-D normal bins
 };

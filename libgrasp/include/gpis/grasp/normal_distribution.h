@@ -61,6 +61,7 @@ struct DirectionBins {
   int n_azimuth = 36;  // S^2: sectors in phi
   Eigen::Index size() const;
   Eigen::Index bin_of(const Eigen::VectorXd& u) const;  // u need not be unit; throws if zero
+  Eigen::Index bin_of(const double* u) const;            // the same on dim values (no allocation)
   Eigen::VectorXd centre(Eigen::Index b) const;          // unit vector at the bin centre
   double measure(Eigen::Index b) const;                  // arc length / area of the bin
   void validate() const;

@@ -1,0 +1,170 @@
+// The normal at the first contact (first_contact_normals.h): the conditional pass's
+// exact-given-the-lattice-point bin probabilities against brute-force sampling of the
+// whole joint (the tests' own eigen-decomposition sampler) in 2-D and 3-D, against the
+// projected-normal quadrature when the gradient is independent of f, and its
+// determinism and input checks.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "gpis/error.h"
+#include "gpis/grasp/first_contact_normals.h"
+#include "grasp/synthetic_joint.h"
+
+using namespace gpis::grasp;
+
+namespace {
+// Brute force: first index with f <= 0 per sample, its inward normal binned.
+struct Sampled {
+  Eigen::VectorXd first;   // T + 1 (last: miss)
+  Eigen::VectorXd normal;  // bins, normalised over the contacts
+  double contacts = 0.0;
+};
+Sampled brute_force(const gpis::gp::JointPrediction& J, const DirectionBins& bins, Eigen::Index N,
+                    std::uint64_t seed) {
+  const Eigen::Index T = J.T;
+  const int dim = J.dim;
+  const Eigen::MatrixXd X = synthetic::sample(J.mean, J.cov, N, seed);
+  Sampled out;
+  out.first = Eigen::VectorXd::Zero(T + 1);
+  out.normal = Eigen::VectorXd::Zero(bins.size());
+  for (Eigen::Index j = 0; j < N; ++j) {
+    Eigen::Index k = 0;
+    while (k < T && X(k, j) > 0.0) ++k;
+    out.first(k) += 1.0;
+    if (k == T) continue;
+    const Eigen::VectorXd n = -X.col(j).segment(T + k * dim, dim);
+    out.normal(bins.bin_of(n)) += 1.0;
+    out.contacts += 1.0;
+  }
+  out.first /= static_cast<double>(N);
+  out.normal /= out.contacts;
+  return out;
+}
+
+void check_against_sampling(const gpis::gp::JointPrediction& J, const DirectionBins& bins, Eigen::Index N,
+                            std::int64_t points) {
+  ContactOptions opt;
+  opt.points_per_shift = points;
+  opt.threads = 2;
+  const FirstContactNormals r = conditional_first_contact_normals(J, bins, opt);
+  const Eigen::VectorXd& p = r.normals.probability;
+  REQUIRE(p.size() == bins.size());
+  CHECK(p.allFinite());
+  CHECK((p.array() >= 0.0).all());
+  CHECK(p.sum() == Approx(1.0).epsilon(1e-12));
+  CHECK(r.contact.probability.sum() + r.contact.p_miss == Approx(1.0).epsilon(1e-12));
+  // bin_mean holds mass x unit vectors: its norm per bin is at most the bin's mass.
+  for (Eigen::Index b = 0; b < p.size(); ++b) CHECK(r.normals.bin_mean.col(b).norm() <= p(b) * (1 + 1e-12) + 1e-15);
+  const Sampled s = brute_force(J, bins, N, 11);
+  // Tolerance: 4.5 binomial standard errors of the sampled bin plus 4.5 lattice standard
+  // errors of the estimate (a 4.5-sigma excursion has probability < 7e-6 per bin), plus
+  // 4 samples' worth for the far-tail bins where the normal approximation of a count fails
+  // (Poisson: with a mean <= 0.05 samples, 4 or more has probability < 3e-7).
+  for (Eigen::Index b = 0; b < p.size(); ++b) {
+    const double se_mc = std::sqrt(std::max(p(b) * (1.0 - p(b)), 1e-12) / s.contacts);
+    INFO("bin " << b << " analytic " << p(b) << " +- " << r.normal_std_error(b) << " sampled " << s.normal(b));
+    CHECK(std::abs(p(b) - s.normal(b)) <= 4.5 * (se_mc + r.normal_std_error(b)) + 4.0 / s.contacts);
+  }
+  for (Eigen::Index k = 0; k <= J.T; ++k) {
+    const double q = k < J.T ? r.contact.probability(k) : r.contact.p_miss;
+    const double se = k < J.T ? r.contact.std_error(k) : r.contact.p_miss_std_error;
+    const double se_mc = std::sqrt(std::max(q * (1.0 - q), 1e-12) / static_cast<double>(N));
+    INFO("k " << k << " analytic " << q << " +- " << se << " sampled " << s.first(k));
+    CHECK(std::abs(q - s.first(k)) <= 4.5 * (se_mc + se) + 4.0 / static_cast<double>(N));
+  }
+}
+}  // namespace
+
+TEST_CASE("conditional first-contact normals match brute-force sampling on S^1", "[normals]") {
+  // Disc of radius 0.4 at (1, 0.1), line from (0, 0) along +x over [0, 2].
+  const auto J = synthetic::se_joint(
+      synthetic::line_points(Eigen::Vector2d(0.0, 0.0), Eigen::Vector2d(1.0, 0.0), 2.0, 40), 0.04, 0.3,
+      Eigen::Vector2d(1.0, 0.1), 0.4);
+  DirectionBins bins;
+  bins.dim = 2;
+  bins.n_angle = 36;
+  check_against_sampling(J, bins, 300000, 4096);
+}
+
+TEST_CASE("conditional first-contact normals match brute-force sampling on S^2", "[normals]") {
+  // Ball of radius 0.4 at (1, 0.1, -0.05), line from the origin along +x.
+  const auto J = synthetic::se_joint(
+      synthetic::line_points(Eigen::Vector3d(0.0, 0.0, 0.0), Eigen::Vector3d(1.0, 0.0, 0.0), 2.0, 24), 0.04,
+      0.35, Eigen::Vector3d(1.0, 0.1, -0.05), 0.4);
+  DirectionBins bins;
+  bins.dim = 3;
+  bins.n_polar = 6;
+  bins.n_azimuth = 12;
+  check_against_sampling(J, bins, 200000, 4096);
+}
+
+TEST_CASE("with the gradient independent of f the normal is the projected normal", "[normals]") {
+  // One point: f ~ N(-0.2, 0.09), g ~ N((0.8, -0.3), [[0.2, 0.05], [0.05, 0.1]]), cov(f, g) = 0.
+  // P(first = 0) = Phi(0.2 / 0.3) and the normal given contact is PN(-mu_g, Sigma_g), whose
+  // bin masses inward_normal_distribution computes by its own quadrature.
+  gpis::gp::JointPrediction J;
+  J.dim = 2;
+  J.T = 1;
+  J.with_gradient = true;
+  J.mean = Eigen::Vector3d(-0.2, 0.8, -0.3);
+  J.cov = Eigen::Matrix3d::Zero();
+  J.cov(0, 0) = 0.09;
+  J.cov.bottomRightCorner(2, 2) << 0.2, 0.05, 0.05, 0.1;
+  DirectionBins bins;
+  bins.dim = 2;
+  bins.n_angle = 24;
+  ContactOptions opt;
+  opt.points_per_shift = 16384;
+  const FirstContactNormals r = conditional_first_contact_normals(J, bins, opt);
+  CHECK(r.contact.probability(0) == Approx(normal_cdf(0.2 / 0.3)).epsilon(1e-9));
+  GaussianVector g;
+  g.mean = J.mean.tail(2);
+  g.cov = J.cov.bottomRightCorner(2, 2);
+  const NormalDistribution exact = inward_normal_distribution(g, bins);
+  for (Eigen::Index b = 0; b < bins.size(); ++b) {
+    INFO("bin " << b << " pass " << r.normals.probability(b) << " +- " << r.normal_std_error(b) << " quadrature "
+                << exact.probability(b));
+    CHECK(std::abs(r.normals.probability(b) - exact.probability(b)) <= 4.5 * r.normal_std_error(b) + 1e-6);
+  }
+}
+
+TEST_CASE("the normals pass is seeded and independent of the thread count", "[normals]") {
+  const auto J = synthetic::se_joint(
+      synthetic::line_points(Eigen::Vector2d(0.0, 0.0), Eigen::Vector2d(1.0, 0.0), 2.0, 30), 0.04, 0.3,
+      Eigen::Vector2d(1.0, 0.1), 0.4);
+  DirectionBins bins;
+  ContactOptions opt;
+  opt.points_per_shift = 512;
+  const FirstContactNormals a = conditional_first_contact_normals(J, bins, opt);
+  opt.threads = 2;
+  const FirstContactNormals b = conditional_first_contact_normals(J, bins, opt);
+  CHECK(a.normals.probability == b.normals.probability);
+  CHECK(a.contact.probability == b.contact.probability);
+  opt.seed = 2;
+  const FirstContactNormals c = conditional_first_contact_normals(J, bins, opt);
+  CHECK(c.normals.probability != a.normals.probability);
+}
+
+TEST_CASE("the normals pass rejects bad input", "[normals]") {
+  const auto J = synthetic::se_joint(
+      synthetic::line_points(Eigen::Vector2d(0.0, 0.0), Eigen::Vector2d(1.0, 0.0), 2.0, 10), 0.04, 0.3,
+      Eigen::Vector2d(1.0, 0.1), 0.4);
+  DirectionBins bins3;
+  bins3.dim = 3;
+  CHECK_THROWS_AS(conditional_first_contact_normals(J, bins3), gpis::Error);
+  ContactOptions few;
+  few.shifts = 1;
+  CHECK_THROWS_AS(conditional_first_contact_normals(J, DirectionBins{}, few), gpis::Error);
+  gpis::gp::JointPrediction values = J;
+  values.with_gradient = false;
+  CHECK_THROWS_AS(conditional_first_contact_normals(values, DirectionBins{}), gpis::Error);
+  gpis::gp::JointPrediction bad = J;
+  bad.mean(3) = std::nan("");
+  CHECK_THROWS_AS(conditional_first_contact_normals(bad, DirectionBins{}), gpis::Error);
+  // A line that never reaches the object (shifted far off): no contact, a clear error.
+  const auto miss = synthetic::se_joint(
+      synthetic::line_points(Eigen::Vector2d(0.0, 5.0), Eigen::Vector2d(1.0, 0.0), 2.0, 10), 1e-4, 0.3,
+      Eigen::Vector2d(1.0, 0.1), 0.4);
+  CHECK_THROWS_AS(conditional_first_contact_normals(miss, DirectionBins{}), gpis::Error);
+}
