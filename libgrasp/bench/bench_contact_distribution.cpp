@@ -145,7 +145,7 @@ int main(int argc, char** argv) {
   // Each row: the fastest of `reps` calls (the shifts run on `threads` threads; same result).
   nlohmann::json target;  // the fastest row with TV <= 1e-3 (the speed target)
   for (int threads : {1, 2})
-  for (std::int64_t points : {64, 128, 256, 512, 1024, 2048, 4096}) {
+  for (std::int64_t points : {64, 128, 256, 512, 1024, 1536, 2048, 4096}) {
     const int reps = points <= 2048 ? 7 : 3;
     ContactOptions o;
     o.method = ContactMethod::Conditional;

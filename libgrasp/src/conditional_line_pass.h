@@ -112,7 +112,9 @@ class ConditionalLinePass {
     const int dw = f_.lattice_dim();
     const Eigen::Index T = f_.T;
     // Columns 0..B-1: the lattice points; B..2B-1: their antithetics.
-    Eigen::MatrixXd W(std::max(dw, 1), 2 * kChunk), AW(kRows, kChunk);
+    Eigen::MatrixXd W(std::max(dw, 1), 2 * kChunk), AWt(kChunk, kRows);
+    Eigen::ArrayXd t(2 * kChunk);
+    std::vector<int> cut(2 * kChunk);
     W.setZero();
     std::vector<double> u(static_cast<std::size_t>(std::max(dw, 1)));
     // Per evaluation: the interval (lo, hi) of s with f > 0 so far, Q(lo), Q(hi), its mass.
@@ -127,55 +129,75 @@ class ConditionalLinePass {
         }
       }
       const Eigen::Index E = 2 * B;
-      lo.head(E).setConstant(-INFINITY);
-      hi.head(E).setConstant(INFINITY);
+      // s is confined to [-8.5, 8.5] (NormalTailTable's range; the mass outside is < 2e-17), so
+      // thresholds beyond it cut nothing and cost nothing.
+      lo.head(E).setConstant(-8.5);
+      hi.head(E).setConstant(8.5);
       upper_lo.head(E).setOnes();
       upper_hi.head(E).setZero();
       prev.head(E).setConstant(0.5);
       Eigen::Index active = E;
       for (Eigen::Index r0 = 0; r0 < T && active > 0; r0 += kRows) {
         const Eigen::Index rb = std::min(kRows, T - r0);
-        if (dw > 0) AW.topLeftCorner(rb, B).noalias() = f_.A.middleRows(r0, rb) * W.topLeftCorner(dw, B);
-        else AW.topLeftCorner(rb, B).setZero();
-        active = 0;
-        for (Eigen::Index e = 0; e < E; ++e) {
-          if (!(prev(e) > 0.0)) continue;
-          const Eigen::Index c = e < B ? e : e - B;
-          const double sign = e < B ? 1.0 : -1.0;
-          double l = lo(e), h = hi(e), ul = upper_lo(e), uh = upper_hi(e), p = prev(e);
-          for (Eigen::Index i = 0; i < rb && p > 0.0; ++i) {
-            const Eigen::Index j = r0 + i;
-            const double aj = f_.mean(j) + sign * AW(i, c), bj = f_.b(j);
+        // Row-major over the evaluations: AWt(c, i) = (A w_c) at row r0 + i.
+        if (dw > 0)
+          AWt.topLeftCorner(B, rb).noalias() = W.topLeftCorner(dw, B).transpose() * f_.A.middleRows(r0, rb).transpose();
+        else
+          AWt.topLeftCorner(B, rb).setZero();
+        for (Eigen::Index i = 0; i < rb; ++i) {
+          const Eigen::Index j = r0 + i;
+          const double m = f_.mean(j), bj = f_.b(j), scale = bj != 0.0 ? neg_inv_b_(j) : 1.0;
+          const double* aw = AWt.col(i).data();
+          // t: the threshold of s for f_j > 0 (b_j != 0), or f_j itself (b_j = 0).
+          for (Eigen::Index c = 0; c < B; ++c) t(c) = (m + aw[c]) * scale;
+          for (Eigen::Index c = 0; c < B; ++c) t(B + c) = (m - aw[c]) * scale;
+          // The evaluations whose interval this row cuts (branch-free compaction).
+          int n = 0;
+          if (bj > 0.0) {
+            for (Eigen::Index e = 0; e < E; ++e) {
+              cut[static_cast<std::size_t>(n)] = static_cast<int>(e);
+              n += (t(e) > lo(e)) & (prev(e) > 0.0);
+            }
+          } else if (bj < 0.0) {
+            for (Eigen::Index e = 0; e < E; ++e) {
+              cut[static_cast<std::size_t>(n)] = static_cast<int>(e);
+              n += (t(e) < hi(e)) & (prev(e) > 0.0);
+            }
+          } else {
+            for (Eigen::Index e = 0; e < E; ++e) {
+              cut[static_cast<std::size_t>(n)] = static_cast<int>(e);
+              n += !(t(e) > 0.0) & (prev(e) > 0.0);
+            }
+          }
+          double added = 0.0;
+          for (int q = 0; q < n; ++q) {
+            const Eigen::Index e = cut[static_cast<std::size_t>(q)];
             double cut_lo, cut_hi;  // the piece of (lo, hi) where f_j <= 0
             if (bj > 0.0) {
-              const double t = aj * neg_inv_b_(j);
-              if (!(t > l)) continue;
-              cut_lo = l;
-              cut_hi = std::min(t, h);
-              l = t;
-              ul = upper(l);
+              cut_lo = lo(e);
+              cut_hi = std::min(t(e), hi(e));
+              lo(e) = t(e);
+              upper_lo(e) = upper(t(e));
             } else if (bj < 0.0) {
-              const double t = aj * neg_inv_b_(j);
-              if (!(t < h)) continue;
-              cut_lo = std::max(t, l);
-              cut_hi = h;
-              h = t;
-              uh = upper(h);
+              cut_lo = std::max(t(e), lo(e));
+              cut_hi = hi(e);
+              hi(e) = t(e);
+              upper_hi(e) = upper(t(e));
             } else {
-              if (aj > 0.0) continue;
-              cut_lo = l;
-              cut_hi = h;
-              h = -INFINITY;
+              cut_lo = lo(e);
+              cut_hi = hi(e);
+              hi(e) = -INFINITY;
             }
-            const double mass = h <= l ? 0.0 : std::min(p, std::max(0.0, 0.5 * (ul - uh)));
+            const double p = prev(e);
+            const double mass = hi(e) <= lo(e) ? 0.0 : std::min(p, std::max(0.0, 0.5 * (upper_lo(e) - upper_hi(e))));
             const double contact = p - mass;
-            first_sum[j] += contact;
+            added += contact;
             if (contact > 0.0) on_contact(W.col(e).data(), j, cut_lo, cut_hi, contact);
-            p = mass;
+            prev(e) = mass;
           }
-          lo(e) = l, hi(e) = h, upper_lo(e) = ul, upper_hi(e) = uh, prev(e) = p;
-          if (p > 0.0) ++active;
+          first_sum[j] += added;
         }
+        active = (prev.head(E) > 0.0).count();
       }
       for (Eigen::Index e = 0; e < E; ++e) miss_sum += prev(e);
     }
