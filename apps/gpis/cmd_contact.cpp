@@ -55,6 +55,7 @@ struct ContactArgs {
   int com_resolution = 100;  // 3-D: 20 unless given
   bool com_resolution_given = false;
   bool paper = true;
+  int threads = 1;  // --method conditional: threads for its random shifts (0: one per core)
 };
 
 grasp::ContactMethod parse_method(const std::string& text) {
@@ -235,6 +236,8 @@ int run_contact(const ContactArgs& a) {
   o.contact.seed = a.seed;
   o.contact.method = method;
   o.contact.points_per_shift = 2048;
+  if (a.threads < 0) throw usage_error("--threads must be >= 0 (0: one per core)");
+  o.contact.threads = a.threads;
   o.paper_formula = a.paper;
   const grasp::LineDistributions d = grasp::line_distributions(gp, line, w, o);
   const grasp::LineValidation v = grasp::validate_line_distributions(d, a.samples, a.seed + 1);
@@ -258,6 +261,7 @@ int run_contact(const ContactArgs& a) {
                                              ? "line-order separation of variables (Genz-Bretz, randomised QMC)"
                                              : "conditional Monte Carlo on the low-rank factor (randomised QMC)"},
                   {"shifts", d.contact.shifts}, {"points_per_shift", d.contact.points_per_shift},
+                  {"threads", a.threads},
                   {"exact_3b", to_std(d.contact.probability)}, {"exact_3b_std_error", to_std(d.contact.std_error)},
                   {"p_miss", d.contact.p_miss}, {"p_miss_std_error", d.contact.p_miss_std_error},
                   {"starts_inside_likely", d.contact.starts_inside_likely},
@@ -361,6 +365,10 @@ const gpis::app::CommandRegistration registration{
                      "3b contact estimator: line (line-order, default) or conditional (conditional MC)")
           ->type_name("line|conditional");
       sub.add_option("--points", a->points, "line points T (>= 2, default 100)")->type_name("T");
+      sub.add_option("--threads", a->threads,
+                     "threads for --method conditional's random shifts (0: one per core; default 1; the result "
+                     "does not depend on it)")
+          ->type_name("N");
       sub.add_option("--samples", a->samples, "Monte Carlo samples (default 100000)")->type_name("N");
       sub.add_option("--seed", a->seed, "seed (rendering, QMC shifts, Monte Carlo; default 1)")->type_name("S");
       auto* length_scale = sub.add_option("--length-scale", a->length_scale, "SE length scale (default 2 grid cells)")

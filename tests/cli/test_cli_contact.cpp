@@ -193,6 +193,16 @@ TEST_CASE("gpis contact: --method conditional is recorded and agrees with line",
         0.1 * line["line"]["step"].get<double>());
 }
 
+TEST_CASE("gpis contact: --threads changes nothing but the thread count", "[cli_contact]") {
+  const json one = run_sphere("--method conditional", "threads_1");
+  const json two = run_sphere("--method conditional --threads 2", "threads_2");
+  CHECK(two["contact"]["threads"] == 2);
+  CHECK(one["contact"]["exact_3b"] == two["contact"]["exact_3b"]);
+  CHECK(one["contact"]["p_miss"] == two["contact"]["p_miss"]);
+  CHECK(one["normals"]["analytic"] == two["normals"]["analytic"]);
+  CHECK(one["normals"]["model"].get<std::string>().find("conditional pass") != std::string::npos);
+}
+
 TEST_CASE("gpis contact: the bundled 3-D sphere", "[cli_contact]") {
   const fs::path out = scratch() / "bundled.json";
   // 9^3 TSDF nodes (occluded view): a small fit. Sphere of radius 0.2 m at (0.5, 0.5, 0.5).
@@ -243,6 +253,7 @@ TEST_CASE("gpis contact: bad input is one line, non-zero, and leaves no report",
       {"--data " + csv + " --start=-1.9,0.2,-0.1 --direction 1,0", {"--direction", "3-D"}},
       {"--data " + csv + " " + kSphereLine + " --resolution 9", {"--resolution", "--object only"}},
       {"--object sphere --resolution 99 --start 0.05,0.5,0.5 --direction 1,0,0", {"--resolution", "4..40"}},
+      {"--data " + csv + " " + kSphereLine + " --threads -1", {"--threads", ">= 0"}},
   };
   for (const Case& c : cases) {
     const fs::path out = scratch() / "bad.json";
