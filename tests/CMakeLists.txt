@@ -24,7 +24,7 @@ function(gpis_add_test_folder folder)
 endfunction()
 
 gpis_add_test_folder(solvers gpis_solvers)
-gpis_add_test_folder(gp gpis_gp)
+gpis_add_test_folder(gp gpis_gp OpenMP::OpenMP_CXX)
 if(TARGET gpis_inputs)
   gpis_add_test_folder(inputs gpis_inputs)
 endif()

@@ -209,21 +209,24 @@ class GaussianProcess::Source final : public solvers::CovarianceSource {
     const int pk = k_.num_params();
     VectorXd g = VectorXd::Zero(num_params());
     const Index nc = static_cast<Index>(cols.size());
+    // Per-column partial sums, added in column order: the result does not depend on the
+    // thread count or the schedule (a critical-section sum in arrival order did, and the
+    // optimiser then followed different paths from run to run).
+    MatrixXd partial = MatrixXd::Zero(pk, nc);
 #pragma omp parallel
     {
-      VectorXd local = VectorXd::Zero(pk), dk(pk);
-#pragma omp for schedule(dynamic, 8) nowait
+      VectorXd dk(pk);
+#pragma omp for schedule(dynamic, 8)
       for (Index a = 0; a < nc; ++a) {
         const double* xc = d_.X.col(cols[static_cast<size_t>(a)]).data();
         for (Index i = 0; i < n_; ++i) {
           if (M(i, a) == 0) continue;
           k_.value_param_gradient(d_.X.col(i).data(), xc, dk.data());
-          local += M(i, a) * dk;
+          partial.col(a) += M(i, a) * dk;
         }
       }
-#pragma omp critical
-      g.head(pk) += local;
     }
+    for (Index a = 0; a < nc; ++a) g.head(pk) += partial.col(a);
     return g;
   }
   VectorXd contract_kernel_gradient_diagonal(const VectorXd& w) const override {

@@ -4,6 +4,8 @@
 // sor (DTC/FITC) and sod with the subset = all data are the exact GP up to the
 // round-off of K_uu^{-1} (cond ~1e4 at l = 0.25): compared at 1e-7.
 #include <catch2/catch.hpp>
+#include <omp.h>
+
 #include <cmath>
 #include <limits>
 #include <random>
@@ -11,6 +13,7 @@
 #include "gpis/error.h"
 #include "gpis/gp/gaussian_process.h"
 #include "gpis/gp/hyperparameter_optimizer.h"
+#include "gpis/solvers/blas_threads.h"
 
 using namespace gpis::gp;
 using Eigen::Index;
@@ -117,6 +120,31 @@ TEST_CASE("sor and fitc LML gradients through the GP (noise learned) match finit
       CHECK(g[p] == Approx((lp - lm) / (2 * h)).epsilon(1e-6).margin(1e-6));
     }
   }
+}
+
+TEST_CASE("the sor LML gradient does not depend on the OpenMP thread count", "[gp][backends]") {
+  // Its kernel-gradient contraction once summed per-thread partials in arrival order (an omp
+  // critical section), so the gradient changed in the last bits from run to run and the
+  // optimiser then took different paths (gpis grasp --solver sor --selection greedy gave
+  // expected qualities from 0.14 to 0.37 for the same seed). Now the sums are per column,
+  // added in order: bitwise the same for 1 and 2 threads (BLAS held at 1 thread).
+  const gpis::solvers::BlasThreads serial_blas(1);
+  const int saved = omp_get_max_threads();
+  auto tweak = [](GpOptions& o) {
+    o.solver.inducing = 40;
+    o.solver.selection = "greedy";
+  };
+  GaussianProcess gp = make_gp("sor", 300, std::log(0.6), tweak);
+  gp.fit();
+  omp_set_num_threads(1);
+  const VectorXd one = gp.lml_gradient();
+  omp_set_num_threads(2);
+  const VectorXd two = gp.lml_gradient();
+  const VectorXd again = gp.lml_gradient();
+  omp_set_num_threads(saved);
+  REQUIRE(one.allFinite());
+  CHECK(one == two);
+  CHECK(two == again);
 }
 
 // KNOWN OPEN: cg stops at a lower optimum than dense (120.293 vs 120.301 on this data)
