@@ -16,60 +16,19 @@
 #include <string>
 #include <vector>
 
+#include "cli_runner.h"
+
 namespace fs = std::filesystem;
 using json = nlohmann::json;
+using namespace gpis::cli_test;
 
 namespace {
-
-fs::path scratch() {
-  static const fs::path d = [] {
-    const fs::path p = fs::temp_directory_path() / ("gpis_test_cli_contact_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
-  return d;
-}
-
-struct Cleanup {
-  Cleanup() { (void)scratch(); }  // the path is constructed first, so destroyed after this
-  ~Cleanup() {
-    std::error_code ec;
-    fs::remove_all(scratch(), ec);
-  }
-} cleanup;
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
-
-Result gpis(const std::string& args) {
-  const fs::path out = scratch() / "stdout.txt", err = scratch() / "stderr.txt";
-  const std::string cmd = std::string("'") + GPIS_EXE + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
-  const int status = std::system(cmd.c_str());
-  Result r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  fs::remove(out);
-  fs::remove(err);
-  return r;
-}
-
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
 
 // Noisy signed distance |x| - 1 of the unit sphere: a 5 x 5 x 5 grid over [-2, 2]^3 and 30
 // points on the surface (Fibonacci sphere), noise N(0, 0.1^2) (Box-Muller on mt19937_64, so the
 // file is the same with every standard library), noise column 0.01.
 fs::path sphere_csv() {
-  const fs::path p = scratch() / "sphere.csv";
+  const fs::path p = scratch_root() / "sphere.csv";
   if (fs::exists(p)) return p;
   std::mt19937_64 rng(7);
   auto gauss = [&rng] {
@@ -97,8 +56,8 @@ fs::path sphere_csv() {
 const char* kSphereLine = "--start=-1.9,0.2,-0.1 --direction 1,0,0 --points 40 --samples 20000 --no-paper --length-scale 1";
 
 json run_sphere(const std::string& extra, const std::string& name) {
-  const fs::path out = scratch() / (name + ".json");
-  const Result r = gpis("contact --data " + q(sphere_csv()) + " " + kSphereLine + " " + extra + " --out " + q(out));
+  const fs::path out = scratch_root() / (name + ".json");
+  const Result r = run_gpis("contact --data " + quoted(sphere_csv()) + " " + kSphereLine + " " + extra + " --out " + quoted(out));
   INFO("stderr: " << r.err);
   REQUIRE(r.code == 0);
   REQUIRE(fs::exists(out));
@@ -204,10 +163,10 @@ TEST_CASE("gpis contact: --threads changes nothing but the thread count", "[cli_
 }
 
 TEST_CASE("gpis contact: the bundled 3-D sphere", "[cli_contact]") {
-  const fs::path out = scratch() / "bundled.json";
+  const fs::path out = scratch_root() / "bundled.json";
   // 9^3 TSDF nodes (occluded view): a small fit. Sphere of radius 0.2 m at (0.5, 0.5, 0.5).
-  const Result r = gpis("contact --object sphere --resolution 9 --start 0.05,0.52,0.48 --direction 1,0,0 --points 40 "
-                        "--samples 20000 --no-paper --method conditional --out " + q(out));
+  const Result r = run_gpis("contact --object sphere --resolution 9 --start 0.05,0.52,0.48 --direction 1,0,0 --points 40 "
+                        "--samples 20000 --no-paper --method conditional --out " + quoted(out));
   INFO("stderr: " << r.err);
   REQUIRE(r.code == 0);
   const json j = json::parse(slurp(out));
@@ -224,9 +183,9 @@ TEST_CASE("gpis contact: the bundled 3-D sphere", "[cli_contact]") {
 }
 
 TEST_CASE("gpis contact: 2-D keeps its figure and defaults to the line-order method", "[cli_contact]") {
-  const fs::path out = scratch() / "marker.json";
-  const Result r = gpis("contact --object marker --start 1,12.7 --direction 1,0 --points 40 --samples 20000 --no-paper "
-                        "--com-resolution 20 --out " + q(out));
+  const fs::path out = scratch_root() / "marker.json";
+  const Result r = run_gpis("contact --object marker --start 1,12.7 --direction 1,0 --points 40 --samples 20000 --no-paper "
+                        "--com-resolution 20 --out " + quoted(out));
   INFO("stderr: " << r.err);
   REQUIRE(r.code == 0);
   const json j = json::parse(slurp(out));
@@ -243,12 +202,12 @@ TEST_CASE("gpis contact: bad input is one line, non-zero, and leaves no report",
     std::string args;
     std::vector<std::string> message;
   };
-  const std::string csv = q(sphere_csv());
+  const std::string csv = quoted(sphere_csv());
   const std::vector<Case> cases = {
       {"--object marker --start 1,12.7 --direction 1,0 --method fast", {"--method", "'fast'", "line or conditional"}},
       {"--data " + csv + " " + kSphereLine + " --method LINE", {"--method", "'LINE'"}},
       {"--data " + csv + " " + kSphereLine + " --method ''", {"--method", "unknown method ''"}},
-      {"--data " + csv + " " + kSphereLine + " --plot " + q(scratch() / "p.png"), {"--plot", "2-D only"}},
+      {"--data " + csv + " " + kSphereLine + " --plot " + quoted(scratch_root() / "p.png"), {"--plot", "2-D only"}},
       {"--data " + csv + " --start=-1.9,0.2 --direction 1,0", {"--start", "3-D"}},
       {"--data " + csv + " --start=-1.9,0.2,-0.1 --direction 1,0", {"--direction", "3-D"}},
       {"--data " + csv + " " + kSphereLine + " --resolution 9", {"--resolution", "--object only"}},
@@ -256,8 +215,8 @@ TEST_CASE("gpis contact: bad input is one line, non-zero, and leaves no report",
       {"--data " + csv + " " + kSphereLine + " --threads -1", {"--threads", ">= 0"}},
   };
   for (const Case& c : cases) {
-    const fs::path out = scratch() / "bad.json";
-    const Result r = gpis("contact " + c.args + " --out " + q(out));
+    const fs::path out = scratch_root() / "bad.json";
+    const Result r = run_gpis("contact " + c.args + " --out " + quoted(out));
     INFO("gpis contact " << c.args);
     INFO("stderr: " << r.err);
     CHECK(r.code != 0);
@@ -268,7 +227,7 @@ TEST_CASE("gpis contact: bad input is one line, non-zero, and leaves no report",
     CHECK_FALSE(fs::exists(out));
   }
   // --help documents the flag and the 3-D limits.
-  const Result help = gpis("contact --help");
+  const Result help = run_gpis("contact --help");
   CHECK(help.code == 0);
   CHECK(help.out.find("--method") != std::string::npos);
   CHECK(help.out.find("line|conditional") != std::string::npos);

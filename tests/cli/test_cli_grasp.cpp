@@ -12,49 +12,12 @@
 #include <sstream>
 #include <string>
 
+#include "cli_runner.h"
+
 namespace fs = std::filesystem;
+using namespace gpis::cli_test;
 
 namespace {
-
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-fs::path scratch() {
-  static const fs::path d = [] {
-    const fs::path p = fs::temp_directory_path() / ("gpis_test_cli_grasp_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
-  return d;
-}
-
-struct Cleanup {
-  Cleanup() { (void)scratch(); }  // the path is constructed first, so destroyed after this
-  ~Cleanup() {
-    std::error_code ec;
-    fs::remove_all(scratch(), ec);
-  }
-} cleanup;
-
-Result gpis(const std::string& args) {
-  const fs::path out = scratch() / "stdout.txt", err = scratch() / "stderr.txt";
-  const std::string cmd = std::string("'") + GPIS_EXE + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
-  const int status = std::system(cmd.c_str());
-  Result r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
 
 int lines_of(const std::string& s) {
   int n = 0;
@@ -68,9 +31,9 @@ const std::string kGood = R"({"friction": 0.5, "workspace": {"lower": [1, 1], "u
 }  // namespace
 
 TEST_CASE("gpis grasp: a good run writes a finite report", "[cli_grasp]") {
-  const fs::path g = scratch() / "good.json", report = scratch() / "report.json";
+  const fs::path g = scratch_root() / "good.json", report = scratch_root() / "report.json";
   std::ofstream(g) << kGood;
-  const auto r = gpis("grasp --object marker --grasp '" + g.string() + "' --samples 100 --out '" + report.string() + "'");
+  const auto r = run_gpis("grasp --object marker --grasp '" + g.string() + "' --samples 100 --out '" + report.string() + "'");
   INFO(r.err);
   REQUIRE(r.code == 0);
   const auto j = nlohmann::json::parse(slurp(report));
@@ -85,8 +48,8 @@ TEST_CASE("gpis grasp: a good run writes a finite report", "[cli_grasp]") {
 TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force closure", "[cli_grasp]") {
   // Sphere of radius 0.2 at (0.5, 0.5, 0.5); the 3-D default grasp is two antipodal pairs of
   // lines through the centre, along x and along y.
-  const fs::path report = scratch() / "sphere.json";
-  const auto r = gpis("grasp --object sphere --samples 200 --restarts 0 --out '" + report.string() + "'");
+  const fs::path report = scratch_root() / "sphere.json";
+  const auto r = run_gpis("grasp --object sphere --samples 200 --restarts 0 --out '" + report.string() + "'");
   INFO(r.err);
   REQUIRE(r.code == 0);
   const std::string text = slurp(report);
@@ -117,16 +80,16 @@ TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force clos
 }
 
 TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "[cli_grasp]") {
-  const fs::path report = scratch() / "never.json";
+  const fs::path report = scratch_root() / "never.json";
   auto check = [&](const std::string& args, int code, const std::string& part) {
-    const auto r = gpis(args + " --samples 10 --out '" + report.string() + "'");
+    const auto r = run_gpis(args + " --samples 10 --out '" + report.string() + "'");
     INFO(args << "\n" << r.err);
     CHECK(r.code == code);
     CHECK(lines_of(r.err) == 1);
     CHECK(r.err.find(part) != std::string::npos);
     CHECK_FALSE(fs::exists(report));
   };
-  const fs::path tau = scratch() / "tau.json", one = scratch() / "one.json", outside = scratch() / "outside.json";
+  const fs::path tau = scratch_root() / "tau.json", one = scratch_root() / "one.json", outside = scratch_root() / "outside.json";
   std::ofstream(tau) << R"({"friction": 0, "workspace": {"lower": [1, 1], "upper": [25, 25]},
     "contacts": [{"start": [1, 12], "direction": [1, 0]}, {"start": [25, 12], "direction": [-1, 0]}]})";
   std::ofstream(one) << R"({"friction": 0.5, "workspace": {"lower": [1, 1], "upper": [25, 25]},
@@ -136,7 +99,7 @@ TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "
   check("grasp --object marker --grasp '" + tau.string() + "'", 3, "friction");
   check("grasp --object marker --grasp '" + one.string() + "'", 3, "contacts");
   check("grasp --object marker --grasp '" + outside.string() + "'", 3, "outside the workspace");
-  check("grasp --object marker --grasp '" + (scratch() / "missing.json").string() + "'", 3, "missing.json");
+  check("grasp --object marker --grasp '" + (scratch_root() / "missing.json").string() + "'", 3, "missing.json");
   check("grasp --object nosuchobject", 2, "nosuchobject");
   check("grasp --object marker --confidence 1.5", 2, "--confidence");
   check("grasp --object marker --plot x.jpg", 2, "--plot");

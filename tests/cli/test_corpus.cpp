@@ -18,7 +18,10 @@
 #include <string>
 #include <vector>
 
+#include "cli_runner.h"
+
 namespace fs = std::filesystem;
+using namespace gpis::cli_test;
 
 namespace {
 
@@ -44,47 +47,8 @@ std::vector<CorpusCase> read_manifest(const fs::path& path) {
   return cases;
 }
 
-std::string read_all(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 void replace_all(std::string& s, const std::string& from, const std::string& to) {
   for (std::size_t at = 0; (at = s.find(from, at)) != std::string::npos; at += to.size()) s.replace(at, from.size(), to);
-}
-
-std::set<std::string> listing(const fs::path& dir) {
-  std::set<std::string> names;
-  for (const auto& e : fs::directory_iterator(dir)) names.insert(e.path().filename().string());
-  return names;
-}
-
-struct Scratch {
-  fs::path dir = fs::temp_directory_path() / ("gpis_test_corpus_" + std::to_string(::getpid()));
-  Scratch() { fs::create_directories(dir); }
-  ~Scratch() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-};
-
-struct Run {
-  int code = -1;
-  std::string out, err;
-};
-
-// Runs `gpis <args>` (args already quoted where needed), output captured beside `work`.
-Run run_gpis(const fs::path& capture_dir, const std::string& args) {
-  const fs::path out = capture_dir / "stdout.txt", err = capture_dir / "stderr.txt";
-  const std::string command = std::string("'") + GPIS_EXE + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
-  const int status = std::system(command.c_str());
-  Run r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = read_all(out);
-  r.err = read_all(err);
-  return r;
 }
 
 }  // namespace
@@ -93,25 +57,25 @@ TEST_CASE("bad-input corpus: every command-line case fails cleanly", "[cli][corp
   const fs::path corpus = fs::path(GPIS_SOURCE_DIR) / "tests" / "cli" / "corpus";
   const auto cases = read_manifest(corpus / "manifest.tsv");
   REQUIRE(cases.size() >= 40);
-  const Scratch scratch;
+  const fs::path scratch = fresh_dir("corpus");
   const auto corpus_files = listing(corpus);
 
   // A valid model for the query cases, written by the tool itself.
-  const fs::path model = scratch.dir / "model.json";
-  REQUIRE(run_gpis(scratch.dir, "fit --data '" + (corpus / "good.csv").string() + "' --out '" + model.string() + "'").code == 0);
+  const fs::path model = scratch / "model.json";
+  REQUIRE(run_gpis("fit --data '" + (corpus / "good.csv").string() + "' --out '" + model.string() + "'").code == 0);
 
   int cli_cases = 0;
   for (const CorpusCase& c : cases) {
     if (c.kind != "cli") continue;
     ++cli_cases;
     INFO("case: " << c.name);
-    const fs::path work = scratch.dir / ("case_" + std::to_string(cli_cases));
+    const fs::path work = scratch / ("case_" + std::to_string(cli_cases));
     fs::create_directories(work);
     std::string args = c.args;
     replace_all(args, "{C}", corpus.string());
     replace_all(args, "{T}", work.string());
     replace_all(args, "{MODEL}", model.string());
-    const Run r = run_gpis(scratch.dir, args);
+    const Result r = run_gpis(args);
     INFO("gpis " << args);
     INFO("stderr: " << r.err);
     CHECK(r.code == c.code);

@@ -18,44 +18,13 @@
 #include <thread>
 #include <vector>
 
+#include "cli_runner.h"
+
 namespace fs = std::filesystem;
 using json = nlohmann::json;
+using namespace gpis::cli_test;
 
 namespace {
-
-struct Scratch {
-  fs::path dir = fs::temp_directory_path() / ("gpis_test_reliability_" + std::to_string(::getpid()));
-  Scratch() { fs::create_directories(dir); }
-  ~Scratch() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-};
-
-const fs::path& scratch() {
-  static const Scratch s;
-  return s.dir;
-}
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = scratch() / name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-std::string read_all(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-std::set<std::string> listing(const fs::path& dir) {
-  std::set<std::string> names;
-  for (const auto& e : fs::directory_iterator(dir)) names.insert(e.path().filename().string());
-  return names;
-}
 
 // Noisy signed distances to an ellipse at n points on a jittered grid (fixed
 // seed), enough data that an optimising fit with many restarts runs for seconds.
@@ -123,7 +92,7 @@ TEST_CASE("SIGINT/SIGTERM during gpis fit --optimize leave no output and no temp
     INFO("signal " << signal_number);
     const fs::path dir = fresh_dir("signal_" + std::to_string(signal_number));
     std::ofstream(dir / "obs.csv") << ellipse_csv(14);
-    const fs::path out = scratch() / "signal.out", err = scratch() / "signal.err";
+    const fs::path out = scratch_root() / "signal.out", err = scratch_root() / "signal.err";
     const auto start = std::chrono::steady_clock::now();
     const pid_t pid = spawn_gpis({"fit", "--data", (dir / "obs.csv").string(), "--optimize", "--restarts", "200",
                                   "--threads", "1", "--out", (dir / "model.json").string()},
@@ -133,7 +102,7 @@ TEST_CASE("SIGINT/SIGTERM during gpis fit --optimize leave no output and no temp
     std::this_thread::sleep_for(std::chrono::milliseconds(1500));
     int status = 0;
     const bool still_running = ::waitpid(pid, &status, WNOHANG) == 0;
-    INFO("stderr: " << read_all(err));
+    INFO("stderr: " << slurp(err));
     REQUIRE(still_running);  // else the fit was too short to interrupt: make the data larger
     REQUIRE(::kill(pid, signal_number) == 0);
     REQUIRE(::waitpid(pid, &status, 0) == pid);
@@ -156,8 +125,8 @@ TEST_CASE("same inputs and --seed give byte-identical JSON, across runs and thre
     REQUIRE(run_gpis({"fit", "--data", (dir / "obs.csv").string(), "--optimize", "--restarts", "4", "--seed", "3",
                       "--threads", threads, "--json", "--out", model.string()},
                      out, err) == 0);
-    summaries.push_back(without_timings(read_all(out)));
-    models.push_back(without_timings(read_all(model)));
+    summaries.push_back(without_timings(slurp(out)));
+    models.push_back(without_timings(slurp(model)));
   }
   for (std::size_t k = 1; k < summaries.size(); ++k) {
     INFO("run " << k << " (threads " << (k < 2 ? 1 : 2) << ")");
@@ -168,12 +137,12 @@ TEST_CASE("same inputs and --seed give byte-identical JSON, across runs and thre
   REQUIRE(run_gpis({"fit", "--data", (dir / "obs.csv").string(), "--optimize", "--restarts", "4", "--seed", "4",
                     "--threads", "1", "--json", "--out", (dir / "model4.json").string()},
                    dir / "stdout4.json", err) == 0);
-  CHECK(without_timings(read_all(dir / "stdout4.json")) != summaries[0]);
+  CHECK(without_timings(slurp(dir / "stdout4.json")) != summaries[0]);
 
   std::vector<std::string> demos;
   for (int run = 0; run < 2; ++run) {
     REQUIRE(run_gpis({"demo", "--restarts", "2", "--seed", "5", "--json"}, dir / "demo.json", err) == 0);
-    demos.push_back(without_timings(read_all(dir / "demo.json")));
+    demos.push_back(without_timings(slurp(dir / "demo.json")));
   }
   CHECK(demos[1] == demos[0]);
 }
