@@ -9,6 +9,7 @@
 #include "gpis/grasp/grasp_candidates.h"
 #include "grasp_common.h"
 #include "solver_flags.h"
+#include "gpis/gp/read_file.h"
 
 namespace gpis::app {
 namespace {
@@ -25,13 +26,9 @@ struct RankArgs {
 };
 
 std::vector<grasp::GraspSpec> read_candidates(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw input_error(path + ": cannot open the candidates file");
-  std::ostringstream s;
-  s << in.rdbuf();
   json j;
   try {
-    j = json::parse(s.str());
+    j = json::parse(gp::read_file(path, "candidates file"));
   } catch (const json::exception& e) {
     throw input_error(path + ": not valid JSON (" + std::string(e.what()) + ")");
   }

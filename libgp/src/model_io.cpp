@@ -10,6 +10,7 @@
 
 #include "gpis/error.h"
 #include "gpis/gp/atomic_file.h"
+#include "gpis/gp/read_file.h"
 
 namespace gpis::gp {
 namespace {
@@ -434,14 +435,7 @@ double refit(GaussianProcess& gp, const ParsedModel& parsed, const std::string& 
   return lml;
 }
 
-std::string read_text_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw input_error(located(path, 0, "cannot open the model file (expected a file written by gpis fit)"));
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw input_error(located(path, 0, "read error (expected a readable model file)"));
-  return text.str();
-}
+std::string read_text_file(const std::string& path) { return read_file(path, "model file"); }
 
 }  // namespace
 

@@ -2,11 +2,10 @@
 #include "gpis/grasp/grasp_file.h"
 
 #include <cmath>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 
 #include "gpis/error.h"
+#include "gpis/gp/read_file.h"
 
 namespace gpis::grasp {
 namespace {
@@ -97,11 +96,7 @@ GraspSpec parse_grasp_json(const std::string& text, const std::string& source) {
 }
 
 GraspSpec read_grasp_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw input_error(path + ": cannot open the grasp file");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return parse_grasp_json(s.str(), path);
+  return parse_grasp_json(gp::read_file(path, "grasp file"), path);
 }
 
 std::string grasp_to_json(const GraspSpec& spec) {

@@ -3,7 +3,6 @@
 
 #include <cctype>
 #include <cmath>
-#include <fstream>
 
 #include "gpis/error.h"
 
@@ -151,18 +150,6 @@ std::string lower(std::string_view s) {
   return out;
 }
 
-std::string read_file_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw input_error(located(path, 0, "cannot open the file for reading"));
-  in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  if (size < 0) throw input_error(located(path, 0, "cannot determine the file's size"));
-  in.seekg(0, std::ios::beg);
-  std::string bytes(static_cast<std::size_t>(size), '\0');
-  in.read(bytes.data(), size);
-  if (in.gcount() != size) throw input_error(located(path, 0, "read error"));
-  return bytes;
-}
 
 std::string format_double(double v) {
   char buf[64];

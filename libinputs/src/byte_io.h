@@ -42,8 +42,6 @@ std::vector<std::string_view> split_tokens(std::string_view line, bool commas = 
 bool parse_number(std::string_view token, double* value);
 bool parse_integer(std::string_view token, long long* value);
 std::string lower(std::string_view s);
-// The whole file; throws gpis::Error (Input) naming the path when it cannot be read.
-std::string read_file_bytes(const std::string& path);
 // Shortest text that reads back to the same double.
 std::string format_double(double v);
 

@@ -17,6 +17,7 @@
 #include "gpis/error.h"
 #include "gpis/gp/atomic_file.h"
 #include "ply_format.h"
+#include "gpis/gp/read_file.h"
 
 namespace gpis::inputs {
 namespace {
@@ -361,7 +362,7 @@ std::string ply_mesh_bytes(const TriangleMesh& mesh, BinaryEncoding encoding) {
 
 TriangleMesh read_mesh(const std::string& path) {
   const MeshFormat format = mesh_format_from_path(path);
-  const std::string bytes = detail::read_file_bytes(path);
+  const std::string bytes = gp::read_file(path);
   TriangleMesh m = format == MeshFormat::Obj ? parse_obj_mesh(bytes, path)
                    : format == MeshFormat::Stl ? parse_stl_mesh(bytes, path)
                                                : parse_ply_mesh(bytes, path);

@@ -15,6 +15,7 @@
 #include "gpis/error.h"
 #include "gpis/gp/atomic_file.h"
 #include "gpis/inputs/marching.h"
+#include "gpis/gp/read_file.h"
 
 namespace gpis::inputs {
 namespace {
@@ -215,7 +216,7 @@ PlotSummary plot_gpis(const gp::GaussianProcess& gp, const std::string& out_path
   const fs::path produced = dir.path / image;
   std::error_code ec;
   if (!fs::exists(produced, ec) || fs::file_size(produced, ec) == 0) throw io_error("plot: gnuplot produced no image");
-  gp::write_file_atomically(out_path, detail::read_file_bytes(produced.string()));
+  gp::write_file_atomically(out_path, gp::read_file(produced.string()));
   return summary;
 }
 

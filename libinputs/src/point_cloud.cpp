@@ -18,6 +18,7 @@
 #include "gpis/error.h"
 #include "gpis/gp/atomic_file.h"
 #include "ply_format.h"
+#include "gpis/gp/read_file.h"
 
 namespace gpis::inputs {
 namespace {
@@ -450,7 +451,7 @@ std::string xyz_cloud_bytes(const PointCloud& cloud) {
 
 PointCloud read_point_cloud(const std::string& path) {
   const CloudFormat format = cloud_format_from_path(path);
-  const std::string bytes = detail::read_file_bytes(path);
+  const std::string bytes = gp::read_file(path);
   switch (format) {
     case CloudFormat::Ply: return parse_ply_cloud(bytes, path);
     case CloudFormat::Pcd: return parse_pcd_cloud(bytes, path);

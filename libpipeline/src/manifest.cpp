@@ -3,14 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <limits>
 #include <set>
-#include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "gpis/error.h"
+#include "gpis/gp/read_file.h"
 
 namespace gpis::pipeline {
 namespace {
@@ -238,11 +237,7 @@ Manifest parse_manifest(const std::string& text, const std::string& source) {
 }
 
 Manifest read_manifest(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw input_error(path + ": cannot open the manifest");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return parse_manifest(s.str(), path);
+  return parse_manifest(gp::read_file(path, "manifest"), path);
 }
 
 }  // namespace gpis::pipeline
