@@ -48,7 +48,13 @@ int main(int argc, char** argv) {
   }
   try {
     for (auto& [sub, action] : actions) {
-      if (sub->parsed()) return action();
+      if (!sub->parsed()) continue;
+      // Output targets are checked before any work, so a bad --out does not cost a whole run.
+      for (const char* flag : {"--out", "--plot", "--mesh", "--ply"}) {
+        const CLI::Option* option = sub->get_option_no_throw(flag);
+        if (option != nullptr && option->count() > 0) gpis::gp::check_output_target(option->as<std::string>(), flag);
+      }
+      return action();
     }
   } catch (const gpis::Error& e) {
     std::cerr << "gpis: error: " << e.what() << "\n";

@@ -2,6 +2,7 @@
 #include "gpis/gp/atomic_file.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <array>
@@ -129,6 +130,20 @@ void write_file_atomically(const std::string& path, const std::string& contents)
   AtomicFile file(path);
   file.stream().write(contents.data(), static_cast<std::streamsize>(contents.size()));
   file.commit();
+}
+
+void check_output_target(const std::string& path, const std::string& flag) {
+  if (path.empty()) throw io_error(flag + ": empty output path (expected a file name)");
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
+    throw io_error(located(path, 0, "is a directory (expected a file name for " + flag + ")"));
+  const std::size_t slash = path.find_last_of('/');
+  const std::string folder = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  if (::stat(folder.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
+    throw io_error(located(path, 0, "folder " + folder + " does not exist (expected an existing folder for " + flag + ")"));
+  if (::access(folder.c_str(), W_OK) != 0)
+    throw io_error(located(path, 0, "folder " + folder + " is not writable: " + reason() +
+                                        " (expected a writable folder for " + flag + ")"));
 }
 
 }  // namespace gpis::gp

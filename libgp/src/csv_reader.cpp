@@ -51,6 +51,21 @@ struct Table {
 
 bool skipped(const std::string& trimmed) { return trimmed.empty() || trimmed[0] == '#'; }
 
+// A control byte other than tab, or bytes that are not UTF-8: not a line of a text file.
+bool holds_binary(const std::string& line) {
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const auto b = static_cast<unsigned char>(line[i]);
+    if (b == 0x7F || (b < 0x20 && b != '\t')) return true;
+    if (b < 0x80) continue;
+    const int follow = (b & 0xE0) == 0xC0 ? 1 : (b & 0xF0) == 0xE0 ? 2 : (b & 0xF8) == 0xF0 ? 3 : -1;
+    if (follow < 0 || i + static_cast<std::size_t>(follow) >= line.size()) return true;
+    for (int k = 1; k <= follow; ++k)
+      if ((static_cast<unsigned char>(line[i + static_cast<std::size_t>(k)]) & 0xC0) != 0x80) return true;
+    i += static_cast<std::size_t>(follow);
+  }
+  return false;
+}
+
 Table read_table(const std::string& path, const std::string& expected_header) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
@@ -68,6 +83,11 @@ Table read_table(const std::string& path, const std::string& expected_header) {
     const std::string trimmed = trim(line);
     if (skipped(trimmed)) continue;
     if (table.header_line == 0) {
+      if (holds_binary(trimmed)) {
+        throw input_error(located(path, line_number,
+                                  "the header line holds binary data, not text (expected a text CSV file whose first "
+                                  "line is a header " + expected_header + ")"));
+      }
       table.header_line = line_number;
       for (auto& name : split_fields(trimmed)) table.columns.push_back(lower(name));
       std::map<std::string, int> seen;

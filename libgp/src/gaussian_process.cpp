@@ -8,6 +8,7 @@
 
 #include "gpis/error.h"
 #include "gpis/gp/compact_gram.h"
+#include "parallel_work.h"
 
 namespace gpis::gp {
 
@@ -213,7 +214,8 @@ class GaussianProcess::Source final : public solvers::CovarianceSource {
     // thread count or the schedule (a critical-section sum in arrival order did, and the
     // optimiser then followed different paths from run to run).
     MatrixXd partial = MatrixXd::Zero(pk, nc);
-#pragma omp parallel
+    const bool threads = worth_threads(static_cast<double>(n_) * static_cast<double>(nc));
+#pragma omp parallel if (threads)
     {
       VectorXd dk(pk);
 #pragma omp for schedule(dynamic, 8)
@@ -257,6 +259,16 @@ class GaussianProcess::Source final : public solvers::CovarianceSource {
   Index n_, m_;
   int dim_;
 };
+
+namespace {
+// A back end's failed status as the error contract's category: FATAL_ERROR is a bad request (the
+// back end's settings do not fit the data, e.g. more inducing points than observations), Usage;
+// FAILURE is numerical (not positive definite after the allowed jitter, memory refused).
+void throw_on_failure(const solvers::Summary& s) {
+  if (s.termination == solvers::TerminationType::FATAL_ERROR) throw usage_error(s.message);
+  if (s.termination == solvers::TerminationType::FAILURE) throw numerical_error(s.message);
+}
+}  // namespace
 
 // ---------------------------------------------------------------- the model
 GaussianProcess::GaussianProcess(std::unique_ptr<Kernel> kernel, TrainingData data, GpOptions options)
@@ -335,6 +347,14 @@ VectorXd GaussianProcess::upper_bounds() const {
   return b;
 }
 
+void GaussianProcess::set_noise_bounds(double lower, double upper) {
+  if (!std::isfinite(lower) || !std::isfinite(upper) || !(lower < upper))
+    throw usage_error("noise scale bounds: expected finite log bounds with lower < upper (got " + std::to_string(lower) +
+                      ", " + std::to_string(upper) + ")");
+  options_.noise_scale_lower = lower;
+  options_.noise_scale_upper = upper;
+}
+
 std::vector<std::string> GaussianProcess::param_names() const {
   auto names = kernel_->param_names();
   if (options_.learn_noise) names.push_back("log_noise_scale");
@@ -345,8 +365,7 @@ const solvers::Summary& GaussianProcess::fit() {
   fitted_ = false;
   Source source(*this);
   const solvers::Summary& s = solver_->compute(source);
-  if (s.termination == solvers::TerminationType::FAILURE || s.termination == solvers::TerminationType::FATAL_ERROR)
-    throw numerical_error(s.message);
+  throw_on_failure(s);
   update_weights(s);
   return solver_->summary();
 }
@@ -384,8 +403,7 @@ const solvers::Summary& GaussianProcess::add_observations(const Points& X, const
     fitted_ = false;
     Source source(*this);
     const solvers::Summary s = solver_->add_observations(source, k);
-    if (s.termination == solvers::TerminationType::FAILURE || s.termination == solvers::TerminationType::FATAL_ERROR)
-      throw numerical_error(s.message);
+    throw_on_failure(s);
     update_weights(s);
   } catch (...) {
     // Back to the model before the call (a failed bordered update keeps the old factor;

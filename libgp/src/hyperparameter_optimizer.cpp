@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <exception>
 #include <mutex>
 #include <nlopt.hpp>
 #include <random>
@@ -62,6 +63,7 @@ struct Objective {
   GaussianProcess* gp = nullptr;
   int evaluations = 0;
   std::string failure;
+  std::exception_ptr usage;  // a Usage error (bad settings, not a bad theta): rethrown after the start
   double best_lml = -std::numeric_limits<double>::infinity();
   std::vector<double> best_x;
 
@@ -84,6 +86,7 @@ struct Objective {
       return lml;
     } catch (const Error& e) {
       failure = e.what();
+      if (e.category() == ErrorCategory::Usage && !usage) usage = std::current_exception();
       throw nlopt::forced_stop();
     }
   }
@@ -144,6 +147,7 @@ StartReport run_start(GaussianProcess& gp, const VectorXd& initial, const Optimi
     objective.failure.clear();
     run(nlopt::LN_BOBYQA, options.max_evaluations);
   }
+  if (objective.usage) std::rethrow_exception(objective.usage);  // no theta can fix it
   report.evaluations = objective.evaluations;
   report.nlopt_result = static_cast<int>(result);
   report.status = result_name(result) + polish;
@@ -192,6 +196,7 @@ OptimizationReport optimize_hyperparameters(GaussianProcess& gp, const Optimizer
   std::atomic<size_t> next{0};
   std::atomic<int> done{0};
   std::mutex progress_mutex;
+  std::exception_ptr usage_failure;
   // With more than one start every start runs on one BLAS and one OpenMP thread,
   // whatever the worker count, so results are identical for any --threads.
   const bool serial_starts = initial.size() > 1;
@@ -200,7 +205,14 @@ OptimizationReport optimize_hyperparameters(GaussianProcess& gp, const Optimizer
     if (serial_starts) omp_set_num_threads(1);  // this thread's kernel loops run serially
 #endif
     for (size_t i; (i = next.fetch_add(1)) < initial.size();) {
-      report.starts[i] = run_start(local, initial[i], options, lower, upper);
+      try {
+        report.starts[i] = run_start(local, initial[i], options, lower, upper);
+      } catch (...) {  // a Usage error: every start would fail the same way
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        if (!usage_failure) usage_failure = std::current_exception();
+        next = initial.size();
+        return;
+      }
       const int d = ++done;
       if (options.progress) {
         std::lock_guard<std::mutex> lock(progress_mutex);
@@ -216,6 +228,7 @@ OptimizationReport optimize_hyperparameters(GaussianProcess& gp, const Optimizer
     for (int w = 0; w < workers; ++w) pool.emplace_back(worker, std::ref(*copies[static_cast<size_t>(w)]));
     for (auto& t : pool) t.join();
   }
+  if (usage_failure) std::rethrow_exception(usage_failure);
 
   for (size_t i = 0; i < report.starts.size(); ++i) {
     const auto& s = report.starts[i];

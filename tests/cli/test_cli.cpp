@@ -18,63 +18,16 @@
 #include "gpis/gp/csv_reader.h"
 #include "gpis/gp/model_io.h"
 
+#include "cli_runner.h"
+
 namespace fs = std::filesystem;
 using json = nlohmann::json;
+using namespace gpis::cli_test;
 
 namespace {
 
-// This process's scratch directory, removed when the test program exits.
-const fs::path& scratch_root() {
-  struct Scratch {
-    fs::path dir;
-    ~Scratch() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  };
-  static const Scratch scratch{fs::temp_directory_path() / ("gpis_test_cli_" + std::to_string(::getpid()))};
-  return scratch.dir;
-}
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = scratch_root() / name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-std::string read_all(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-struct Run {
-  int code = -1;
-  std::string out, err;
-};
-
-// Runs `gpis <args>` with stdout and stderr captured to files in dir.
-Run run_gpis(const fs::path& dir, const std::string& args) {
-  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-  const std::string command = std::string("'") + GPIS_EXE + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
-  const int status = std::system(command.c_str());
-  Run r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = read_all(out);
-  r.err = read_all(err);
-  fs::remove(out);
-  fs::remove(err);
-  return r;
-}
-
 // strtod, not stod: a subnormal reads back instead of throwing.
 double num(const std::string& s) { return std::strtod(s.c_str(), nullptr); }
-
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
-
-void write(const fs::path& p, const std::string& contents) { std::ofstream(p, std::ios::binary) << contents; }
 
 std::vector<std::string> split(const std::string& line) {
   std::vector<std::string> fields;
@@ -115,7 +68,7 @@ std::vector<std::string> extra_files(const fs::path& dir, const std::vector<std:
 
 TEST_CASE("gpis fit + predict round trip", "[cli]") {
   const fs::path dir = fresh_dir("roundtrip");
-  write(dir / "obs.csv", circle_csv());
+  write_file(dir / "obs.csv", circle_csv());
   std::ostringstream query;
   query << "x,y\n";
   Eigen::MatrixXd Q(2, 20);
@@ -124,11 +77,11 @@ TEST_CASE("gpis fit + predict round trip", "[cli]") {
     Q(1, t) = 0.5 - 0.05 * t;
     query << Q(0, t) << "," << Q(1, t) << "\n";  // short decimals: read back exactly as the CLI reads them
   }
-  write(dir / "query.csv", query.str());
+  write_file(dir / "query.csv", query.str());
 
   // Fit with the normals as gradients, optimised over 3 starts, JSON summary.
-  const Run fit = run_gpis(dir, "fit --data " + q(dir / "obs.csv") + " --kernel se --normals gradients --optimize"
-                                " --restarts 2 --seed 5 --json --out " + q(dir / "model.json"));
+  const Result fit = run_gpis("fit --data " + quoted(dir / "obs.csv") + " --kernel se --normals gradients --optimize"
+                                " --restarts 2 --seed 5 --json --out " + quoted(dir / "model.json"));
   INFO(fit.err);
   REQUIRE(fit.code == 0);
   CHECK(fit.err.empty());  // no progress line: stderr is not a terminal
@@ -149,8 +102,8 @@ TEST_CASE("gpis fit + predict round trip", "[cli]") {
 
   // CSV with gradients: header, one row per query, values equal to the library's
   // (written with 17 significant digits, so they read back to within 1 ulp).
-  const Run predict = run_gpis(dir, "predict --model " + q(dir / "model.json") + " --query " + q(dir / "query.csv") +
-                                    " --gradient --out " + q(dir / "pred.csv"));
+  const Result predict = run_gpis("predict --model " + quoted(dir / "model.json") + " --query " + quoted(dir / "query.csv") +
+                                    " --gradient --out " + quoted(dir / "pred.csv"));
   INFO(predict.err);
   REQUIRE(predict.code == 0);
   std::ifstream in(dir / "pred.csv");
@@ -180,10 +133,10 @@ TEST_CASE("gpis fit + predict round trip", "[cli]") {
   CHECK(expected.mean(0) > 0.0);   // (-1.9, 0.5)
 
   // JSON without gradients.
-  const Run pj = run_gpis(dir, "predict --model " + q(dir / "model.json") + " --query " + q(dir / "query.csv") +
-                               " --out " + q(dir / "pred.json"));
+  const Result pj = run_gpis("predict --model " + quoted(dir / "model.json") + " --query " + quoted(dir / "query.csv") +
+                               " --out " + quoted(dir / "pred.json"));
   REQUIRE(pj.code == 0);
-  const json p = json::parse(read_all(dir / "pred.json"));
+  const json p = json::parse(slurp(dir / "pred.json"));
   CHECK(p["format"] == "gpis-prediction");
   CHECK(p["count"] == 20);
   REQUIRE(p["mean"].size() == 20);
@@ -194,7 +147,7 @@ TEST_CASE("gpis fit + predict round trip", "[cli]") {
     CHECK(p["mean"][t].get<double>() == Approx(expected.mean(static_cast<Eigen::Index>(t))).epsilon(1e-12));
   }
   // The human summary names the essentials.
-  const Run text = run_gpis(dir, "fit --data " + q(dir / "obs.csv") + " --out " + q(dir / "model2.json"));
+  const Result text = run_gpis("fit --data " + quoted(dir / "obs.csv") + " --out " + quoted(dir / "model2.json"));
   REQUIRE(text.code == 0);
   CHECK(text.out.find("49 values") != std::string::npos);
   CHECK(text.out.find("log marginal likelihood") != std::string::npos);
@@ -203,8 +156,8 @@ TEST_CASE("gpis fit + predict round trip", "[cli]") {
 
 TEST_CASE("duplicate points with noise still fit", "[cli]") {
   const fs::path dir = fresh_dir("duplicates");
-  write(dir / "dup.csv", "x,y,f,noise\n0,0,1,0.01\n0,0,1.1,0.01\n0,0,0.9,0.01\n1,0,0,0.01\n1,0,0,0.01\n0,1,-1,0.01\n");
-  const Run fit = run_gpis(dir, "fit --data " + q(dir / "dup.csv") + " --optimize --restarts 1 --out " + q(dir / "m.json"));
+  write_file(dir / "dup.csv", "x,y,f,noise\n0,0,1,0.01\n0,0,1.1,0.01\n0,0,0.9,0.01\n1,0,0,0.01\n1,0,0,0.01\n0,1,-1,0.01\n");
+  const Result fit = run_gpis("fit --data " + quoted(dir / "dup.csv") + " --optimize --restarts 1 --out " + quoted(dir / "m.json"));
   INFO(fit.err);
   CHECK(fit.code == 0);
   CHECK(fs::exists(dir / "m.json"));
@@ -213,7 +166,7 @@ TEST_CASE("duplicate points with noise still fit", "[cli]") {
 TEST_CASE("--help on every command", "[cli]") {
   const fs::path dir = fresh_dir("help");
   for (const char* command : {"fit", "predict"}) {
-    const Run r = run_gpis(dir, std::string(command) + " --help");
+    const Result r = run_gpis(std::string(command) + " --help");
     CHECK(r.code == 0);
     CHECK(r.out.find("--out") != std::string::npos);
     CHECK(r.out.find(command == std::string("fit") ? "--data" : "--query") != std::string::npos);
@@ -262,17 +215,30 @@ TEST_CASE("bad input: one-line error, exit code, no output file", "[cli]") {
       {"missing data", "good.csv", good, "fit --out OUT", 2, {"--data is required"}},
       {"model not JSON", "model.json", "{\"format\": ", "predict --model FILE --query FILE --out OUT", 3,
        {"model.json: not valid JSON"}},
+      // Output targets are checked before the work starts (issue 19): no fit, no rendering.
       {"unwritable output", "good.csv", good, "fit --data FILE --out /nonexistent-gpis-dir/m.json", 5,
-       {"/nonexistent-gpis-dir/m.json: cannot create"}},
+       {"/nonexistent-gpis-dir/m.json: folder /nonexistent-gpis-dir does not exist", "--out"}},
+      {"output is a directory", "good.csv", good, "grasp --object marker --out /tmp", 5,
+       {"/tmp: is a directory (expected a file name for --out)"}},
+      {"plot into a missing folder", "good.csv", good, "grasp --object marker --out OUT --plot /nonexistent-gpis-dir/p.png", 5,
+       {"/nonexistent-gpis-dir/p.png: folder", "--plot"}},
+      // More inducing points than observations: the back end's settings, a Usage error (not Numerical).
+      {"inducing points beyond n", "good.csv", good, "fit --data FILE --solver sor --inducing 50 --optimize --out OUT", 2,
+       {"--inducing", "must lie in [1, n = 3]"}},
+      {"inducing points beyond n, no optimiser", "good.csv", good, "fit --data FILE --solver sor --inducing 50 --out OUT", 2,
+       {"--inducing", "must lie in [1, n = 3]"}},
+      // A binary file given as a CSV: the message names the header line, not field counts.
+      {"binary file as a CSV", "array.npy", std::string("\x93NUMPY\x01\x00v\x00{'descr': '<f8'}\n", 27),
+       "fit --data FILE --out OUT", 3, {"array.npy:1: the header line holds binary data"}},
   };
   for (const Case& c : cases) {
     INFO(c.name);
     const fs::path dir = fresh_dir("bad");
-    write(dir / c.file, c.contents);
+    write_file(dir / c.file, c.contents);
     std::string args = c.args;
-    for (std::size_t at; (at = args.find("FILE")) != std::string::npos;) args.replace(at, 4, q(dir / c.file));
-    for (std::size_t at; (at = args.find("OUT")) != std::string::npos;) args.replace(at, 3, q(dir / "out.json"));
-    const Run r = run_gpis(dir, args);
+    for (std::size_t at; (at = args.find("FILE")) != std::string::npos;) args.replace(at, 4, quoted(dir / c.file));
+    for (std::size_t at; (at = args.find("OUT")) != std::string::npos;) args.replace(at, 3, quoted(dir / "out.json"));
+    const Result r = run_gpis(args);
     INFO("stderr: " << r.err);
     CHECK(r.code == c.code);
     // One line: "gpis: error: <message>\n".
@@ -285,11 +251,11 @@ TEST_CASE("bad input: one-line error, exit code, no output file", "[cli]") {
 
   // A malformed query file leaves no prediction behind either.
   const fs::path dir = fresh_dir("bad_query");
-  write(dir / "obs.csv", circle_csv());
-  REQUIRE(run_gpis(dir, "fit --data " + q(dir / "obs.csv") + " --out " + q(dir / "m.json")).code == 0);
-  write(dir / "query.csv", "x,y\n0,0\n1,NaN\n");
-  const Run r = run_gpis(dir, "predict --model " + q(dir / "m.json") + " --query " + q(dir / "query.csv") + " --out " +
-                              q(dir / "p.csv"));
+  write_file(dir / "obs.csv", circle_csv());
+  REQUIRE(run_gpis("fit --data " + quoted(dir / "obs.csv") + " --out " + quoted(dir / "m.json")).code == 0);
+  write_file(dir / "query.csv", "x,y\n0,0\n1,NaN\n");
+  const Result r = run_gpis("predict --model " + quoted(dir / "m.json") + " --query " + quoted(dir / "query.csv") + " --out " +
+                              quoted(dir / "p.csv"));
   CHECK(r.code == 3);
   CHECK(r.err.find("query.csv:3: column 'y': 'NaN' is not finite") != std::string::npos);
   CHECK(extra_files(dir, {"obs.csv", "m.json", "query.csv"}).empty());

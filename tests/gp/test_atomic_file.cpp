@@ -124,6 +124,29 @@ TEST_CASE("unwritable targets are Io errors naming the path", "[atomic]") {
   CHECK(fs::is_directory(as_dir / "inside"));
 }
 
+TEST_CASE("check_output_target refuses, before any work, what AtomicFile could not write", "[atomic]") {
+  const fs::path dir = fresh_dir("check");
+  auto message_of = [](const std::string& path, const std::string& flag) -> std::string {
+    try {
+      gpis::gp::check_output_target(path, flag);
+    } catch (const gpis::Error& e) {
+      CHECK(e.category() == gpis::ErrorCategory::Io);
+      return e.what();
+    }
+    return "";
+  };
+  CHECK(message_of((dir / "out.json").string(), "--out").empty());  // a new file in a writable folder
+  std::ofstream(dir / "old.json") << "{}";
+  CHECK(message_of((dir / "old.json").string(), "--out").empty());  // an existing file is replaced
+  CHECK(message_of("relative.json", "--out").empty());                // the working folder
+  CHECK(message_of(dir.string(), "--out") == dir.string() + ": is a directory (expected a file name for --out)");
+  const std::string missing = (dir / "no_such_dir" / "p.png").string();
+  CHECK(message_of(missing, "--plot") == missing + ": folder " + (dir / "no_such_dir").string() +
+                                             " does not exist (expected an existing folder for --plot)");
+  CHECK(message_of("", "--out") == "--out: empty output path (expected a file name)");
+  CHECK(entries(dir) == 1);  // nothing was created
+}
+
 // A signal while an AtomicFile is open: the handler of install_interrupt_cleanup()
 // unlinks the registered temporary and re-raises, so the process still dies of
 // the signal and leaves neither the target nor the temporary. A forked child

@@ -192,6 +192,9 @@ TEST_CASE("malformed training files are rejected with file:line messages", "[csv
   };
   // located: the expected "file:line: " prefix (line of the problem, 1-based; the header is
   // line 1); an empty file has no line, "file: ".
+  static const char kNpy[] = "\x93NUMPY\x01\x00v\x00{'descr': '<f8'}\n";
+  static const char kPng[] = "\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR";
+  const auto bytes = [](const auto& literal) { return std::string(literal, sizeof(literal) - 1); };
   const std::vector<Case> cases = {
       {"empty.csv", "", "empty.csv: ", "empty file"},
       {"blank.csv", "\n  \n# only a comment\n", "blank.csv: ", "empty file"},
@@ -213,6 +216,9 @@ TEST_CASE("malformed training files are rejected with file:line messages", "[csv
       {"many_fields.csv", "x,y,f,noise\n1,2,0,0.1,7\n", "many_fields.csv:2: ", "5 fields (expected 4"},
       {"zero_noise.csv", "x,y,f,noise\n1,2,0,0.1\n3,4,0,0\n", "zero_noise.csv:3: ", "is not positive"},
       {"negative_noise.csv", "x,y,f,noise\n1,2,0,-0.1\n", "negative_noise.csv:2: ", "is not positive"},
+      // binary files given as CSVs: the header line is not text (an .npy file, a PNG)
+      {"array.csv", bytes(kNpy), "array.csv:1: ", "header line holds binary data"},
+      {"picture.csv", bytes(kPng), "picture.csv:1: ", "header line holds binary data"},
   };
   for (const Case& c : cases) {
     INFO(c.name << ": " << c.contents);

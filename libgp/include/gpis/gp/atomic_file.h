@@ -36,6 +36,10 @@ class AtomicFile {
 // AtomicFile in one call.
 void write_file_atomically(const std::string& path, const std::string& contents);
 
+// Before slow work: throws gpis::Error (Io) naming `path` and `flag` when an output could not be
+// written there (the path is empty or a directory, or its folder is missing or not writable).
+void check_output_target(const std::string& path, const std::string& flag);
+
 // ---- Interrupted runs (SIGINT, SIGTERM, SIGHUP)
 // Every open AtomicFile's temporary path is kept in a small fixed registry
 // (registered on open, unregistered on commit or discard). A signal handler
