@@ -26,7 +26,11 @@ class ProgressPrinter {
   std::chrono::steady_clock::time_point last_;
 };
 
+// Exit code of a batch that ran to the end but whose results hold failed items (docs/errors.md).
+constexpr int kExitItemsFailed = 6;
+
 // Sorts the results (ResultLog::finalize) and prints the summary (text, or JSON with --json).
+// Returns 0, or kExitItemsFailed when any item of the results (this run's or a resumed run's) failed.
 int finish_batch(const BatchArgs& args, const pipeline::Manifest& manifest, pipeline::ResultLog& log,
                  const pipeline::BatchProgress& progress, std::size_t skipped, int ranks);
 

@@ -41,9 +41,10 @@ int finish_batch(const BatchArgs& args, const pipeline::Manifest& manifest, pipe
   const std::size_t lines = log.finalize();
   const double seconds = progress.seconds();
   const double rate = seconds > 0 ? static_cast<double>(progress.done()) / seconds : 0.0;
+  const std::size_t failed_total = progress.failed() + log.recovered_failed();
   if (args.json) {
     nlohmann::json j{{"manifest", args.manifest}, {"out", args.out}, {"items", manifest.items.size()},
-                     {"objects", manifest.objects.size()}, {"run", progress.done()}, {"failed", progress.failed()},
+                     {"objects", manifest.objects.size()}, {"run", progress.done()}, {"failed", progress.failed()}, {"failed_in_results", failed_total},
                      {"skipped", skipped}, {"lines", lines}, {"seconds", seconds}, {"items_per_second", rate},
                      {"threads", args.threads}, {"ranks", ranks}};
     std::cout << j.dump(2) << "\n";
@@ -51,9 +52,13 @@ int finish_batch(const BatchArgs& args, const pipeline::Manifest& manifest, pipe
     std::cout << "gpis batch: " << manifest.items.size() << " items on " << manifest.objects.size() << " objects: ran "
               << progress.done() << " (" << progress.failed() << " failed), skipped " << skipped
               << " already finished; " << seconds << " s, " << rate << " items/s on " << ranks << " rank(s) x "
-              << args.threads << " thread(s)\n  results: " << args.out << " (" << lines << " lines)\n";
+              << args.threads << " thread(s)\n  results: " << args.out << " (" << lines << " lines, " << failed_total
+              << " failed)\n";
+    if (failed_total > 0)
+      std::cout << "  " << failed_total << " item(s) failed: see their \"error\" in the results; exit code "
+                << kExitItemsFailed << "\n";
   }
-  return 0;
+  return failed_total > 0 ? kExitItemsFailed : 0;
 }
 
 int launched_ranks() {

@@ -260,7 +260,6 @@ void LogSink::deliver(std::size_t item, const std::string& line) {
   progress_.add(is_failed_line(line));
 }
 
-bool is_failed_line(const std::string& line) { return line.find("\"outcome\":\"failed\"") != std::string::npos; }
 
 void run_worker(const Manifest& manifest, WorkSource& source, ResultSink& sink, const WorkerOptions& options) {
   if (options.threads < 1) throw usage_error("--threads must be >= 1");

@@ -56,6 +56,8 @@ std::size_t item_of(const std::string& line, const std::string& where,
 
 }  // namespace
 
+bool is_failed_line(const std::string& line) { return line.find("\"outcome\":\"failed\"") != std::string::npos; }
+
 ResultLog::ResultLog(std::string path, const Manifest& manifest, bool overwrite)
     : path_(std::move(path)), manifest_(manifest), finished_(manifest.items.size(), false) {
   fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
@@ -87,6 +89,7 @@ ResultLog::ResultLog(std::string path, const Manifest& manifest, bool overwrite)
       if (!finished_[item]) {
         finished_[item] = true;
         ++recovered_;
+        if (is_failed_line(line)) ++recovered_failed_;
       }
       begin = end + 1;
     }

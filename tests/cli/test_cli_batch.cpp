@@ -18,46 +18,16 @@
 
 #include "gpis/pipeline/grasp_job.h"
 
+#include "cli_runner.h"
+
 namespace fs = std::filesystem;
 using json = nlohmann::json;
+using namespace gpis::cli_test;
 
 namespace {
 
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-struct Scratch {
-  fs::path dir = fs::temp_directory_path() / ("gpis_test_cli_batch_" + std::to_string(::getpid()));
-  Scratch() { fs::create_directories(dir); }
-  ~Scratch() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-};
-
-std::string quoted(const fs::path& p) { return "'" + p.string() + "'"; }
-
-Result shell(const Scratch& s, const std::string& command) {
-  const fs::path out = s.dir / "stdout.txt", err = s.dir / "stderr.txt";
-  const int status = std::system((command + " >" + quoted(out) + " 2>" + quoted(err)).c_str());
-  Result r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
-
 std::string gpis_batch(const fs::path& manifest, const fs::path& out, const std::string& flags = "") {
-  return std::string("'") + GPIS_EXE + "' batch " + quoted(manifest) + " --out " + quoted(out) + " " + flags;
+  return gpis_command() + " batch " + quoted(manifest) + " --out " + quoted(out) + " " + flags;
 }
 
 // The result lines without timings, in file order.
@@ -83,14 +53,16 @@ void write_manifest(const fs::path& path, long samples) {
 }  // namespace
 
 TEST_CASE("gpis batch: 1 thread, 2 threads and mpirun -np 2 write identical results", "[cli_batch]") {
-  Scratch s;
-  const fs::path manifest = s.dir / "m.json";
+  const fs::path dir = fresh_dir("batch");
+  const fs::path manifest = dir / "m.json";
   write_manifest(manifest, 20);
-  const auto one = shell(s, gpis_batch(manifest, s.dir / "one.jsonl", "--threads 1 --quiet"));
+  const auto one = shell(gpis_batch(manifest, dir / "one.jsonl", "--threads 1 --quiet"));
   INFO(one.err);
-  REQUIRE(one.code == 0);
+  REQUIRE(one.code == 6);  // ran to the end, but items failed: the documented exit code (docs/errors.md)
   CHECK(one.out.find("6 items on 3 objects: ran 6 (2 failed)") != std::string::npos);
-  const auto a = results(s.dir / "one.jsonl");
+  CHECK(one.out.find("(6 lines, 2 failed)") != std::string::npos);
+  CHECK(one.out.find("2 item(s) failed") != std::string::npos);
+  const auto a = results(dir / "one.jsonl");
   REQUIRE(a.size() == 6);
   for (std::size_t i = 0; i < a.size(); ++i) {
     CHECK(a[i]["item"] == i);  // sorted by item
@@ -98,14 +70,15 @@ TEST_CASE("gpis batch: 1 thread, 2 threads and mpirun -np 2 write identical resu
   }
   CHECK(a[4]["error"].get<std::string>().find("missing.csv: cannot open") != std::string::npos);
 
-  const auto two = shell(s, gpis_batch(manifest, s.dir / "two.jsonl", "--threads 2 --quiet --json"));
+  const auto two = shell(gpis_batch(manifest, dir / "two.jsonl", "--threads 2 --quiet --json"));
   INFO(two.err);
-  REQUIRE(two.code == 0);
+  REQUIRE(two.code == 6);
   const auto summary = json::parse(two.out);
   CHECK(summary["run"] == 6);
   CHECK(summary["failed"] == 2);
+  CHECK(summary["failed_in_results"] == 2);
   CHECK(summary["threads"] == 2);
-  CHECK(results(s.dir / "two.jsonl") == a);
+  CHECK(results(dir / "two.jsonl") == a);
 
 #ifdef GPIS_MPIEXEC
   // Open MPI never frees its start-up state: LeakSanitizer reports ~120 KB in ~3300 blocks even for
@@ -113,22 +86,22 @@ TEST_CASE("gpis batch: 1 thread, 2 threads and mpirun -np 2 write identical resu
   // sanitizer build the ranks therefore run without leak detection; ASan and UBSan stay on.
   const char* asan = std::getenv("ASAN_OPTIONS");
   const std::string rank_env = "env ASAN_OPTIONS='" + std::string(asan ? asan : "") + (asan ? ":" : "") + "detect_leaks=0' ";
-  const auto mpi = shell(s, rank_env + "'" + GPIS_MPIEXEC + "' --allow-run-as-root --oversubscribe -np 2 " +
-                                gpis_batch(manifest, s.dir / "mpi.jsonl", "--quiet --json"));
+  const auto mpi = shell(rank_env + "'" + GPIS_MPIEXEC + "' --allow-run-as-root --oversubscribe -np 2 " +
+                                gpis_batch(manifest, dir / "mpi.jsonl", "--quiet --json"));
   INFO(mpi.err);
-  REQUIRE(mpi.code == 0);
+  REQUIRE(mpi.code == 6);
   CHECK(json::parse(mpi.out)["ranks"] == 2);
-  CHECK(results(s.dir / "mpi.jsonl") == a);
+  CHECK(results(dir / "mpi.jsonl") == a);
 #else
   FAIL("this build has no MPI (GPIS_MPIEXEC): the mpirun -np 2 run is not tested; scripts/setup.sh installs libopenmpi-dev");
 #endif
 }
 
 TEST_CASE("gpis batch: a run killed mid-way and rerun is complete, with no duplicates", "[cli_batch]") {
-  Scratch s;
-  const fs::path manifest = s.dir / "m.json", out = s.dir / "r.jsonl", clean = s.dir / "clean.jsonl";
+  const fs::path dir = fresh_dir("batch");
+  const fs::path manifest = dir / "m.json", out = dir / "r.jsonl", clean = dir / "clean.jsonl";
   write_manifest(manifest, 60);
-  REQUIRE(shell(s, gpis_batch(manifest, clean, "--quiet")).code == 0);
+  REQUIRE(shell(gpis_batch(manifest, clean, "--quiet")).code == 6);
 
   // Start a run and SIGKILL it once two items are written.
   const pid_t pid = ::fork();
@@ -151,9 +124,9 @@ TEST_CASE("gpis batch: a run killed mid-way and rerun is complete, with no dupli
   // And as if the kill had hit a write: half a line at the end.
   { std::ofstream(out, std::ios::app) << R"({"key":"marker/def)"; }
 
-  const auto rerun = shell(s, gpis_batch(manifest, out));
+  const auto rerun = shell(gpis_batch(manifest, out));
   INFO(rerun.err);
-  REQUIRE(rerun.code == 0);
+  REQUIRE(rerun.code == 6);
   CHECK(rerun.err.find("dropped a partial last line") != std::string::npos);
   CHECK(rerun.out.find("skipped " + std::to_string(before) + " already finished") != std::string::npos);
   const auto lines = results(out);
@@ -162,25 +135,26 @@ TEST_CASE("gpis batch: a run killed mid-way and rerun is complete, with no dupli
   CHECK(keys.size() == lines.size());  // no duplicates
   CHECK(lines == results(clean));      // complete, and the same as an uninterrupted run
   // A third run has nothing left to do.
-  const auto again = shell(s, gpis_batch(manifest, out));
-  CHECK(again.code == 0);
+  const auto again = shell(gpis_batch(manifest, out));
+  CHECK(again.code == 6);  // nothing ran, but the results it resumed hold the 2 failed items
+  CHECK(again.out.find("(6 lines, 2 failed)") != std::string::npos);
   CHECK(again.out.find("ran 0 (0 failed), skipped 6") != std::string::npos);
   CHECK(results(out) == lines);
 }
 
 TEST_CASE("gpis batch: --out of another manifest is refused, --overwrite starts over", "[cli_batch]") {
-  Scratch s;
-  const fs::path manifest = s.dir / "m.json", other = s.dir / "other.json", out = s.dir / "r.jsonl";
+  const fs::path dir = fresh_dir("batch");
+  const fs::path manifest = dir / "m.json", other = dir / "other.json", out = dir / "r.jsonl";
   std::ofstream(manifest) << R"({"settings": {"samples": 0}, "objects": ["circle"]})";
   std::ofstream(other) << R"({"settings": {"samples": 0}, "objects": ["marker"]})";
-  REQUIRE(shell(s, gpis_batch(manifest, out, "--quiet")).code == 0);
-  const auto refused = shell(s, gpis_batch(other, out, "--quiet"));
+  REQUIRE(shell(gpis_batch(manifest, out, "--quiet")).code == 0);
+  const auto refused = shell(gpis_batch(other, out, "--quiet"));
   CHECK(refused.code == 3);
   CHECK(refused.err == "gpis: error: " + out.string() +
                            ":1: item 'circle/default' is not in this manifest (the output of another batch? use "
                            "another --out or --overwrite)\n");
   CHECK(results(out).size() == 1);  // untouched
-  const auto over = shell(s, gpis_batch(other, out, "--quiet --overwrite"));
+  const auto over = shell(gpis_batch(other, out, "--quiet --overwrite"));
   CHECK(over.code == 0);
   const auto lines = results(out);
   REQUIRE(lines.size() == 1);
@@ -188,11 +162,11 @@ TEST_CASE("gpis batch: --out of another manifest is refused, --overwrite starts 
 }
 
 TEST_CASE("gpis batch: a result line carries every field of the gpis grasp report", "[cli_batch]") {
-  Scratch s;
-  const fs::path manifest = s.dir / "m.json", out = s.dir / "r.jsonl";
+  const fs::path dir = fresh_dir("batch");
+  const fs::path manifest = dir / "m.json", out = dir / "r.jsonl";
   std::ofstream(manifest) << R"({"settings": {"samples": 20, "restarts": 0}, "objects": ["marker"]})";
-  REQUIRE(shell(s, gpis_batch(manifest, out, "--quiet")).code == 0);
-  const auto grasp = shell(s, std::string("'") + GPIS_EXE + "' grasp --object marker --samples 20 --restarts 0 --json");
+  REQUIRE(shell(gpis_batch(manifest, out, "--quiet")).code == 0);
+  const auto grasp = shell(gpis_command() + " grasp --object marker --samples 20 --restarts 0 --json");
   REQUIRE(grasp.code == 0);
   const json report = json::parse(grasp.out);
   const json line = json::parse(slurp(out));
@@ -208,17 +182,17 @@ TEST_CASE("gpis batch: a result line carries every field of the gpis grasp repor
 }
 
 TEST_CASE("gpis grasp and fit take the back end and its settings as flags, and the model file keeps them", "[cli_batch]") {
-  Scratch s;
-  const auto sor = shell(s, std::string("'") + GPIS_EXE + "' grasp --object circle --samples 0 --restarts 0 --solver sor "
+  const fs::path dir = fresh_dir("batch");
+  const auto sor = shell(gpis_command() + " grasp --object circle --samples 0 --restarts 0 --solver sor "
                                 "--inducing 60 --selection greedy --json");
   INFO(sor.err);
   REQUIRE(sor.code == 0);
   CHECK(json::parse(sor.out)["status"] == "ok");
-  const auto bad = shell(s, std::string("'") + GPIS_EXE + "' grasp --object circle --solver sor --selection best");
+  const auto bad = shell(gpis_command() + " grasp --object circle --solver sor --selection best");
   CHECK(bad.code == 2);
   CHECK(bad.err.find("--selection: best not in {random,farthest,greedy}") != std::string::npos);
-  const fs::path model = s.dir / "m.json";
-  const auto fit = shell(s, std::string("'") + GPIS_EXE + "' fit --data '" + GPIS_SOURCE_DIR +
+  const fs::path model = dir / "m.json";
+  const auto fit = shell(gpis_command() + " fit --data '" + GPIS_SOURCE_DIR +
                                 "/tests/cli/corpus/good.csv' --solver cg --cg-tol 1e-7 --max-iter 50 --preconditioner jacobi "
                                 "--out " + quoted(model));
   INFO(fit.err);

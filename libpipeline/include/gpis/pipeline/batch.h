@@ -102,7 +102,4 @@ class LogSink final : public ResultSink {
   BatchProgress& progress_;
 };
 
-// True when a result line says "outcome": "failed".
-bool is_failed_line(const std::string& line);
-
 }  // namespace gpis::pipeline

@@ -17,6 +17,9 @@
 
 namespace gpis::pipeline {
 
+// True when a result line says "outcome": "failed".
+bool is_failed_line(const std::string& line);
+
 class ResultLog {
  public:
   // Throws Io (cannot open or lock the file) or Input ("PATH:LINE: ..." for a line that is not a
@@ -29,6 +32,7 @@ class ResultLog {
   bool finished(std::size_t item) const { return finished_[item]; }
   std::size_t finished_count() const;
   std::size_t recovered() const { return recovered_; }  // finished items found on opening
+  std::size_t recovered_failed() const { return recovered_failed_; }  // of those, "outcome": "failed"
   std::size_t truncated_bytes() const { return truncated_bytes_; }  // of a partial last line
 
   // Thread-safe. `line` is one JSON object without a newline; Io error on a failed write.
@@ -42,7 +46,7 @@ class ResultLog {
   const Manifest& manifest_;
   int fd_ = -1;
   std::vector<bool> finished_;
-  std::size_t recovered_ = 0, truncated_bytes_ = 0;
+  std::size_t recovered_ = 0, recovered_failed_ = 0, truncated_bytes_ = 0;
   mutable std::mutex mutex_;
 };
 
