@@ -11,3 +11,6 @@ target_link_libraries(gpis_pipeline PUBLIC gpis_grasp gpis_inputs gpis_gp nlohma
 gpis_configure_target(gpis_pipeline)
 install(TARGETS gpis_pipeline EXPORT gpisTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+if(GPIS_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

@@ -9,6 +9,3 @@ foreach(src ${bench_sources})
   endif()
   gpis_configure_target(${name})
 endforeach()
-# bench_grasp times what `gpis grasp` and `gpis rank` call: the job stages of libpipeline
-# (defined after libgrasp; CMake resolves the name when it generates).
-target_link_libraries(bench_grasp PRIVATE gpis_pipeline)
