@@ -15,26 +15,42 @@ Eigen::Index com_chunk(Eigen::Index observations) {
   return std::max<Eigen::Index>(256, kBudget / std::max<Eigen::Index>(observations, 1));
 }
 
-Eigen::MatrixXd workspace_cells(const Workspace& workspace, int resolution) {
+WorkspaceGrid workspace_grid(const Workspace& workspace, const Eigen::VectorXi& counts, GridPoints points) {
   workspace.validate();
-  if (resolution < 1) throw usage_error("centre of mass: resolution must be >= 1");
   const int dim = workspace.dim();
-  const double count = std::pow(static_cast<double>(resolution), dim);
-  if (count > 1e8)
-    throw usage_error("centre of mass: resolution " + std::to_string(resolution) +
-                      " gives more than 10^8 cells");
+  if (counts.size() != dim)
+    throw usage_error("centre of mass: " + std::to_string(counts.size()) + " per-axis resolutions for a " +
+                      std::to_string(dim) + "-D workspace");
+  const int smallest = points == GridPoints::Nodes ? 2 : 1;
+  double count = 1.0;
+  for (int i = 0; i < dim; ++i) {
+    if (counts(i) < smallest)
+      throw usage_error("centre of mass: resolution must be >= " + std::to_string(smallest) + " on every axis (axis " +
+                        std::to_string(i) + ": " + std::to_string(counts(i)) + ")");
+    count *= counts(i);
+  }
+  if (count > 1e8) throw usage_error("centre of mass: the resolution gives more than 10^8 cells");
   const Eigen::Index n = static_cast<Eigen::Index>(count);
-  const Eigen::VectorXd h = (workspace.upper - workspace.lower) / resolution;
-  Eigen::MatrixXd cells(dim, n);
+  const Eigen::ArrayXd divisions = counts.cast<double>().array() - (points == GridPoints::Nodes ? 1.0 : 0.0);
+  const Eigen::ArrayXd h = (workspace.upper - workspace.lower).array() / divisions;
+  const double offset = points == GridPoints::Nodes ? 0.0 : 0.5;
+  WorkspaceGrid grid;
+  grid.points.resize(dim, n);
   for (Eigen::Index c = 0; c < n; ++c) {
     Eigen::Index rest = c;
     for (int i = 0; i < dim; ++i) {
-      const Eigen::Index idx = rest % resolution;
-      rest /= resolution;
-      cells(i, c) = workspace.lower(i) + (static_cast<double>(idx) + 0.5) * h(i);
+      const Eigen::Index idx = rest % counts(i);
+      rest /= counts(i);
+      grid.points(i, c) = workspace.lower(i) + (static_cast<double>(idx) + offset) * h(i);
     }
   }
-  return cells;
+  grid.cell_measure = h.prod();
+  return grid;
+}
+
+Eigen::MatrixXd workspace_cells(const Workspace& workspace, int resolution) {
+  if (resolution < 1) throw usage_error("centre of mass: resolution must be >= 1");
+  return workspace_grid(workspace, Eigen::VectorXi::Constant(workspace.dim(), resolution)).points;
 }
 
 CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen::VectorXd& mean,
@@ -75,7 +91,13 @@ CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Worksp
   if (options.chunk < 0) throw usage_error("centre of mass: chunk must be >= 0 (0: automatic)");
   if (workspace.dim() != gp.data().dim)
     throw usage_error("centre of mass: workspace and GP dimensions differ");
-  const Eigen::MatrixXd cells = workspace_cells(workspace, options.resolution);
+  if (options.resolution_per_axis.size() == 0 && options.resolution < 1)
+    throw usage_error("centre of mass: resolution must be >= 1");
+  const Eigen::VectorXi counts = options.resolution_per_axis.size() > 0
+                                     ? options.resolution_per_axis
+                                     : Eigen::VectorXi::Constant(workspace.dim(), options.resolution);
+  const WorkspaceGrid grid = workspace_grid(workspace, counts, options.points);
+  const Eigen::MatrixXd& cells = grid.points;
   const Eigen::Index n = cells.cols();
   const Eigen::Index chunk = options.chunk > 0 ? options.chunk : com_chunk(gp.data().num_observations());
   Eigen::VectorXd mean(n), variance(n);
@@ -98,10 +120,9 @@ CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Worksp
       variance.segment(start, B) = p.variance;
     }
   }
-  const double measure =
-      ((workspace.upper - workspace.lower) / options.resolution).prod();
-  CenterOfMass out = center_of_mass_from_field(cells, mean, variance, measure);
-  out.resolution = options.resolution;
+  CenterOfMass out = center_of_mass_from_field(cells, mean, variance, grid.cell_measure);
+  out.resolution = counts(0);
+  out.resolution_per_axis = counts;
   return out;
 }
 

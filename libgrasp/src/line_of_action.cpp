@@ -70,19 +70,40 @@ DiscretisedLine make_line(const LineOfAction& line, double length, Eigen::Index 
   for (Eigen::Index k = 0; k < T; ++k) out.points.col(k) = out.a + out.t(k) * out.unit;
   return out;
 }
+
+void check_point_count(Eigen::Index T) {
+  if (T < 2) throw usage_error("line of action: T (point count) must be >= 2, got " + std::to_string(T));
+  if (T > kMaxLinePoints)
+    throw usage_error("line of action: T (point count) = " + std::to_string(T) + " is absurd (maximum " +
+                      std::to_string(kMaxLinePoints) + ")");
+}
+
+// T points from line.start over `length`, the last one exactly at b.
+DiscretisedLine make_counted_line(const LineOfAction& line, double length, Eigen::Index T) {
+  DiscretisedLine out = make_line(line, length, T, length / static_cast<double>(T - 1));
+  out.t(T - 1) = length;  // exact end point
+  out.points.col(T - 1) = out.b;
+  return out;
+}
 }  // namespace
 
 DiscretisedLine discretise_by_count(const Workspace& workspace, const LineOfAction& line,
                                     Eigen::Index T) {
-  if (T < 2) throw usage_error("line of action: T (point count) must be >= 2, got " +
-                               std::to_string(T));
-  if (T > kMaxLinePoints)
-    throw usage_error("line of action: T (point count) = " + std::to_string(T) +
-                      " is absurd (maximum " + std::to_string(kMaxLinePoints) + ")");
-  const double length = exit_distance(workspace, line);
-  DiscretisedLine out = make_line(line, length, T, length / static_cast<double>(T - 1));
-  out.t(T - 1) = length;  // exact end point
-  out.points.col(T - 1) = out.b;
+  check_point_count(T);
+  return make_counted_line(line, exit_distance(workspace, line), T);
+}
+
+DiscretisedLine discretise_segment(const Eigen::VectorXd& a, const Eigen::VectorXd& b, Eigen::Index T) {
+  check_point_count(T);
+  if ((a.size() != 2 && a.size() != 3) || b.size() != a.size())
+    throw usage_error("line of action: end points of sizes " + std::to_string(a.size()) + " and " +
+                      std::to_string(b.size()) + " (expected two points of dimension 2 or 3)");
+  if (!a.allFinite() || !b.allFinite()) throw usage_error("line of action: an end point is not finite");
+  const double length = (b - a).norm();
+  if (!(length > 0.0)) throw usage_error("line of action: the end points coincide (zero length)");
+  DiscretisedLine out = make_counted_line({a, b - a}, length, T);
+  out.b = b;  // exactly, not a + length * unit
+  out.points.col(T - 1) = b;
   return out;
 }
 

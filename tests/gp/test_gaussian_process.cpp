@@ -2,10 +2,13 @@
 #include <catch2/catch.hpp>
 #include <Eigen/Dense>
 #include <cmath>
+#include <limits>
 #include <random>
+#include <utility>
 
 #include "gpis/error.h"
 #include "gpis/gp/gaussian_process.h"
+#include "gpis/gp/hyperparameter_optimizer.h"
 
 using namespace gpis::gp;
 using Eigen::MatrixXd;
@@ -340,4 +343,35 @@ TEST_CASE("not positive definite even after jitter fails with a clear status", "
   CHECK(s.jitter > 0);
   CHECK(s.jitter_attempts > 0);
   CHECK_THAT(s.message, Catch::Contains("jitter"));
+}
+
+TEST_CASE("the noise scale's bounds can be set after construction", "[gp]") {
+  std::mt19937_64 rng(3);
+  GpOptions options;
+  options.learn_noise = true;
+  GaussianProcess gp(Kernel::Create("se", 2), circle_data(20, 0, rng), options);
+  const int noise = gp.num_params() - 1;
+  CHECK(gp.param_names()[static_cast<size_t>(noise)] == "log_noise_scale");
+  CHECK(gp.lower_bounds()[noise] == std::log(1e-3));
+  gp.set_noise_bounds(std::log(0.5), std::log(2.0));
+  CHECK(gp.lower_bounds()[noise] == std::log(0.5));
+  CHECK(gp.upper_bounds()[noise] == std::log(2.0));
+  CHECK(gp.options().noise_scale_upper == std::log(2.0));
+  // The optimiser stays inside them: a start outside is clamped, the optimum is in range.
+  gp.set_log_params([&] {
+    Eigen::VectorXd t = gp.log_params();
+    t[noise] = std::log(10.0);
+    return t;
+  }());
+  gpis::gp::OptimizerOptions oo;
+  oo.restarts = 1;
+  const auto report = gpis::gp::optimize_hyperparameters(gp, oo);
+  CHECK(report.best >= 0);
+  CHECK(gp.log_params()[noise] >= std::log(0.5) - 1e-12);
+  CHECK(gp.log_params()[noise] <= std::log(2.0) + 1e-12);
+  for (const auto& [lo, hi] : {std::pair{1.0, 1.0}, std::pair{2.0, 1.0}, std::pair{std::nan(""), 1.0},
+                              std::pair{0.0, std::numeric_limits<double>::infinity()}}) {
+    CHECK_THROWS_AS(gp.set_noise_bounds(lo, hi), gpis::Error);
+  }
+  CHECK(gp.upper_bounds()[noise] == std::log(2.0));  // unchanged by the refused calls
 }

@@ -109,3 +109,44 @@ TEST_CASE("centre of mass of the bundled circle from a fitted GP", "[com]") {
     D(i) = p.variance(i) > 0.0 ? normal_cdf(-p.mean(i) / std::sqrt(p.variance(i))) : (p.mean(i) < 0.0 ? 1.0 : 0.0);
   CHECK((D - c.inside_probability).cwiseAbs().maxCoeff() < 1e-8);
 }
+
+TEST_CASE("centre-of-mass grids: per-axis resolutions, nodes or cell centres", "[com]") {
+  const Workspace w = box(0.0, 4.0, 1.0, 2.0);
+  // 4 x 2 cell centres: x at 0.5, 1.5, 2.5, 3.5 and y at 1.25, 1.75; cells of 1 x 0.5.
+  const WorkspaceGrid centres = workspace_grid(w, Eigen::Vector2i(4, 2));
+  REQUIRE(centres.points.cols() == 8);
+  CHECK(centres.cell_measure == Approx(0.5));
+  CHECK(centres.points.col(0) == Eigen::Vector2d(0.5, 1.25));
+  CHECK(centres.points.col(3) == Eigen::Vector2d(3.5, 1.25));  // x fastest
+  CHECK(centres.points.col(4) == Eigen::Vector2d(0.5, 1.75));
+  // 5 x 3 nodes on both faces: x at 0..4 step 1, y at 1, 1.5, 2; each stands for 1 x 0.5.
+  const WorkspaceGrid nodes = workspace_grid(w, Eigen::Vector2i(5, 3), GridPoints::Nodes);
+  REQUIRE(nodes.points.cols() == 15);
+  CHECK(nodes.cell_measure == Approx(0.5));
+  CHECK(nodes.points.col(0) == Eigen::Vector2d(0.0, 1.0));
+  CHECK(nodes.points.col(14) == Eigen::Vector2d(4.0, 2.0));
+  CHECK(nodes.points.col(7) == Eigen::Vector2d(2.0, 1.5));
+  // The same square resolution as workspace_cells.
+  CHECK(workspace_grid(w, Eigen::Vector2i(6, 6)).points == workspace_cells(w, 6));
+  CHECK_THROWS_AS(workspace_grid(w, Eigen::Vector3i(2, 2, 2)), gpis::Error);
+  CHECK_THROWS_AS(workspace_grid(w, Eigen::Vector2i(1, 3), GridPoints::Nodes), gpis::Error);
+  CHECK_THROWS_AS(workspace_grid(w, Eigen::Vector2i(0, 3)), gpis::Error);
+
+  // From a fitted GP: the per-axis node grid gives the field's own eq. 14 on those nodes.
+  const gpis::gp::GaussianProcess gp = realgp::circle_gp(1e-3);
+  CenterOfMassOptions o;
+  o.resolution_per_axis = Eigen::Vector2i(49, 25);
+  o.points = GridPoints::Nodes;
+  const Workspace box25 = box(1.0, 25.0, 1.0, 25.0);
+  const CenterOfMass c = expected_center_of_mass(gp, box25, o);
+  REQUIRE(c.cells.cols() == 49 * 25);
+  CHECK(c.resolution_per_axis == Eigen::Vector2i(49, 25));
+  CHECK(c.cells.col(0) == Eigen::Vector2d(1.0, 1.0));
+  CHECK(c.cells.col(49 * 25 - 1) == Eigen::Vector2d(25.0, 25.0));
+  const gpis::gp::Prediction p = gp.predict(c.cells, false);
+  const CenterOfMass direct = center_of_mass_from_field(c.cells, p.mean, p.variance, 0.5 * 1.0);
+  CHECK((direct.mean - c.mean).norm() < 1e-8);
+  CHECK(c.expected_size == Approx(direct.expected_size).epsilon(1e-8));
+  CHECK(std::abs(c.mean(0) - 13.0) < 0.05);  // symmetric nodes about 13 on both axes
+  CHECK(std::abs(c.mean(1) - 13.0) < 0.05);
+}

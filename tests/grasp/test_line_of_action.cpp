@@ -77,3 +77,29 @@ TEST_CASE("bad lines and parameters are usage errors naming the parameter", "[li
   const Workspace bad{Eigen::Vector2d(1.0, 0.0), Eigen::Vector2d(0.0, 1.0)};
   CHECK(usage_error_mentions([&] { exit_distance(bad, good); }, "workspace"));
 }
+
+TEST_CASE("a line of action by its two end points: T points from a to b, both exact", "[line]") {
+  const Eigen::Vector3d a(0.1, -0.2, 0.3), b(0.7, 0.4, -0.9);
+  const DiscretisedLine line = discretise_segment(a, b, 7);
+  REQUIRE(line.size() == 7);
+  CHECK(line.points.col(0) == Eigen::VectorXd(a));
+  CHECK(line.points.col(6) == Eigen::VectorXd(b));  // exactly b, no round-off
+  CHECK(line.length == Approx((b - a).norm()).epsilon(1e-15));
+  CHECK(line.step == Approx(line.length / 6).epsilon(1e-15));
+  CHECK((line.unit - (b - a).normalized()).norm() < 1e-15);
+  for (Eigen::Index k = 0; k < 7; ++k) {
+    const Eigen::Vector3d expected = a + (b - a) * (static_cast<double>(k) / 6.0);
+    CHECK((line.points.col(k) - expected).norm() < 1e-15);
+    CHECK(line.t(k) == Approx(line.length * static_cast<double>(k) / 6.0).margin(1e-15));
+  }
+  // The same points as the workspace route when b is where the ray leaves the box.
+  const Workspace R{Eigen::Vector2d(0.0, 0.0), Eigen::Vector2d(2.0, 1.0)};
+  const DiscretisedLine boxed = discretise_by_count(R, {Eigen::Vector2d(0.5, 0.5), Eigen::Vector2d(1.0, 0.0)}, 11);
+  const DiscretisedLine ends = discretise_segment(Eigen::Vector2d(0.5, 0.5), Eigen::Vector2d(2.0, 0.5), 11);
+  CHECK((boxed.points - ends.points).cwiseAbs().maxCoeff() < 1e-15);
+
+  CHECK(usage_error_mentions([&] { discretise_segment(a, a, 5); }, "coincide"));
+  CHECK(usage_error_mentions([&] { discretise_segment(a, b, 1); }, "T"));
+  CHECK(usage_error_mentions([&] { discretise_segment(a, Eigen::Vector2d(0, 0), 5); }, "sizes"));
+  CHECK(usage_error_mentions([&] { discretise_segment(a, Eigen::Vector3d(NAN, 0, 0), 5); }, "not finite"));
+}

@@ -73,6 +73,10 @@ class GaussianProcess {
   Eigen::VectorXd upper_bounds() const;
   std::vector<std::string> param_names() const;
   double noise_scale() const { return noise_scale_; }  // s (1 unless learned)
+  // Bounds of the learned log noise scale log s (GpOptions::noise_scale_lower/upper) after
+  // construction, as Kernel::set_bounds is for the kernel's. Throws Usage unless both are finite
+  // and lower < upper; the current s is left as it is (the optimiser clamps its start).
+  void set_noise_bounds(double lower, double upper);
 
   // Factorise at the current hyperparameters. Throws gpis::Error (Numerical)
   // when the back end reports FAILURE or FATAL_ERROR; NO_CONVERGENCE is returned.

@@ -15,8 +15,17 @@
 
 namespace gpis::grasp {
 
+// Where the grid's points lie: the centres of resolution cells per axis (lower + (i + 1/2) h,
+// h = extent / resolution), or on resolution nodes per axis that include both faces of the box
+// (lower + i h, h = extent / (resolution - 1)); each node stands for a cell of measure prod h.
+enum class GridPoints { CellCentres, Nodes };
+
 struct CenterOfMassOptions {
   int resolution = 100;        // cells per axis (2-D: resolution^2, 3-D: resolution^3 cells)
+  // Per-axis counts instead of `resolution` (size 2 or 3, the workspace's dimension); empty: the
+  // same `resolution` on every axis.
+  Eigen::VectorXi resolution_per_axis;
+  GridPoints points = GridPoints::CellCentres;
   // Cells per prediction batch; 0 (the default): com_chunk(observations), the largest
   // batch whose cross-covariance fits in 32 MB, so that a 100 x 100 grid on a few
   // hundred observations is one kernel Gram and one triangular solve with 10^4
@@ -33,7 +42,8 @@ struct CenterOfMass {
   Eigen::VectorXd mean;              // z_bar (NaN when degenerate)
   double expected_size = 0.0;        // sum_x D(x) * cell measure: expected area / volume inside
   bool degenerate = false;           // D == 0 on every cell
-  int resolution = 0;
+  int resolution = 0;                // the first axis' count (all of them: resolution_per_axis)
+  Eigen::VectorXi resolution_per_axis;
   Eigen::MatrixXd cells;             // dim x cells: the cell centres (x fastest, then y, then z)
   Eigen::VectorXd inside_probability;  // D per cell
   int zero_variance_cells = 0;       // cells with sigma = 0 (indicator used)
@@ -42,6 +52,16 @@ struct CenterOfMass {
 // Cell centres lower + (i + 1/2) h, h = (upper - lower) / resolution per axis.
 // Throws Usage for resolution < 1, or a grid of more than 10^8 cells.
 Eigen::MatrixXd workspace_cells(const Workspace& workspace, int resolution);
+
+// The grid of `points` with counts[i] points on axis i (x fastest, then y, then z), and the
+// measure of the cell each point stands for. Throws Usage for a count < 1 (< 2 for Nodes), a
+// count vector of the wrong size, or more than 10^8 points.
+struct WorkspaceGrid {
+  Eigen::MatrixXd points;  // dim x prod(counts)
+  double cell_measure = 0.0;
+};
+WorkspaceGrid workspace_grid(const Workspace& workspace, const Eigen::VectorXi& counts,
+                             GridPoints points = GridPoints::CellCentres);
 
 // Eq. 14 from the posterior mean and variance at given cell centres (any
 // field: the GP's, or a synthetic one). cell_measure is the area/volume of a

@@ -53,4 +53,9 @@ DiscretisedLine discretise_by_count(const Workspace& workspace, const LineOfActi
 DiscretisedLine discretise_by_step(const Workspace& workspace, const LineOfAction& line,
                                    double step);
 
+// T evenly spaced points on the segment from a to b inclusive (a line of action given by its two
+// end points, with no workspace). Throws Usage for T < 2 or T > kMaxLinePoints, end points of
+// different or unsupported sizes (2 or 3), non-finite values, or a = b.
+DiscretisedLine discretise_segment(const Eigen::VectorXd& a, const Eigen::VectorXd& b, Eigen::Index T);
+
 }  // namespace gpis::grasp
