@@ -3,6 +3,6 @@ file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cp
 foreach(src ${bench_sources})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE gpis_gp nlohmann_json::nlohmann_json OpenBLAS::OpenBLAS Threads::Threads)
+  target_link_libraries(${name} PRIVATE gpis_gp nlohmann_json::nlohmann_json OpenBLAS::OpenBLAS OpenMP::OpenMP_CXX Threads::Threads)
   gpis_configure_target(${name})
 endforeach()

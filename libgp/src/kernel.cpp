@@ -8,6 +8,7 @@
 
 #include "gpis/error.h"
 #include "kernel_profiles.h"
+#include "parallel_work.h"
 
 namespace gpis::gp {
 
@@ -149,7 +150,8 @@ class StationaryKernel final : public Kernel {
     // (a subset method's selection asks one at a time) are parallel too.
     constexpr Index kRows = 4096;
     const Index row_blocks = (n + kRows - 1) / kRows;
-#pragma omp parallel for collapse(2) schedule(static)
+    const bool threads = worth_threads(static_cast<double>(n) * static_cast<double>(m));
+#pragma omp parallel for collapse(2) schedule(static) if (threads)
     for (Index j = 0; j < m; ++j) {
       for (Index b = 0; b < row_blocks; ++b) {
         const Index r0 = b * kRows, len = std::min(kRows, n - r0);
@@ -166,7 +168,8 @@ class StationaryKernel final : public Kernel {
     K.resize(n, n);
     const MatrixXd Xs = scaled_rows(X);
     const double sf2 = signal_variance();
-#pragma omp parallel for schedule(dynamic, 32)
+    const bool threads = worth_threads(0.5 * static_cast<double>(n) * static_cast<double>(n));
+#pragma omp parallel for schedule(dynamic, 32) if (threads)
     for (Index j = 0; j < n; ++j) {
       const Index len = n - j;
       Eigen::ArrayXd s = (Xs.col(0).segment(j, len).array() - Xs(j, 0)).square();
@@ -184,7 +187,8 @@ class StationaryKernel final : public Kernel {
     const double sf2 = signal_variance();
     const int P = num_params();
     MatrixXd partial(P, n);  // per-column partial sums, added in order: deterministic
-#pragma omp parallel for schedule(dynamic, 32)
+    const bool threads = worth_threads(0.5 * static_cast<double>(n) * static_cast<double>(n));
+#pragma omp parallel for schedule(dynamic, 32) if (threads)
     for (Index j = 0; j < n; ++j) {
       const Index len = n - j;
       Eigen::ArrayXd weight = 2 * W.col(j).segment(j, len).array();
