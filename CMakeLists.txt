@@ -31,6 +31,7 @@ endif()
 
 include(GNUInstallDirs)
 include(gpisWarnings)
+include(gpisBuildSpeed)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenBLAS REQUIRED)          # BLAS and LAPACK (dpotrf) for the dense back end

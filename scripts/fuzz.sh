@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Build the libFuzzer targets with clang (build-fuzz) and run each for N
-# seconds (default 60), one after another, one job each.
+# seconds (default 60), one job each, GPIS_FUZZ_JOBS (default nproc) targets at a time.
 # Usage: scripts/fuzz.sh [seconds] [target ...]
 #   GPIS_FUZZ_BUILD   build directory        (default <repo>/build-fuzz)
 #   GPIS_FUZZ_CORPUS  working corpora root   (default <build>/corpus; seeds from tests/fuzz/make_seeds.py)
@@ -46,7 +46,7 @@ if [[ "${GPIS_FUZZ_NO_BUILD:-0}" != 1 ]]; then
   fi
   CXX=${CXX:-clang++-14}
   CC=${CC:-clang-14}
-  cmake -S "$source_dir" -B "$build" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g -O1" \
+  cmake -S "$source_dir" -B "$build" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g1 -O1" \
     -DCMAKE_C_COMPILER="$CC" -DCMAKE_CXX_COMPILER="$CXX" \
     -DGPIS_FUZZ=ON -DGPIS_BUILD_TESTS=OFF -DGPIS_BUILD_BENCHMARKS=OFF >/dev/null
   cmake --build "$build" --target "${targets[@]}" -j"$(nproc)"
@@ -56,20 +56,43 @@ fi
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 export OMP_NUM_THREADS=1
-for t in "${targets[@]}"; do
-  corpus="$corpus_root/$t"
-  artifacts="$build/artifacts/$t"
+# The targets run side by side, GPIS_FUZZ_JOBS at a time (default: one per core); each still gets
+# its full N seconds on a core of its own. A crash in any of them fails the script.
+jobs=${GPIS_FUZZ_JOBS:-$(nproc)}
+run_target() {
+  local t=$1 corpus="$corpus_root/$1" artifacts="$build/artifacts/$1" status
   mkdir -p "$corpus" "$artifacts"
-  echo "fuzz: $t for ${seconds}s (corpus $corpus)"
-  set +e  # keep the fuzzer's status (set -e with pipefail would exit before the message below)
+  set +e  # keep the fuzzer's status
   "$build/tests/fuzz/$t" -max_total_time="$seconds" -max_len=8192 \
     -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -print_final_stats=1 \
-    -artifact_prefix="$artifacts/" "$corpus" "$build/seeds/$t" 2>&1 | tee "$build/$t.log" | grep -E "^#|stat::|ERROR|SUMMARY|Done" | tail -n 12
-  status=${PIPESTATUS[0]}
+    -artifact_prefix="$artifacts/" "$corpus" "$build/seeds/$t" > "$build/$t.log" 2>&1
+  status=$?
   set -e
-  if [[ $status -ne 0 ]]; then
-    echo "fuzz: $t FAILED (status $status); inputs in $artifacts" >&2
-    exit "$status"
-  fi
+  { echo "fuzz: $t for ${seconds}s (corpus $corpus): status $status"
+    grep -E "^#|stat::|ERROR|SUMMARY|Done" "$build/$t.log" | tail -n 12; } > "$build/$t.summary"
+  return "$status"
+}
+declare -A pid_of=()
+failed=()
+reap() {  # waits for one finished target; prints its summary
+  local done_pid t status=0
+  wait -n -p done_pid || status=$?
+  for t in "${!pid_of[@]}"; do
+    if [[ ${pid_of[$t]} == "$done_pid" ]]; then
+      cat "$build/$t.summary"
+      [[ $status -ne 0 ]] && failed+=("$t (status $status; inputs in $build/artifacts/$t)")
+      unset "pid_of[$t]"
+    fi
+  done
+}
+for t in "${targets[@]}"; do
+  while [[ ${#pid_of[@]} -ge $jobs ]]; do reap; done
+  run_target "$t" &
+  pid_of[$t]=$!
 done
-echo "fuzz: all targets ran ${seconds}s with no crash"
+while [[ ${#pid_of[@]} -gt 0 ]]; do reap; done
+if [[ ${#failed[@]} -gt 0 ]]; then
+  printf 'fuzz: FAILED: %s\n' "${failed[@]}" >&2
+  exit 1
+fi
+echo "fuzz: all ${#targets[@]} targets ran ${seconds}s with no crash (${jobs} at a time)"

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # AddressSanitizer + UndefinedBehaviorSanitizer (+ LeakSanitizer) run of the
 # default test suite: Debug build (assertions on; -O1 so Eigen code finishes in
-# reasonable time) with GPIS_SANITIZE=ON in build-asan, then ctest -LE slow.
+# reasonable time; -g1, line tables only: file:line in the sanitizer's stack traces at a
+# fraction of full debug information's compile and link time) with GPIS_SANITIZE=ON in build-asan, then ctest -LE slow.
 # Any sanitizer report aborts the test that triggered it, so ctest fails.
 # Works in a fresh clone: installs what is missing first (scripts/setup.sh, idempotent).
 # Usage: scripts/sanitize.sh [extra ctest arguments]
@@ -35,7 +36,7 @@ if [[ -f "$build/CMakeCache.txt" ]] && ! grep -qx "CMAKE_HOME_DIRECTORY:INTERNAL
 fi
 start=$(date +%s)
 echo "== sanitize: build ($build, Debug -O1, GPIS_SANITIZE=ON, -j$jobs)"
-cmake -S "$source_dir" -B "$build" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g -O1" \
+cmake -S "$source_dir" -B "$build" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g1 -O1" \
   -DGPIS_SANITIZE=ON -DGPIS_BUILD_BENCHMARKS=OFF > "$build/sanitize.configure.log" 2>&1 \
   || { cat "$build/sanitize.configure.log"; exit 1; }
 cmake --build "$build" -j"$jobs" > "$build/sanitize.build.log" 2>&1 || { tail -80 "$build/sanitize.build.log"; exit 1; }
