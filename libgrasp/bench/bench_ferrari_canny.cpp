@@ -1,5 +1,6 @@
-// Ferrari–Canny quality per grasp: 2-D with 2 contacts (target <= 5 µs) and 3-D with 4
-// contacts, l = 8 (target <= 50 µs), on seeded random grasps; force-closure and other grasps
+// Ferrari–Canny quality per grasp: 2-D with 2 contacts (target <= 5 µs), 3-D with 4
+// contacts, l = 8 (target <= 50 µs) and 3-D soft-finger parallel-jaw grasps (2 contacts with
+// torsion, l = 8, 32 wrenches; target <= 50 µs), on seeded random grasps; force-closure and other grasps
 // are timed separately because the latter need no hull (Wolfe distance only). Prints JSON.
 // Usage: bench_ferrari_canny [grasps_per_case]
 #include <nlohmann/json.hpp>
@@ -39,6 +40,17 @@ Grasp random_grasp(std::mt19937_64& rng, int dim, int contacts) {
   return g;
 }
 
+// A roughly antipodal soft-finger pair (a parallel-jaw grasp), torsion gamma in [0.02, 0.2].
+Grasp random_jaw_grasp(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  Grasp g = random_grasp(rng, 3, 2);
+  g.contacts[1] = (-g.contacts[0] + 0.3 * random_unit(rng, 3)).normalized();
+  g.normals[0] = (-g.contacts[0] + 0.3 * random_unit(rng, 3)).normalized();
+  g.normals[1] = (-g.contacts[1] + 0.3 * random_unit(rng, 3)).normalized();
+  g.torsion = 0.02 + 0.18 * unit(rng);
+  return g;
+}
+
 // Mean seconds per call over the grasps, best of three passes.
 double seconds_per_grasp(const std::vector<Grasp>& grasps, const FerrariCannyOptions& options) {
   double best = 1e300;
@@ -61,14 +73,17 @@ int main(int argc, char** argv) {
   out["note"] = "mean time per grasp, best of 3 passes; seeded random grasps, z at the origin";
   struct Case {
     int dim, contacts, edges;
+    bool soft_jaw;
     HullMethod method;
     const char* method_name;
     double target_us;
   };
-  const std::vector<Case> cases{{2, 2, 2, HullMethod::Automatic, "automatic (enumeration)", 5.0},
-                                {2, 2, 2, HullMethod::Qhull, "qhull", 5.0},
-                                {3, 4, 8, HullMethod::Automatic, "automatic (expanding polytope)", 50.0},
-                                {3, 4, 8, HullMethod::Qhull, "qhull", 50.0}};
+  const std::vector<Case> cases{{2, 2, 2, false, HullMethod::Automatic, "automatic (enumeration)", 5.0},
+                                {2, 2, 2, false, HullMethod::Qhull, "qhull", 5.0},
+                                {3, 4, 8, false, HullMethod::Automatic, "automatic (expanding polytope)", 50.0},
+                                {3, 4, 8, false, HullMethod::Qhull, "qhull", 50.0},
+                                {3, 2, 8, true, HullMethod::Automatic, "automatic (expanding polytope)", 50.0},
+                                {3, 2, 8, true, HullMethod::Qhull, "qhull", 50.0}};
   for (const Case& c : cases) {
     std::mt19937_64 rng(2024);
     FerrariCannyOptions options;
@@ -76,7 +91,7 @@ int main(int argc, char** argv) {
     options.hull_method = c.method;
     std::vector<Grasp> closure, other;
     while (static_cast<int>(closure.size()) < per_case || static_cast<int>(other.size()) < per_case) {
-      Grasp g = random_grasp(rng, c.dim, c.contacts);
+      Grasp g = c.soft_jaw ? random_jaw_grasp(rng) : random_grasp(rng, c.dim, c.contacts);
       auto& bucket = gpis::grasp::ferrari_canny(g, options).force_closure ? closure : other;
       if (static_cast<int>(bucket.size()) < per_case) bucket.push_back(std::move(g));
     }
@@ -87,6 +102,7 @@ int main(int argc, char** argv) {
     nlohmann::json row{{"dim", c.dim},
                        {"contacts", c.contacts},
                        {"cone_edges", c.edges},
+                       {"contact_model", c.soft_jaw ? "soft_finger parallel jaw" : "point"},
                        {"hull", c.method_name},
                        {"grasps", per_case},
                        {"force_closure_us_per_grasp", closure_us},

@@ -267,14 +267,24 @@ Eigen::MatrixXd primitive_wrenches(const Grasp& g, const FerrariCannyOptions& op
   }
   const int l = options.cone_edges;
   if (l < 3) throw usage_error("ferrari-canny: cone edges must be >= 3 (got " + std::to_string(l) + ")");
-  Eigen::MatrixXd w(6, m * l);
+  // Soft finger: W_i = {(f, s (r × f + t n)) : f in the l-edge cone, |t| <= gamma}, the hull of
+  // the 2l points (f_e, s (r × f_e ± gamma n)); point contacts: the l points (f_e, s r × f_e).
+  const double gamma = g.torsion;
+  const int per_contact = gamma > 0.0 ? 2 * l : l;
+  Eigen::MatrixXd w(6, m * per_contact);
   for (int i = 0; i < m; ++i) {
     const Eigen::Vector3d n = g.normals[i], r = g.contacts[i] - g.center_of_mass;
     const Eigen::Vector3d t1 = tangent_of(n), t2 = n.cross(t1);
     for (int e = 0; e < l; ++e) {
       const double angle = 2.0 * kPi * e / l;
       const Eigen::Vector3d f = n + tau * (std::cos(angle) * t1 + std::sin(angle) * t2);
-      w.col(i * l + e) << f, s * r.cross(f);
+      const Eigen::Vector3d torque = r.cross(f);
+      if (gamma > 0.0) {
+        w.col(i * per_contact + 2 * e) << f, s * (torque + gamma * n);
+        w.col(i * per_contact + 2 * e + 1) << f, s * (torque - gamma * n);
+      } else {
+        w.col(i * per_contact + e) << f, s * torque;
+      }
     }
   }
   return w;
@@ -359,7 +369,8 @@ double support_function(const Grasp& g, const Eigen::VectorXd& u, double s) {
   for (int i = 0; i < m; ++i) {
     const Eigen::Vector3d n = g.normals[i], r = g.contacts[i] - g.center_of_mass;
     const Eigen::Vector3d w = a + s * b.cross(r);  // eq. 20
-    best = std::max(best, n.dot(w) + tau * n.cross(w).norm());
+    // Soft finger: the torsion segment {s t n : |t| <= gamma} adds s gamma |<b, n>|.
+    best = std::max(best, n.dot(w) + tau * n.cross(w).norm() + s * g.torsion * std::abs(b.dot(n)));
   }
   return best;
 }
@@ -455,18 +466,23 @@ double refine_on_sphere(const Grasp& g, double s, Eigen::VectorXd* u) {
 // h_{S(g)} as a max of pieces <linear, u> + tau |cone u| (eqs. 19–20): in 3-D one piece per
 // contact with w = A u, A = [I, -s [r]x], linear = A^T n, cone = [n]x A; in 2-D two linear
 // pieces per contact (the two cone edges, |n x w| split by sign), cone empty.
+// Soft finger: + gamma |<torsion, u>| with torsion = (0, s n).
 struct SupportPiece {
   Eigen::VectorXd linear;
   Eigen::MatrixXd cone;
   double tau = 0.0;
+  Eigen::VectorXd torsion;  // empty for point contacts
   double value(const Eigen::VectorXd& u) const {
-    return linear.dot(u) + (cone.rows() > 0 ? tau * (cone * u).norm() : 0.0);
+    return linear.dot(u) + (cone.rows() > 0 ? tau * (cone * u).norm() : 0.0) +
+           (torsion.size() > 0 ? std::abs(torsion.dot(u)) : 0.0);
   }
   Eigen::VectorXd gradient(const Eigen::VectorXd& u) const {
-    if (cone.rows() == 0) return linear;
+    Eigen::VectorXd g = linear;
+    if (torsion.size() > 0) g += (torsion.dot(u) >= 0.0 ? 1.0 : -1.0) * torsion;
+    if (cone.rows() == 0) return g;
     const Eigen::VectorXd mu = cone * u;
     const double length = mu.norm();
-    return length > 0.0 ? Eigen::VectorXd(linear + tau * cone.transpose() * mu / length) : linear;
+    return length > 0.0 ? Eigen::VectorXd(g + tau * cone.transpose() * mu / length) : g;
   }
 };
 
@@ -496,6 +512,10 @@ std::vector<SupportPiece> support_pieces(const Grasp& g, double s) {
       piece.linear = a.transpose() * n;
       piece.cone = skew(n) * a;
       piece.tau = g.friction;
+      if (g.torsion > 0.0) {
+        piece.torsion = Eigen::VectorXd::Zero(6);
+        piece.torsion.tail<3>() = s * g.torsion * n;
+      }
       pieces.push_back(piece);
     }
   }

@@ -14,12 +14,16 @@ void check_positive(const char* what, double value) {
                       std::to_string(value) + ")");
 }
 
-double contact_bound(double friction, double normal_deviation, double contact_deviation,
+// The soft finger's torsion term s gamma |<b, n>| of the support function changes by at most
+// s gamma |b| |n − n'| <= s gamma |Δn| (|b| <= 1), added to either form.
+double contact_bound(double friction, double torsion, double normal_deviation, double contact_deviation,
                      double radius, double s, ContactBoundForm form) {
   const double normal_term = normal_deviation * (1.0 + s * radius);
   const double contact_term = s * contact_deviation;
-  return form == ContactBoundForm::Derived ? (1.0 + friction) * (normal_term + contact_term)
-                                           : (1.0 + friction) * normal_term + contact_term;
+  const double torsion_term = s * torsion * normal_deviation;
+  return (form == ContactBoundForm::Derived ? (1.0 + friction) * (normal_term + contact_term)
+                                            : (1.0 + friction) * normal_term + contact_term) +
+         torsion_term;
 }
 
 }  // namespace
@@ -69,7 +73,7 @@ std::vector<double> contact_bounds(const Grasp& expected,
       throw input_error("lipschitz bound: deviations of contact " + std::to_string(i) +
                         " must be finite and >= 0");
     const double radius = (expected.contacts[i] - expected.center_of_mass).norm();
-    bounds.push_back(contact_bound(expected.friction, d.normal, d.contact, radius, torque_scale, form));
+    bounds.push_back(contact_bound(expected.friction, expected.torsion, d.normal, d.contact, radius, torque_scale, form));
   }
   return bounds;
 }
@@ -89,7 +93,7 @@ LipschitzBoundResult lipschitz_bound(const Grasp& expected,
   const double radius = grasp_radius(expected);
   double worst = 0.0;
   for (const auto& c : expected.contacts)
-    worst = std::max(worst, contact_bound(tau, 2.0, 2.0 * radius,
+    worst = std::max(worst, contact_bound(tau, expected.torsion, 2.0, 2.0 * radius,
                                           (c - expected.center_of_mass).norm(), s, options.form));
   result.bound_scale = worst;  // > 0: the normal term alone is >= 2 (1 + tau)
   result.normalised_quality = result.expected_quality.quality / result.quality_scale;

@@ -255,3 +255,141 @@ TEST_CASE("Invalid grasps are rejected with a clear error", "[grasp][ferrari_can
   CHECK(category_of(three_d, two_edges) == usage);
   CHECK_THROWS_AS(gpis::grasp::wrench_set_quality(Eigen::MatrixXd(6, 0)), Error);
 }
+
+// --- Soft-finger contacts (grasp.h: torsion gamma about each normal) ------------------------
+
+namespace {
+
+// Two contacts on opposite faces x = ∓a of a box, inward normals ±x, z = 0, torsion gamma.
+Grasp jaw_box(double a, double friction, double torsion) {
+  Grasp g;
+  g.dim = 3;
+  g.contacts = {vec({-a, 0.0, 0.0}), vec({a, 0.0, 0.0})};
+  g.normals = {vec({1.0, 0.0, 0.0}), vec({-1.0, 0.0, 0.0})};
+  g.center_of_mass = vec({0.0, 0.0, 0.0});
+  g.friction = friction;
+  g.torsion = torsion;
+  return g;
+}
+
+// A roughly antipodal pair (a parallel-jaw grasp) on the unit sphere around a jittered z, with
+// normals perturbed by `spread`, friction in [0.2, 1] and torsion in [0.01, 0.3].
+Grasp random_jaw_grasp(std::mt19937_64& rng, double spread) {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  Grasp g = random_grasp(rng, 3, 2, spread);
+  g.contacts[1] = (-g.contacts[0] + 0.2 * random_unit(rng, 3)).normalized();
+  g.normals[1] = (-g.contacts[1] + spread * random_unit(rng, 3)).normalized();
+  g.torsion = 0.01 + 0.29 * unit(rng);
+  return g;
+}
+
+}  // namespace
+
+TEST_CASE("Soft-finger primitive wrenches: 2l per contact, the torsion +-gamma n on each edge",
+          "[grasp][ferrari_canny][soft_finger]") {
+  const Grasp point = jaw_box(0.5, 0.5, 0.0), soft = jaw_box(0.5, 0.5, 0.2);
+  const Eigen::MatrixXd wp = gpis::grasp::primitive_wrenches(point);
+  const Eigen::MatrixXd ws = gpis::grasp::primitive_wrenches(soft);
+  REQUIRE(wp.cols() == 16);
+  REQUIRE(ws.cols() == 32);
+  for (int i = 0; i < 2; ++i)
+    for (int e = 0; e < 8; ++e) {
+      const Eigen::VectorXd p = wp.col(8 * i + e);
+      Eigen::VectorXd plus = p, minus = p;
+      plus.tail<3>() += 0.2 * soft.normals[static_cast<std::size_t>(i)];
+      minus.tail<3>() -= 0.2 * soft.normals[static_cast<std::size_t>(i)];
+      CHECK((ws.col(16 * i + 2 * e) - plus).norm() < 1e-15);
+      CHECK((ws.col(16 * i + 2 * e + 1) - minus).norm() < 1e-15);
+    }
+  Grasp planar = antipodal_box(0.5, 0.5);
+  planar.torsion = 0.1;
+  CHECK_THROWS_AS(ferrari_canny(planar), gpis::Error);
+  Grasp negative = jaw_box(0.5, 0.5, -0.1);
+  CHECK_THROWS_AS(ferrari_canny(negative), gpis::Error);
+  CHECK(gpis::grasp::soft_finger_torsion(0.6, 0.01) == Approx(0.004).epsilon(1e-14));
+  CHECK(gpis::grasp::contact_model_name(0.0) == "point");
+  CHECK(gpis::grasp::contact_model_name(0.1) == "soft_finger");
+}
+
+TEST_CASE("Soft-finger Ferrari-Canny: the expanding polytope equals Qhull to 1e-10",
+          "[grasp][ferrari_canny][soft_finger]") {
+  std::mt19937_64 rng(1717);
+  FerrariCannyOptions qhull;
+  qhull.hull_method = HullMethod::Qhull;
+  int closure = 0, total = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    Grasp g;
+    if (trial % 2 == 0) {
+      g = random_jaw_grasp(rng, 0.3);  // parallel-jaw grasps (2 contacts)
+    } else {
+      g = random_grasp(rng, 3, 2 + trial % 3, 0.5);  // random soft-finger sets, 2..4 contacts
+      g.torsion = 0.3 * std::uniform_real_distribution<double>(0.0, 1.0)(rng);
+    }
+    const auto a = ferrari_canny(g);
+    const auto b = ferrari_canny(g, qhull);
+    INFO("trial " << trial << " " << a.status << " " << a.quality << " vs " << b.quality);
+    REQUIRE(std::isfinite(a.quality));
+    CHECK(a.force_closure == b.force_closure);
+    CHECK(std::abs(a.quality - b.quality) <= 1e-10 * std::max(std::abs(b.quality), 1e-3));
+    closure += a.force_closure ? 1 : 0;
+    ++total;
+  }
+  CHECK(closure > total / 10);
+  CHECK(closure < total - total / 10);
+}
+
+TEST_CASE("Parallel jaw on opposite box faces: force closure with torsion only; closed form",
+          "[grasp][ferrari_canny][soft_finger]") {
+  // Contacts (∓a, 0, 0), inward normals ±x, z = 0, friction tau, l = 8, torsion gamma. Each
+  // primitive wrench is (s, p, q, t, a s q, −a s p) with s = ±1 (the contact), (p, q) a vertex of
+  // the friction octagon P (circumradius tau; the same octagon at both contacts) and t = ±gamma
+  // chosen independently. So W = A × [−gamma, gamma] with A = conv{(s, y, a s R y)} ⊂ R^5
+  // (R the −90° rotation), and the distance from the origin to the boundary of a product is
+  // Q = min(gamma, Q_A).
+  //   gamma = 0: W is flat (no torque about the axis): not in force closure.
+  //   Q_A: h_A(u0, v, w) = max(u0 + h_P(v + aR^T w), −u0 + h_P(v − aR^T w)) >= max(|u0|,
+  //   kappa |v|, kappa a |w|) with kappa = tau cos(π/8) (h_P >= kappa |.|, P symmetric, h_P
+  //   sublinear), so on the unit sphere Q_A >= m = (1 + kappa^−2 + (kappa a)^−2)^(−1/2).
+  //   The bound is attained: take v along an edge normal of P (h_P(v) = kappa |v|), |v| = m/kappa,
+  //   a R^T w = −v (|w| = m/(kappa a)) and u0 = m; then h_A = max(m + h_P(0), −m + h_P(2v)) = m.
+  //   So Q = min(gamma, m) exactly; for the circular cone (eqs. 19-21) kappa = tau.
+  const double a = 0.5, tau = 0.5;
+  const double kappa = tau * std::cos(3.14159265358979323846 / 8.0);
+  const double m = 1.0 / std::sqrt(1.0 + 1.0 / (kappa * kappa) + 1.0 / (kappa * a * kappa * a));
+  REQUIRE(m > 0.2);  // 0.2023
+  FerrariCannyOptions qhull;
+  qhull.hull_method = HullMethod::Qhull;
+
+  const auto point = ferrari_canny(jaw_box(a, tau, 0.0));
+  CHECK_FALSE(point.force_closure);
+  CHECK(point.status == "degenerate");
+  CHECK_FALSE(ferrari_canny(jaw_box(a, tau, 0.0), qhull).force_closure);
+
+  for (double gamma : {1e-3, 0.05, 0.1, 0.2}) {
+    INFO("gamma " << gamma);
+    const auto q = ferrari_canny(jaw_box(a, tau, gamma));
+    CHECK(q.force_closure);
+    CHECK(q.quality == Approx(gamma).epsilon(1e-12));
+    CHECK(ferrari_canny(jaw_box(a, tau, gamma), qhull).quality == Approx(gamma).epsilon(1e-12));
+    // The circular cone (eqs. 19-21 with the torsion term): the same argument with kappa = tau.
+    CHECK(exact_quality(jaw_box(a, tau, gamma)).quality == Approx(gamma).epsilon(1e-7));
+  }
+  // Large gamma: Q = Q_A = m; Q_A also computed independently as the 5-D quality of the
+  // point-contact wrenches without their (zero) torque-about-x row.
+  const Eigen::MatrixXd wp = gpis::grasp::primitive_wrenches(jaw_box(a, tau, 0.0));
+  REQUIRE(wp.row(3).cwiseAbs().maxCoeff() < 1e-15);
+  Eigen::MatrixXd w5(5, wp.cols());
+  w5 << wp.topRows(3), wp.bottomRows(2);
+  const auto qa = gpis::grasp::wrench_set_quality(w5, HullMethod::Qhull);
+  REQUIRE(qa.force_closure);
+  CHECK(qa.quality == Approx(m).epsilon(1e-12));
+  for (double gamma : {0.25, 2.0}) {
+    INFO("gamma " << gamma);
+    const auto big = ferrari_canny(jaw_box(a, tau, gamma));
+    CHECK(big.force_closure);
+    CHECK(big.quality == Approx(m).epsilon(1e-12));
+    CHECK(ferrari_canny(jaw_box(a, tau, gamma), qhull).quality == Approx(m).epsilon(1e-12));
+  }
+  const double m_circular = 1.0 / std::sqrt(1.0 + 1.0 / (tau * tau) + 1.0 / (tau * a * tau * a));
+  CHECK(exact_quality(jaw_box(a, tau, 2.0)).quality == Approx(m_circular).epsilon(1e-7));
+}

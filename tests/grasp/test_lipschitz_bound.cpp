@@ -197,3 +197,30 @@ TEST_CASE("Lipschitz bound: invalid input is a clear error, never NaN", "[grasp]
   CHECK(result.lower_quality == Approx(-1.0 - result.bound));
   CHECK(std::isfinite(result.normalised_lower_quality));
 }
+
+TEST_CASE("Soft fingers: the bound gains s gamma |Δn_i| and holds with the exact q",
+          "[grasp][lipschitz][soft_finger]") {
+  // eq. 20 plus the torsion term s gamma |<b, n_i>| (grasp.h), which changes by at most
+  // s gamma |Δn_i| for |b| <= 1.
+  std::mt19937_64 rng(41);
+  for (int trial = 0; trial < 6; ++trial) {
+    Grasp g = random_grasp(rng, 3, 2 + trial % 2);
+    g.torsion = 0.05 + 0.1 * trial;
+    const Grasp h = perturbed(rng, g, 0.1);
+    std::vector<ContactDeviation> deviations;
+    double expected_bound = 0.0;
+    for (int i = 0; i < g.num_contacts(); ++i) {
+      const double dn = (g.normals[i] - h.normals[i]).norm();
+      const double dr = ((g.contacts[i] - g.center_of_mass) - (h.contacts[i] - h.center_of_mass)).norm();
+      deviations.push_back({dr, dn});
+      const double r = (g.contacts[i] - g.center_of_mass).norm();
+      const double bi = (1.0 + g.friction) * (dn * (1.0 + r) + dr) + g.torsion * dn;
+      expected_bound = std::max(expected_bound, bi);
+    }
+    const auto bounds = gpis::grasp::contact_bounds(g, deviations);
+    CHECK(*std::max_element(bounds.begin(), bounds.end()) == Approx(expected_bound).epsilon(1e-13));
+    const double change = std::abs(gpis::grasp::exact_quality(g).quality - gpis::grasp::exact_quality(h).quality);
+    INFO("trial " << trial << " change " << change << " bound " << expected_bound);
+    CHECK(change <= expected_bound + 1e-9);
+  }
+}

@@ -1,5 +1,16 @@
 #pragma once
-// A grasp g = {c_1..c_m, n_1..n_m, z, tau} (Sec. VI.A of the paper, after Pokorny & Kragic [6]).
+// A grasp g = {c_1..c_m, n_1..n_m, z, tau} (Sec. VI.A of the paper, after Pokorny & Kragic [6]),
+// with an optional soft-finger torsional friction gamma (3-D).
+//
+// Contact models (3-D):
+// - point contact with friction (gamma = 0): a contact transmits forces f in the friction cone;
+// - soft finger (gamma > 0): it also transmits a torque t n about its normal with |t| <= gamma f_n
+//   (Murray, Li & Sastry, "A Mathematical Introduction to Robotic Manipulation", 1994, Sec. 5.2,
+//   the soft-finger contact). gamma has units of length. A circular contact patch of radius a with
+//   uniform pressure and Coulomb coefficient tau resists at most
+//   integral_0^a tau (f_n / (pi a^2)) r 2 pi r dr = (2/3) tau a f_n about the normal
+//   (Goyal, Ruina & Papadopoulos 1991, the uniform-pressure disc), so gamma = (2/3) tau a
+//   (soft_finger_torsion below).
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -20,8 +31,10 @@ struct Grasp {
   std::vector<Eigen::VectorXd> normals;
   Eigen::VectorXd center_of_mass;          // z, the torque origin, size dim
   double friction = 0.5;                   // tau (the paper's friction coefficient), > 0
+  double torsion = 0.0;                    // gamma >= 0, soft-finger torsional friction (3-D only)
 
   int num_contacts() const { return static_cast<int>(contacts.size()); }
+  bool soft_finger() const { return torsion > 0.0; }
 
   // Throws gpis::Error: Usage for a bad dimension or friction, fewer than two
   // contacts, or contacts/normals of a different count or size than dim; Input for
@@ -33,6 +46,11 @@ struct Grasp {
     if (!std::isfinite(friction) || friction <= 0.0)
       throw usage_error("grasp: friction coefficient must be finite and > 0 (got " +
                         std::to_string(friction) + ")");
+    if (!std::isfinite(torsion) || torsion < 0.0)
+      throw usage_error("grasp: torsion (soft-finger gamma) must be finite and >= 0 (got " +
+                        std::to_string(torsion) + ")");
+    if (torsion > 0.0 && dim != 3)
+      throw usage_error("grasp: torsion (soft-finger contacts) needs a 3-D grasp");
     if (contacts.size() < 2)
       throw usage_error("grasp: at least 2 contacts are needed (got " +
                         std::to_string(contacts.size()) + ")");
@@ -64,5 +82,13 @@ struct Grasp {
                             " coincide");
   }
 };
+
+// gamma = (2/3) tau a for a uniform-pressure circular patch of radius a (see above).
+inline double soft_finger_torsion(double friction, double patch_radius) {
+  return 2.0 / 3.0 * friction * patch_radius;
+}
+
+// "soft_finger" or "point" (the name reports carry).
+inline std::string contact_model_name(double torsion) { return torsion > 0.0 ? "soft_finger" : "point"; }
 
 }  // namespace gpis::grasp

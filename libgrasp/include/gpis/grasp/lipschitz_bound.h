@@ -5,7 +5,8 @@
 // With w = a + s b × r (|(a, b)| <= 1, r = c − z, s the torque scale) one has |w| <= 1 + s|r|
 // and |w − w'| <= s|r − r'|, so eq. 20 changes by at most
 //   |h_i(g) − h_i(g')| <= (1 + tau) (|n_i − n_i'| (1 + s|r_i|) + s |r_i − r_i'|)
-// (the line after Theorem 3 in the paper, s = 1). The max over contacts and the min over u
+// (the line after Theorem 3 in the paper, s = 1); a soft finger's torsion term s gamma |<b, n_i>|
+// adds s gamma |n_i − n_i'| (grasp.h). The max over contacts and the min over u
 // keep the bound, so |q(g) − q(g')| <= max_i of it <= L d(g, g') (Theorem 3).
 //
 // Note on eq. 22 of the draft: its b_i = (1 + tau)|Δn_i|(1 + |r̄_i|) + |Δc_i| drops the
@@ -40,6 +41,7 @@ double grasp_distance(const Grasp& g, const Grasp& other);
 enum class ContactBoundForm {
   Derived,    // b_i = (1 + tau)(|Δn_i|(1 + s|r̄_i|) + s|Δc_i|)        (default; see above)
   PaperEq22,  // b_i = (1 + tau)|Δn_i|(1 + s|r̄_i|) + s|Δc_i|           (the draft's eq. 22)
+              // (both + s gamma |Δn_i| for soft fingers)
 };
 
 struct LipschitzBoundOptions {
