@@ -3,6 +3,7 @@
 // Q(ḡ) by Ferrari–Canny, the Lipschitz bound b (Theorem 3 / eq. 22), the local bound b_loc
 // (Sec. VI.C), Q_l — and the Monte Carlo quality over joint posterior shapes (Table II).
 #include <chrono>
+#include <cmath>
 #include <iomanip>
 #include <nlohmann/json.hpp>
 
@@ -24,6 +25,8 @@ struct GraspArgs {
   std::uint64_t seed = 1;
   int restarts = 1;
   double friction = 0.5;
+  double patch_radius = 0.0;  // unless given, pipeline::default_patch_radius
+  bool patch_radius_given = false;
   SolverFlags solver;
   double miss_quality = -1.0;
   double confidence = 0.99;
@@ -87,13 +90,15 @@ int run_grasp(const GraspArgs& a) {
   jo.miss_quality = a.miss_quality;
   jo.confidence = a.confidence;
   jo.validate();
+  if (a.patch_radius_given && !(std::isfinite(a.patch_radius) && a.patch_radius >= 0.0))
+    throw usage_error("--patch-radius must be finite and >= 0");
   if (!a.plot.empty()) (void)grasping::terminal_for(a.plot);
   std::optional<grasp::GraspSpec> file_spec;
   if (!a.grasp_file.empty()) file_spec = grasp::read_grasp_file(a.grasp_file);  // before the slow fit
   grasping::Progress progress("", 0);
   progress.note("fitting the GPIS ...");
   const FittedObject fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver)});
-  const grasp::GraspSpec spec = file_spec ? *file_spec : pipeline::default_grasp(fo, a.friction);
+  const grasp::GraspSpec spec = file_spec ? *file_spec : pipeline::default_grasp(fo, a.friction, a.patch_radius_given ? a.patch_radius : -1.0);
   const auto job = pipeline::run_grasp_job(fo, spec, jo, a.grasp_file, [&] {
     progress.note("Monte Carlo over " + std::to_string(a.samples) + " posterior shapes ...");
   });
@@ -107,8 +112,10 @@ int run_grasp(const GraspArgs& a) {
     std::cout << j.dump(2) << "\n";
     return 0;
   }
-  std::cout << std::setprecision(4) << "gpis grasp: " << fo.name << ", " << spec.lines.size() << " contacts, tau "
-            << spec.friction << " (fit " << fo.fit_seconds << " s)\n";
+  std::cout << std::setprecision(4) << "gpis grasp: " << fo.name << ", " << spec.lines.size()
+            << (spec.jaw ? " contacts (parallel jaw)" : " contacts") << ", tau " << spec.friction << ", "
+            << (spec.torsion > 0.0 ? "soft fingers, gamma " + std::to_string(spec.torsion) : std::string("point contacts"))
+            << " (fit " << fo.fit_seconds << " s)\n";
   for (std::size_t i = 0; i < ev.lines.size(); ++i) {
     const auto& l = ev.lines[i];
     std::cout << "  line " << i << ": P(miss) " << l.contact.p_miss;
@@ -150,20 +157,29 @@ CommandRegistration registration{
       auto a = std::make_shared<GraspArgs>();
       sub.add_option("--object", a->object, "bundled object (see `gpis objects`; default marker)")->type_name("NAME");
       sub.add_option("--data", a->data, "training CSV instead of a bundled object")->type_name("CSV");
-      sub.add_option("--grasp", a->grasp_file, "grasp file (JSON: friction, workspace, contacts[start, direction]); "
-                                                 "default: two antipodal lines along x through the object's centre")
+      sub.add_option("--grasp", a->grasp_file, "grasp file (JSON: friction, workspace, contacts[start, direction] or "
+                                                 "jaw{center, axis, width}, optional torsion or patch_radius); default: "
+                                                 "2-D two antipodal lines along x through the object's centre, 3-D one "
+                                                 "parallel jaw along x with soft fingers")
           ->type_name("FILE.json");
       sub.add_option("--samples", a->samples, "Monte Carlo shapes (0: none; default 1000)")->type_name("N");
       sub.add_option("--seed", a->seed, "seed of the rendering, the fit starts and the sampling (default 1)")->type_name("S");
       add_solver_flags(sub, a->solver);
       sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 1)");
       sub.add_option("--friction", a->friction, "tau of the default grasp (default 0.5)");
+      auto* patch_radius = sub.add_option("--patch-radius", a->patch_radius,
+                     "3-D default grasp: soft-finger contact patch radius a, gamma = (2/3) tau a "
+                     "(default 1% of the workspace extent; 0: point contacts)")
+          ->type_name("A");
       sub.add_option("--miss-quality", a->miss_quality, "quality counted for a shape a line misses (default -1)");
       sub.add_option("--confidence", a->confidence, "confidence of the local bound b_loc (default 0.99)");
       sub.add_option("--out", a->out, "write the JSON report to FILE (atomically)")->type_name("REPORT.json");
       sub.add_option("--plot", a->plot, "plot to FILE.png or FILE.svg (gnuplot)")->type_name("FILE");
       sub.add_flag("--json", a->json_out, "print the report as JSON instead of the summary");
-      return [a] { return run_grasp(*a); };
+      return [a, patch_radius] {
+        a->patch_radius_given = patch_radius->count() > 0;
+        return run_grasp(*a);
+      };
     }};
 
 }  // namespace

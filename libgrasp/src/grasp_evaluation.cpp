@@ -330,6 +330,7 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
   }
   ev.expected.dim = spec.dim();
   ev.expected.friction = spec.friction;
+  ev.expected.torsion = spec.torsion;
   ev.expected.center_of_mass = ev.com.mean;
   for (const auto& e : ev.lines) {
     ev.expected.contacts.push_back(e.contact_parameters.mean);

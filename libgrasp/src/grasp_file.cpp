@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "gpis/error.h"
+#include "gpis/grasp/grasp.h"
 
 namespace gpis::grasp {
 namespace {
@@ -30,11 +31,61 @@ Eigen::VectorXd read_vector(const json& j, const std::string& source, const std:
   return v;
 }
 
+Error bad_value(const std::string& source, const std::string& key, const std::string& what) {
+  return usage_error(source + ": " + key + ": " + what);
+}
+
+double read_number(const json& j, const std::string& source, const std::string& key) {
+  if (!j.is_number()) throw bad(source, key, "not a number");
+  return j.get<double>();
+}
+
 }  // namespace
+
+GraspSpec parallel_jaw_grasp(const Workspace& workspace, const ParallelJaw& jaw, double friction, double torsion,
+                             const std::string& source) {
+  try {
+    workspace.validate();
+  } catch (const Error& e) {
+    throw bad(source, "workspace", e.what());
+  }
+  if (workspace.dim() != 3) throw bad(source, "jaw", "a parallel jaw needs a 3-D workspace");
+  if (jaw.center.size() != 3 || !jaw.center.allFinite()) throw bad(source, "jaw.center", "expected 3 finite numbers");
+  if (jaw.axis.size() != 3 || !jaw.axis.allFinite()) throw bad(source, "jaw.axis", "expected 3 finite numbers");
+  if (!(jaw.axis.norm() > 0.0)) throw bad_value(source, "jaw.axis", "has length zero");
+  if (!std::isfinite(jaw.width) || !(jaw.width > 0.0))
+    throw bad_value(source, "jaw.width", "must be finite and > 0 (got " + std::to_string(jaw.width) + ")");
+  if (!std::isfinite(jaw.approach)) throw bad(source, "jaw.approach", "not finite");
+  if (!workspace.contains(jaw.center)) throw bad(source, "jaw.center", "lies outside the workspace");
+  GraspSpec spec;
+  spec.friction = friction;
+  spec.torsion = torsion;
+  spec.workspace = workspace;
+  spec.jaw = jaw;
+  const Eigen::VectorXd u = jaw.axis.normalized();
+  for (const double sign : {-1.0, 1.0}) {
+    // The finger on the `sign` side starts at center + sign (w/2) u (or where the axis leaves
+    // the workspace, 1e-9 of that distance inside) and closes along -sign u.
+    const Eigen::VectorXd out = sign * u;
+    double reach = 0.5 * jaw.width;
+    try {
+      reach = std::min(reach, (1.0 - 1e-9) * exit_distance(workspace, {jaw.center, out}));
+    } catch (const Error&) {
+      throw bad(source, "jaw.center", "lies on the workspace boundary with the axis pointing out");
+    }
+    if (!(reach > 0.0)) throw bad(source, "jaw.center", "lies on the workspace boundary with the axis pointing out");
+    spec.lines.push_back({Eigen::VectorXd(jaw.center + reach * out), Eigen::VectorXd(-out)});
+  }
+  spec.validate(source);
+  return spec;
+}
 
 void GraspSpec::validate(const std::string& source) const {
   if (!std::isfinite(friction) || friction <= 0.0)
     throw bad(source, "friction", "must be finite and > 0 (got " + std::to_string(friction) + ")");
+  if (!std::isfinite(torsion) || torsion < 0.0)
+    throw bad_value(source, "torsion", "must be finite and >= 0 (got " + std::to_string(torsion) + ")");
+  if (torsion > 0.0 && workspace.dim() != 3) throw bad(source, "torsion", "soft-finger contacts need a 3-D grasp");
   try {
     workspace.validate();
   } catch (const Error& e) {
@@ -83,7 +134,33 @@ GraspSpec parse_grasp_json(const std::string& text, const std::string& source) {
     spec.points_per_line = j["points_per_line"].get<Eigen::Index>();
     if (spec.points_per_line == 0) throw bad(source, "points_per_line", "must be in 2.." + std::to_string(kMaxLinePoints));
   }
-  if (!j.contains("contacts") || !j["contacts"].is_array()) throw bad(source, "contacts", "missing (expected an array)");
+  if (j.contains("torsion") && j.contains("patch_radius"))
+    throw bad(source, "torsion", "give torsion or patch_radius, not both");
+  if (j.contains("torsion")) spec.torsion = read_number(j["torsion"], source, "torsion");
+  if (j.contains("patch_radius")) {
+    const double a = read_number(j["patch_radius"], source, "patch_radius");
+    if (!std::isfinite(a) || a < 0.0)
+      throw bad_value(source, "patch_radius", "must be finite and >= 0 (got " + std::to_string(a) + ")");
+    spec.torsion = soft_finger_torsion(spec.friction, a);
+  }
+  if (j.contains("jaw")) {
+    if (j.contains("contacts"))
+      throw bad(source, "jaw", "a grasp is either point contacts (\"contacts\") or a parallel jaw (\"jaw\"), not both");
+    const auto& jj = j["jaw"];
+    if (!jj.is_object()) throw bad(source, "jaw", "expected {\"center\": [...], \"axis\": [...], \"width\": w}");
+    for (const char* k : {"center", "axis", "width"})
+      if (!jj.contains(k)) throw bad(source, std::string("jaw.") + k, "missing");
+    ParallelJaw jaw;
+    jaw.center = read_vector(jj["center"], source, "jaw.center");
+    jaw.axis = read_vector(jj["axis"], source, "jaw.axis");
+    jaw.width = read_number(jj["width"], source, "jaw.width");
+    if (jj.contains("approach")) jaw.approach = read_number(jj["approach"], source, "jaw.approach");
+    GraspSpec out = parallel_jaw_grasp(spec.workspace, jaw, spec.friction, spec.torsion, source);
+    out.points_per_line = spec.points_per_line;
+    out.validate(source);
+    return out;
+  }
+  if (!j.contains("contacts") || !j["contacts"].is_array()) throw bad(source, "contacts", "missing (expected an array, or a \"jaw\")");
   for (std::size_t i = 0; i < j["contacts"].size(); ++i) {
     const auto& c = j["contacts"][i];
     const std::string key = "contacts[" + std::to_string(i) + "]";
@@ -109,7 +186,13 @@ std::string grasp_to_json(const GraspSpec& spec) {
   json j;
   j["friction"] = spec.friction;
   j["workspace"] = {{"lower", vec(spec.workspace.lower)}, {"upper", vec(spec.workspace.upper)}};
+  if (spec.torsion > 0.0) j["torsion"] = spec.torsion;
   if (spec.points_per_line > 0) j["points_per_line"] = spec.points_per_line;
+  if (spec.jaw) {
+    j["jaw"] = {{"center", vec(spec.jaw->center)}, {"axis", vec(spec.jaw->axis)}, {"width", spec.jaw->width},
+                {"approach", spec.jaw->approach}};
+    return j.dump(2) + "\n";
+  }
   j["contacts"] = json::array();
   for (const auto& l : spec.lines) j["contacts"].push_back({{"start", vec(l.start)}, {"direction", vec(l.direction)}});
   return j.dump(2) + "\n";

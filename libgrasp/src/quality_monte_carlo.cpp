@@ -93,6 +93,7 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
       Grasp g;
       g.dim = d;
       g.friction = friction;
+      g.torsion = options.torsion;
       SampleOutcome outcome = SampleOutcome::Contact;
       for (int i = 0; i < m && outcome == SampleOutcome::Contact; ++i) {
         const auto& line = lines[static_cast<std::size_t>(i)];
@@ -201,7 +202,9 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const Grasp
                                       double friction, const QualityMonteCarloOptions& options) {
   std::vector<DiscretisedLine> lines;
   for (const auto& l : evaluation.lines) lines.push_back(l.line);
-  return monte_carlo_quality(gp, lines, evaluation.com.grid, friction, options);
+  QualityMonteCarloOptions o = options;
+  o.torsion = evaluation.spec.torsion;
+  return monte_carlo_quality(gp, lines, evaluation.com.grid, friction, o);
 }
 
 }  // namespace gpis::grasp

@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "gpis/error.h"
+#include "gpis/grasp/grasp.h"
 
 namespace gpis::pipeline {
 namespace {
@@ -66,6 +67,8 @@ json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, cons
   j["log_params"] = vec(object.gp->log_params());
   j["param_names"] = object.gp->param_names();
   j["grasp"] = json::parse(grasp::grasp_to_json(spec));
+  j["contact_model"] = grasp::contact_model_name(spec.torsion);  // "point" or "soft_finger" (grasp.h)
+  j["torsion"] = spec.torsion;
   j["points_per_line"] = ev.lines.front().line.size();
   j["lines"] = json::array();
   for (const auto& l : ev.lines) {

@@ -6,6 +6,7 @@
 #include "gpis/error.h"
 #include "gpis/gp/csv_reader.h"
 #include "gpis/gp/hyperparameter_optimizer.h"
+#include "gpis/grasp/grasp.h"
 #include "gpis/inputs/objects.h"
 #include "gpis/inputs/tsdf.h"
 
@@ -71,21 +72,32 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
   return fo;
 }
 
-grasp::GraspSpec default_grasp(const FittedObject& object, double friction) {
+double default_patch_radius(const grasp::Workspace& workspace) {
+  return 0.01 * (workspace.upper - workspace.lower).maxCoeff();
+}
+
+grasp::GraspSpec default_grasp(const FittedObject& object, double friction, double patch_radius) {
+  const int d = object.workspace.dim();
+  if (d == 3) {
+    // One parallel jaw along x through the centre, opened across the workspace, soft fingers.
+    if (patch_radius < 0.0) patch_radius = default_patch_radius(object.workspace);
+    grasp::ParallelJaw jaw;
+    jaw.center = object.center;
+    jaw.axis = Eigen::Vector3d::UnitX();
+    jaw.width = object.workspace.upper[0] - object.workspace.lower[0];
+    return grasp::parallel_jaw_grasp(object.workspace, jaw, friction, grasp::soft_finger_torsion(friction, patch_radius),
+                                     "default grasp");
+  }
+  // 2-D: one antipodal pair along x.
   grasp::GraspSpec spec;
   spec.friction = friction;
   spec.workspace = object.workspace;
-  const int d = object.workspace.dim();
-  // 2-D: one antipodal pair along x. 3-D: pairs along x and y, since two point contacts
-  // cannot resist a torque about the axis through them (their wrenches never span R^6).
-  for (int axis = 0; axis < (d == 3 ? 2 : 1); ++axis) {
-    Eigen::VectorXd a = object.center, b = object.center, dir = Eigen::VectorXd::Zero(d);
-    a[axis] = object.workspace.lower[axis];
-    b[axis] = object.workspace.upper[axis];
-    dir[axis] = 1.0;
-    spec.lines.push_back({a, dir});
-    spec.lines.push_back({b, -dir});
-  }
+  Eigen::VectorXd a = object.center, b = object.center, dir = Eigen::VectorXd::Zero(d);
+  a[0] = object.workspace.lower[0];
+  b[0] = object.workspace.upper[0];
+  dir[0] = 1.0;
+  spec.lines.push_back({a, dir});
+  spec.lines.push_back({b, -dir});
   spec.validate("default grasp");
   return spec;
 }

@@ -37,6 +37,7 @@ struct QualityMonteCarloOptions {
   int histogram_bins = 40;
   Eigen::Index chunk = 256;
   FerrariCannyOptions quality;
+  double torsion = 0.0;  // soft-finger gamma of every contact (grasp.h); the GraspEvaluation overload uses its spec's
 };
 
 struct QualityMonteCarlo {

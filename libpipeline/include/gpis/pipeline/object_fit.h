@@ -37,8 +37,14 @@ struct FittedObject {
 // (Input for a bad file or unknown name, Numerical for a fit that fails).
 FittedObject fit_object(const ObjectSource& source, const FitSettings& settings);
 
-// Antipodal lines through the object's centre from outside: along x in 2-D, along x and y in
-// 3-D (two contacts cannot reach force closure there).
-grasp::GraspSpec default_grasp(const FittedObject& object, double friction);
+// 2-D: antipodal lines through the object's centre from outside, along x. 3-D: one parallel jaw
+// along x through the centre, opened across the workspace, with soft fingers of patch radius
+// `patch_radius` (< 0: default_patch_radius), gamma = (2/3) tau a (grasp.h). Two point contacts
+// cannot resist a torque about the axis through them; the four-contact form (two antipodal
+// pairs) stays available through a grasp file.
+grasp::GraspSpec default_grasp(const FittedObject& object, double friction, double patch_radius = -1.0);
+
+// 1% of the workspace's largest extent (1 cm for the bundled 1 m workspaces).
+double default_patch_radius(const grasp::Workspace& workspace);
 
 }  // namespace gpis::pipeline
