@@ -1,12 +1,22 @@
-// `gpis rank`: generate (or read) candidate grasps on one 2-D object and rank them by
+// `gpis rank`: generate (or read) candidate grasps on one object and rank them by
 // Q_l = Q(ḡ) − b, Q(ḡ) − b_loc, E[Q] or P(force closure) (issue 6, item 7), multi-threaded.
+// 2-D: antipodal line pairs across the bounding box. 3-D: parallel-jaw candidates from the
+// antipodal sampler on the mean surface (issue 17; pipeline/jaw_candidates.h), soft fingers.
+#include <array>
 #include <chrono>
+#include <cmath>
 #include <iomanip>
+
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include "command.h"
 #include "gpis/gp/atomic_file.h"
+#include "gpis/grasp/grasp.h"
 #include "gpis/grasp/grasp_candidates.h"
+#include "gpis/grasp/grasp_evaluation.h"
+#include "gpis/pipeline/grasp_job.h"
+#include "gpis/pipeline/jaw_candidates.h"
 #include "grasp_common.h"
 #include "solver_flags.h"
 
@@ -16,11 +26,14 @@ namespace {
 using json = nlohmann::json;
 
 struct RankArgs {
-  std::string object, data, candidates_file, out, plot, by = "ql";
-  int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 25;
+  std::string object, data, candidates_file, out, plot, ply, by = "ql";
+  int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 25, reports = 0, approaches = 1;
   long samples = 200;
   std::uint64_t seed = 1;
   double friction = 0.5;
+  double jaw_width = 0.0;      // 3-D: unless given, half the workspace's largest extent
+  double patch_radius = 0.0;   // 3-D: unless given, pipeline::default_patch_radius
+  bool jaw_width_given = false, patch_radius_given = false;
   SolverFlags solver;
 };
 
@@ -41,21 +54,144 @@ std::vector<grasp::GraspSpec> read_candidates(const std::string& path) {
   return out;
 }
 
+// One drawn jaw: its finger starts, and per touching line c̄ and the inward n̄.
+struct JawPicture {
+  Eigen::VectorXd finger_a, finger_b;
+  std::vector<Eigen::VectorXd> contacts, normals;
+};
+
+// A thin triangular prism from a to b (radius r) in colour rgb, appended to the PLY lists.
+void add_prism(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r, const std::array<int, 3>& rgb,
+               std::vector<std::pair<Eigen::Vector3d, std::array<int, 3>>>& vertices, std::vector<std::array<int, 3>>& faces) {
+  const Eigen::Vector3d d = (b - a).normalized();
+  Eigen::Index axis = 0;
+  d.cwiseAbs().minCoeff(&axis);
+  const Eigen::Vector3d u = d.cross(Eigen::Vector3d::Unit(axis)).normalized(), v = d.cross(u);
+  const int base = static_cast<int>(vertices.size());
+  for (const Eigen::Vector3d& end : {a, b})
+    for (int k = 0; k < 3; ++k) {
+      const double t = 2.0 * 3.14159265358979323846 * k / 3.0;
+      vertices.push_back({end + r * (std::cos(t) * u + std::sin(t) * v), rgb});
+    }
+  for (int k = 0; k < 3; ++k) {
+    const int k1 = (k + 1) % 3;
+    faces.push_back({base + k, base + k1, base + 3 + k1});
+    faces.push_back({base + k, base + 3 + k1, base + 3 + k});
+  }
+  faces.push_back({base + 0, base + 2, base + 1});
+  faces.push_back({base + 3, base + 4, base + 5});
+}
+
+// Rank 1 red, then orange to yellow.
+std::array<int, 3> rank_colour(std::size_t b, std::size_t shown) {
+  const int g = shown > 1 ? static_cast<int>(200.0 * static_cast<double>(b) / static_cast<double>(shown - 1)) : 0;
+  return {230, g, 20};
+}
+
+void write_jaw_ply(const std::string& path, const inputs::TriangleMesh& mesh, const std::vector<JawPicture>& jaws,
+                   double extent) {
+  std::vector<std::pair<Eigen::Vector3d, std::array<int, 3>>> vertices;
+  std::vector<std::array<int, 3>> faces;
+  for (Eigen::Index v = 0; v < mesh.num_vertices(); ++v) vertices.push_back({mesh.vertices.col(v), {180, 180, 180}});
+  for (Eigen::Index f = 0; f < mesh.num_faces(); ++f) faces.push_back({mesh.faces(0, f), mesh.faces(1, f), mesh.faces(2, f)});
+  const double r = 0.003 * extent, normal_length = 0.08 * extent;
+  for (std::size_t b = 0; b < jaws.size(); ++b) {
+    const auto& jaw = jaws[b];
+    add_prism(jaw.finger_a, jaw.finger_b, r, rank_colour(b, jaws.size()), vertices, faces);
+    for (std::size_t i = 0; i < jaw.contacts.size(); ++i)  // n̄ drawn outward from c̄ (it points inward)
+      add_prism(jaw.contacts[i], Eigen::Vector3d(jaw.contacts[i] - normal_length * jaw.normals[i]), 1.5 * r, {30, 60, 230},
+                vertices, faces);
+  }
+  std::ostringstream s;
+  s << "ply\nformat ascii 1.0\ncomment gpis rank: mean surface (grey), best jaws (red = rank 1), n-bar at c-bar (blue)\n"
+    << "element vertex " << vertices.size() << "\nproperty float x\nproperty float y\nproperty float z\n"
+    << "property uchar red\nproperty uchar green\nproperty uchar blue\nelement face " << faces.size()
+    << "\nproperty list uchar int vertex_indices\nend_header\n";
+  for (const auto& [p, c] : vertices) s << p.x() << " " << p.y() << " " << p.z() << " " << c[0] << " " << c[1] << " " << c[2] << "\n";
+  for (const auto& f : faces) s << "3 " << f[0] << " " << f[1] << " " << f[2] << "\n";
+  gp::write_file_atomically(path, s.str());
+}
+
+void plot_jaws(const std::string& output, const inputs::TriangleMesh& mesh, const std::vector<JawPicture>& jaws,
+               double extent, const std::string& title) {
+  grasping::TempDir tmp;
+  const std::string d = tmp.path.string();
+  {
+    std::ofstream surface(tmp.path / "surface.dat"), axes(tmp.path / "axes.dat"), normals(tmp.path / "normals.dat");
+    for (Eigen::Index v = 0; v < mesh.num_vertices(); ++v)
+      surface << mesh.vertices(0, v) << " " << mesh.vertices(1, v) << " " << mesh.vertices(2, v) << "\n";
+    for (std::size_t b = 0; b < jaws.size(); ++b) {
+      const Eigen::VectorXd e = jaws[b].finger_b - jaws[b].finger_a;
+      axes << jaws[b].finger_a.transpose() << " " << e.transpose() << " " << b + 1 << "\n";
+      for (std::size_t i = 0; i < jaws[b].contacts.size(); ++i)
+        normals << jaws[b].contacts[i].transpose() << " " << (-0.08 * extent * jaws[b].normals[i]).transpose() << "\n";
+    }
+  }
+  const std::string term = grasping::terminal_for(output);
+  std::ostringstream s;
+  s << "set terminal " << term.substr(0, term.find(" size")) << " size 800,700\nset output '" << output << "'\n"
+    << "set title 'gpis rank " << title << " (colour = rank; blue: n̄ at c̄, drawn outward)'\nset view equal xyz\n"
+    << "set xlabel 'x'\nset ylabel 'y'\nset zlabel 'z'\nset palette defined (1 'red', 2 'orange', 3 'yellow')\n"
+    << "splot '" << d << "/surface.dat' w dots lc rgb '#999999' t 'μ = 0 (mesh vertices)', '" << d
+    << "/axes.dat' u 1:2:3:4:5:6:7 w vectors nohead lw 3 lc palette t 'jaw axes', '" << d
+    << "/normals.dat' u 1:2:3:4:5:6 w vectors lw 2 lc rgb 'blue' t 'c̄, n̄'\n";
+  grasping::run_gnuplot(tmp.path, s.str(), output);
+}
+
 int run_rank(const RankArgs& a) {
   const auto criterion = grasp::parse_rank_criterion(a.by);
   if (a.threads < 1) throw usage_error("--threads must be >= 1");
   if (a.best < 1) throw usage_error("--best must be >= 1");
   if (a.points < 2) throw usage_error("--points must be >= 2");
+  if (a.reports < 0) throw usage_error("--reports must be >= 0");
+  if (a.approaches < 1) throw usage_error("--approaches must be >= 1");
+  if (a.jaw_width_given && !(std::isfinite(a.jaw_width) && a.jaw_width > 0.0))
+    throw usage_error("--jaw-width must be finite and > 0");
+  if (a.patch_radius_given && !(std::isfinite(a.patch_radius) && a.patch_radius >= 0.0))
+    throw usage_error("--patch-radius must be finite and >= 0");
   if (!a.plot.empty()) (void)grasping::terminal_for(a.plot);
+  if (!a.ply.empty() && std::filesystem::path(a.ply).extension() != ".ply") throw usage_error("--ply: " + a.ply + " must end in .ply");
   std::vector<grasp::GraspSpec> candidates;
   if (!a.candidates_file.empty()) candidates = read_candidates(a.candidates_file);
   grasping::Progress note("", 0);
   note.note("fitting the GPIS ...");
   const auto fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver)});
-  if (fo.workspace.dim() != 2) throw usage_error("gpis rank: 2-D objects only (got a " + std::to_string(fo.workspace.dim()) + "-D one)");
-  Eigen::Vector2d lo, hi;
-  grasp::object_bounding_box(*fo.gp, fo.workspace, 25, lo, hi);
-  if (candidates.empty()) candidates = grasp::antipodal_candidates(fo.workspace, lo, hi, a.candidates, a.friction, a.seed);
+  const bool solid = fo.workspace.dim() == 3;
+  json generation;
+  inputs::TriangleMesh mesh;  // 3-D: the mean's zero level set (for the pictures)
+  if (candidates.empty() && !solid) {
+    Eigen::Vector2d lo, hi;
+    grasp::object_bounding_box(*fo.gp, fo.workspace, 25, lo, hi);
+    candidates = grasp::antipodal_candidates(fo.workspace, lo, hi, a.candidates, a.friction, a.seed);
+  } else if (candidates.empty()) {
+    pipeline::JawCandidateOptions jo;
+    jo.sampler.count = a.candidates;
+    jo.sampler.max_width = a.jaw_width_given ? a.jaw_width : 0.0;  // 0: the default
+    jo.sampler.friction = a.friction;
+    jo.sampler.torsion = grasp::soft_finger_torsion(
+        a.friction, a.patch_radius_given ? a.patch_radius : pipeline::default_patch_radius(fo.workspace));
+    jo.sampler.approach_samples = a.approaches;
+    jo.sampler.seed = a.seed;
+    note.note("sampling antipodal jaw candidates on the mean surface ...");
+    auto jc = pipeline::jaw_candidates(fo, jo);
+    candidates = jc.result.candidates;
+    mesh = std::move(jc.mesh);
+    generation = {{"sampler", "antipodal (mean surface, marching tetrahedra)"}, {"mesh_faces", jc.mesh.num_faces()},
+                  {"attempts", jc.result.attempts}, {"no_crossing", jc.result.no_crossing},
+                  {"too_wide", jc.result.too_wide}, {"outside_cone", jc.result.outside_cone},
+                  {"max_width", jo.sampler.max_width != 0.0 ? jo.sampler.max_width
+                                                            : 0.5 * (fo.workspace.upper - fo.workspace.lower).maxCoeff()},
+                  {"torsion", jo.sampler.torsion}, {"contact_model", grasp::contact_model_name(jo.sampler.torsion)}};
+    if (candidates.empty()) {
+      // Not an error: the jaw cannot hold the object anywhere (or the mean has no surface).
+      json j{{"object", fo.name}, {"criterion", a.by}, {"candidates", 0}, {"generation", generation},
+             {"ranking", json::array()}, {"status", "no candidates"}, {"fit_seconds", fo.fit_seconds}};
+      if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
+      std::cout << "gpis rank: no candidates on " << fo.name << ": no antipodal pair within the friction cone fits a jaw width of "
+                << generation["max_width"].get<double>() << " (" << jc.result.attempts << " surface draws)\n";
+      return 0;
+    }
+  }
   for (auto& c : candidates)
     if (c.points_per_line == 0) c.points_per_line = a.points;
 
@@ -63,6 +199,7 @@ int run_rank(const RankArgs& a) {
   ro.criterion = criterion;
   ro.threads = a.threads;
   ro.evaluation = grasp::ranking_evaluation_options(a.seed);  // lighter than `gpis grasp`'s, for speed
+  if (solid) ro.evaluation.com_resolution = 10;  // as `gpis grasp` in 3-D: the joint Monte Carlo stays small
   ro.monte_carlo.samples = a.samples;
   ro.monte_carlo.seed = a.seed;
   grasping::Progress bar("candidates", static_cast<long>(candidates.size()));
@@ -78,6 +215,7 @@ int run_rank(const RankArgs& a) {
   j["threads"] = a.threads;
   j["rank_seconds"] = seconds;
   j["fit_seconds"] = fo.fit_seconds;
+  if (!generation.is_null()) j["generation"] = generation;
   j["ranking"] = json::array();
   for (const auto& r : ranked) {
     json c{{"index", r.index}, {"score", r.score}, {"expected_quality", r.expected_quality},
@@ -90,7 +228,43 @@ int run_rank(const RankArgs& a) {
     c["grasp"] = json::parse(grasp::grasp_to_json(candidates[static_cast<std::size_t>(r.index)]));
     j["ranking"].push_back(c);
   }
-  if (!a.plot.empty()) {
+  // The best K with their full `gpis grasp` reports (default evaluation settings, --samples shapes).
+  if (a.reports > 0) {
+    pipeline::GraspJobOptions gjo;
+    gjo.samples = a.samples;
+    gjo.seed = a.seed;
+    j["reports"] = json::array();
+    for (int b = 0; b < std::min<int>(a.reports, static_cast<int>(ranked.size())); ++b) {
+      const auto& spec = candidates[static_cast<std::size_t>(ranked[static_cast<std::size_t>(b)].index)];
+      const auto job = pipeline::run_grasp_job(fo, spec, gjo, "candidate " + std::to_string(ranked[static_cast<std::size_t>(b)].index));
+      json report = pipeline::grasp_report(fo, spec, job, gjo);
+      report["rank"] = b + 1;
+      report["index"] = ranked[static_cast<std::size_t>(b)].index;
+      j["reports"].push_back(report);
+    }
+  }
+  if ((!a.plot.empty() || !a.ply.empty()) && solid) {
+    if (mesh.num_faces() == 0) mesh = pipeline::mean_surface_mesh(*fo.gp, fo.workspace, 30);
+    const int shown = std::min<int>(a.best, static_cast<int>(ranked.size()));
+    std::vector<JawPicture> jaws;
+    for (int b = 0; b < shown; ++b) {
+      const auto& spec = candidates[static_cast<std::size_t>(ranked[static_cast<std::size_t>(b)].index)];
+      const auto ev = grasp::evaluate_grasp(*fo.gp, spec, ro.evaluation);
+      JawPicture jaw;
+      jaw.finger_a = spec.lines[0].start;
+      jaw.finger_b = spec.lines[1].start;
+      for (const auto& l : ev.lines) {
+        if (l.missed || l.normal_undefined) continue;
+        jaw.contacts.push_back(l.contact_parameters.mean);
+        jaw.normals.push_back(l.normal_parameters.mean_direction);
+      }
+      jaws.push_back(jaw);
+    }
+    const double extent = (fo.workspace.upper - fo.workspace.lower).maxCoeff();
+    if (!a.ply.empty()) write_jaw_ply(a.ply, mesh, jaws, extent);
+    if (!a.plot.empty()) plot_jaws(a.plot, mesh, jaws, extent, fo.name + ": best " + std::to_string(shown) + " of " +
+                                                                  std::to_string(candidates.size()) + " by " + a.by);
+  } else if (!a.plot.empty()) {
     grasping::TempDir tmp;
     std::ostringstream s;
     s << grasping::contour_script(*fo.gp, fo.workspace, tmp.path);
@@ -128,14 +302,15 @@ int run_rank(const RankArgs& a) {
   }
   if (!a.out.empty()) std::cout << "  report: " << a.out << "\n";
   if (!a.plot.empty()) std::cout << "  plot: " << a.plot << "\n";
+  if (!a.ply.empty()) std::cout << "  mesh with jaws: " << a.ply << "\n";
   return 0;
 }
 
 CommandRegistration registration{
-    "rank", "Rank candidate grasps on a 2-D object by Q_l, Q(ḡ) - b_loc, E[Q] or P(force closure)",
+    "rank", "Rank candidate grasps (2-D line pairs, 3-D parallel jaws) by Q_l, Q(ḡ) - b_loc, E[Q] or P(force closure)",
     [](CLI::App& sub) -> Action {
       auto a = std::make_shared<RankArgs>();
-      sub.add_option("--object", a->object, "bundled 2-D object (default marker)")->type_name("NAME");
+      sub.add_option("--object", a->object, "bundled object (default marker; 3-D objects get parallel-jaw candidates)")->type_name("NAME");
       sub.add_option("--data", a->data, "training CSV instead of a bundled object")->type_name("CSV");
       sub.add_option("--candidates-file", a->candidates_file, "JSON array of grasps (grasp file schema) instead of generated ones")
           ->type_name("FILE.json");
@@ -149,9 +324,24 @@ CommandRegistration registration{
       add_solver_flags(sub, a->solver);
       sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 1)");
       sub.add_option("--friction", a->friction, "tau of generated candidates (default 0.5)");
+      auto* jaw_width = sub.add_option("--jaw-width", a->jaw_width, "3-D: the jaw's maximum opening (default half the workspace's largest extent)")
+          ->type_name("W");
+      auto* patch_radius = sub.add_option("--patch-radius", a->patch_radius,
+                     "3-D: soft-finger patch radius a, gamma = (2/3) tau a (default 1% of the workspace extent; 0: point contacts)")
+          ->type_name("A");
+      sub.add_option("--approaches", a->approaches, "3-D: approach angles about the axis per antipodal pair (default 1)");
+      sub.add_option("--reports", a->reports, "write the full `gpis grasp` reports of the best K into --out (default 0)")
+          ->type_name("K");
       sub.add_option("--out", a->out, "write the ranking as JSON (atomically)")->type_name("FILE.json");
-      sub.add_option("--plot", a->plot, "plot the best candidates to FILE.png or FILE.svg")->type_name("FILE");
-      return [a] { return run_rank(*a); };
+      sub.add_option("--plot", a->plot, "plot the best candidates to FILE.png or FILE.svg (3-D: jaw axes, c̄ and n̄ on the mean surface)")
+          ->type_name("FILE");
+      sub.add_option("--ply", a->ply, "3-D: the mean surface with the best jaws (axes, c̄, n̄) as a coloured PLY mesh (MeshLab)")
+          ->type_name("FILE.ply");
+      return [a, jaw_width, patch_radius] {
+        a->jaw_width_given = jaw_width->count() > 0;
+        a->patch_radius_given = patch_radius->count() > 0;
+        return run_rank(*a);
+      };
     }};
 
 }  // namespace

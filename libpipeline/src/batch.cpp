@@ -11,7 +11,9 @@
 #include <thread>
 
 #include "gpis/error.h"
+#include "gpis/grasp/grasp.h"
 #include "gpis/grasp/grasp_candidates.h"
+#include "gpis/pipeline/jaw_candidates.h"
 #include "gpis/solvers/blas_threads.h"
 
 namespace gpis::pipeline {
@@ -32,7 +34,8 @@ struct ObjectState {
   std::vector<std::string> candidate_errors;              // per grasp entry
 };
 
-// Generated antipodal candidates of every Candidates entry (2-D only); errors are kept per entry.
+// Generated candidates of every Candidates entry: 2-D antipodal line pairs, 3-D parallel jaws
+// (jaw_candidates.h); errors are kept per entry.
 void generate_candidates(const ObjectEntry& entry, double friction, ObjectState& state) {
   state.candidates.assign(entry.grasps.size(), {});
   state.candidate_errors.assign(entry.grasps.size(), "");
@@ -43,9 +46,19 @@ void generate_candidates(const ObjectEntry& entry, double friction, ObjectState&
     const auto& ge = entry.grasps[g];
     if (ge.kind != GraspEntry::Kind::Candidates) continue;
     try {
-      if (state.fitted->workspace.dim() != 2)
-        throw usage_error("candidates: generated candidates are 2-D only (the object is " +
-                          std::to_string(state.fitted->workspace.dim()) + "-D)");
+      if (state.fitted->workspace.dim() == 3) {
+        JawCandidateOptions jo;
+        jo.sampler.count = ge.count;
+        jo.sampler.max_width = ge.jaw_width;
+        jo.sampler.friction = friction;
+        jo.sampler.torsion = grasp::soft_finger_torsion(
+            friction, ge.patch_radius >= 0.0 ? ge.patch_radius : default_patch_radius(state.fitted->workspace));
+        jo.sampler.seed = ge.seed;
+        state.candidates[g] = jaw_candidates(*state.fitted, jo).result.candidates;
+        for (auto& c : state.candidates[g])
+          if (c.points_per_line == 0) c.points_per_line = ge.points;
+        continue;
+      }
       if (!have_box) {
         grasp::object_bounding_box(*state.fitted->gp, state.fitted->workspace, 25, lo, hi);
         have_box = true;
@@ -65,7 +78,15 @@ std::string run_item(const Manifest& manifest, std::size_t index, const ObjectSt
   const ObjectEntry& entry = manifest.objects[item.object];
   const GraspEntry& ge = entry.grasps[item.grasp];
   json j;
-  try {
+  const bool no_candidate = state.fitted && ge.kind == GraspEntry::Kind::Candidates &&
+                            state.candidate_errors[item.grasp].empty() &&
+                            static_cast<std::size_t>(item.candidate) >= state.candidates[item.grasp].size();
+  if (no_candidate) {
+    // The 3-D sampler found fewer candidates than asked (e.g. a jaw narrower than the object): not a failure.
+    j["outcome"] = "no_candidate";
+    j["status"] = "no candidates: the sampler found " + std::to_string(state.candidates[item.grasp].size()) + " of " +
+                  std::to_string(ge.count);
+  } else try {
     if (!state.fitted) throw input_error(state.fit_error);
     const FittedObject& object = *state.fitted;
     grasp::GraspSpec spec;

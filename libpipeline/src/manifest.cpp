@@ -69,11 +69,12 @@ GraspEntry parse_grasp(const Context& c, const std::string& where, const json& j
     return g;
   }
   if (!j.is_object()) c.fail(where, "expected \"default\" or an object with file, grasp or candidates");
-  check_keys(c, where, j, {"file", "grasp", "candidates", "seed", "points", "id"});
+  check_keys(c, where, j, {"file", "grasp", "candidates", "seed", "points", "id", "jaw_width", "patch_radius"});
   const int kinds = static_cast<int>(j.contains("file")) + j.contains("grasp") + j.contains("candidates");
   if (kinds != 1) c.fail(where, "give exactly one of file, grasp and candidates");
-  if ((j.contains("seed") || j.contains("points")) && !j.contains("candidates"))
-    c.fail(where, "seed and points belong to candidates");
+  if ((j.contains("seed") || j.contains("points") || j.contains("jaw_width") || j.contains("patch_radius")) &&
+      !j.contains("candidates"))
+    c.fail(where, "seed, points, jaw_width and patch_radius belong to candidates");
   if (j.contains("file")) {
     g.kind = GraspEntry::Kind::File;
     g.path = c.resolve(text_of(c, where + ": file", j["file"]));
@@ -90,6 +91,16 @@ GraspEntry parse_grasp(const Context& c, const std::string& where, const json& j
                                                                         std::numeric_limits<int>::max()))
                                 : settings.job.seed;
     if (j.contains("points")) g.points = static_cast<int>(integer_of(c, where + ": points", j["points"], 2, 100000));
+    // Bad jaw values are usage errors (exit 2), as in a grasp file.
+    if (j.contains("jaw_width")) {
+      g.jaw_width = number_of(c, where + ": jaw_width", j["jaw_width"]);
+      if (!(g.jaw_width > 0.0)) throw usage_error(c.source + ": " + where + ": jaw_width: must be > 0 (got " + j["jaw_width"].dump() + ")");
+    }
+    if (j.contains("patch_radius")) {
+      g.patch_radius = number_of(c, where + ": patch_radius", j["patch_radius"]);
+      if (g.patch_radius < 0.0)
+        throw usage_error(c.source + ": " + where + ": patch_radius: must be >= 0 (got " + j["patch_radius"].dump() + ")");
+    }
     g.id = "candidates";
   }
   if (j.contains("id")) g.id = text_of(c, where + ": id", j["id"]);

@@ -83,8 +83,9 @@ TEST_CASE("gpis grasp: a good run writes a finite report", "[cli_grasp]") {
 }
 
 TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force closure", "[cli_grasp]") {
-  // Sphere of radius 0.2 at (0.5, 0.5, 0.5); the 3-D default grasp is two antipodal pairs of
-  // lines through the centre, along x and along y.
+  // Sphere of radius 0.2 at (0.5, 0.5, 0.5); the 3-D default grasp is one parallel jaw along x
+  // through the centre with soft fingers (patch radius 1% of the 1 m workspace: gamma =
+  // (2/3) 0.5 0.01). Two point contacts could not reach force closure.
   const fs::path report = scratch() / "sphere.json";
   const auto r = gpis("grasp --object sphere --samples 200 --restarts 0 --out '" + report.string() + "'");
   INFO(r.err);
@@ -92,11 +93,15 @@ TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force clos
   const std::string text = slurp(report);
   CHECK(text.find("null") == std::string::npos);  // nothing NaN
   const auto j = nlohmann::json::parse(text);
-  REQUIRE(j["lines"].size() == 4);
-  for (int i = 0; i < 4; ++i) {
+  CHECK(j["contact_model"] == "soft_finger");
+  CHECK(j["torsion"].get<double>() == Approx(2.0 / 3.0 * 0.5 * 0.01).epsilon(1e-12));
+  REQUIRE(j["grasp"].contains("jaw"));
+  CHECK(j["grasp"]["jaw"]["width"].get<double>() == Approx(1.0));
+  REQUIRE(j["lines"].size() == 2);
+  for (int i = 0; i < 2; ++i) {
     INFO("line " << i);
     const auto& line = j["lines"][i];
-    const int axis = i / 2;
+    const int axis = 0;
     const bool from_below = i % 2 == 0;
     const auto& t = line["t"];
     const double step = t[1].get<double>() - t[0].get<double>();
@@ -114,6 +119,15 @@ TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force clos
   CHECK(j["force_closure"] == true);
   CHECK(j["expected_quality"].get<double>() > 0.0);
   CHECK(j["monte_carlo"]["p_force_closure"].get<double>() > 0.9);
+  SECTION("point contacts (--patch-radius 0): the same jaw is never in force closure") {
+    const fs::path point = scratch() / "sphere_point.json";
+    const auto p = gpis("grasp --object sphere --samples 20 --restarts 0 --patch-radius 0 --out '" + point.string() + "'");
+    REQUIRE(p.code == 0);
+    const auto k = nlohmann::json::parse(slurp(point));
+    CHECK(k["contact_model"] == "point");
+    CHECK(k["force_closure"] == false);
+    CHECK(k["monte_carlo"]["p_force_closure"].get<double>() == 0.0);
+  }
 }
 
 TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "[cli_grasp]") {
@@ -140,4 +154,53 @@ TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "
   check("grasp --object nosuchobject", 2, "nosuchobject");
   check("grasp --object marker --confidence 1.5", 2, "--confidence");
   check("grasp --object marker --plot x.jpg", 2, "--plot");
+  // Parallel jaws: a bad width, axis or torsion is a usage error naming the field (read before the fit).
+  const std::string ws3 = R"("workspace": {"lower": [0, 0, 0], "upper": [1, 1, 1]})";
+  auto jaw_file = [&](const std::string& name, const std::string& body) {
+    const fs::path p = scratch() / name;
+    std::ofstream(p) << "{\"friction\": 0.5, " + ws3 + ", " + body + "}";
+    return "grasp --object sphere --grasp '" + p.string() + "'";
+  };
+  check(jaw_file("w0.json", R"("jaw": {"center": [0.5, 0.5, 0.5], "axis": [1, 0, 0], "width": 0})"), 2, "jaw.width");
+  check(jaw_file("a0.json", R"("jaw": {"center": [0.5, 0.5, 0.5], "axis": [0, 0, 0], "width": 0.5})"), 2, "jaw.axis");
+  check(jaw_file("t0.json", R"("torsion": -0.01, "jaw": {"center": [0.5, 0.5, 0.5], "axis": [1, 0, 0], "width": 0.5})"), 2,
+        "torsion");
+  check(jaw_file("mix.json", R"("jaw": {"center": [0.5, 0.5, 0.5], "axis": [1, 0, 0], "width": 0.5},
+      "contacts": [{"start": [0, 0.5, 0.5], "direction": [1, 0, 0]}, {"start": [1, 0.5, 0.5], "direction": [-1, 0, 0]}])"),
+        3, "not both");
+  check("grasp --object sphere --patch-radius -0.5", 2, "--patch-radius");
+  check("grasp --object sphere --patch-radius -1", 2, "--patch-radius");
+  check("rank --object sphere --patch-radius -1", 2, "--patch-radius");
+  check("rank --object sphere --jaw-width -1", 2, "--jaw-width");
+  check("rank --object sphere --jaw-width 0", 2, "--jaw-width");
+}
+
+TEST_CASE("gpis rank in 3-D: a jaw narrower than the object everywhere is no candidates, exit 0", "[cli_grasp]") {
+  const fs::path out = scratch() / "rank3_none.json";
+  // The sphere is 0.4 wide along every line through it: a 0.1 jaw holds it nowhere.
+  const auto none = gpis("rank --object sphere --restarts 0 --candidates 5 --jaw-width 0.1 --out '" + out.string() + "'");
+  INFO(none.err);
+  REQUIRE(none.code == 0);
+  CHECK(lines_of(none.out) == 1);
+  CHECK(none.out.find("no candidates") != std::string::npos);
+  const auto j = nlohmann::json::parse(slurp(out));
+  CHECK(j["status"] == "no candidates");
+  CHECK(j["ranking"].empty());
+}
+
+TEST_CASE("gpis rank in 3-D: parallel-jaw candidates on the sphere with the best one's full report",
+          "[cli_grasp][slow]") {
+  const fs::path out = scratch() / "rank3.json";
+  const auto r = gpis("rank --object sphere --restarts 0 --candidates 3 --by pfc --samples 40 --reports 1 --out '" +
+                      out.string() + "'");
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto j = nlohmann::json::parse(slurp(out));
+  REQUIRE(j["ranking"].size() == 3);
+  CHECK(j["generation"]["contact_model"] == "soft_finger");
+  for (const auto& c : j["ranking"]) CHECK(c["grasp"].contains("jaw"));
+  REQUIRE(j["reports"].size() == 1);
+  CHECK(j["reports"][0]["contact_model"] == "soft_finger");
+  CHECK(j["reports"][0]["index"] == j["ranking"][0]["index"]);
+  CHECK(j["reports"][0]["lines"].size() == 2);
 }

@@ -4,10 +4,12 @@
 #include <cmath>
 
 #include "gpis/error.h"
+#include "gpis/grasp/antipodal_sampler.h"
 #include "gpis/grasp/grasp_candidates.h"
 #include "gpis/grasp/grasp_evaluation.h"
 #include "gpis/grasp/grasp_file.h"
 #include "gpis/grasp/quality_monte_carlo.h"
+#include "grasp/solid_gp.h"
 
 using namespace gpis;
 using namespace gpis::grasp;
@@ -113,6 +115,71 @@ TEST_CASE("grasp file: round trip and errors name the file and the key", "[grasp
   CHECK(has(error_of("{\"friction\": 0.5, " + c2 + "}"), "g.json: workspace"));
   CHECK(has(error_of("not json"), "g.json: not valid JSON"));
   CHECK_THROWS_AS(read_grasp_file("/nonexistent/grasp.json"), Error);
+}
+
+TEST_CASE("grasp file: a parallel jaw gives two finger lines; bad jaws name the field", "[grasp_evaluation][jaw]") {
+  const std::string ws = R"("workspace": {"lower": [0, 0, 0], "upper": [1, 1, 1]})";
+  const std::string jaw = R"("jaw": {"center": [0.5, 0.4, 0.5], "axis": [0, 2, 0], "width": 0.6, "approach": 0.3})";
+  const GraspSpec s = parse_grasp_json("{\"friction\": 0.5, \"patch_radius\": 0.03, " + ws + ", " + jaw + "}", "j.json");
+  REQUIRE(s.jaw);
+  REQUIRE(s.lines.size() == 2);
+  // Fingers at center -+ (w/2) u closing along +-u.
+  CHECK((s.lines[0].start - Eigen::Vector3d(0.5, 0.1, 0.5)).norm() < 1e-12);
+  CHECK((s.lines[0].direction - Eigen::Vector3d(0, 1, 0)).norm() < 1e-12);
+  CHECK((s.lines[1].start - Eigen::Vector3d(0.5, 0.7, 0.5)).norm() < 1e-12);
+  CHECK((s.lines[1].direction - Eigen::Vector3d(0, -1, 0)).norm() < 1e-12);
+  CHECK(s.torsion == Approx(2.0 / 3.0 * 0.5 * 0.03).epsilon(1e-14));  // gamma = (2/3) tau a
+  CHECK(s.jaw->approach == 0.3);
+  // Round trip keeps the jaw form.
+  const GraspSpec back = parse_grasp_json(grasp_to_json(s), "x");
+  REQUIRE(back.jaw);
+  CHECK(back.torsion == s.torsion);
+  CHECK((back.lines[1].start - s.lines[1].start).norm() < 1e-15);
+  // A finger beyond the workspace starts on its boundary (1e-9 of the reach inside).
+  const GraspSpec wide = parse_grasp_json(
+      "{\"friction\": 0.5, " + ws + R"(, "jaw": {"center": [0.5, 0.5, 0.5], "axis": [1, 0, 0], "width": 5}})", "w.json");
+  CHECK(wide.lines[0].start[0] == Approx(0.0).margin(1e-9));
+  CHECK(wide.lines[1].start[0] == Approx(1.0).margin(1e-9));
+  CHECK(wide.torsion == 0.0);  // point contacts unless torsion or patch_radius is given
+
+  auto error = [](const std::string& text, ErrorCategory category) {
+    try {
+      (void)parse_grasp_json(text, "g.json");
+    } catch (const Error& e) {
+      CHECK(e.category() == category);
+      CHECK(std::string(e.what()).find('\n') == std::string::npos);
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string head = "{\"friction\": 0.5, " + ws + ", ";
+  CHECK(has(error(head + R"("jaw": {"center": [0.5, 0.5, 0.5], "axis": [1, 0, 0], "width": 0}})", ErrorCategory::Usage),
+            "g.json: jaw.width"));
+  CHECK(has(error(head + R"("jaw": {"center": [0.5, 0.5, 0.5], "axis": [1, 0, 0], "width": -1}})", ErrorCategory::Usage),
+            "g.json: jaw.width"));
+  CHECK(has(error(head + R"("jaw": {"center": [0.5, 0.5, 0.5], "axis": [0, 0, 0], "width": 0.5}})", ErrorCategory::Usage),
+            "g.json: jaw.axis"));
+  CHECK(has(error(head + R"("torsion": -0.1, "jaw": {"center": [0.5, 0.5, 0.5], "axis": [1, 0, 0], "width": 0.5}})",
+                  ErrorCategory::Usage),
+            "g.json: torsion"));
+  CHECK(has(error(head + R"("patch_radius": -0.1, "jaw": {"center": [0.5, 0.5, 0.5], "axis": [1, 0, 0], "width": 0.5}})",
+                  ErrorCategory::Usage),
+            "g.json: patch_radius"));
+  CHECK(has(error(head + R"("jaw": {"center": [0.5, 0.5, 0.5], "axis": [1, 0, 0], "width": 0.5},
+      "contacts": [{"start": [0, 0.5, 0.5], "direction": [1, 0, 0]}, {"start": [1, 0.5, 0.5], "direction": [-1, 0, 0]}]})",
+                  ErrorCategory::Input),
+            "g.json: jaw: a grasp is either point contacts"));
+  CHECK(has(error(head + R"("jaw": {"center": [2, 0.5, 0.5], "axis": [1, 0, 0], "width": 0.5}})", ErrorCategory::Input),
+            "g.json: jaw.center"));
+  CHECK(has(error(head + R"("jaw": {"axis": [1, 0, 0], "width": 0.5}})", ErrorCategory::Input), "g.json: jaw.center: missing"));
+  // A jaw or soft fingers in 2-D.
+  CHECK(has(error(R"({"friction": 0.5, "workspace": {"lower": [0, 0], "upper": [1, 1]}, "jaw": {"center": [0.5, 0.5], "axis": [1, 0], "width": 0.5}})",
+                  ErrorCategory::Input),
+            "g.json: jaw"));
+  CHECK(has(error(R"({"friction": 0.5, "torsion": 0.1, "workspace": {"lower": [0, 0], "upper": [1, 1]},
+      "contacts": [{"start": [0, 0.5], "direction": [1, 0]}, {"start": [1, 0.5], "direction": [-1, 0]}]})",
+                  ErrorCategory::Input),
+            "g.json: torsion"));
 }
 
 TEST_CASE("evaluation of an antipodal grasp on a disc: eq. 14, Q(ḡ), b, b_loc", "[grasp_evaluation]") {
@@ -251,4 +318,72 @@ TEST_CASE("ranking: antipodal candidates, same order on 1 and 2 threads", "[gras
     if (i > 0) CHECK((one[i - 1].valid > one[i].valid || (one[i - 1].valid == one[i].valid && one[i - 1].score >= one[i].score)));
   }
   CHECK_THROWS_AS(parse_rank_criterion("best"), Error);
+}
+
+TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate brute force, threads",
+          "[grasp_evaluation][jaw]") {
+  // A sphere of radius 1 on a 7^3 grid (length 0.8, noise variance 0.01: small and uncertain,
+  // for speed and for P(FC) < 1): candidates from the antipodal sampler, soft fingers (a pair
+  // of point contacts is never in force closure).
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  AntipodalOptions ao;
+  ao.count = 20;
+  ao.max_width = 3.0;
+  ao.friction = 0.5;
+  ao.torsion = 0.02;
+  ao.seed = 4;
+  const auto cands = antipodal_jaw_candidates(g, solidgp::cube(), solidgp::sphere_points(1.0, 300), ao).candidates;
+  REQUIRE(cands.size() == 20);
+  RankOptions ro;
+  ro.criterion = RankCriterion::ForceClosure;
+  ro.evaluation = ranking_evaluation_options(7);
+  ro.evaluation.com_resolution = 5;
+  ro.evaluation.points_per_line = 13;
+  ro.monte_carlo.samples = 50;
+  ro.monte_carlo.seed = 7;
+  ro.threads = 1;
+  const auto one = rank_candidates(g, cands, ro);
+  ro.threads = 2;
+  const auto two = rank_candidates(g, cands, ro);
+  REQUIRE(one.size() == 20);
+  REQUIRE(two.size() == 20);
+  for (std::size_t i = 0; i < one.size(); ++i) {
+    CHECK(one[i].index == two[i].index);
+    CHECK(one[i].score == two[i].score);
+  }
+  // Brute force: each candidate alone, straight from its discretised lines and the centre-of-mass
+  // grid (no analytic stage), on the shapes its seed gives (Monte Carlo seed + i, as
+  // rank_candidates documents), then sorted by P(FC), ties by index.
+  const CenterOfMass com = expected_center_of_mass(g, cands.front().workspace, ro.evaluation);
+  std::vector<std::pair<double, int>> alone;
+  for (int i = 0; i < 20; ++i) {
+    const auto& spec = cands[static_cast<std::size_t>(i)];
+    std::vector<DiscretisedLine> lines;
+    for (const auto& l : spec.lines) lines.push_back(discretise_by_count(spec.workspace, l, 13));
+    QualityMonteCarloOptions mo = ro.monte_carlo;
+    mo.seed += static_cast<std::uint64_t>(i);
+    mo.torsion = spec.torsion;
+    const auto mc = monte_carlo_quality(g, lines, com.grid, spec.friction, mo);
+    alone.emplace_back(mc.p_force_closure, i);
+  }
+  std::stable_sort(alone.begin(), alone.end(), [](const auto& a, const auto& b) {
+    return a.first > b.first || (a.first == b.first && a.second < b.second);
+  });
+  for (std::size_t i = 0; i < alone.size(); ++i) {
+    INFO("rank " << i);
+    CHECK(one[i].index == alone[i].second);
+    CHECK(one[i].score == alone[i].first);
+  }
+  // The scores differ (the order is not just the index order of ties), and the best antipodal
+  // jaw is in force closure on most shapes.
+  INFO("P(FC): best " << one.front().score << ", worst " << one.back().score);
+  CHECK(one.front().score > one.back().score);
+  CHECK(one.front().score > 0.8);
+  // The soft-finger model reached the Monte Carlo: with gamma = 0 no shape is in force closure.
+  const GraspSpec& best = cands[static_cast<std::size_t>(one.front().index)];
+  std::vector<DiscretisedLine> lines;
+  for (const auto& l : best.lines) lines.push_back(discretise_by_count(best.workspace, l, 13));
+  QualityMonteCarloOptions point = ro.monte_carlo;
+  point.torsion = 0.0;
+  CHECK(monte_carlo_quality(g, lines, com.grid, best.friction, point).p_force_closure == 0.0);
 }

@@ -121,6 +121,30 @@ TEST_CASE("batch: a missing file, a bad grasp and a fit that fails mark their it
   CHECK(!is_failed_line(json{{"outcome", "done"}, {"error", "\"outcome\":\"failed\""}}.dump()));
 }
 
+TEST_CASE("batch: a 3-D object gets generated parallel-jaw candidates; a too-narrow jaw gives no_candidate items",
+          "[batch]") {
+  // The bundled sphere (radius 0.2, so 0.4 wide through its centre): a 0.1 jaw holds it nowhere.
+  const auto m = parse_manifest(R"({"settings": {"samples": 20, "restarts": 0}, "objects": ["sphere"],
+      "grasps": [{"candidates": 2, "points": 13}, {"candidates": 1, "jaw_width": 0.1, "id": "narrow"}]})", "m.json");
+  REQUIRE(m.items.size() == 3);
+  ManifestSource source(m, nullptr);
+  const auto r = run(m, source, 1);
+  REQUIRE(r.size() == 3);
+  for (const auto& [i, j] : r) {
+    INFO(j.dump().substr(0, 300));
+    if (j["grasp_id"] == "narrow") {
+      CHECK(j["outcome"] == "no_candidate");
+      CHECK(j["status"].get<std::string>().find("no candidates") == 0);
+    } else {
+      REQUIRE(j["outcome"] == "done");
+      CHECK(j["grasp"].contains("jaw"));
+      CHECK(j["contact_model"] == "soft_finger");
+      CHECK(j["lines"].size() == 2);
+    }
+  }
+  CHECK_FALSE(is_failed_line(r.at(2).dump()));
+}
+
 TEST_CASE("batch: without_timings drops exactly the *_seconds fields, at any depth", "[batch]") {
   const json j = {{"fit_seconds", 1.0}, {"seconds", 2.0}, {"a", {{"x_seconds", 3}, {"y", 4}}}, {"l", {{{"z_seconds", 5}}}}};
   CHECK(without_timings(j) == json{{"seconds", 2.0}, {"a", {{"y", 4}}}, {"l", {json::object()}}});

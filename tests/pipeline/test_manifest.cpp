@@ -72,13 +72,35 @@ TEST_CASE("manifest: structural errors name the manifest and the place", "[manif
   CHECK(message(R"({"objects": [{"name": "marker", "grasps": []}]})") ==
         "b.json: objects[0]: grasps: expected a non-empty array of grasps");
   CHECK(message(R"({"objects": ["marker"], "grasps": [{"file": "g.json", "seed": 2}]})") ==
-        "b.json: grasps[0]: seed and points belong to candidates");
+        "b.json: grasps[0]: seed, points, jaw_width and patch_radius belong to candidates");
   CHECK(message(R"({"objects": ["marker"], "grasps": [{"candidates": 2.5}]})").find("grasps[0]: candidates: expected an integer") !=
         std::string::npos);
   CHECK(message(R"({"objects": ["marker"], "settings": {"confidence": 1}})") ==
         "b.json: settings: confidence: expected a value in (0, 1)");
   CHECK(message(R"({"objects": ["marker"], "grasps": [{"grasp": [1]}]})") ==
         "b.json: grasps[0]: grasp: expected an object (the grasp file schema)");
+}
+
+TEST_CASE("manifest: generated jaw candidates take a jaw width and a patch radius; bad ones are usage errors",
+          "[manifest]") {
+  const auto m = parse_manifest(
+      R"({"objects": ["sphere"], "grasps": [{"candidates": 2, "jaw_width": 0.3, "patch_radius": 0.02}]})", "b.json");
+  REQUIRE(m.items.size() == 2);
+  CHECK(m.objects[0].grasps[0].jaw_width == 0.3);
+  CHECK(m.objects[0].grasps[0].patch_radius == 0.02);
+  auto usage = [](const std::string& text) -> std::string {
+    try {
+      (void)parse_manifest(text, "b.json");
+    } catch (const gpis::Error& e) {
+      CHECK(e.category() == gpis::ErrorCategory::Usage);
+      return e.what();
+    }
+    return "no error";
+  };
+  CHECK(usage(R"({"objects": ["sphere"], "grasps": [{"candidates": 2, "jaw_width": 0}]})")
+            .find("b.json: grasps[0]: jaw_width: must be > 0") == 0);
+  CHECK(usage(R"({"objects": ["sphere"], "grasps": [{"candidates": 2, "patch_radius": -1}]})")
+            .find("b.json: grasps[0]: patch_radius: must be >= 0") == 0);
 }
 
 TEST_CASE("manifest: the training back end is a setting, by name or with its options", "[manifest]") {

@@ -13,7 +13,11 @@
 //     "grasps": [ "default",                                         // antipodal pair along x
 //                 {"file": "pinch.json"},                            // a grasp file
 //                 {"grasp": {...grasp file schema...}, "id": "wide"},// inline
-//                 {"candidates": 20, "seed": 3, "points": 25} ]      // generated antipodal (2-D)
+//                 {"candidates": 20, "seed": 3, "points": 25} ]      // generated antipodal
+//   Generated candidates: 2-D antipodal line pairs; 3-D parallel jaws from the antipodal sampler
+//   on the mean surface (jaw_candidates.h), with optional "jaw_width" (> 0; default half the
+//   workspace extent) and "patch_radius" (>= 0; default 1% of it). When the sampler finds fewer
+//   than the count, the missing items have "outcome": "no_candidate" (not a failure).
 //   }
 // "grasps" is the list of every object without its own; absent, it is ["default"]. Relative
 // paths are relative to the manifest's folder. An item is one (object, grasp), or one
@@ -47,6 +51,8 @@ struct GraspEntry {
   int count = 0;            // Candidates
   std::uint64_t seed = 1;   // Candidates
   int points = 25;          // Candidates: points per line
+  double jaw_width = 0.0;      // Candidates, 3-D: 0 = default
+  double patch_radius = -1.0;  // Candidates, 3-D: < 0 = default
 };
 
 struct ObjectEntry {
