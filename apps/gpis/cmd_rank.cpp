@@ -131,7 +131,8 @@ void plot_jaws(const std::string& output, const inputs::TriangleMesh& mesh, cons
   std::ostringstream s;
   s << "set terminal " << term.substr(0, term.find(" size")) << " size 800,700\nset output '" << output << "'\n"
     << "set title 'gpis rank " << title << " (colour = rank; blue: n̄ at c̄, drawn outward)'\nset view equal xyz\n"
-    << "set xlabel 'x'\nset ylabel 'y'\nset zlabel 'z'\nset palette defined (1 'red', 2 'orange', 3 'yellow')\n"
+    << "set xlabel 'x'\nset ylabel 'y'\nset zlabel 'z'\nset palette defined (0 'red', 1 'orange', 2 'yellow')\n"
+    << "set cbrange [1:" << std::max<std::size_t>(2, jaws.size()) << "]\nset cblabel 'rank'\n"
     << "splot '" << d << "/surface.dat' w dots lc rgb '#999999' t 'μ = 0 (mesh vertices)', '" << d
     << "/axes.dat' u 1:2:3:4:5:6:7 w vectors nohead lw 3 lc palette t 'jaw axes', '" << d
     << "/normals.dat' u 1:2:3:4:5:6 w vectors lw 2 lc rgb 'blue' t 'c̄, n̄'\n";
@@ -176,7 +177,7 @@ int run_rank(const RankArgs& a) {
     auto jc = pipeline::jaw_candidates(fo, jo);
     candidates = jc.result.candidates;
     mesh = std::move(jc.mesh);
-    generation = {{"sampler", "antipodal (mean surface, marching tetrahedra)"}, {"mesh_faces", jc.mesh.num_faces()},
+    generation = {{"sampler", "antipodal (mean surface, marching tetrahedra)"}, {"mesh_faces", mesh.num_faces()},
                   {"attempts", jc.result.attempts}, {"no_crossing", jc.result.no_crossing},
                   {"too_wide", jc.result.too_wide}, {"outside_cone", jc.result.outside_cone},
                   {"max_width", jo.sampler.max_width != 0.0 ? jo.sampler.max_width
