@@ -121,12 +121,13 @@ TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force clos
   CHECK(j["monte_carlo"]["p_force_closure"].get<double>() > 0.9);
   SECTION("point contacts (--patch-radius 0): the same jaw is never in force closure") {
     const fs::path point = scratch() / "sphere_point.json";
-    const auto p = gpis("grasp --object sphere --samples 20 --restarts 0 --patch-radius 0 --out '" + point.string() + "'");
+    // (The Monte Carlo side, P(FC) = 0 for point contacts, is in tests/grasp: ranking in 3-D.)
+    const auto p = gpis("grasp --object sphere --samples 0 --restarts 0 --patch-radius 0 --out '" + point.string() + "'");
     REQUIRE(p.code == 0);
     const auto k = nlohmann::json::parse(slurp(point));
     CHECK(k["contact_model"] == "point");
+    CHECK(k["torsion"] == 0.0);
     CHECK(k["force_closure"] == false);
-    CHECK(k["monte_carlo"]["p_force_closure"].get<double>() == 0.0);
   }
 }
 

@@ -7,6 +7,8 @@
 //   normal component of each contact force is 1 (this is the set whose support function is
 //   eq. 19). Its l edges are f_j = n + tau (cos θ_j t1 + sin θ_j t2), θ_j = 2πj/l, inscribed
 //   in the circle; in 2-D the cone is exactly the segment between the 2 edges n ± tau J n.
+// - Soft fingers (Grasp::torsion gamma > 0, 3-D): each contact also transmits a torque t n with
+//   |t| <= gamma f_n, so each edge gives two wrenches (f_j, s ((c − z) × f_j ± gamma n)).
 // - Primitive wrench of a force f at contact c: (f, s (c − z) × f), with s = torque_scale
 //   (default 1 = no scaling, which is what the Lipschitz constant of Theorem 3 assumes). In
 //   2-D the torque is the scalar r_x f_y − r_y f_x and the wrench space is 3-D; in 3-D it is 6-D.
@@ -49,7 +51,8 @@ struct FerrariCannyOptions {
   HullMethod hull_method = HullMethod::Automatic;
 };
 
-// The primitive wrenches as columns: (dim == 2 ? 3 : 6) x (m * edges). Validates g and options.
+// The primitive wrenches as columns: (dim == 2 ? 3 : 6) x (m * edges), or 6 x (2 m edges) for soft
+// fingers (g.torsion = gamma > 0: each edge with torsion +-gamma n, grasp.h). Validates g and options.
 Eigen::MatrixXd primitive_wrenches(const Grasp& g, const FerrariCannyOptions& options = {});
 
 // Q_l^-(g) of the grasp (validates it; throws gpis::Error on bad input, see Grasp::validate).
