@@ -9,6 +9,7 @@
 #include <random>
 #include <thread>
 
+#include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/solvers/blas_threads.h"
 
@@ -60,12 +61,17 @@ nlopt::algorithm parse_algorithm(const std::string& name, const char* flag) {
 // One objective evaluation: fit at theta, return the LML and its gradient.
 struct Objective {
   GaussianProcess* gp = nullptr;
+  const std::function<bool()>* cancelled = nullptr;
   int evaluations = 0;
   std::string failure;
   double best_lml = -std::numeric_limits<double>::infinity();
   std::vector<double> best_x;
 
   double operator()(const std::vector<double>& x, std::vector<double>& grad) {
+    if (cancelled && *cancelled && (*cancelled)()) {
+      failure = "cancelled";
+      throw nlopt::forced_stop();
+    }
     ++evaluations;
     const VectorXd theta = Eigen::Map<const VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
     try {
@@ -102,6 +108,7 @@ StartReport run_start(GaussianProcess& gp, const VectorXd& initial, const Optimi
   for (unsigned i = 0; i < n; ++i) x[i] = std::clamp(x[i], lo[i], hi[i]);
   Objective objective;
   objective.gp = &gp;
+  objective.cancelled = &options.cancelled;
   nlopt::result result = nlopt::FAILURE;
   auto run = [&](nlopt::algorithm algorithm, int max_evaluations) {
     nlopt::opt opt(algorithm, n);
@@ -216,6 +223,7 @@ OptimizationReport optimize_hyperparameters(GaussianProcess& gp, const Optimizer
     for (int w = 0; w < workers; ++w) pool.emplace_back(worker, std::ref(*copies[static_cast<size_t>(w)]));
     for (auto& t : pool) t.join();
   }
+  if (options.cancelled && options.cancelled()) throw Cancelled("hyperparameter optimisation cancelled");
 
   for (size_t i = 0; i < report.starts.size(); ++i) {
     const auto& s = report.starts[i];

@@ -12,6 +12,7 @@
 #include <random>
 #include <thread>
 
+#include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/grasp/quality_monte_carlo.h"
 #include "gpis/solvers/blas_threads.h"
@@ -110,6 +111,10 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
   auto work = [&]() {
     omp_set_num_threads(1);  // this thread's OpenMP regions (kernel assembly) stay serial
     for (long i = next++; i < n; i = next++) {
+      if (options.cancelled && options.cancelled()) {
+        next = n;
+        break;
+      }
       try {
         const auto& spec = candidates[static_cast<std::size_t>(i)];
         EvaluationOptions eo = options.evaluation;
@@ -155,7 +160,7 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
   if (options.progress) {
     // The calling thread reports progress and works too (progress between candidates).
     std::thread reporter_free_worker(work);
-    while (done.load() < n && !failure) {
+    while (done.load() < n && !failure && !(options.cancelled && options.cancelled())) {
       options.progress(done.load(), n);
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
@@ -164,6 +169,7 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
     work();
   }
   for (auto& t : pool) t.join();
+  if (options.cancelled && options.cancelled()) throw Cancelled("ranking cancelled");
   if (failure) std::rethrow_exception(failure);
   if (options.progress) options.progress(n, n);
   const bool by_bound = !mc;

@@ -1,8 +1,10 @@
 // Multi-start hyperparameter optimisation.
 #include <catch2/catch.hpp>
+#include <atomic>
 #include <cmath>
 #include <random>
 
+#include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/gp/hyperparameter_optimizer.h"
 
@@ -128,4 +130,25 @@ TEST_CASE("optimiser rejects bad options", "[optimizer]") {
   o = OptimizerOptions{};
   o.restarts = -1;
   CHECK_THROWS_WITH(optimize_hyperparameters(gp, o), Catch::Contains("--restarts"));
+}
+
+TEST_CASE("a cancelled optimisation throws Cancelled and leaves the GP as it was", "[optimizer]") {
+  GaussianProcess gp = bimodal_problem();
+  gp.fit();
+  const VectorXd before = gp.log_params();
+  const double lml = gp.log_marginal_likelihood();
+  OptimizerOptions o;
+  o.restarts = 3;
+  std::atomic<int> polls{0};
+  o.cancelled = [&polls] { return ++polls > 5; };  // stops after a few evaluations
+  CHECK_THROWS_AS(optimize_hyperparameters(gp, o), gpis::Cancelled);
+  CHECK(gp.log_params() == before);
+  CHECK(gp.fitted());
+  CHECK(gp.log_marginal_likelihood() == lml);
+  o.cancelled = [] { return false; };  // a hook that never fires changes nothing
+  GaussianProcess a = bimodal_problem(), b = bimodal_problem();
+  optimize_hyperparameters(a, o);
+  o.cancelled = nullptr;
+  optimize_hyperparameters(b, o);
+  CHECK(a.log_params() == b.log_params());
 }

@@ -1,8 +1,10 @@
 // Grasp files, the grasp evaluation (eq. 14, Q(ḡ), b, b_loc), the joint Monte Carlo quality
 // and the ranking, on small GPIS fits with fixed hyperparameters (no optimiser: fast, exact).
+#include <atomic>
 #include <catch2/catch.hpp>
 #include <cmath>
 
+#include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/grasp/grasp_candidates.h"
 #include "gpis/grasp/grasp_evaluation.h"
@@ -251,4 +253,15 @@ TEST_CASE("ranking: antipodal candidates, same order on 1 and 2 threads", "[gras
     if (i > 0) CHECK((one[i - 1].valid > one[i].valid || (one[i - 1].valid == one[i].valid && one[i - 1].score >= one[i].score)));
   }
   CHECK_THROWS_AS(parse_rank_criterion("best"), Error);
+  // A cancel hook: true stops the workers with Cancelled (also with progress reports); false is no change.
+  std::atomic<int> polls{0};
+  ro.cancelled = [&polls] { return ++polls > 3; };
+  CHECK_THROWS_AS(rank_candidates(g, cands, ro), gpis::Cancelled);
+  polls = 0;
+  ro.progress = [](long, long) {};
+  CHECK_THROWS_AS(rank_candidates(g, cands, ro), gpis::Cancelled);
+  ro.progress = nullptr;
+  ro.cancelled = [] { return false; };
+  const auto three = rank_candidates(g, cands, ro);
+  for (std::size_t i = 0; i < one.size(); ++i) CHECK(three[i].score == one[i].score);
 }

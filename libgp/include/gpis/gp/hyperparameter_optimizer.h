@@ -24,6 +24,10 @@ struct OptimizerOptions {
   int threads = 0;                  // parallel starts; 0 = hardware concurrency
   // Called after each start finishes (progress); may be empty.
   std::function<void(int done, int total)> progress;
+  // Polled before every LML evaluation, from the worker threads (so it must be thread-safe);
+  // may be empty. Once it returns true every start stops and optimize_hyperparameters throws
+  // gpis::Cancelled, leaving gp as it was before the call.
+  std::function<bool()> cancelled;
 };
 
 struct StartReport {
@@ -44,7 +48,8 @@ struct OptimizationReport {
 
 // Runs the starts, leaves gp at the best hyperparameters and fitted. Throws
 // gpis::Error (Usage) on bad options or inverted bounds, and (Numerical) when
-// every start fails; individual failures are reported in the starts.
+// every start fails; individual failures are reported in the starts. Throws
+// gpis::Cancelled when options.cancelled says so (gp unchanged).
 OptimizationReport optimize_hyperparameters(GaussianProcess& gp, const OptimizerOptions& options);
 
 }  // namespace gpis::gp

@@ -50,6 +50,9 @@ struct RankOptions {
   EvaluationOptions evaluation;
   QualityMonteCarloOptions monte_carlo;  // for ExpectedQuality / ForceClosure
   std::function<void(long done, long total)> progress;  // called from the calling thread
+  // Polled before every candidate, from the worker threads (thread-safe; may be empty). Once it
+  // returns true the workers stop and rank_candidates throws gpis::Cancelled.
+  std::function<bool()> cancelled;
 };
 
 // Best first: for ql/qloc the valid candidates first, then by score (ties by index). Deterministic for a seed, whatever the thread count.
