@@ -13,10 +13,11 @@ packages=(
   catch2 libqhull-dev libcli11-dev nlohmann-json3-dev libnanoflann-dev
   gnuplot-nox
   libopenmpi-dev openmpi-bin
+  pybind11-dev python3-dev python3-numpy python3-pytest python3-sklearn
 )
 for flag in "$@"; do
   case "$flag" in
-    --bench) packages+=(python3-sklearn python3-numpy) ;;
+    --bench) ;;  # the benchmarks' references (python3-sklearn, python3-numpy) are in the default list
     --fuzz) packages+=(clang-14 libclang-rt-14-dev libomp-14-dev python3) ;;
     *) echo "setup: unknown flag $flag (expected --bench or --fuzz)" >&2; exit 2 ;;
   esac

@@ -16,6 +16,21 @@ else
   (cd "$GPIS_BUILD_DIR" && ctest -LE slow --output-on-failure -j2 --timeout 900)
 fi
 
+echo "== python (pytest)"
+# The module built in $GPIS_BUILD_DIR/python (docs/python.md), with Debian's interpreter (the one
+# with numpy); GPIS_EXE is the CLI the agreement tests compare with. pytest's exit code 5 (no
+# tests collected) is a failure here.
+if [[ -d "$GPIS_BUILD_DIR/python/gpis" ]]; then
+  status=0
+  build_abs=$(cd "$GPIS_BUILD_DIR" && pwd)
+  PYTHONPATH="$build_abs/python" GPIS_EXE="$build_abs/apps/gpis" \
+    /usr/bin/python3 -m pytest -q -p no:cacheprovider python/tests || status=$?
+  if [[ $status -eq 5 ]]; then echo "pytest: no tests were collected"; exit 1; fi
+  if [[ $status -ne 0 ]]; then exit "$status"; fi
+else
+  echo "python: the module was not built (pybind11-dev/python3-dev missing?)"; exit 1
+fi
+
 echo "== install and consume"
 prefix=$(mktemp -d)
 trap 'rm -rf "$prefix"' EXIT

@@ -1,0 +1,178 @@
+"""The GaussianProcess API and the grasp stages on small problems (each test well under a second)."""
+import numpy as np
+import pytest
+
+import gpis
+from conftest import toy_data
+
+
+def test_param_names_log_params_and_refit(toy_gp):
+    assert toy_gp.param_names == ["log_sigma_f", "log_length_0", "log_length_1"]
+    theta = toy_gp.log_params
+    assert isinstance(theta, np.ndarray) and theta.shape == (3,)
+    np.testing.assert_allclose(theta, np.log([1.0, 0.7, 0.7]))
+    toy_gp.log_params = theta + 0.1
+    assert not toy_gp.fitted
+    with pytest.raises(gpis.UsageError, match="not fitted"):
+        toy_gp.predict(np.zeros((1, 2)))
+    toy_gp.fit()
+    np.testing.assert_allclose(toy_gp.log_params, theta + 0.1)
+
+
+def test_lml_gradient_matches_finite_differences(toy_gp):
+    theta = toy_gp.log_params.copy()
+    lml, grad = toy_gp.log_marginal_likelihood(gradient=True)
+    assert lml == toy_gp.log_marginal_likelihood()
+    h = 1e-5
+    for i in range(len(theta)):
+        vals = []
+        for s in (+1, -1):
+            t = theta.copy()
+            t[i] += s * h
+            toy_gp.log_params = t
+            toy_gp.fit()
+            vals.append(toy_gp.log_marginal_likelihood())
+        assert grad[i] == pytest.approx((vals[0] - vals[1]) / (2 * h), rel=1e-5, abs=1e-6)
+
+
+def test_predict_gradient_and_joint_agree(toy_gp):
+    Q = np.array([[0.3, -0.2], [1.5, 0.1], [-0.7, 0.9]])
+    mean, var, g, gcov = toy_gp.predict(Q, gradient=True)
+    assert mean.shape == (3,) and var.shape == (3,) and g.shape == (3, 2) and gcov.shape == (3, 2, 2)
+    jm, jc = toy_gp.joint(Q)
+    T = len(Q)
+    assert jm.shape == (T * 3,) and jc.shape == (T * 3, T * 3)
+    np.testing.assert_allclose(jm[:T], mean, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(np.diag(jc)[:T], var, rtol=1e-9, atol=1e-14)
+    for t in range(T):
+        np.testing.assert_allclose(jm[T + 2 * t:T + 2 * t + 2], g[t], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(jc[T + 2 * t:T + 2 * t + 2, T + 2 * t:T + 2 * t + 2], gcov[t], rtol=1e-9, atol=1e-12)
+    # The mean gradient by central differences of the mean.
+    h = 1e-6
+    for i in range(2):
+        e = np.zeros(2)
+        e[i] = h
+        fd = (toy_gp.predict(Q + e)[0] - toy_gp.predict(Q - e)[0]) / (2 * h)
+        np.testing.assert_allclose(g[:, i], fd, rtol=1e-5, atol=1e-7)
+
+
+def test_optimize_report_and_threads_do_not_matter():
+    X, y = toy_data(n=40, seed=1)
+    runs = []
+    for threads in (1, 2):
+        gp = gpis.GaussianProcess(X, y, 1e-4)
+        r = gp.optimize(restarts=2, seed=3, threads=threads)
+        assert len(r["starts"]) == 3 and 0 <= r["best"] < 3
+        assert gp.fitted and gp.log_marginal_likelihood() == pytest.approx(r["best_lml"], rel=1e-12)
+        runs.append(gp.log_params)
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_add_observations_equals_a_fit_on_all_data():
+    X, y = toy_data(n=50, seed=2)
+    theta = np.log([1.0, 0.7, 0.7])
+    a = gpis.GaussianProcess(X[:40], y[:40], 1e-4, prior_mean="zero", log_params=theta)
+    a.fit()
+    a.add_observations(X[40:], y[40:], 1e-4)
+    b = gpis.GaussianProcess(X, y, 1e-4, prior_mean="zero", log_params=theta)
+    b.fit()
+    Q = np.random.default_rng(0).uniform(-2, 2, (20, 2))
+    np.testing.assert_allclose(a.predict(Q)[0], b.predict(Q)[0], rtol=1e-9, atol=1e-12)
+    assert a.n == 50
+
+
+def test_save_load_roundtrip(tmp_path, toy_gp):
+    path = tmp_path / "m.json"
+    toy_gp.save(str(path))
+    back = gpis.load_model(str(path))
+    Q = np.random.default_rng(1).uniform(-2, 2, (10, 2))
+    np.testing.assert_array_equal(back.predict(Q)[0], toy_gp.predict(Q)[0])
+    assert back.param_names == toy_gp.param_names
+    c = toy_gp.copy()
+    np.testing.assert_array_equal(c.predict(Q)[1], toy_gp.predict(Q)[1])
+
+
+def test_normals_are_gradient_observations():
+    X, y = toy_data(n=30, seed=4)
+    N = X / np.linalg.norm(X, axis=1, keepdims=True)
+    N[::2] = 0  # zero rows: no normal there
+    gp = gpis.GaussianProcess(X, y, 1e-4, normals=N, normal_noise=1e-2)
+    assert gp.num_gradients == 15
+    gp.fit()
+
+
+def test_solvers_auto_and_named():
+    X, y = toy_data(n=40, seed=5)
+    assert gpis.GaussianProcess(X, y, 1e-4).solver == gpis.DEFAULT_SOLVER
+    for name in gpis.SOLVERS:
+        kernel = "wendland2" if name == "sparse" else "se"
+        gp = gpis.GaussianProcess(X, y, 1e-4, solver=name, kernel=kernel, solver_options={"inducing": 20})
+        assert gp.solver == name
+
+
+def test_grasp_stages_on_a_disc():
+    X, y = toy_data(n=120, seed=8)
+    gp = gpis.GaussianProcess(X, y, 1e-4, prior_mean="max", log_params=np.log([1.0, 0.7, 0.7]),
+                              workspace={"lower": [-2.5, -2.5], "upper": [2.5, 2.5]})
+    gp.fit()
+    np.testing.assert_array_equal(gp.workspace["lower"], [-2.5, -2.5])
+    d = gpis.contact_distribution(gp, [-2.4, 0], [1, 0], T=40, paper_formula=False)
+    p = d["contact"]["probability"]
+    assert p.shape == (40,) and abs(p.sum() + d["contact"]["p_miss"] - 1) < 1e-9
+    # The disc's surface is at x = -1 along this line.
+    assert d["contact_parameters"]["mean"][0] == pytest.approx(-1, abs=0.1)
+    assert d["normal_parameters"]["mean_direction"] == pytest.approx([1, 0], abs=0.05)
+    com = gpis.expected_center_of_mass(gp, resolution=20, samples=50)
+    assert np.linalg.norm(com["mean"]) < 0.1
+    q = gpis.ferrari_canny([[-1, 0], [1, 0]], [[1, 0], [-1, 0]], [0, 0], 0.5)
+    assert q["force_closure"] and q["quality"] > 0
+    q2 = gpis.ferrari_canny([[-1, 0], [1, 0]], [[1, 0], [-1, 0]], [0, 0], 0.5, hull="qhull")
+    assert q2["quality"] == pytest.approx(q["quality"], rel=1e-9)
+    lb = gpis.lipschitz_bound([[-1, 0], [1, 0]], [[1, 0], [-1, 0]], [0, 0], 0.5, 0.05, [0.1, 0.2])
+    assert lb["expected_quality"]["quality"] == pytest.approx(q["quality"])
+    assert lb["lower_quality"] == pytest.approx(q["quality"] - lb["bound"])
+    spec = gpis.default_grasp(gp)
+    assert len(spec["contacts"]) == 2
+    report = gpis.evaluate_grasp(gp, spec, samples=50, seed=2)
+    assert report["object"] == "python" and report["status"] == "ok"
+    ranked = gpis.rank(gp, 6, by="ql", threads=2, points=20, seed=1)
+    assert len(ranked) == 6 and sorted(r["index"] for r in ranked) == list(range(6))
+    valid = [r["score"] for r in ranked if r["valid"]]
+    assert valid == sorted(valid, reverse=True)
+
+
+def test_inputs(tmp_path):
+    names = [o["name"] for o in gpis.objects()]
+    assert "marker" in names and "sphere" in names
+    t = gpis.render_tsdf("marker", occlude=True, seed=1)
+    assert t["X"].shape[1] == 2 and t["X"].shape[0] == t["y"].shape[0] == t["noise"].shape[0]
+    f = gpis.signed_distance("marker", t["X"])
+    assert np.all(np.abs(np.clip(f, -1, 1) - t["y"]) < 0.5)
+    v = gpis.render_depth("marker", seed=2)
+    assert v["surface_points"] > 0
+    path = tmp_path / "c.xyz"
+    gpis.write_point_cloud(str(path), v["true_hits"], v["surface_normals"])
+    c = gpis.read_point_cloud(str(path))
+    np.testing.assert_allclose(c["points"], v["true_hits"], rtol=1e-6)
+    train = gpis.cloud_to_training(c["points"], c["normals"])
+    # f = 0 at every point, and f = +-eps at p +- eps n for those whose offsets were not dropped
+    k = c["points"].shape[0]
+    assert k < train["X"].shape[0] <= 3 * k
+    assert np.count_nonzero(train["y"] == 0) == k and np.count_nonzero(train["y"] > 0) == np.count_nonzero(train["y"] < 0)
+    csv = tmp_path / "t.csv"
+    csv.write_text("x,y,f,noise\n0,0,-1,0.01\n1,0,0,0.01\n2,0,1,0.01\n")
+    d = gpis.read_training_csv(str(csv))
+    np.testing.assert_array_equal(d["X"], [[0, 0], [1, 0], [2, 0]])
+    np.testing.assert_array_equal(d["noise"], [0.01] * 3)
+    obj = tmp_path / "t.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    mesh = gpis.read_mesh(str(obj))
+    assert mesh["vertices"].shape == (4, 3) and mesh["faces"].shape == (4, 3) and mesh["faces"].min() == 0
+
+
+def test_help_documents_every_call_with_library_defaults():
+    for f in (gpis.GaussianProcess, gpis.GaussianProcess.optimize, gpis.contact_distribution, gpis.evaluate_grasp,
+              gpis.rank, gpis.ferrari_canny, gpis.render_tsdf, gpis.read_point_cloud):
+        assert f.__doc__ and len(f.__doc__) > 80
+    assert "method: str = '" in gpis.contact_distribution.__doc__
+    assert "Back ends:" in gpis.GaussianProcess.__doc__

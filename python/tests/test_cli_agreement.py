@@ -1,0 +1,87 @@
+"""Every call's result equals the C++ CLI's JSON for the same inputs and seed (build/apps/gpis,
+$GPIS_EXE): the module and the tool run the same library code, so the numbers are identical."""
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+import gpis
+from conftest import plain
+
+
+def run(cli, *args):
+    out = subprocess.run([cli, *args], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_grasp_report_equals_gpis_grasp(cli):
+    ref = json.loads(run(cli, "grasp", "--object", "marker", "--samples", "100", "--seed", "2", "--json"))
+    gp = gpis.fit_object("marker", seed=2)
+    report = gpis.evaluate_grasp(gp, gpis.default_grasp(gp, 0.5), samples=100, seed=2)
+    assert isinstance(report["lines"][0]["probability"], np.ndarray)
+    assert plain(gpis.without_timings(report)) == gpis.without_timings(ref)
+
+
+def test_fit_and_predict_equal_gpis_fit_and_predict(cli, tmp_path):
+    data, model, query, pred = (str(tmp_path / f) for f in ("d.csv", "m.json", "q.csv", "p.json"))
+    run(cli, "render", "--object", "tape", "--resolution", "20", "--seed", "4", "--out", data)
+    fit = json.loads(run(cli, "fit", "--data", data, "--optimize", "--restarts", "2", "--seed", "5", "--out", model,
+                         "--json"))
+    d = gpis.read_training_csv(data)
+    gp = gpis.GaussianProcess(d["X"], d["y"], d["noise"])
+    gp.optimize(restarts=2, seed=5)
+    assert gp.param_names == fit["param_names"]
+    assert gp.log_params.tolist() == fit["log_params"]
+    assert gp.log_marginal_likelihood() == fit["lml"]
+    Q = np.random.default_rng(0).uniform(1, 25, (20, 2))
+    with open(query, "w") as f:
+        f.write("x,y\n" + "".join(f"{a!r},{b!r}\n" for a, b in Q))
+    run(cli, "predict", "--model", model, "--query", query, "--gradient", "--out", pred)
+    with open(pred) as f:
+        ref = json.load(f)
+    mean, var, g, gc = gp.predict(Q, gradient=True)
+    assert mean.tolist() == ref["mean"] and var.tolist() == ref["variance"]
+    assert g.tolist() == ref["gradient"] and gc.tolist() == ref["gradient_cov"]
+    loaded = gpis.load_model(model)
+    assert loaded.predict(Q, gradient=True)[0].tolist() == ref["mean"]
+
+
+def test_contact_distribution_equals_gpis_contact(cli, tmp_path):
+    out = str(tmp_path / "c.json")
+    method = gpis.contact_distribution.__doc__.split("method: str = '")[1].split("'")[0]  # the library's default
+    run(cli, "contact", "--object", "marker", "--start", "1,12.7", "--direction", "1,0", "--points", "40",
+        "--no-paper", "--samples", "1000", "--seed", "3", "--method", method, "--out", out)
+    with open(out) as f:
+        ref = json.load(f)
+    r = gpis.render_tsdf("marker", occlude=True, seed=3)
+    gp = gpis.GaussianProcess(r["X"], r["y"], r["noise"], log_params=np.log([1.0, 2.0, 2.0]) + np.log(r["spacing"]))
+    gp.fit()
+    assert gp.log_params.tolist() == ref["hyperparameters"]["log_values"]
+    d = gpis.contact_distribution(gp, [1, 12.7], [1, 0], {"lower": [1, 1], "upper": [25, 25]}, T=40, seed=3,
+                                  points_per_shift=2048, paper_formula=False)
+    c = ref["contact"]
+    assert d["contact"]["method"] == c["method"]
+    assert d["line"]["t"].tolist() == ref["line"]["t"]
+    assert d["contact"]["probability"].tolist() == c["exact_3b"]
+    assert d["contact"]["std_error"].tolist() == c["exact_3b_std_error"]
+    assert d["contact"]["p_miss"] == c["p_miss"]
+    assert d["contact_parameters"]["mean"].tolist() == ref["grasp_parameters"]["c_bar"]
+    assert d["normals"]["probability"].tolist() == ref["normals"]["analytic"]
+    assert d["normal_parameters"]["mean_direction"].tolist() == ref["grasp_parameters"]["n_bar"]
+
+
+def test_rank_equals_gpis_rank(cli, tmp_path):
+    out = str(tmp_path / "r.json")
+    run(cli, "rank", "--object", "marker", "--candidates", "6", "--points", "20", "--seed", "1", "--threads", "2",
+        "--out", out)
+    with open(out) as f:
+        ref = json.load(f)
+    gp = gpis.fit_object("marker", seed=1)
+    ranked = gpis.rank(gp, 6, by=ref["criterion"], points=20, seed=1, threads=1)
+    assert plain(ranked) == ref["ranking"]
+
+
+def test_objects_equal_gpis_objects(cli):
+    assert plain(gpis.objects()) == json.loads(run(cli, "objects", "--json"))

@@ -1,0 +1,52 @@
+"""Ctrl-C (SIGINT, simulated by _thread.interrupt_main) stops a long optimisation or ranking with
+KeyboardInterrupt and leaves the model usable (as before the call)."""
+import _thread
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import gpis
+from conftest import toy_data
+
+
+def interrupt_after(seconds):
+    t = threading.Timer(seconds, _thread.interrupt_main)
+    t.start()
+    return t
+
+
+def test_ctrl_c_stops_optimize():
+    X, y = toy_data(n=500, seed=1)
+    gp = gpis.GaussianProcess(X, y, 1e-3)
+    gp.fit()
+    before = gp.log_params.copy()
+    lml = gp.log_marginal_likelihood()
+    # 40 starts x up to 500 evaluations of a 500-point LML: minutes if it were not stopped.
+    timer = interrupt_after(0.3)
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        gp.optimize(restarts=40, max_evaluations=500, threads=2)
+    elapsed = time.perf_counter() - t0
+    timer.join()
+    print(f"KeyboardInterrupt after {elapsed:.2f} s (signal at 0.3 s)")
+    assert elapsed < 10
+    np.testing.assert_array_equal(gp.log_params, before)
+    assert gp.fitted and gp.log_marginal_likelihood() == lml
+    gp.optimize(restarts=0, max_evaluations=5)  # still usable
+
+
+def test_ctrl_c_stops_rank():
+    X, y = toy_data(n=150, seed=2)
+    gp = gpis.GaussianProcess(X, y, 1e-4, log_params=np.log([1.0, 0.7, 0.7]))
+    gp.fit()
+    timer = interrupt_after(0.3)
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        gpis.rank(gp, 5000, threads=2, points=20)
+    elapsed = time.perf_counter() - t0
+    timer.join()
+    print(f"KeyboardInterrupt after {elapsed:.2f} s (signal at 0.3 s)")
+    assert elapsed < 10
+    assert len(gpis.rank(gp, 2, points=20)) == 2
