@@ -243,7 +243,7 @@ int run_contact(const ContactArgs& a) {
   const grasp::LineValidation v = grasp::validate_line_distributions(d, a.samples, a.seed + 1);
   grasp::CenterOfMassOptions co;
   co.resolution = a.com_resolution_given || dim == 2 ? a.com_resolution : 20;
-  const grasp::CenterOfMass com = grasp::expected_center_of_mass(gp, w, co);
+  const grasp::FieldCenterOfMass com = grasp::expected_center_of_mass(gp, w, co);
 
   nlohmann::json j;
   j["input"] = a.object.empty() ? nlohmann::json{{"data", a.data}}

@@ -53,7 +53,7 @@ int main(int argc, char** argv) {
   // The centre of mass at the library's default chunking and at chunk 1000 (the
   // previous default): median and minimum wall time over reps, and process CPU time
   // (all threads; includes BLAS/OpenMP threads spinning while they wait).
-  gpis::grasp::CenterOfMass c;
+  gpis::grasp::FieldCenterOfMass c;
   nlohmann::json runs = nlohmann::json::array();
   for (const Eigen::Index chunk : {gpis::grasp::CenterOfMassOptions{}.chunk, Eigen::Index{1000}}) {
     gpis::grasp::CenterOfMassOptions o;

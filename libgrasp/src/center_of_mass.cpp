@@ -37,7 +37,7 @@ Eigen::MatrixXd workspace_cells(const Workspace& workspace, int resolution) {
   return cells;
 }
 
-CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen::VectorXd& mean,
+FieldCenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen::VectorXd& mean,
                                        const Eigen::VectorXd& variance, double cell_measure) {
   const Eigen::Index n = cells.cols();
   if (n == 0 || mean.size() != n || variance.size() != n)
@@ -47,7 +47,7 @@ CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen
   if ((variance.array() < 0.0).any()) throw usage_error("centre of mass: negative variance");
   if (!(cell_measure > 0.0) || !std::isfinite(cell_measure))
     throw usage_error("centre of mass: cell measure must be positive");
-  CenterOfMass out;
+  FieldCenterOfMass out;
   out.cells = cells;
   out.inside_probability.resize(n);
   for (Eigen::Index c = 0; c < n; ++c) {
@@ -70,7 +70,7 @@ CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen
   return out;
 }
 
-CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
+FieldCenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
                                      const CenterOfMassOptions& options) {
   if (options.chunk < 0) throw usage_error("centre of mass: chunk must be >= 0 (0: automatic)");
   if (workspace.dim() != gp.data().dim)
@@ -100,7 +100,7 @@ CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Worksp
   }
   const double measure =
       ((workspace.upper - workspace.lower) / options.resolution).prod();
-  CenterOfMass out = center_of_mass_from_field(cells, mean, variance, measure);
+  FieldCenterOfMass out = center_of_mass_from_field(cells, mean, variance, measure);
   out.resolution = options.resolution;
   return out;
 }

@@ -37,7 +37,7 @@ TEST_CASE("centre of mass of a half-plane field matches the closed form", "[com]
   const Eigen::VectorXd mean = cells.row(0).transpose().array() - a;
   const Eigen::VectorXd var = Eigen::VectorXd::Constant(cells.cols(), s * s);
   const double measure = (L / R) * (1.0 / R);
-  const CenterOfMass c = center_of_mass_from_field(cells, mean, var, measure);
+  const FieldCenterOfMass c = center_of_mass_from_field(cells, mean, var, measure);
   const double zh = a / s, zl = (a - L) / s;
   const double mass = s * (G(zh) - G(zl));
   const double first = s * (a * (G(zh) - G(zl)) - s * (H(zh) - H(zl)));
@@ -60,7 +60,7 @@ TEST_CASE("centre of mass of a symmetric field is its centre", "[com]") {
     mean(i) = d.norm() - 1.2;
     var(i) = 0.05 + 0.1 * d.squaredNorm();
   }
-  const CenterOfMass c = center_of_mass_from_field(cells, mean, var, 0.01);
+  const FieldCenterOfMass c = center_of_mass_from_field(cells, mean, var, 0.01);
   CHECK(c.mean(0) == Approx(centre(0)).margin(1e-10));
   CHECK(c.mean(1) == Approx(centre(1)).margin(1e-10));
   CHECK(c.zero_variance_cells == 0);
@@ -71,14 +71,14 @@ TEST_CASE("zero variance uses the indicator; an empty object is flagged", "[com]
   const Eigen::MatrixXd cells = workspace_cells(w, 4);  // centres 0.25, 0.75, 1.25, 1.75
   Eigen::VectorXd mean = Eigen::VectorXd::Ones(cells.cols());
   const Eigen::VectorXd var = Eigen::VectorXd::Zero(cells.cols());
-  const CenterOfMass empty = center_of_mass_from_field(cells, mean, var, 0.25);
+  const FieldCenterOfMass empty = center_of_mass_from_field(cells, mean, var, 0.25);
   CHECK(empty.degenerate);
   CHECK(empty.mean.array().isNaN().all());
   CHECK(empty.expected_size == 0.0);
   CHECK(empty.zero_variance_cells == 16);
   mean(0) = -1.0;  // cell (0.25, 0.25)
   mean(5) = -1.0;  // cell (0.75, 0.75)
-  const CenterOfMass two = center_of_mass_from_field(cells, mean, var, 0.25);
+  const FieldCenterOfMass two = center_of_mass_from_field(cells, mean, var, 0.25);
   CHECK_FALSE(two.degenerate);
   CHECK(two.mean(0) == Approx(0.5));
   CHECK(two.mean(1) == Approx(0.5));
@@ -97,7 +97,7 @@ TEST_CASE("centre of mass of the bundled circle from a fitted GP", "[com]") {
   Workspace w = box(1.0, 25.0, 1.0, 25.0);
   CenterOfMassOptions o;
   o.resolution = 96;  // cells of 0.25, symmetric about 13
-  const CenterOfMass c = expected_center_of_mass(gp, w, o);
+  const FieldCenterOfMass c = expected_center_of_mass(gp, w, o);
   REQUIRE_FALSE(c.degenerate);
   CHECK(std::abs(c.mean(0) - 13.0) < 0.05);
   CHECK(std::abs(c.mean(1) - 13.0) < 0.05);

@@ -29,7 +29,9 @@ struct CenterOfMassOptions {
 // The automatic batch: max(256, 2^22 / observations) cells.
 Eigen::Index com_chunk(Eigen::Index observations);
 
-struct CenterOfMass {
+// (Not named CenterOfMass: grasp_evaluation.h has a different struct of that name, and two
+// classes of one name are one class to the linker; their inline destructors got mixed up.)
+struct FieldCenterOfMass {
   Eigen::VectorXd mean;              // z_bar (NaN when degenerate)
   double expected_size = 0.0;        // sum_x D(x) * cell measure: expected area / volume inside
   bool degenerate = false;           // D == 0 on every cell
@@ -46,11 +48,11 @@ Eigen::MatrixXd workspace_cells(const Workspace& workspace, int resolution);
 // Eq. 14 from the posterior mean and variance at given cell centres (any
 // field: the GP's, or a synthetic one). cell_measure is the area/volume of a
 // cell. Throws Usage on size mismatch, negative or non-finite inputs.
-CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen::VectorXd& mean,
+FieldCenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen::VectorXd& mean,
                                        const Eigen::VectorXd& variance, double cell_measure);
 
 // Eq. 14 for a fitted GP over the workspace grid (predict with variance, in chunks).
-CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
+FieldCenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
                                      const CenterOfMassOptions& options = {});
 
 }  // namespace gpis::grasp
