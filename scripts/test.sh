@@ -40,3 +40,6 @@ cmake -S tests/consumer -B "$prefix/consumer" -DCMAKE_PREFIX_PATH="$prefix/usr" 
 cmake --build "$prefix/consumer" > /dev/null
 "$prefix/consumer/consumer"
 echo "consumer: find_package(gpis) project built and ran OK"
+# The installed Python package (<prefix>/lib/python3/dist-packages/gpis) imports and works.
+(cd "$prefix" && PYTHONPATH="$prefix/usr/lib/python3/dist-packages" /usr/bin/python3 -c \
+  "import gpis; assert gpis.__file__.startswith('$prefix'); print('python: installed package', gpis.__file__, 'imports OK')")

@@ -176,3 +176,15 @@ def test_help_documents_every_call_with_library_defaults():
         assert f.__doc__ and len(f.__doc__) > 80
     assert "method: str = '" in gpis.contact_distribution.__doc__
     assert "Back ends:" in gpis.GaussianProcess.__doc__
+
+
+def test_contact_threads_do_not_change_the_result():
+    X, y = toy_data(n=80, seed=8)
+    gp = gpis.GaussianProcess(X, y, 1e-4, log_params=np.log([1.0, 0.7, 0.7]),
+                              workspace={"lower": [-2.5, -2.5], "upper": [2.5, 2.5]})
+    gp.fit()
+    runs = [gpis.contact_distribution(gp, [-2.4, 0.1], [1, 0], T=30, method="conditional", threads=t,
+                                      paper_formula=False, seed=4) for t in (1, 2)]
+    np.testing.assert_array_equal(runs[0]["contact"]["probability"], runs[1]["contact"]["probability"])
+    np.testing.assert_array_equal(runs[0]["normals"]["probability"], runs[1]["normals"]["probability"])
+    assert runs[0]["contact"]["method"] == "conditional"

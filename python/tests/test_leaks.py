@@ -48,6 +48,8 @@ def test_no_leak_over_1000_calls(toy_gp):
     assert [sys.getrefcount(a) for a in inputs] == refs
     python_growth = sum(s.size_diff for s in snap1.compare_to(snap0, "filename"))
     print(f"python heap {python_growth} B, RSS {rss1 - rss0} B over 1000 rounds")
-    # Each round allocates ~30 kB of results; a leak of any of them would be > 30 MB.
+    # A round returns ~9 kB of numpy data owned by C++ (capsules; not seen by tracemalloc: the predict
+    # outputs alone are 6.4 kB) and ~1 kB of Python objects (dicts, tuples): leaking either over 1000
+    # rounds would exceed these bounds (measured: 0 B RSS, < 1 kB Python heap).
     assert python_growth < 200_000
-    assert rss1 - rss0 < 8_000_000
+    assert rss1 - rss0 < 1_000_000
