@@ -175,9 +175,9 @@ A GPIS: GP regression on signed-distance observations (f = 0 on the surface, f >
 f < 0 inside; paper Sec. III, eqs. 2-7), with predictions of f, its gradient and their joint
 covariance.
 
-GaussianProcess(X, y, noise, kernel='se', ard=None, solver='auto', solver_options=None,
-                prior_mean=None, learn_noise=False, normals=None, normal_noise=0.01,
-                log_params=None, workspace=None, name='python')
+GaussianProcess(X, y, noise, *, kernel='se', ard=None, solver='auto', solver_options=None,
+                   prior_mean=None, learn_noise=False, normals=None, normal_noise=0.01,
+                   log_params=None, workspace=None, name='python')
 
 X       (n, d) points, d = 1, 2 or 3
 y       (n,) observed values of f

@@ -85,3 +85,14 @@ def test_rank_equals_gpis_rank(cli, tmp_path):
 
 def test_objects_equal_gpis_objects(cli):
     assert plain(gpis.objects()) == json.loads(run(cli, "objects", "--json"))
+
+
+def test_render_and_csv_reader_equal_gpis_render(cli, tmp_path):
+    out = str(tmp_path / "r.csv")
+    run(cli, "render", "--object", "loofa", "--resolution", "18", "--seed", "7", "--view", "13,-23", "--out", out)
+    r = gpis.render_tsdf("loofa", resolution=18, seed=7, view_position=[13, -23])
+    d = gpis.read_training_csv(out)
+    # the CSV has 17 significant digits: the same doubles
+    np.testing.assert_array_equal(d["X"], r["X"])
+    np.testing.assert_array_equal(d["y"], r["y"])
+    np.testing.assert_array_equal(d["noise"], r["noise"])
