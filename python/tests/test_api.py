@@ -188,3 +188,21 @@ def test_contact_threads_do_not_change_the_result():
     np.testing.assert_array_equal(runs[0]["contact"]["probability"], runs[1]["contact"]["probability"])
     np.testing.assert_array_equal(runs[0]["normals"]["probability"], runs[1]["normals"]["probability"])
     assert runs[0]["contact"]["method"] == "conditional"
+
+
+def test_example_grasp_from_cloud(tmp_path, capsys):
+    import importlib.util
+    import pathlib
+    v = gpis.render_depth("marker", seed=1)
+    cloud = tmp_path / "marker.xyz"
+    gpis.write_point_cloud(str(cloud), v["true_hits"], v["surface_normals"])
+    path = pathlib.Path(__file__).resolve().parents[2] / "examples" / "grasp_from_cloud.py"
+    spec = importlib.util.spec_from_file_location("grasp_from_cloud", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    out = tmp_path / "ranking.json"
+    assert example.main([str(cloud), "--candidates", "6", "--restarts", "1", "--out", str(out)]) == 0
+    import json
+    ranking = json.loads(out.read_text())
+    assert len(ranking) == 6 and "#1 candidate" in capsys.readouterr().out
+    assert sorted(r["index"] for r in ranking) == list(range(6))
