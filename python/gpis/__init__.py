@@ -51,6 +51,16 @@ from ._native import (
 __version__ = "0.1.0"
 
 
+def normal_distribution(gp, start, direction, workspace=None, **options):
+    """The inward contact normal at first contact along a line of action (eq. 13, projected normal
+    densities binned on S^1/S^2), with n_bar, E|n - n_bar| and the mean resultant length: the
+    'normals' and 'normal_parameters' of contact_distribution, which computes them in the same
+    pass as the contact distribution (the options and their library defaults:
+    help(gpis.contact_distribution)). Empty when the line certainly misses."""
+    d = contact_distribution(gp, start, direction, workspace, **options)
+    return {k: d[k] for k in ("has_contact", "normals", "normal_parameters") if k in d}
+
+
 def without_timings(report):
     """A copy of a report (or of anything holding reports) without its timing fields (keys ending
     in "_seconds"), as pipeline::without_timings: what remains is identical for the same inputs
@@ -65,7 +75,7 @@ def without_timings(report):
 __all__ = [
     "Error", "UsageError", "InputError", "NumericalError", "IoError", "GpisWarning",
     "GaussianProcess", "load_model", "fit_object",
-    "contact_distribution", "expected_center_of_mass", "ferrari_canny", "lipschitz_bound",
+    "contact_distribution", "normal_distribution", "expected_center_of_mass", "ferrari_canny", "lipschitz_bound",
     "default_grasp", "evaluate_grasp", "antipodal_candidates", "rank", "without_timings",
     "objects", "signed_distance", "render_tsdf", "render_depth", "read_point_cloud",
     "write_point_cloud", "cloud_to_training", "read_mesh", "read_training_csv",

@@ -122,6 +122,9 @@ def test_grasp_stages_on_a_disc():
     # The disc's surface is at x = -1 along this line.
     assert d["contact_parameters"]["mean"][0] == pytest.approx(-1, abs=0.1)
     assert d["normal_parameters"]["mean_direction"] == pytest.approx([1, 0], abs=0.05)
+    n = gpis.normal_distribution(gp, [-2.4, 0], [1, 0], T=40, paper_formula=False)
+    np.testing.assert_array_equal(n["normals"]["probability"], d["normals"]["probability"])
+    assert n["normals"]["probability"].sum() == pytest.approx(1)
     com = gpis.expected_center_of_mass(gp, resolution=20, samples=50)
     assert np.linalg.norm(com["mean"]) < 0.1
     q = gpis.ferrari_canny([[-1, 0], [1, 0]], [[1, 0], [-1, 0]], [0, 0], 0.5)
