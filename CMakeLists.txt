@@ -59,6 +59,9 @@ add_subdirectory(apps)
 # it is the one with numpy (python3-numpy). Not in sanitizer or fuzzing builds: an ASan
 # extension module cannot be loaded by an interpreter that was not built with ASan.
 if(GPIS_PYTHON AND NOT GPIS_SANITIZE AND NOT GPIS_FUZZ)
+  if(NOT Python_EXECUTABLE AND PYTHON_EXECUTABLE)  # the older spelling, as pybind11's docs use it
+    set(Python_EXECUTABLE ${PYTHON_EXECUTABLE})
+  endif()
   if(NOT Python_EXECUTABLE AND EXISTS /usr/bin/python3)
     set(Python_EXECUTABLE /usr/bin/python3)
   endif()

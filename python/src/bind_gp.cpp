@@ -185,8 +185,9 @@ noise   the noise VARIANCE of each value: a float, or (n,) (eq. 1 with one sigma
         sklearn's `alpha`)
 kernel  se | matern32 | matern52 | thinplate | wendland2 | wendland4; ard=None takes the
         library's default (one length scale per dimension where it applies)
-solver  'auto' (the library's default back end, today SolverOptions{}.type) or a back end by
-        name; solver_options: a dict of the back end's settings (see below)
+solver  'auto' or a back end by name. The library's registry has no 'auto' back end yet, so
+        'auto' is its default back end, SolverOptions{}.type (once the registry has one, 'auto'
+        is passed on). solver_options: a dict of the back end's settings (see below)
 prior_mean  None (the library's default: the largest observed value), 'zero', 'max' or a number
 learn_noise  one extra hyperparameter log s scales every noise variance by s^2
 normals (n, d) observed gradients of f at the points of X (a zero row: none there), each
