@@ -10,6 +10,7 @@
 #include <random>
 #include <thread>
 
+#include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/solvers/blas_threads.h"
 
@@ -61,6 +62,7 @@ nlopt::algorithm parse_algorithm(const std::string& name, const char* flag) {
 // One objective evaluation: fit at theta, return the LML and its gradient.
 struct Objective {
   GaussianProcess* gp = nullptr;
+  const std::function<bool()>* cancelled = nullptr;
   int evaluations = 0;
   std::string failure;
   std::exception_ptr usage;  // a Usage error (bad settings, not a bad theta): rethrown after the start
@@ -68,6 +70,10 @@ struct Objective {
   std::vector<double> best_x;
 
   double operator()(const std::vector<double>& x, std::vector<double>& grad) {
+    if (cancelled && *cancelled && (*cancelled)()) {
+      failure = "cancelled";
+      throw nlopt::forced_stop();
+    }
     ++evaluations;
     const VectorXd theta = Eigen::Map<const VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
     try {
@@ -105,6 +111,7 @@ StartReport run_start(GaussianProcess& gp, const VectorXd& initial, const Optimi
   for (unsigned i = 0; i < n; ++i) x[i] = std::clamp(x[i], lo[i], hi[i]);
   Objective objective;
   objective.gp = &gp;
+  objective.cancelled = &options.cancelled;
   nlopt::result result = nlopt::FAILURE;
   auto run = [&](nlopt::algorithm algorithm, int max_evaluations) {
     nlopt::opt opt(algorithm, n);
@@ -229,6 +236,7 @@ OptimizationReport optimize_hyperparameters(GaussianProcess& gp, const Optimizer
     for (auto& t : pool) t.join();
   }
   if (usage_failure) std::rethrow_exception(usage_failure);
+  if (options.cancelled && options.cancelled()) throw Cancelled("hyperparameter optimisation cancelled");
 
   for (size_t i = 0; i < report.starts.size(); ++i) {
     const auto& s = report.starts[i];

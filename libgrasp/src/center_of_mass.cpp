@@ -53,7 +53,7 @@ Eigen::MatrixXd workspace_cells(const Workspace& workspace, int resolution) {
   return workspace_grid(workspace, Eigen::VectorXi::Constant(workspace.dim(), resolution)).points;
 }
 
-CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen::VectorXd& mean,
+FieldCenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen::VectorXd& mean,
                                        const Eigen::VectorXd& variance, double cell_measure) {
   const Eigen::Index n = cells.cols();
   if (n == 0 || mean.size() != n || variance.size() != n)
@@ -63,7 +63,7 @@ CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen
   if ((variance.array() < 0.0).any()) throw usage_error("centre of mass: negative variance");
   if (!(cell_measure > 0.0) || !std::isfinite(cell_measure))
     throw usage_error("centre of mass: cell measure must be positive");
-  CenterOfMass out;
+  FieldCenterOfMass out;
   out.cells = cells;
   out.inside_probability.resize(n);
   for (Eigen::Index c = 0; c < n; ++c) {
@@ -86,7 +86,7 @@ CenterOfMass center_of_mass_from_field(const Eigen::MatrixXd& cells, const Eigen
   return out;
 }
 
-CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
+FieldCenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
                                      const CenterOfMassOptions& options) {
   if (options.chunk < 0) throw usage_error("centre of mass: chunk must be >= 0 (0: automatic)");
   if (workspace.dim() != gp.data().dim)
@@ -120,7 +120,7 @@ CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Worksp
       variance.segment(start, B) = p.variance;
     }
   }
-  CenterOfMass out = center_of_mass_from_field(cells, mean, variance, grid.cell_measure);
+  FieldCenterOfMass out = center_of_mass_from_field(cells, mean, variance, grid.cell_measure);
   out.resolution = counts(0);
   out.resolution_per_axis = counts;
   return out;
