@@ -6,12 +6,15 @@
 #include <string>
 
 #include "gpis/error.h"
+#include "gpis/pipeline/object_fit.h"
 #include "gpis/solvers/solver.h"
 
 namespace gpis::app {
 
 struct SolverFlags {
-  solvers::SolverOptions options;  // defaults: SolverOptions'
+  solvers::SolverOptions options;  // defaults: SolverOptions' (fit_object commands: type auto)
+  std::string kernel = "auto";     // fit_object commands only (--kernel)
+  bool fit_object = false;         // the command fits through pipeline::fit_object (auto allowed)
 };
 
 // "'X' is not WHAT" unless the value is a number > `above` (or >= `from` when inclusive).
@@ -29,14 +32,27 @@ inline CLI::Validator number_check(double bound, bool inclusive, const std::stri
       what);
 }
 
-inline void add_solver_flags(CLI::App& sub, SolverFlags& f) {
+// fit_object: the command fits through pipeline::fit_object, which takes --solver auto (its
+// default) and --kernel.
+inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = false) {
+  f.fit_object = fit_object;
+  if (fit_object) f.options.type = "auto";
   const auto positive = number_check(0, false, "a number > 0");
   const auto count = number_check(1, true, "an integer >= 1");
   const auto non_negative = number_check(0, true, "an integer >= 0");
   auto& o = f.options;
   std::string names;
   for (const auto& n : solvers::SolverNames()) names += (names.empty() ? "" : "|") + n;
-  sub.add_option("--solver", o.type, "training back end: " + names + " (default dense)")->type_name("NAME");
+  if (fit_object) {
+    sub.add_option("--solver", o.type,
+                   "training back end: auto|" + names + " (default auto: dense up to 2000 observations, "
+                   "else sparse with a compact kernel)")->type_name("NAME");
+    sub.add_option("--kernel", f.kernel,
+                   "auto|se|matern32|matern52|thinplate|wendland2|wendland4 (default auto: se on dense, "
+                   "wendland2 on sparse)")->type_name("NAME");
+  } else {
+    sub.add_option("--solver", o.type, "training back end: " + names + " (default dense)")->type_name("NAME");
+  }
   sub.add_option("--cg-tol", o.tolerance, "cg: relative residual tolerance (default 1e-8)")
       ->check(positive)->type_name("TOL");
   sub.add_option("--max-iter", o.max_iterations, "cg: maximum iterations per solve (default 1000)")
@@ -60,6 +76,10 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f) {
 
 // Usage error naming --solver for an unknown back end.
 inline const solvers::SolverOptions& checked(const SolverFlags& f) {
+  if (f.fit_object) {
+    pipeline::check_fit_names(f.options.type, f.kernel);  // before any work
+    return f.options;
+  }
   const auto names = solvers::SolverNames();
   if (std::find(names.begin(), names.end(), f.options.type) == names.end()) {
     std::string list;

@@ -163,6 +163,7 @@ class Scheduler {
       fs.restarts = manifest_.settings.restarts;
       fs.threads = 1;
       fs.solver = manifest_.settings.solver;
+      fs.kernel = manifest_.settings.kernel;
       fitted = std::make_unique<FittedObject>(fit_object(entry.source, fs));
     } catch (const Error& e) {
       error = e.what();

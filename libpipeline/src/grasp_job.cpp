@@ -63,6 +63,8 @@ json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, cons
   json j;
   j["object"] = object.name;
   j["fit_seconds"] = object.fit_seconds;
+  j["fit"] = {{"solver", object.choice.solver}, {"kernel", object.choice.kernel}, {"reason", object.choice.reason},
+              {"hyperparameters", object.hyperparameter_method}, {"observations", object.gp->data().num_observations()}};
   j["log_params"] = vec(object.gp->log_params());
   j["param_names"] = object.gp->param_names();
   j["grasp"] = json::parse(grasp::grasp_to_json(spec));

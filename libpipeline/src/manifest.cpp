@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "gpis/error.h"
+#include "gpis/gp/kernel.h"
 
 namespace gpis::pipeline {
 namespace {
@@ -119,18 +120,24 @@ std::string choice_of(const Context& c, const std::string& where, const json& j,
   return v;
 }
 
+std::vector<std::string> solver_choices() {
+  auto names = solvers::SolverNames();
+  names.insert(names.begin(), "auto");
+  return names;
+}
+
 solvers::SolverOptions parse_solver(const Context& c, const json& j) {
-  solvers::SolverOptions o;
+  solvers::SolverOptions o = FitSettings::auto_solver();
   const std::string w = "settings: solver";
   if (j.is_string()) {
-    o.type = choice_of(c, w, j, solvers::SolverNames());
+    o.type = choice_of(c, w, j, solver_choices());
     return o;
   }
   if (!j.is_object()) c.fail(w, "expected a back end's name or an object with \"type\"");
   check_keys(c, w, j, {"type", "inducing", "selection", "variance", "tolerance", "max_iterations", "preconditioner",
                        "preconditioner_rank", "probes"});
   if (!j.contains("type")) c.fail(w, "missing \"type\"");
-  o.type = choice_of(c, w + ": type", j["type"], solvers::SolverNames());
+  o.type = choice_of(c, w + ": type", j["type"], solver_choices());
   if (j.contains("inducing")) o.inducing = static_cast<int>(integer_of(c, w + ": inducing", j["inducing"], 1, 100000000));
   if (j.contains("selection")) o.selection = choice_of(c, w + ": selection", j["selection"], {"random", "farthest", "greedy"});
   if (j.contains("variance")) o.variance = choice_of(c, w + ": variance", j["variance"], {"sor", "dtc", "fitc"});
@@ -151,8 +158,18 @@ solvers::SolverOptions parse_solver(const Context& c, const json& j) {
 BatchSettings parse_settings(const Context& c, const json& j) {
   BatchSettings s;
   if (!j.is_object()) c.fail("settings", "expected an object");
-  check_keys(c, "settings", j, {"samples", "seed", "restarts", "friction", "miss_quality", "confidence", "solver"});
+  check_keys(c, "settings", j, {"samples", "seed", "restarts", "friction", "miss_quality", "confidence", "solver", "kernel"});
   if (j.contains("solver")) s.solver = parse_solver(c, j["solver"]);
+  if (j.contains("kernel")) {
+    auto kernels = gp::Kernel::Names();
+    kernels.insert(kernels.begin(), "auto");
+    s.kernel = choice_of(c, "settings: kernel", j["kernel"], kernels);
+  }
+  try {
+    check_fit_names(s.solver.type, s.kernel);
+  } catch (const Error& e) {
+    c.fail("settings", e.what());
+  }
   if (j.contains("samples")) s.job.samples = static_cast<long>(integer_of(c, "settings: samples", j["samples"], 0, 100000000));
   if (j.contains("seed"))
     s.job.seed = static_cast<std::uint64_t>(integer_of(c, "settings: seed", j["seed"], 0, std::numeric_limits<int>::max()));

@@ -1,6 +1,7 @@
 #include "gpis/pipeline/object_fit.h"
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 
 #include "gpis/error.h"
@@ -8,8 +9,76 @@
 #include "gpis/gp/hyperparameter_optimizer.h"
 #include "gpis/inputs/objects.h"
 #include "gpis/inputs/tsdf.h"
+#include "gpis/gp/kernel.h"
 
 namespace gpis::pipeline {
+
+namespace {
+
+bool compact_kernel(const std::string& kernel, int dim) {
+  return std::isfinite(gp::Kernel::Create(kernel, dim)->scaled_support());
+}
+
+void check_kernel_name(const std::string& kernel) {
+  if (kernel == "auto") return;
+  const auto names = gp::Kernel::Names();
+  if (std::find(names.begin(), names.end(), kernel) != names.end()) return;
+  std::string list;
+  for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+  throw usage_error("--kernel: unknown kernel '" + kernel + "' (expected auto or one of " + list + ")");
+}
+
+// Observations of the multi-start subsample above kDenseMaxObservations.
+constexpr long kSubsampleSize = 1000;
+// Observations within a compact kernel's largest support, at their mean density (see fit_object).
+constexpr double kCompactNeighbours = 100.0;
+
+}  // namespace
+
+void check_fit_names(const std::string& solver, const std::string& kernel) {
+  check_kernel_name(kernel);
+  if (solver != "auto") (void)choose_fit(1, 2, solver, kernel);
+}
+
+// The rule, from `bench_scaling dense|sparse n` (docs/benchmarks.md, "auto's crossover"): the
+// dense SE fit and the sparse Wendland C2 fit (about 40 neighbours per row) cost about the same
+// at n = 1e3 (0.031 against 0.036 s quiet), sparse is 1.9x cheaper at 3e3 and 19x at 1e4, and
+// dense is refused above ~2e4. Up to kDenseMaxObservations auto keeps dense with the SE kernel,
+// the paper's model (within 2.3x of sparse there, fits <= 0.3 s); beyond, the compact Wendland C2
+// kernel on sparse CHOLMOD, whose cost grows ~n^1.05 in 3-D as in 2-D (the support is fitted, so
+// the neighbours per row do not grow with the dimension). The rule is the same in 2-D and 3-D.
+FitChoice choose_fit(long n, int dim, const std::string& solver, const std::string& kernel) {
+  check_kernel_name(kernel);
+  FitChoice c;
+  if (solver == "auto") {
+    const bool small = n <= kDenseMaxObservations;
+    c.solver = small ? "dense" : "sparse";
+    c.reason = "auto: " + std::to_string(n) + " observations in " + std::to_string(dim) + "-D " +
+               (small ? "<= " : "> ") + std::to_string(kDenseMaxObservations) +
+               (small ? ": dense Cholesky (the fastest there)" : ": compact kernel with sparse CHOLMOD");
+  } else {
+    const auto names = solvers::SolverNames();
+    if (std::find(names.begin(), names.end(), solver) == names.end()) {
+      std::string list;
+      for (const auto& name : names) list += (list.empty() ? "" : ", ") + name;
+      throw usage_error("--solver: unknown solver '" + solver + "' (expected auto or one of " + list + ")");
+    }
+    c.solver = solver;
+    c.reason = "--solver " + solver + " as asked";
+  }
+  const bool sparse = c.solver == "sparse";
+  if (kernel == "auto") {
+    c.kernel = sparse ? "wendland2" : "se";
+    c.reason += "; kernel " + c.kernel + (sparse ? " (sparse needs compact support)" : " (the paper's)");
+  } else {
+    if (sparse && !compact_kernel(kernel, dim == 3 ? 3 : 2))
+      throw usage_error("--kernel " + kernel + " cannot be used with --solver sparse (it needs a compact kernel: "
+                        "wendland2 or wendland4)");
+    c.kernel = kernel;
+    c.reason += "; --kernel " + kernel + " as asked";
+  }
+  return c;
+}
 
 FittedObject fit_object(const ObjectSource& source, const FitSettings& settings) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -55,17 +124,79 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
     fo.center = info.center;
     fo.spacing = rendering.spacing;
   }
+  const long n = static_cast<long>(data.num_observations());
+  fo.choice = choose_fit(n, data.dim, settings.solver.type, settings.kernel);
   gp::GpOptions options;
   options.solver = settings.solver;
-  fo.gp = std::make_unique<gp::GaussianProcess>(gp::Kernel::Create("se", data.dim), data, options);
-  Eigen::VectorXd theta = fo.gp->log_params();
-  for (int p = 1; p < theta.size(); ++p) theta[p] = std::log(2.0 * fo.spacing);
-  fo.gp->set_log_params(theta);
+  options.solver.type = fo.choice.solver;
+  // The estimate-first memory check of the back ends, before any work (the dense factor: 8 n^2
+  // bytes; the others estimate what they need in compute()).
+  solvers::Summary refused;
+  if (fo.choice.solver == "dense" &&
+      solvers::refuse_memory(8.0 * static_cast<double>(n) * static_cast<double>(n),
+                             "the dense fit of " + fo.name + " (" + std::to_string(n) + " observations)", refused))
+    throw numerical_error(refused.message);
+  auto kernel = gp::Kernel::Create(fo.choice.kernel, data.dim);
+  const bool compact = std::isfinite(kernel->scaled_support());
+  Eigen::VectorXd theta = kernel->log_params();
+  // Length scales (a compact kernel's: its support) at 2 cells, 4 for compact support.
+  for (int p = 1; p < theta.size(); ++p) theta[p] = std::log((compact ? 4.0 : 2.0) * fo.spacing);
+  if (compact) {
+    // The support is capped at the radius that holds kCompactNeighbours observations at their
+    // mean density in the workspace box, r = (k V / (n w_d))^(1/d) (w_d: the unit ball's volume),
+    // so the factor stays sparse: uncapped, the LML of a smooth signed distance grows the support
+    // past the workspace (e^3.6 on a 3.2-wide box at n = 3000) and the sparse fit is dense.
+    const double volume = (fo.workspace.upper - fo.workspace.lower).prod();
+    const double ball = data.dim == 3 ? 4.0 * M_PI / 3.0 : M_PI;
+    const double cap = std::pow(kCompactNeighbours * volume / (static_cast<double>(n) * ball), 1.0 / data.dim);
+    Eigen::VectorXd lower = kernel->lower_bounds(), upper = kernel->upper_bounds();
+    for (int p = 1; p < upper.size(); ++p) {
+      upper[p] = std::min(upper[p], std::log(cap));
+      lower[p] = std::min(lower[p], upper[p] - std::log(100.0));
+      theta[p] = std::min(theta[p], upper[p] - std::log(2.0));
+    }
+    kernel->set_bounds(lower, upper);
+  }
+  kernel->set_log_params(theta);
   gp::OptimizerOptions opt;
   opt.restarts = settings.restarts;
   opt.seed = settings.seed;
   opt.threads = settings.threads;
-  (void)gp::optimize_hyperparameters(*fo.gp, opt);
+  if (n <= kDenseMaxObservations || data.num_gradients() > 0) {
+    fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
+    (void)gp::optimize_hyperparameters(*fo.gp, opt);
+    fo.hyperparameter_method = "multi-start LML (" + std::to_string(settings.restarts) +
+                               " random starts besides the initial guess) on all " + std::to_string(n) + " observations";
+  } else {
+    // At scale: the multi-start on every ceil(n / 1000)-th observation (file order), then one
+    // local refinement on all of them from the best start, with the back end's LML gradient.
+    const Eigen::Index stride = (n + kSubsampleSize - 1) / kSubsampleSize;
+    gp::TrainingData sub;
+    sub.dim = data.dim;
+    const Eigen::Index m = (data.num_values() + stride - 1) / stride;
+    sub.X.resize(data.dim, m);
+    sub.y.resize(m);
+    sub.noise_var.resize(m);
+    sub.grad_X.resize(data.dim, 0);
+    sub.grad.resize(data.dim, 0);
+    sub.grad_noise_var.resize(0);
+    for (Eigen::Index k = 0; k < m; ++k) {
+      sub.X.col(k) = data.X.col(k * stride);
+      sub.y[k] = data.y[k * stride];
+      sub.noise_var[k] = data.noise_var[k * stride];
+    }
+    gp::GaussianProcess coarse(kernel->clone(), sub, options);
+    (void)gp::optimize_hyperparameters(coarse, opt);
+    fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
+    fo.gp->set_log_params(coarse.log_params());
+    gp::OptimizerOptions refine = opt;
+    refine.restarts = 0;
+    (void)gp::optimize_hyperparameters(*fo.gp, refine);
+    fo.hyperparameter_method = "multi-start LML (" + std::to_string(settings.restarts) +
+                               " random starts besides the initial guess) on every " + std::to_string(stride) +
+                               "th observation (" + std::to_string(m) + " of " + std::to_string(n) +
+                               "), then one local LML refinement on all " + std::to_string(n);
+  }
   if (!fo.gp->fitted()) fo.gp->fit();
   fo.fit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return fo;

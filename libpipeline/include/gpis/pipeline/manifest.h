@@ -3,7 +3,8 @@
 //   {
 //     "settings": {"samples": 200, "seed": 1, "restarts": 1, "friction": 0.5,
 //                  "miss_quality": -1, "confidence": 0.99,
-//                  "solver": "dense" | {"type": "sor", "inducing": 200, "selection": "greedy",
+//                  "kernel": "auto" | "se" | "wendland2" | ...,  // auto: see pipeline::choose_fit
+//                  "solver": "auto" | "dense" | {"type": "sor", "inducing": 200, "selection": "greedy",
 //                                       "variance": "fitc", "tolerance": 1e-8, "max_iterations": 1000,
 //                                       "preconditioner": "pivchol", "preconditioner_rank": 100,
 //                                       "probes": 16}},                  // all optional
@@ -35,7 +36,8 @@ struct BatchSettings {
   GraspJobOptions job;  // samples, seed, miss_quality, confidence
   int restarts = 1;
   double friction = 0.5;  // of "default" and generated grasps
-  solvers::SolverOptions solver;  // the training back end of every object's fit
+  solvers::SolverOptions solver = FitSettings::auto_solver();  // the training back end of every object's fit
+  std::string kernel = "auto";  // the kernel of every object's fit (see FitSettings)
 };
 
 struct GraspEntry {

@@ -21,8 +21,26 @@ struct FitSettings {
   std::uint64_t seed = 1;  // the rendering and the optimiser's random starts
   int restarts = 1;        // random starts besides the initial guess
   int threads = 0;         // optimiser threads (0: all cores); results do not depend on it
-  solvers::SolverOptions solver;  // the training back end (default dense)
+  solvers::SolverOptions solver = auto_solver();  // the training back end; type "auto": choose_fit()
+  std::string kernel = "auto";  // a Kernel::Names() entry, or auto (se on dense, wendland2 on sparse)
+  static solvers::SolverOptions auto_solver() {
+    solvers::SolverOptions o;
+    o.type = "auto";
+    return o;
+  }
 };
+
+// The back end and kernel a fit of n observations in `dim` dimensions uses, and why.
+struct FitChoice {
+  std::string solver, kernel, reason;
+};
+// Observations up to which auto picks dense (see object_fit.cpp for the measurement).
+inline constexpr long kDenseMaxObservations = 2000;
+// The rule for solver/kernel "auto"; an explicit name is kept. Throws gpis::Error (Usage) naming both
+// for a kernel the solver cannot use (sparse needs a compact kernel), or an unknown name.
+FitChoice choose_fit(long n, int dim, const std::string& solver, const std::string& kernel);
+// The same check before any data are read (auto solver: nothing to check yet).
+void check_fit_names(const std::string& solver, const std::string& kernel);
 
 struct FittedObject {
   std::string name;  // object name or CSV path
@@ -31,9 +49,12 @@ struct FittedObject {
   Eigen::VectorXd center;  // a point inside the object's bounding box
   double spacing = 1.0;
   double fit_seconds = 0.0;
+  FitChoice choice;                // what was picked and why
+  std::string hyperparameter_method;  // how the hyperparameters were fitted
 };
 
-// SE kernel, length scales started at 2 grid cells, multi-start LML. Throws gpis::Error
+// The kernel and back end of choose_fit(), length scales started at 2 grid cells (4 for a compact
+// kernel's support), multi-start LML (on a subsample above kDenseMaxObservations, then refined on all). Throws gpis::Error
 // (Input for a bad file or unknown name, Numerical for a fit that fails).
 FittedObject fit_object(const ObjectSource& source, const FitSettings& settings);
 
