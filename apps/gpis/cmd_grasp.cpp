@@ -23,6 +23,7 @@ struct GraspArgs {
   long samples = 1000;
   std::uint64_t seed = 1;
   int restarts = 1;
+  int resolution = 0;  // 0: the object's default
   double friction = 0.5;
   SolverFlags solver;
   double miss_quality = -1.0;
@@ -92,7 +93,7 @@ int run_grasp(const GraspArgs& a) {
   if (!a.grasp_file.empty()) file_spec = grasp::read_grasp_file(a.grasp_file);  // before the slow fit
   grasping::Progress progress("", 0);
   progress.note("fitting the GPIS ...");
-  const FittedObject fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel});
+  const FittedObject fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution});
   const grasp::GraspSpec spec = file_spec ? *file_spec : pipeline::default_grasp(fo, a.friction);
   const auto job = pipeline::run_grasp_job(fo, spec, jo, a.grasp_file, [&] {
     progress.note("Monte Carlo over " + std::to_string(a.samples) + " posterior shapes ...");
@@ -156,6 +157,8 @@ CommandRegistration registration{
       sub.add_option("--samples", a->samples, "Monte Carlo shapes (0: none; default 1000)")->type_name("N");
       sub.add_option("--seed", a->seed, "seed of the rendering, the fit starts and the sampling (default 1)")->type_name("S");
       add_solver_flags(sub, a->solver, true);
+      sub.add_option("--resolution", a->resolution,
+                     "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D)")->type_name("N");
       sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 1)");
       sub.add_option("--friction", a->friction, "tau of the default grasp (default 0.5)");
       sub.add_option("--miss-quality", a->miss_quality, "quality counted for a shape a line misses (default -1)");

@@ -21,6 +21,7 @@ struct RankArgs {
   long samples = 200;
   std::uint64_t seed = 1;
   double friction = 0.5;
+  int resolution = 0;  // 0: the object's default
   SolverFlags solver;
 };
 
@@ -51,7 +52,7 @@ int run_rank(const RankArgs& a) {
   if (!a.candidates_file.empty()) candidates = read_candidates(a.candidates_file);
   grasping::Progress note("", 0);
   note.note("fitting the GPIS ...");
-  const auto fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel});
+  const auto fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution});
   if (fo.workspace.dim() != 2) throw usage_error("gpis rank: 2-D objects only (got a " + std::to_string(fo.workspace.dim()) + "-D one)");
   Eigen::Vector2d lo, hi;
   grasp::object_bounding_box(*fo.gp, fo.workspace, 25, lo, hi);
@@ -147,6 +148,8 @@ CommandRegistration registration{
       sub.add_option("--best", a->best, "how many of the best to print and plot (default 5)");
       sub.add_option("--seed", a->seed, "seed (default 1)")->type_name("S");
       add_solver_flags(sub, a->solver, true);
+      sub.add_option("--resolution", a->resolution,
+                     "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D)")->type_name("N");
       sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 1)");
       sub.add_option("--friction", a->friction, "tau of generated candidates (default 0.5)");
       sub.add_option("--out", a->out, "write the ranking as JSON (atomically)")->type_name("FILE.json");

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <algorithm>
+#include <Eigen/SVD>
 #include <cmath>
 
 #include "gpis/error.h"
@@ -89,13 +90,28 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
     data = gp::read_training_csv(source.csv);
     fo.name = source.csv;
     const Eigen::MatrixXd& X = data.X;
+    if (settings.resolution != 0) throw usage_error("--resolution applies to bundled objects, not to --data");
     fo.workspace.lower = X.rowwise().minCoeff();
     fo.workspace.upper = X.rowwise().maxCoeff();
     try {
       fo.workspace.validate();
     } catch (const Error&) {
-      throw input_error(source.csv + ": the observations do not span a box (the workspace is their bounding box)");
+      throw input_error(source.csv + ": the observations do not span a box (no volume to fit; the workspace is "
+                        "their bounding box)");
     }
+    // Points on one plane or line (tilted, so their box has a volume): the centred points' smallest
+    // singular value against the largest.
+    {
+      const Eigen::MatrixXd centred = X.colwise() - X.rowwise().mean();
+      const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(centred * centred.transpose()).singularValues();
+      if (sv[sv.size() - 1] <= 1e-12 * sv[0])
+        throw input_error(source.csv + ": the observations lie on a " + (X.rows() == 3 ? "plane or a line" : "line") +
+                          " (no volume to fit)");
+    }
+    const double margin = kDataMargin * (fo.workspace.upper - fo.workspace.lower).maxCoeff();
+    const Eigen::VectorXd box_lower = fo.workspace.lower, box_upper = fo.workspace.upper;
+    fo.workspace.lower.array() -= margin;
+    fo.workspace.upper.array() += margin;
     // Centre: the bounding box of the observed points inside (f < 0), else the workspace's centre.
     Eigen::VectorXd lo = fo.workspace.upper, hi = fo.workspace.lower;
     bool any = false;
@@ -105,8 +121,8 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
         hi = hi.cwiseMax(X.col(k));
         any = true;
       }
-    fo.center = any ? Eigen::VectorXd(0.5 * (lo + hi)) : Eigen::VectorXd(0.5 * (fo.workspace.lower + fo.workspace.upper));
-    fo.spacing = (fo.workspace.upper - fo.workspace.lower).maxCoeff() / 24.0;
+    fo.center = any ? Eigen::VectorXd(0.5 * (lo + hi)) : Eigen::VectorXd(0.5 * (box_lower + box_upper));
+    fo.spacing = (box_upper - box_lower).maxCoeff() / 24.0;
   } else {
     const std::string name = source.bundled.empty() ? "marker" : source.bundled;
     const auto& info = inputs::find_object(name);
@@ -116,6 +132,10 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
     // 3-D: 12 nodes per axis. At the 2-D default's 25 the occluded sphere gives ~14,000
     // observations, and the dense fit of `gpis grasp --object sphere` had not finished in 6 min.
     if (info.dim == 3) tsdf.resolution = 12;
+    if (settings.resolution < 0 || settings.resolution == 1)
+      throw usage_error("--resolution: expected 0 (the default) or at least 2 nodes per axis, got " +
+                        std::to_string(settings.resolution));
+    if (settings.resolution > 0) tsdf.resolution = settings.resolution;
     const auto rendering = inputs::render_tsdf_full(name, tsdf);
     data = rendering.data;
     fo.name = name;

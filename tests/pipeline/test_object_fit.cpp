@@ -148,6 +148,21 @@ TEST_CASE("fit_object: the report says what auto picked, why, and the hyperparam
   CHECK(r["fit"]["hyperparameters"].get<std::string>().find("multi-start LML") == 0);
 }
 
+TEST_CASE("fit_object: a CSV's workspace is its bounding box plus the stated margin", "[pipeline][object_fit]") {
+  Scratch s;
+  FitSettings fs;
+  fs.restarts = 0;
+  const FittedObject fo = fit_object({"", circle_csv(s.dir).string()}, fs);
+  const double margin = kDataMargin * 3.2;  // the grid spans [-1.6, 1.6]^2
+  for (int i = 0; i < 2; ++i) {
+    CHECK(fo.workspace.lower[i] == Approx(-1.6 - margin).margin(1e-12));
+    CHECK(fo.workspace.upper[i] == Approx(1.6 + margin).margin(1e-12));
+  }
+  // The default grasp's lines start outside every observation.
+  const auto spec = default_grasp(fo, 0.5);
+  for (const auto& line : spec.lines) CHECK(std::abs(line.start[0]) > 1.6);
+}
+
 TEST_CASE("fit_object: a dense fit larger than the machine's memory is refused with the numbers",
           "[pipeline][object_fit]") {
   const double available = static_cast<double>(gpis::solvers::available_memory_bytes());

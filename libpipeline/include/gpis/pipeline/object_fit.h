@@ -13,7 +13,7 @@ namespace gpis::pipeline {
 // Exactly one of the two is set.
 struct ObjectSource {
   std::string bundled;  // a name from `gpis objects`
-  std::string csv;      // a training CSV (workspace: the observations' bounding box)
+  std::string csv;      // a training CSV (workspace: the observations' bounding box + kDataMargin)
   const std::string& label() const { return csv.empty() ? bundled : csv; }
 };
 
@@ -23,6 +23,7 @@ struct FitSettings {
   int threads = 0;         // optimiser threads (0: all cores); results do not depend on it
   solvers::SolverOptions solver = auto_solver();  // the training back end; type "auto": choose_fit()
   std::string kernel = "auto";  // a Kernel::Names() entry, or auto (se on dense, wendland2 on sparse)
+  int resolution = 0;  // TSDF nodes per axis of a bundled object (0: 25 in 2-D, 12 in 3-D)
   static solvers::SolverOptions auto_solver() {
     solvers::SolverOptions o;
     o.type = "auto";
@@ -34,6 +35,9 @@ struct FitSettings {
 struct FitChoice {
   std::string solver, kernel, reason;
 };
+// A CSV's workspace: the observations' bounding box widened on every side by this fraction of
+// its largest side, so that no default line starts on the surface.
+inline constexpr double kDataMargin = 0.1;
 // Observations up to which auto picks dense (see object_fit.cpp for the measurement).
 inline constexpr long kDenseMaxObservations = 2000;
 // The rule for solver/kernel "auto"; an explicit name is kept. Throws gpis::Error (Usage) naming both
