@@ -119,7 +119,7 @@ CommandRegistration registration{
       auto a = std::make_shared<BatchArgs>();
       sub.footer(
           "MANIFEST (JSON): {\"settings\": {\"samples\", \"seed\", \"restarts\", \"friction\", \"miss_quality\", "
-          "\"confidence\"}, \"objects\": [\"marker\", {\"name\"|\"data\": ..., \"id\", \"grasps\"}], \"grasps\": "
+          "\"confidence\", \"solver\", \"kernel\"}, \"objects\": [\"marker\", {\"name\"|\"data\": ..., \"id\", \"grasps\"}], \"grasps\": "
           "[\"default\", {\"file\"}, {\"grasp\": {...}}, {\"candidates\": N, \"seed\", \"points\"}]} (docs/batch.md).\n"
           "Each result line is the `gpis grasp --json` report plus key, item, object_id, grasp_id, outcome "
           "(done|failed) and error. Rerunning with the same --out skips finished items.\n"

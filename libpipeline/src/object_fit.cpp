@@ -62,7 +62,7 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
     if (std::find(names.begin(), names.end(), solver) == names.end()) {
       std::string list;
       for (const auto& name : names) list += (list.empty() ? "" : ", ") + name;
-      throw usage_error("--solver: unknown solver '" + solver + "' (expected auto or one of " + list + ")");
+      throw usage_error("--solver: unknown solver '" + solver + "' (expected one of " + list + "), or auto to pick among them");
     }
     c.solver = solver;
     c.reason = "--solver " + solver + " as asked";

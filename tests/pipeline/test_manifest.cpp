@@ -82,8 +82,12 @@ TEST_CASE("manifest: structural errors name the manifest and the place", "[manif
 }
 
 TEST_CASE("manifest: the training back end is a setting, by name or with its options", "[manifest]") {
-  CHECK(parse_manifest(R"({"objects": ["circle"]})", "m.json").settings.solver.type == "dense");
+  CHECK(parse_manifest(R"({"objects": ["circle"]})", "m.json").settings.solver.type == "auto");
   CHECK(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": "cg"}})", "m.json").settings.solver.type == "cg");
+  CHECK(parse_manifest(R"({"objects": ["circle"], "settings": {"kernel": "wendland4"}})", "m.json").settings.kernel ==
+        "wendland4");
+  CHECK_THROWS_WITH(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": "sparse", "kernel": "se"}})", "m.json"),
+                    Catch::Contains("--kernel se cannot be used with --solver sparse"));
   const auto m = parse_manifest(R"({"objects": ["circle"], "settings": {"solver": {"type": "sor", "inducing": 50,
       "selection": "greedy", "variance": "fitc"}}})", "m.json");
   CHECK(m.settings.solver.type == "sor");
@@ -91,7 +95,7 @@ TEST_CASE("manifest: the training back end is a setting, by name or with its opt
   CHECK(m.settings.solver.selection == "greedy");
   CHECK(m.settings.solver.variance == "fitc");
   CHECK_THROWS_WITH(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": "qr"}})", "m.json"),
-                    Catch::StartsWith("m.json: settings: solver: 'qr' is not one of dense"));
+                    Catch::StartsWith("m.json: settings: solver: 'qr' is not one of auto, dense"));
   CHECK_THROWS_WITH(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": {"inducing": 5}}})", "m.json"),
                     "m.json: settings: solver: missing \"type\"");
 }
