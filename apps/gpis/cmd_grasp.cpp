@@ -24,6 +24,7 @@ struct GraspArgs {
   long samples = 1000;
   std::uint64_t seed = 1;
   int restarts = 1;
+  int resolution = 0;  // 0: the object's default
   double friction = 0.5;
   double patch_radius = 0.0;  // unless given, pipeline::default_patch_radius
   bool patch_radius_given = false;
@@ -97,7 +98,7 @@ int run_grasp(const GraspArgs& a) {
   if (!a.grasp_file.empty()) file_spec = grasp::read_grasp_file(a.grasp_file);  // before the slow fit
   grasping::Progress progress("", 0);
   progress.note("fitting the GPIS ...");
-  const FittedObject fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver)});
+  const FittedObject fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution});
   const grasp::GraspSpec spec = file_spec ? *file_spec : pipeline::default_grasp(fo, a.friction, a.patch_radius_given ? a.patch_radius : -1.0);
   const auto job = pipeline::run_grasp_job(fo, spec, jo, a.grasp_file, [&] {
     progress.note("Monte Carlo over " + std::to_string(a.samples) + " posterior shapes ...");
@@ -164,7 +165,9 @@ CommandRegistration registration{
           ->type_name("FILE.json");
       sub.add_option("--samples", a->samples, "Monte Carlo shapes (0: none; default 1000)")->type_name("N");
       sub.add_option("--seed", a->seed, "seed of the rendering, the fit starts and the sampling (default 1)")->type_name("S");
-      add_solver_flags(sub, a->solver);
+      add_solver_flags(sub, a->solver, true);
+      sub.add_option("--resolution", a->resolution,
+                     "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D)")->type_name("N");
       sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 1)");
       sub.add_option("--friction", a->friction, "tau of the default grasp (default 0.5)");
       auto* patch_radius = sub.add_option("--patch-radius", a->patch_radius,

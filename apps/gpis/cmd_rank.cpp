@@ -35,6 +35,7 @@ struct RankArgs {
   double jaw_width = 0.0;      // 3-D: unless given, half the workspace's largest extent
   double patch_radius = 0.0;   // 3-D: unless given, pipeline::default_patch_radius
   bool jaw_width_given = false, patch_radius_given = false;
+  int resolution = 0;  // 0: the object's default
   SolverFlags solver;
 };
 
@@ -153,7 +154,7 @@ int run_rank(const RankArgs& a) {
   if (!a.candidates_file.empty()) candidates = read_candidates(a.candidates_file);
   grasping::Progress note("", 0);
   note.note("fitting the GPIS ...");
-  const auto fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver)});
+  const auto fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution});
   const bool solid = fo.workspace.dim() == 3;
   json generation;
   inputs::TriangleMesh mesh;  // 3-D: the mean's zero level set (for the pictures)
@@ -319,7 +320,9 @@ CommandRegistration registration{
       sub.add_option("--threads", a->threads, "worker threads (default 2)");
       sub.add_option("--best", a->best, "how many of the best to print and plot (default 5)");
       sub.add_option("--seed", a->seed, "seed (default 1)")->type_name("S");
-      add_solver_flags(sub, a->solver);
+      add_solver_flags(sub, a->solver, true);
+      sub.add_option("--resolution", a->resolution,
+                     "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D)")->type_name("N");
       sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 1)");
       sub.add_option("--friction", a->friction, "tau of generated candidates (default 0.5)");
       auto* jaw_width = sub.add_option("--jaw-width", a->jaw_width, "3-D: the jaw's maximum opening (default half the workspace's largest extent)")
