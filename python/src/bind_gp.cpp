@@ -390,7 +390,7 @@ The model is not fitted until fit() or optimize().
 
   const pipeline::FitSettings fs{};
   m.def("fit_object", [](const py::object& object, const py::object& data, std::uint64_t seed, int restarts, int threads,
-                         const std::string& solver) {
+                         const std::string& solver, const std::string& kernel, int resolution) {
     pipeline::ObjectSource src;
     if (!object.is_none()) src.bundled = object.cast<std::string>();
     if (!data.is_none()) src.csv = data.cast<std::string>();
@@ -399,16 +399,22 @@ The model is not fitted until fit() or optimize().
     settings.seed = seed;
     settings.restarts = restarts;
     settings.threads = threads;
-    settings.solver.type = solver_type(solver);
+    // "auto" is fit_object's own choice (pipeline::choose_fit), as in `gpis grasp`.
+    if (solver != "auto") settings.solver.type = solver_type(solver);
+    settings.kernel = kernel;
+    settings.resolution = resolution;
     auto out = std::make_unique<Model>();
     out->fo = without_gil(nullptr, [&] { return pipeline::fit_object(src, settings); });
     return out;
   }, "Fit a GPIS to a bundled object's occluded TSDF view (object=NAME) or a training CSV (data=PATH),\n"
-     "exactly as `gpis grasp` and `gpis rank` do (SE kernel, length scales started at 2 grid cells,\n"
-     "multi-start LML with `restarts` random starts; the workspace is the object's, or the data's\n"
-     "bounding box). Not interruptible. Returns a fitted GaussianProcess.",
+     "exactly as `gpis grasp` and `gpis rank` do (solver='auto': dense with the SE kernel up to 2000\n"
+     "observations, Wendland C2 on sparse CHOLMOD beyond; kernel='auto' follows the solver; length\n"
+     "scales started at 2 grid cells, multi-start LML with `restarts` random starts; the workspace is\n"
+     "the object's, or the data's bounding box plus a margin; resolution: TSDF nodes per axis of a\n"
+     "bundled object, 0 for its default). Not interruptible. Returns a fitted GaussianProcess.",
      py::arg("object") = py::none(), py::kw_only(), py::arg("data") = py::none(), py::arg("seed") = fs.seed,
-     py::arg("restarts") = fs.restarts, py::arg("threads") = fs.threads, py::arg("solver") = "auto");
+     py::arg("restarts") = fs.restarts, py::arg("threads") = fs.threads, py::arg("solver") = fs.solver.type,
+     py::arg("kernel") = fs.kernel, py::arg("resolution") = fs.resolution);
 
   m.attr("SOLVERS") = solvers::SolverNames();
   m.attr("KERNELS") = gp::Kernel::Names();
