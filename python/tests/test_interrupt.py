@@ -1,6 +1,7 @@
 """Ctrl-C (SIGINT, simulated by _thread.interrupt_main) stops a long optimisation or ranking with
 KeyboardInterrupt and leaves the model usable (as before the call)."""
 import _thread
+import signal
 import threading
 import time
 
@@ -9,6 +10,16 @@ import pytest
 
 import gpis
 from conftest import toy_data
+
+
+@pytest.fixture(autouse=True)
+def python_sigint_handler():
+    """Python's own SIGINT handler for the test: a process started with SIGINT ignored (a
+    background job of a non-interactive shell, as CI may run us) has none, and then
+    _thread.interrupt_main() does nothing. Ctrl-C at a terminal always has it."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
 
 
 def interrupt_after(seconds):
