@@ -55,10 +55,11 @@ fi
 
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
-export OMP_NUM_THREADS=1
 # The targets run side by side, GPIS_FUZZ_JOBS at a time (default: one per core); each still gets
-# its full N seconds on a core of its own. A crash in any of them fails the script.
+# its full N seconds on a core of its own. A crash in any of them fails the script. (Counted before
+# OMP_NUM_THREADS=1 below: GNU nproc honours OMP_NUM_THREADS and would say 1.)
 jobs=${GPIS_FUZZ_JOBS:-$(nproc)}
+export OMP_NUM_THREADS=1
 run_target() {
   local t=$1 corpus="$corpus_root/$1" artifacts="$build/artifacts/$1" status
   mkdir -p "$corpus" "$artifacts"
