@@ -62,9 +62,8 @@ struct JawPicture {
 void add_prism(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r, const std::array<int, 3>& rgb,
                std::vector<std::pair<Eigen::Vector3d, std::array<int, 3>>>& vertices, std::vector<std::array<int, 3>>& faces) {
   const Eigen::Vector3d d = (b - a).normalized();
-  Eigen::Index axis = 0;
-  d.cwiseAbs().minCoeff(&axis);
-  const Eigen::Vector3d u = d.cross(Eigen::Vector3d::Unit(axis)).normalized(), v = d.cross(u);
+  const grasp::TangentFrame frame = grasp::tangent_frame(d);
+  const Eigen::Vector3d &u = frame.t1, &v = frame.t2;
   const int base = static_cast<int>(vertices.size());
   for (const Eigen::Vector3d& end : {a, b})
     for (int k = 0; k < 3; ++k) {

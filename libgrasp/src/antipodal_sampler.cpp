@@ -9,17 +9,13 @@
 #include <Eigen/Geometry>
 
 #include "gpis/error.h"
+#include "gpis/grasp/grasp.h"
 
 namespace gpis::grasp {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-Eigen::Vector3d any_tangent(const Eigen::Vector3d& n) {
-  Eigen::Index axis = 0;
-  n.cwiseAbs().minCoeff(&axis);
-  return n.cross(Eigen::Vector3d::Unit(axis)).normalized();
-}
 
 }  // namespace
 
@@ -87,9 +83,9 @@ AntipodalResult antipodal_jaw_candidates(const gp::GaussianProcess& gp, const Wo
       p1.col(k) = starts.col(k) - mu0[k] * g / g2;
       const Eigen::Vector3d n = g / std::sqrt(g2);
       n1.col(k) = n;
-      const Eigen::Vector3d t1 = any_tangent(n), t2 = n.cross(t1);
+      const TangentFrame frame = tangent_frame(n);
       const Eigen::Vector3d v =
-          -n + o.friction * radius * (std::cos(angle) * t1 + std::sin(angle) * t2);
+          -n + o.friction * radius * (std::cos(angle) * frame.t1 + std::sin(angle) * frame.t2);
       axis.col(k) = v.normalized();
     }
     // Cast every opposite line: T points at s = max_width (j + 1) / T, j = 0..T-1.

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "gpis/error.h"
 
@@ -86,6 +87,22 @@ struct Grasp {
 // gamma = (2/3) tau a for a uniform-pressure circular patch of radius a (see above).
 inline double soft_finger_torsion(double friction, double patch_radius) {
   return 2.0 / 3.0 * friction * patch_radius;
+}
+
+// The tangent frame of a 3-D contact with unit normal n: unit t1, t2 with (t1, t2, n) a
+// right-handed orthonormal frame, t2 = n x t1. t1 = n x e_k / |n x e_k| for e_k the axis of n's
+// smallest |component| (the first such axis on a tie): a deterministic choice, the one the
+// friction cone's edges n + tau (cos th_j t1 + sin th_j t2), th_j = 2 pi j / l, are built on.
+struct TangentFrame {
+  Eigen::Vector3d t1, t2;
+};
+inline TangentFrame tangent_frame(const Eigen::Vector3d& n) {
+  Eigen::Index axis = 0;
+  n.cwiseAbs().minCoeff(&axis);
+  TangentFrame frame;
+  frame.t1 = n.cross(Eigen::Vector3d::Unit(axis)).normalized();
+  frame.t2 = n.cross(frame.t1);
+  return frame;
 }
 
 // "soft_finger" or "point" (the name reports carry).
