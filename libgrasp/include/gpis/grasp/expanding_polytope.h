@@ -35,7 +35,9 @@ struct ExpandingPolytopeResult {
 };
 
 // Columns of `points` are the wrenches; rows = dimension, 3..6. nullopt: not certified (see
-// above), or a dimension outside 3..6.
-std::optional<ExpandingPolytopeResult> expanding_polytope_min_offset(const Eigen::MatrixXd& points);
+// above), or a dimension outside 3..6. `scale` is the largest column norm of points when the
+// caller has it (the quality divides the set by it, so passes 1); 0: computed here.
+std::optional<ExpandingPolytopeResult> expanding_polytope_min_offset(const Eigen::MatrixXd& points,
+                                                                     double scale = 0.0);
 
 }  // namespace gpis::grasp
