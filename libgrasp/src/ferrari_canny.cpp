@@ -34,14 +34,6 @@ void check_torque_scale(double s) {
                       std::to_string(s) + ")");
 }
 
-// A unit vector orthogonal to the unit vector n (3-D), chosen deterministically.
-Eigen::Vector3d tangent_of(const Eigen::Vector3d& n) {
-  Eigen::Index axis = 0;
-  n.cwiseAbs().minCoeff(&axis);
-  const Eigen::Vector3d t = n.cross(Eigen::Vector3d::Unit(axis));
-  return t.normalized();
-}
-
 // The point of conv(columns) nearest the origin (Wolfe 1976), exact up to rounding.
 Eigen::VectorXd min_norm_point(const Eigen::MatrixXd& points) {
   const Eigen::Index count = points.cols(), dim = points.rows();
@@ -263,6 +255,7 @@ Eigen::MatrixXd primitive_wrenches(const Grasp& g, const FerrariCannyOptions& op
         w.col(2 * i + e) << f, s * (r.x() * f.y() - r.y() * f.x());
       }
     }
+    if (options.edges == EdgeNormalisation::UnitEdge) w /= std::sqrt(1.0 + tau * tau);
     return w;
   }
   const int l = options.cone_edges;
@@ -274,7 +267,8 @@ Eigen::MatrixXd primitive_wrenches(const Grasp& g, const FerrariCannyOptions& op
   Eigen::MatrixXd w(6, m * per_contact);
   for (int i = 0; i < m; ++i) {
     const Eigen::Vector3d n = g.normals[i], r = g.contacts[i] - g.center_of_mass;
-    const Eigen::Vector3d t1 = tangent_of(n), t2 = n.cross(t1);
+    const TangentFrame frame = tangent_frame(n);
+    const Eigen::Vector3d &t1 = frame.t1, &t2 = frame.t2;
     for (int e = 0; e < l; ++e) {
       const double angle = 2.0 * kPi * e / l;
       const Eigen::Vector3d f = n + tau * (std::cos(angle) * t1 + std::sin(angle) * t2);
@@ -287,17 +281,18 @@ Eigen::MatrixXd primitive_wrenches(const Grasp& g, const FerrariCannyOptions& op
       }
     }
   }
+  if (options.edges == EdgeNormalisation::UnitEdge) w /= std::sqrt(1.0 + tau * tau);
   return w;
 }
 
 double distance_to_hull(const Eigen::MatrixXd& points) { return min_norm_point(points).norm(); }
 
 namespace {
-// wrench_set_quality on a set whose largest wrench norm is 1.
+// wrench_set_quality on a set divided by its largest wrench norm: the set's scale is 1 (the
+// relative tolerances below are of it).
 QualityResult unit_scale_quality(const Eigen::MatrixXd& wrenches, HullMethod method) {
   const Eigen::Index dim = wrenches.rows();
-  const double scale = max_column_norm(wrenches);
-  if (scale == 0.0) return {0.0, false, "degenerate"};
+  constexpr double scale = 1.0;
   const bool enumerate =
       method == HullMethod::Enumerate ||
       (method == HullMethod::Automatic && dim == 3 && wrenches.cols() <= 16);
@@ -310,7 +305,7 @@ QualityResult unit_scale_quality(const Eigen::MatrixXd& wrenches, HullMethod met
     // any result of it proves a full-dimensional set (its starting simplex).
     std::optional<ExpandingPolytopeResult> expanded;
     if (method != HullMethod::Qhull) {
-      expanded = expanding_polytope_min_offset(wrenches);
+      expanded = expanding_polytope_min_offset(wrenches, scale);
       if (expanded && !expanded->origin_separated && expanded->min_offset > 1e-12 * scale)
         return {expanded->min_offset, true, "force_closure"};
     }

@@ -2,12 +2,14 @@
 // and checks the posterior mean at a training point against the closed form for one observation,
 // then uses the embedding calls of issue 19 as an outside program would: the noise scale's
 // bounds after construction, a line of action by its two end points, and a centre-of-mass grid
-// with its own resolution per axis on nodes.
+// with its own resolution per axis on nodes, a contact's 3-D tangent frame, and unit-length
+// friction-cone edges in Ferrari-Canny.
 #include <cmath>
 #include <iostream>
 
 #include "gpis/gp/gaussian_process.h"
 #include "gpis/grasp/center_of_mass.h"
+#include "gpis/grasp/ferrari_canny.h"
 #include "gpis/grasp/line_of_action.h"
 
 namespace {
@@ -47,6 +49,24 @@ int main() {
   const auto grid = gpis::grasp::workspace_grid(w, Eigen::Vector2i(5, 2), gpis::grasp::GridPoints::Nodes);
   check(grid.points.cols() == 10 && grid.cell_measure == 1.0 && grid.points.col(9) == Eigen::Vector2d(4, 1),
         "per-axis node grid");
+  // n = e_z: its smallest component is x (the first of the tie), t1 = n x e_x = e_y, t2 = n x t1.
+  const auto frame = gpis::grasp::tangent_frame(Eigen::Vector3d(0, 0, 1));
+  check(frame.t1 == Eigen::Vector3d(0, 1, 0) && frame.t2 == Eigen::Vector3d(-1, 0, 0), "tangent frame");
+  gpis::grasp::Grasp g;
+  g.dim = 3;
+  g.friction = 0.5;
+  g.contacts = {Eigen::Vector3d(0, 0, -1), Eigen::Vector3d(0, 0, 1)};
+  g.normals = {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0, 0, -1)};
+  g.center_of_mass = Eigen::Vector3d::Zero();
+  g.torsion = 0.1;
+  gpis::grasp::FerrariCannyOptions unit;
+  unit.edges = gpis::grasp::EdgeNormalisation::UnitEdge;
+  const Eigen::MatrixXd edges = gpis::grasp::primitive_wrenches(g, unit);
+  // the first edge of contact 0 is (n + tau t1) / |n + tau t1|, the cone built on tangent_frame(n)
+  const Eigen::Vector3d first = (g.normals[0] + g.friction * frame.t1) / std::sqrt(1.0 + g.friction * g.friction);
+  check((edges.col(0).head<3>() - first).norm() < 1e-15, "unit cone edge on the tangent frame");
+  const double q_unit = gpis::grasp::ferrari_canny(g, unit).quality, q = gpis::grasp::ferrari_canny(g).quality;
+  check(q > 0.0 && std::abs(q_unit - q / std::sqrt(1.25)) < 1e-12 * q, "unit-edge quality = quality / sqrt(1 + tau^2)");
   std::cout << "consumer: embedding calls " << (failures == 0 ? "OK" : "FAILED") << "\n";
   return failures == 0 ? 0 : 1;
 }

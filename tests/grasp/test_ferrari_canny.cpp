@@ -4,6 +4,7 @@
 #include <cmath>
 #include <random>
 
+#include "gpis/grasp/expanding_polytope.h"
 #include "gpis/grasp/ferrari_canny.h"
 #include "grasp/grasp_fixtures.h"
 
@@ -392,4 +393,77 @@ TEST_CASE("Parallel jaw on opposite box faces: force closure with torsion only; 
   }
   const double m_circular = 1.0 / std::sqrt(1.0 + 1.0 / (tau * tau) + 1.0 / (tau * a * tau * a));
   CHECK(exact_quality(jaw_box(a, tau, 2.0)).quality == Approx(m_circular).epsilon(1e-7));
+}
+
+// --- The embedding calls: the tangent frame and the edge normalisation (issue 19) ------------
+
+TEST_CASE("tangent_frame: a right-handed orthonormal frame, the one the cone edges use",
+          "[grasp][ferrari_canny]") {
+  std::mt19937_64 rng(19);
+  for (int trial = 0; trial < 200; ++trial) {
+    const Eigen::Vector3d n = random_unit(rng, 3);
+    const auto frame = gpis::grasp::tangent_frame(n);
+    CHECK(std::abs(frame.t1.norm() - 1.0) < 1e-15);
+    CHECK(std::abs(frame.t2.norm() - 1.0) < 1e-15);
+    CHECK(std::abs(frame.t1.dot(n)) < 1e-15);
+    CHECK(std::abs(frame.t2.dot(n)) < 1e-15);
+    CHECK(std::abs(frame.t1.dot(frame.t2)) < 1e-15);
+    CHECK((frame.t1.cross(frame.t2) - n).norm() < 1e-15);  // right-handed: t1 x t2 = n
+  }
+  // Edge j of a point contact is n + tau (cos th_j t1 + sin th_j t2), th_j = 2 pi j / l.
+  std::mt19937_64 grasp_rng(7);
+  const Grasp g = random_grasp(grasp_rng, 3, 3, 0.3);
+  FerrariCannyOptions o;
+  o.cone_edges = 6;
+  const Eigen::MatrixXd w = gpis::grasp::primitive_wrenches(g, o);
+  for (int i = 0; i < 3; ++i) {
+    const Eigen::Vector3d n = g.normals[static_cast<std::size_t>(i)];
+    const auto frame = gpis::grasp::tangent_frame(n);
+    for (int e = 0; e < 6; ++e) {
+      const double th = 2.0 * 3.14159265358979323846 * e / 6;
+      const Eigen::Vector3d f = n + g.friction * (std::cos(th) * frame.t1 + std::sin(th) * frame.t2);
+      CHECK((w.col(6 * i + e).head<3>() - f).norm() < 1e-15);
+    }
+  }
+}
+
+TEST_CASE("Unit cone edges: every wrench and the quality divide by sqrt(1 + tau^2)",
+          "[grasp][ferrari_canny]") {
+  std::mt19937_64 rng(23);
+  FerrariCannyOptions unit;
+  unit.edges = gpis::grasp::EdgeNormalisation::UnitEdge;
+  int closed = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const int dim = trial % 2 == 0 ? 2 : 3;
+    Grasp g = trial % 4 == 3 ? random_jaw_grasp(rng, 0.2) : random_grasp(rng, dim, dim == 2 ? 3 : 4, 0.4);
+    const double k = std::sqrt(1.0 + g.friction * g.friction);
+    const Eigen::MatrixXd plain = gpis::grasp::primitive_wrenches(g), unit_w = gpis::grasp::primitive_wrenches(g, unit);
+    REQUIRE(plain.cols() == unit_w.cols());
+    CHECK((unit_w * k - plain).norm() <= 1e-14 * plain.norm());
+    const Eigen::Index fdim = g.dim;  // the force block of each wrench is a unit vector
+    for (Eigen::Index c = 0; c < unit_w.cols(); ++c) CHECK(std::abs(unit_w.col(c).head(fdim).norm() - 1.0) < 1e-14);
+    const auto q = ferrari_canny(g), qu = ferrari_canny(g, unit);
+    CHECK(q.status == qu.status);
+    CHECK(std::abs(qu.quality * k - q.quality) <= 1e-12 * std::max(1.0, std::abs(q.quality)));
+    closed += q.force_closure ? 1 : 0;
+  }
+  CHECK(closed >= 5);  // the comparison covers force-closure grasps, not only negative distances
+}
+
+TEST_CASE("The expanding polytope takes the caller's scale: the same result as its own",
+          "[grasp][ferrari_canny]") {
+  std::mt19937_64 rng(31);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Grasp g = random_grasp(rng, 3, 4, 0.3);
+    const Eigen::MatrixXd w = gpis::grasp::primitive_wrenches(g);
+    const double scale = w.colwise().norm().maxCoeff();
+    const auto own = gpis::grasp::expanding_polytope_min_offset(w);
+    const auto given = gpis::grasp::expanding_polytope_min_offset(w, scale);
+    REQUIRE(own.has_value() == given.has_value());
+    if (own) {
+      CHECK(own->min_offset == given->min_offset);
+      CHECK(own->points_added == given->points_added);
+    }
+  }
+  CHECK_FALSE(gpis::grasp::expanding_polytope_min_offset(Eigen::MatrixXd::Identity(3, 4), -1.0).has_value());
 }

@@ -9,6 +9,8 @@
 //   in the circle; in 2-D the cone is exactly the segment between the 2 edges n ± tau J n.
 // - Soft fingers (Grasp::torsion gamma > 0, 3-D): each contact also transmits a torque t n with
 //   |t| <= gamma f_n, so each edge gives two wrenches (f_j, s ((c − z) × f_j ± gamma n)).
+//   FerrariCannyOptions::edges = UnitEdge gives unit edges f_j / |f_j| instead (as some
+//   planners normalise them); 3-D edges use the contact's tangent_frame(n) (grasp.h).
 // - Primitive wrench of a force f at contact c: (f, s (c − z) × f), with s = torque_scale
 //   (default 1 = no scaling, which is what the Lipschitz constant of Theorem 3 assumes). In
 //   2-D the torque is the scalar r_x f_y − r_y f_x and the wrench space is 3-D; in 3-D it is 6-D.
@@ -45,10 +47,18 @@ enum class HullMethod {
               // Qhull when it cannot certify its polytope or in other dimensions
 };
 
+// The length of each friction-cone edge force f_j.
+enum class EdgeNormalisation {
+  UnitNormalComponent,  // f_j = n + tau (...): normal component 1 (eq. 19's set; the default)
+  UnitEdge,             // f_j / |f_j|, |f_j| = sqrt(1 + tau^2): every wrench, torsion included,
+                        // is divided by sqrt(1 + tau^2), and so is the quality
+};
+
 struct FerrariCannyOptions {
   int cone_edges = 8;         // l, the edges per friction cone in 3-D (>= 3); 2-D always uses 2
   double torque_scale = 1.0;  // s > 0, multiplies every torque component
   HullMethod hull_method = HullMethod::Automatic;
+  EdgeNormalisation edges = EdgeNormalisation::UnitNormalComponent;
 };
 
 // The primitive wrenches as columns: (dim == 2 ? 3 : 6) x (m * edges), or 6 x (2 m edges) for soft
