@@ -5,7 +5,9 @@
 #include <cmath>
 #include <random>
 
+#include "gpis/cancelled.h"
 #include "gpis/error.h"
+#include "gpis/grasp/center_of_mass.h"
 #include "gpis/grasp/quality_monte_carlo.h"
 
 namespace gpis::grasp {
@@ -19,22 +21,6 @@ double normal_cdf(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }
 double inside_probability(double mu, double var) {
   if (!(var > 0.0)) return mu < 0.0 ? 1.0 : 0.0;
   return normal_cdf(-mu / std::sqrt(var));
-}
-
-Eigen::MatrixXd workspace_grid(const Workspace& ws, int resolution) {
-  const int d = ws.dim();
-  Eigen::Index n = 1;
-  for (int i = 0; i < d; ++i) n *= resolution;
-  Eigen::MatrixXd grid(d, n);
-  for (Eigen::Index k = 0; k < n; ++k) {
-    Eigen::Index rest = k;
-    for (int i = 0; i < d; ++i) {  // x fastest
-      const Eigen::Index idx = rest % resolution;
-      rest /= resolution;
-      grid(i, k) = ws.lower[i] + (ws.upper[i] - ws.lower[i]) * static_cast<double>(idx) / (resolution - 1);
-    }
-  }
-  return grid;
 }
 
 // Quantile of a discrete distribution of values (weights sum to 1) at probability p.
@@ -78,29 +64,33 @@ CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Worksp
   workspace.validate();
   if (options.com_resolution < 2 || options.com_resolution > (workspace.dim() == 2 ? 400 : 60))
     throw usage_error("centre of mass: grid resolution " + std::to_string(options.com_resolution) + " is out of range");
+  // Eq. 14 is center_of_mass.h's, on the nodes of the grid (both faces of the box included);
+  // the joint prediction is made only when the spread is sampled.
   CenterOfMass com;
-  com.grid = workspace_grid(workspace, options.com_resolution);
-  const Eigen::Index G = com.grid.cols();
   const int d = workspace.dim();
+  const Eigen::VectorXi counts = Eigen::VectorXi::Constant(d, options.com_resolution);
+  const WorkspaceGrid grid = workspace_grid(workspace, counts, GridPoints::Nodes);
+  const Eigen::Index G = grid.points.cols();
   const bool sample = options.com_samples > 0 && G <= options.max_com_sample_grid;
-  Eigen::VectorXd mu, var;
   gp::JointPrediction joint;
+  FieldCenterOfMass field;
   if (sample) {
-    joint = gp.predict_joint(com.grid, false);
-    mu = joint.mean;
-    var = joint.cov.diagonal().cwiseMax(0.0);
+    joint = gp.predict_joint(grid.points, false);
+    field = center_of_mass_from_field(grid.points, joint.mean, joint.cov.diagonal().cwiseMax(0.0), grid.cell_measure);
   } else {
-    const auto p = gp.predict(com.grid, false);
-    mu = p.mean;
-    var = p.variance;
+    CenterOfMassOptions field_options;
+    field_options.resolution_per_axis = counts;
+    field_options.points = GridPoints::Nodes;
+    field = expected_center_of_mass(gp, workspace, field_options);
   }
-  com.occupancy.resize(G);
-  for (Eigen::Index k = 0; k < G; ++k) com.occupancy[k] = inside_probability(mu[k], var[k]);
+  com.grid = std::move(field.cells);
+  com.occupancy = std::move(field.inside_probability);
   com.expected_area = com.occupancy.sum();
-  if (!(com.expected_area > 1e-12))
+  if (field.degenerate || !(com.expected_area > 1e-12))
     throw numerical_error("centre of mass (eq. 14): no grid point is likely inside the object (sum of P(f < 0) = " +
                           std::to_string(com.expected_area) + "); is there an object in the workspace?");
-  com.mean = com.grid * com.occupancy / com.expected_area;
+  com.mean = std::move(field.mean);
+  const Eigen::VectorXd& mu = joint.mean;
   const auto at = gp.predict(com.mean, false);
   com.inside_probability = inside_probability(at.mean[0], at.variance[0]);
   com.outside_likely = com.inside_probability < 0.5;
@@ -305,11 +295,18 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
   if (spec.dim() != gp.data().dim)
     throw usage_error("grasp: the grasp is " + std::to_string(spec.dim()) + "-D but the GPIS is " +
                       std::to_string(gp.data().dim) + "-D");
+  const auto poll = [&] {
+    if (options.cancelled && options.cancelled()) throw Cancelled("grasp evaluation: cancelled");
+  };
   GraspEvaluation ev;
   ev.spec = spec;
+  poll();
   ev.com = com ? *com : expected_center_of_mass(gp, spec.workspace, options);
   const Eigen::Index T = points_per_line(spec, options);
-  for (const auto& line : spec.lines) ev.lines.push_back(evaluate_line(gp, spec.workspace, line, T, options));
+  for (const auto& line : spec.lines) {
+    poll();
+    ev.lines.push_back(evaluate_line(gp, spec.workspace, line, T, options));
+  }
   for (const auto& e : ev.lines) {
     ev.p_miss_max = std::max(ev.p_miss_max, e.contact.p_miss);
     ev.p_miss_union += e.contact.p_miss;
@@ -344,6 +341,7 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
     ev.status = std::string("the expected grasp is invalid: ") + err.what();
     return ev;
   }
+  poll();
   LipschitzBoundOptions lo;
   lo.quality = options.quality;
   ev.lipschitz = lipschitz_bound(ev.expected, ev.deviations, lo);
