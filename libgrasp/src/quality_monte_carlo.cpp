@@ -8,6 +8,7 @@
 #include <cmath>
 #include <random>
 
+#include "gpis/cancelled.h"
 #include "gpis/error.h"
 
 namespace gpis::grasp {
@@ -81,6 +82,7 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   std::normal_distribution<double> normal;
   long closures = 0, misses = 0, empty = 0, invalid = 0;
   for (Eigen::Index s0 = 0; s0 < N; s0 += options.chunk) {
+    if (options.cancelled && options.cancelled()) throw Cancelled("monte carlo quality: cancelled");
     const Eigen::Index c = std::min(options.chunk, N - s0);
     Eigen::MatrixXd Z(n, c);
     for (Eigen::Index j = 0; j < c; ++j)

@@ -42,6 +42,7 @@ GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec&
   eo.seed = options.seed;
   eo.miss_quality = options.miss_quality;
   eo.confidence = options.confidence;
+  eo.cancelled = options.cancelled;
   if (spec.dim() == 3) eo.com_resolution = 10;  // 10^3 nodes: the joint Monte Carlo stays ~4000-D
   r.evaluation = grasp::evaluate_grasp(*object.gp, spec, eo);
   r.analytic_seconds = seconds_since(t0);
@@ -52,6 +53,7 @@ GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec&
     mo.samples = options.samples;
     mo.seed = options.seed;
     mo.miss_quality = options.miss_quality;
+    mo.cancelled = options.cancelled;
     r.monte_carlo = grasp::monte_carlo_quality(*object.gp, r.evaluation, spec.friction, mo);
     r.monte_carlo_seconds = seconds_since(t1);
   }

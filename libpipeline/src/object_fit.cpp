@@ -183,6 +183,7 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
   opt.restarts = settings.restarts;
   opt.seed = settings.seed;
   opt.threads = settings.threads;
+  opt.cancelled = settings.cancelled;
   if (n <= kDenseMaxObservations || data.num_gradients() > 0) {
     fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
     (void)gp::optimize_hyperparameters(*fo.gp, opt);

@@ -404,14 +404,18 @@ The model is not fitted until fit() or optimize().
     settings.kernel = kernel;
     settings.resolution = resolution;
     auto out = std::make_unique<Model>();
-    out->fo = without_gil(nullptr, [&] { return pipeline::fit_object(src, settings); });
+    out->fo = interruptible<pipeline::FittedObject>(nullptr, [&](const std::function<bool()>& cancelled) {
+      settings.cancelled = cancelled;
+      return pipeline::fit_object(src, settings);
+    });
     return out;
   }, "Fit a GPIS to a bundled object's occluded TSDF view (object=NAME) or a training CSV (data=PATH),\n"
      "exactly as `gpis grasp` and `gpis rank` do (solver='auto': dense with the SE kernel up to 2000\n"
      "observations, Wendland C2 on sparse CHOLMOD beyond; kernel='auto' follows the solver; length\n"
      "scales started at 2 grid cells, multi-start LML with `restarts` random starts; the workspace is\n"
      "the object's, or the data's bounding box plus a margin; resolution: TSDF nodes per axis of a\n"
-     "bundled object, 0 for its default). Not interruptible. Returns a fitted GaussianProcess.",
+     "bundled object, 0 for its default). Ctrl-C stops the hyperparameter search with\n"
+     "KeyboardInterrupt. Returns a fitted GaussianProcess.",
      py::arg("object") = py::none(), py::kw_only(), py::arg("data") = py::none(), py::arg("seed") = fs.seed,
      py::arg("restarts") = fs.restarts, py::arg("threads") = fs.threads, py::arg("solver") = fs.solver.type,
      py::arg("kernel") = fs.kernel, py::arg("resolution") = fs.resolution);

@@ -290,7 +290,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     o.seed = seed;
     o.miss_quality = miss_quality;
     o.confidence = confidence;
-    const nlohmann::json report = without_gil(&s, [&] {
+    const nlohmann::json report = interruptible<nlohmann::json>(&s, [&](const std::function<bool()>& cancelled) {
+      o.cancelled = cancelled;
       const auto job = pipeline::run_grasp_job(s.fo, spec, o);
       return pipeline::grasp_report(s.fo, spec, job, o);
     });
@@ -299,7 +300,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "per line the contact and normal distributions, z_bar, Q(g_bar), b, b_loc, Q_l, and the Monte\n"
      "Carlo quality over `samples` joint posterior shapes (0: none). Returns the report of\n"
      "`gpis grasp --json` as a dict (the same code builds it; numeric lists are numpy arrays;\n"
-     "fields ending in _seconds are timings). Not interruptible.",
+     "fields ending in _seconds are timings). Ctrl-C raises KeyboardInterrupt before the next line\n"
+     "or the next chunk of Monte Carlo shapes.",
      py::arg("gp"), py::arg("grasp"), py::kw_only(), py::arg("samples") = jo.samples, py::arg("seed") = jo.seed,
      py::arg("miss_quality") = jo.miss_quality, py::arg("confidence") = jo.confidence);
 

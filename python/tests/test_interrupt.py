@@ -1,5 +1,5 @@
-"""Ctrl-C (SIGINT, simulated by _thread.interrupt_main) stops a long optimisation or ranking with
-KeyboardInterrupt and leaves the model usable (as before the call)."""
+"""Ctrl-C (SIGINT, simulated by _thread.interrupt_main) stops a long optimisation, object fit, grasp
+evaluation or ranking with KeyboardInterrupt and leaves the model usable (as before the call)."""
 import _thread
 import signal
 import threading
@@ -61,3 +61,30 @@ def test_ctrl_c_stops_rank():
     print(f"KeyboardInterrupt after {elapsed:.2f} s (signal at 0.3 s)")
     assert elapsed < 10
     assert len(gpis.rank(gp, 2, points=20)) == 2
+
+
+def test_ctrl_c_stops_fit_object():
+    # the marker's TSDF view with 200 random starts: tens of seconds if it were not stopped
+    timer = interrupt_after(0.5)
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        gpis.fit_object("marker", restarts=200, threads=2)
+    elapsed = time.perf_counter() - t0
+    timer.join()
+    print(f"KeyboardInterrupt after {elapsed:.2f} s (signal at 0.5 s)")
+    assert elapsed < 10
+
+
+def test_ctrl_c_stops_evaluate_grasp():
+    gp = gpis.fit_object("marker", seed=2)
+    spec = gpis.default_grasp(gp, 0.5)
+    # 3 x 10^5 joint posterior shapes: minutes if it were not stopped
+    timer = interrupt_after(0.5)
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        gpis.evaluate_grasp(gp, spec, samples=300000, seed=2)
+    elapsed = time.perf_counter() - t0
+    timer.join()
+    print(f"KeyboardInterrupt after {elapsed:.2f} s (signal at 0.5 s)")
+    assert elapsed < 10
+    assert gpis.evaluate_grasp(gp, spec, samples=10, seed=2)["expected_quality"] is not None  # still usable

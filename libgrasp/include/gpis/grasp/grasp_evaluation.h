@@ -27,6 +27,7 @@
 // The bound is conditional on contact on every line (misses are reported as P(miss)).
 #include <cstdint>
 #include <string>
+#include <functional>
 #include <vector>
 
 #include "gpis/gp/gaussian_process.h"
@@ -66,6 +67,9 @@ struct EvaluationOptions {
   double confidence = 0.99;     // of the local bound
   int local_samples = 2000;     // random interior points of the local region
   std::uint64_t seed = 1;
+  // Polled by evaluate_grasp before the centre of mass, before each line and before the bounds:
+  // true stops it with gpis::Cancelled (gpis/cancelled.h). Empty: never cancelled.
+  std::function<bool()> cancelled;
 };
 
 struct LineEvaluation {

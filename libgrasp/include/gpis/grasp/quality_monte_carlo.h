@@ -17,6 +17,7 @@
 // Cholesky with controlled jitter: none, then 1e-12, 1e-11, ... 1e-4 times the mean variance
 // until Eigen's LLT succeeds (reported); Numerical error beyond that.
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "gpis/gp/gaussian_process.h"
@@ -38,6 +39,8 @@ struct QualityMonteCarloOptions {
   Eigen::Index chunk = 256;
   FerrariCannyOptions quality;
   double torsion = 0.0;  // soft-finger gamma of every contact (grasp.h); the GraspEvaluation overload uses its spec's
+  // Polled before every chunk of draws: true stops the run with gpis::Cancelled. Empty: never.
+  std::function<bool()> cancelled;
 };
 
 struct QualityMonteCarlo {

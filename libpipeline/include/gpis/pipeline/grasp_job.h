@@ -24,6 +24,9 @@ struct GraspJobOptions {
   std::uint64_t seed = 1;
   double miss_quality = -1.0;  // the quality of a shape a line misses
   double confidence = 0.99;    // of the local bound b_loc
+  // Polled through the evaluation and between Monte Carlo chunks: true stops the job with
+  // gpis::Cancelled. Empty: never cancelled.
+  std::function<bool()> cancelled;
   void validate() const;       // Usage errors naming the flag
 };
 

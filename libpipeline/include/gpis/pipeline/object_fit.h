@@ -3,6 +3,7 @@
 // `gpis demo` renders it) or a training CSV, with the workspace and the default grasp.
 #include <cstdint>
 #include <memory>
+#include <functional>
 #include <string>
 
 #include "gpis/gp/gaussian_process.h"
@@ -24,6 +25,9 @@ struct FitSettings {
   solvers::SolverOptions solver = auto_solver();  // the training back end; type "auto": choose_fit()
   std::string kernel = "auto";  // a Kernel::Names() entry, or auto (se on dense, wendland2 on sparse)
   int resolution = 0;  // TSDF nodes per axis of a bundled object (0: 25 in 2-D, 12 in 3-D)
+  // Polled by the hyperparameter optimiser before every LML evaluation: when it returns true,
+  // fit_object throws gpis::Cancelled (gpis/cancelled.h). Empty: never cancelled.
+  std::function<bool()> cancelled;
   static solvers::SolverOptions auto_solver() {
     solvers::SolverOptions o;
     o.type = "auto";
