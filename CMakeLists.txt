@@ -26,7 +26,7 @@ if(GPIS_FUZZ)
   endif()
   # Coverage instrumentation and sanitizers for everything the fuzzers link.
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
-                      -fno-omit-frame-pointer -g)
+                      -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

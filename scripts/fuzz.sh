@@ -1,22 +1,23 @@
 #!/usr/bin/env bash
-# Build the libFuzzer targets with clang (build-fuzz) and run each for N
-# seconds (default 60), one job each, GPIS_FUZZ_JOBS (default nproc) targets at a time.
+# Build the libFuzzer targets in the shared sanitizer build (scripts/sanitizer_build.sh: clang,
+# build-asan, the build scripts/sanitize.sh tests; already built there, nothing is rebuilt) and
+# run each for N seconds (default 60), one job each, GPIS_FUZZ_JOBS (default nproc) targets at a time.
 # Usage: scripts/fuzz.sh [seconds] [target ...]
-#   GPIS_FUZZ_BUILD   build directory        (default <repo>/build-fuzz)
+#   GPIS_ASAN_BUILD   build directory        (default <repo>/build-asan; GPIS_FUZZ_BUILD, the older name, too)
 #   GPIS_FUZZ_CORPUS  working corpora root   (default <build>/corpus; seeds from tests/fuzz/make_seeds.py)
-#   GPIS_FUZZ_SNAPSHOT=1  fuzz the committed tree (HEAD checked out into <build>/src), not the
+#   GPIS_ASAN_SNAPSHOT=1  fuzz the committed tree (HEAD checked out into <build>/src), not the
 #                     working tree (useful while uncommitted work elsewhere does not build)
 #   GPIS_FUZZ_NO_BUILD=1  run the targets already built in <build> (several runs side by side)
 # A crash stops the script with a non-zero status; the crash input is left in
 # <build>/artifacts/<target>/ (copy it to tests/fuzz/regressions/<target>/).
-# Needs clang-14 and libclang-rt-14-dev: runs scripts/setup.sh --fuzz first (idempotent), and python3.
+# Needs clang-14 and libclang-rt-14-dev (scripts/setup.sh --fuzz, run by the build), and python3.
 # CI: scripts/fuzz.sh 60 (every target 60 s).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 repo=$(pwd)
 seconds=${1:-60}
 shift || true
-build=${GPIS_FUZZ_BUILD:-$repo/build-fuzz}
+build=${GPIS_ASAN_BUILD:-${GPIS_FUZZ_BUILD:-$repo/build-asan}}
 mkdir -p "$build"
 build=$(cd "$build" && pwd)
 corpus_root=${GPIS_FUZZ_CORPUS:-$build/corpus}
@@ -26,32 +27,13 @@ targets=("$@")
 if [[ ${#targets[@]} -eq 0 ]]; then targets=("${all_targets[@]}"); fi
 
 source_dir=$repo
-if [[ "${GPIS_FUZZ_NO_BUILD:-0}" == 1 ]]; then
-  :
-elif [[ "${GPIS_FUZZ_SNAPSHOT:-0}" == 1 ]]; then
-  source_dir=$build/src
-  # HEAD's files through a private index: only the files that changed since the last snapshot are
-  # rewritten (git archive would give every file a new time stamp and force a full rebuild)
-  mkdir -p "$source_dir"
-  GIT_INDEX_FILE="$build/src.index" git -C "$repo" --work-tree="$source_dir" read-tree --reset -u HEAD
-  echo "fuzz: building the committed tree $(git -C "$repo" rev-parse --short HEAD)"
-fi
-
+if [[ "${GPIS_FUZZ_SNAPSHOT:-0}" == 1 ]]; then export GPIS_ASAN_SNAPSHOT=1; fi  # the older name
+if [[ "${GPIS_ASAN_SNAPSHOT:-0}" == 1 ]]; then source_dir=$build/src; fi
 if [[ "${GPIS_FUZZ_NO_BUILD:-0}" != 1 ]]; then
-  bash "$repo/scripts/setup.sh" --fuzz   # idempotent: installs only what is missing
-  command -v python3 >/dev/null || { echo "fuzz: python3 is needed for tests/fuzz/make_seeds.py" >&2; exit 1; }
-  # a cache made from another source folder (snapshot vs working tree) cannot be reused
-  if [[ -f "$build/CMakeCache.txt" ]] && ! grep -qx "CMAKE_HOME_DIRECTORY:INTERNAL=$source_dir" "$build/CMakeCache.txt"; then
-    rm -rf "$build/CMakeCache.txt" "$build/CMakeFiles"
-  fi
-  CXX=${CXX:-clang++-14}
-  CC=${CC:-clang-14}
-  cmake -S "$source_dir" -B "$build" -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g1 -O1" \
-    -DCMAKE_C_COMPILER="$CC" -DCMAKE_CXX_COMPILER="$CXX" \
-    -DGPIS_FUZZ=ON -DGPIS_BUILD_TESTS=OFF -DGPIS_BUILD_BENCHMARKS=OFF >/dev/null
-  cmake --build "$build" --target "${targets[@]}" -j"$(nproc)"
-  python3 "$source_dir/tests/fuzz/make_seeds.py" "$build/seeds"
+  GPIS_ASAN_BUILD=$build bash "$repo/scripts/sanitizer_build.sh" "${targets[@]}" > /dev/null
 fi
+command -v python3 >/dev/null || { echo "fuzz: python3 is needed for tests/fuzz/make_seeds.py" >&2; exit 1; }
+python3 "$source_dir/tests/fuzz/make_seeds.py" "$build/seeds"
 
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
