@@ -10,6 +10,7 @@
 
 #include "gpis/error.h"
 #include "gpis/solvers/inducing_selection.h"
+#include "solver_common.h"
 
 extern "C" {
 void dsymv_(const char* uplo, const int* n, const double* alpha, const double* a, const int* lda, const double* x,
@@ -24,13 +25,9 @@ using Eigen::Index;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
+using detail::seconds_since;
+
 namespace {
-constexpr double kLog2Pi = 1.8378770664093454836;
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
 // Mean and standard error of the mean of samples.
 std::pair<double, double> mean_and_se(const VectorXd& x) {
   const double mean = x.mean();
@@ -142,7 +139,7 @@ Summary ConjugateGradient::compute(const CovarianceSource& A) {
 }
 
 void ConjugateGradient::require_ready(const char* what) const {
-  if (!ready_) throw numerical_error(std::string("cg back end: ") + what + " before a successful compute()");
+  detail::require_computed(ready_, "cg", what);
 }
 
 MatrixXd ConjugateGradient::multiply(const MatrixXd& X) const {
@@ -345,7 +342,7 @@ Solver::LmlEstimate ConjugateGradient::log_marginal_likelihood(const CovarianceS
   const Stochastic st = estimate_log_det(r, &alpha_m);
   const VectorXd alpha = alpha_m.col(0);
   LmlEstimate e;
-  e.value = -0.5 * r.dot(alpha) - 0.5 * st.log_det - 0.5 * static_cast<double>(size_) * kLog2Pi;
+  e.value = detail::gaussian_log_likelihood(r.dot(alpha), st.log_det, size_);
   e.standard_error = 0.5 * st.log_det_se;
   if (with_gradient) {
     const MatrixXd samples = hutchinson_samples(A, st.precond_probes, st.solutions);

@@ -9,6 +9,7 @@
 
 #include "gpis/error.h"
 #include "lapack.h"
+#include "solver_common.h"
 
 namespace gpis::solvers {
 
@@ -65,7 +66,7 @@ Summary DenseCholesky::compute(const CovarianceSource& A) {
     if (info < 0 || eps > options_.jitter_max * (1 + 1e-12)) break;
   }
   summary_.jitter = jitter;
-  summary_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary_.seconds = detail::seconds_since(start);
   summary_.peak_memory_bytes = peak_memory_bytes();
   summary_.iterations = 1;
   std::ostringstream msg;
@@ -87,7 +88,7 @@ Summary DenseCholesky::compute(const CovarianceSource& A) {
 }
 
 void DenseCholesky::require_factor(const char* what) const {
-  if (!factorised_) throw numerical_error(std::string("dense back end: ") + what + " before a successful compute()");
+  detail::require_computed(factorised_, "dense", what);
 }
 
 MatrixXd DenseCholesky::solve(const MatrixXd& B) const {

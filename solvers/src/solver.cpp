@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "gpis/error.h"
+#include "solver_common.h"
 
 namespace gpis::solvers {
 
@@ -45,10 +46,9 @@ Eigen::MatrixXd Solver::inverse_quadratic_blocks(const Eigen::MatrixXd& B, int b
 
 Solver::LmlEstimate Solver::log_marginal_likelihood(const CovarianceSource& A, const Eigen::VectorXd& r,
                                                     bool with_gradient) const {
-  constexpr double kLog2Pi = 1.8378770664093454836;
   const Eigen::VectorXd alpha = solve(r);
   LmlEstimate e;
-  e.value = -0.5 * r.dot(alpha) - 0.5 * log_determinant() - 0.5 * static_cast<double>(r.size()) * kLog2Pi;
+  e.value = detail::gaussian_log_likelihood(r.dot(alpha), log_determinant(), r.size());
   if (with_gradient) {
     e.gradient = lml_gradient(A, alpha);
     e.gradient_standard_error = Eigen::VectorXd::Zero(e.gradient.size());

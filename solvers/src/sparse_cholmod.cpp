@@ -14,6 +14,7 @@
 
 #include "gpis/error.h"
 #include "lapack.h"
+#include "solver_common.h"
 
 namespace gpis::solvers {
 
@@ -23,11 +24,9 @@ using Eigen::VectorXd;
 using Sparse = Eigen::SparseMatrix<double>;
 using Long = SuiteSparse_long;
 
-namespace {
+using detail::seconds_since;
 
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
+namespace {
 
 const char* status_name(int status) {
   switch (status) {
@@ -542,8 +541,7 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
 }
 
 void SparseCholmod::require_factor(const char* what) const {
-  if (!impl_->L || !summary_.ok())
-    throw numerical_error(std::string("sparse back end: ") + what + " before a successful compute()");
+  detail::require_computed(impl_->L && summary_.ok(), "sparse", what);
 }
 
 namespace {

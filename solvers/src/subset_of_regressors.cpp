@@ -9,6 +9,7 @@
 #include "gpis/error.h"
 #include "gpis/solvers/inducing_selection.h"
 #include "lapack.h"
+#include "solver_common.h"
 
 namespace gpis::solvers {
 
@@ -17,8 +18,6 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 namespace {
-constexpr double kLog2Pi = 1.8378770664093454836;
-
 // Lower Cholesky factor of the symmetric M (lower triangle read), with the dense
 // back end's jitter escalation. Returns false when M stays indefinite.
 bool cholesky_with_jitter(const MatrixXd& M, const SolverOptions& o, MatrixXd& L, Summary& s) {
@@ -64,8 +63,15 @@ MatrixXd gather(const MatrixXd& X, const std::vector<Index>& rows) {
   return out;
 }
 
-void finish(Summary& s, std::chrono::steady_clock::time_point start) {
-  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+// A successful fit: SUCCESS, the message "<description>[; jitter J added]", the wall time
+// since start and the peak memory.
+void finish(Summary& s, const std::ostringstream& description, std::chrono::steady_clock::time_point start) {
+  s.termination = TerminationType::SUCCESS;
+  std::ostringstream msg;
+  msg << description.str();
+  if (s.jitter > 0) msg << "; jitter " << s.jitter << " added";
+  s.message = msg.str();
+  s.seconds = detail::seconds_since(start);
   s.peak_memory_bytes = peak_memory_bytes();
   s.iterations = 1;
 }
@@ -151,18 +157,15 @@ Summary SubsetOfRegressors::compute(const CovarianceSource& A) {
   log_det_ = 2 * LS_.diagonal().array().log().sum() - 2 * Luu_.diagonal().array().log().sum() +
              lambda_.array().log().sum();
   fitted_ = true;
-  summary_.termination = TerminationType::SUCCESS;
   std::ostringstream msg;
   msg << "subset of regressors: m = " << m << " of n = " << n << " (" << options_.selection << " selection, "
       << options_.variance << " variance)";
-  if (summary_.jitter > 0) msg << "; jitter " << summary_.jitter << " added";
-  summary_.message = msg.str();
-  finish(summary_, start);
+  finish(summary_, msg, start);
   return summary_;
 }
 
 void SubsetOfRegressors::require_fit(const char* what) const {
-  if (!fitted_) throw numerical_error(std::string("sor back end: ") + what + " before a successful compute()");
+  detail::require_computed(fitted_, "sor", what);
 }
 
 MatrixXd SubsetOfRegressors::gather_rows(const MatrixXd& C) const {
@@ -235,7 +238,7 @@ Solver::LmlEstimate SubsetOfRegressors::log_marginal_likelihood(const Covariance
   require_fit("log_marginal_likelihood");
   const VectorXd alpha = solve(r);
   LmlEstimate e;
-  e.value = -0.5 * r.dot(alpha) - 0.5 * log_det_ - 0.5 * static_cast<double>(size_) * kLog2Pi;
+  e.value = detail::gaussian_log_likelihood(r.dot(alpha), log_det_, size_);
   if (with_gradient) {
     e.gradient = lml_gradient(A, alpha);
     e.gradient_standard_error = VectorXd::Zero(e.gradient.size());
@@ -306,18 +309,15 @@ Summary SubsetOfData::compute(const CovarianceSource& A) {
     return summary_;
   }
   fitted_ = true;
-  summary_.termination = TerminationType::SUCCESS;
   std::ostringstream msg;
   msg << "subset of data: exact GP on m = " << u_.size() << " of n = " << size_ << " observations ("
       << options_.selection << " selection)";
-  if (summary_.jitter > 0) msg << "; jitter " << summary_.jitter << " added";
-  summary_.message = msg.str();
-  finish(summary_, start);
+  finish(summary_, msg, start);
   return summary_;
 }
 
 void SubsetOfData::require_fit(const char* what) const {
-  if (!fitted_) throw numerical_error(std::string("sod back end: ") + what + " before a successful compute()");
+  detail::require_computed(fitted_, "sod", what);
 }
 
 MatrixXd SubsetOfData::solve(const MatrixXd& B) const {
@@ -367,7 +367,7 @@ Solver::LmlEstimate SubsetOfData::log_marginal_likelihood(const CovarianceSource
   if (r.size() != size_) throw usage_error("sod back end: residual has the wrong length");
   const VectorXd alpha = solve(r);
   LmlEstimate e;
-  e.value = -0.5 * r.dot(alpha) - 0.5 * log_determinant() - 0.5 * static_cast<double>(u_.size()) * kLog2Pi;
+  e.value = detail::gaussian_log_likelihood(r.dot(alpha), log_determinant(), static_cast<Index>(u_.size()));
   if (with_gradient) {
     e.gradient = lml_gradient(A, alpha);
     e.gradient_standard_error = VectorXd::Zero(e.gradient.size());
