@@ -9,6 +9,7 @@
 #include "gpis/error.h"
 #include "gpis/grasp/mvn_cdf.h"
 #include "gpis/solvers/blas_threads.h"
+#include "normal_mixture.h"
 #include "parallel_blocks.h"
 
 namespace gpis::grasp {
@@ -160,32 +161,11 @@ FirstContactGradients first_contact_gradients(const gp::JointPrediction& joint,
 NormalDistribution first_contact_normal_distribution(const FirstContactGradients& gradients,
                                                      const DirectionBins& bins) {
   bins.validate();
-  const Eigen::VectorXd& w = gradients.contact.probability;
-  const double wsum = w.sum();
-  if (!(wsum > 0.0)) throw usage_error("normal distribution: all contact weights are zero (no contact)");
-  NormalDistribution out;
-  out.bins = bins;
-  out.probability = Eigen::VectorXd::Zero(bins.size());
-  out.bin_mean = Eigen::MatrixXd::Zero(bins.dim, bins.size());
-  double used = 0.0;
-  for (Eigen::Index k = 0; k < w.size(); ++k) {
-    const double wk = w(k) / wsum;
-    if (wk <= 1e-12 || !gradients.defined[static_cast<std::size_t>(k)]) {
-      if (w(k) > 0.0) ++out.zero_weight_points;
-      continue;
-    }
-    const NormalDistribution d = inward_normal_distribution(gradients.gradient[static_cast<std::size_t>(k)], bins);
-    out.probability += wk * d.probability;  // eq. 13
-    out.bin_mean += wk * d.bin_mean;
-    out.quadrature_total += wk * d.quadrature_total;
-    out.point_masses += d.point_masses;
-    used += wk;
-  }
-  if (!(used > 0.0)) throw numerical_error("normal distribution: no usable contact point");
-  out.probability /= used;
-  out.bin_mean /= used;
-  out.quadrature_total /= used;
-  return out;
+  return detail::normal_mixture(
+      gradients.contact.probability, bins,
+      [&](Eigen::Index k) -> bool { return gradients.defined[static_cast<std::size_t>(k)]; },
+      [&](Eigen::Index k) -> const GaussianVector& { return gradients.gradient[static_cast<std::size_t>(k)]; },
+      true);
 }
 
 namespace {

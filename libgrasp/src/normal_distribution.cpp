@@ -8,6 +8,7 @@
 
 #include "gpis/error.h"
 #include "gpis/grasp/mvn_cdf.h"
+#include "normal_mixture.h"
 
 namespace gpis::grasp {
 
@@ -247,30 +248,9 @@ NormalDistribution marginal_normal_distribution(const gp::JointPrediction& joint
   if (!weights.allFinite() || (weights.array() < 0.0).any())
     throw usage_error("normal distribution: weights must be finite and >= 0");
   if (joint.dim != bins.dim) throw usage_error("normal distribution: bins and joint dimension differ");
-  const double wsum = weights.sum();
-  if (!(wsum > 0.0)) throw usage_error("normal distribution: all contact weights are zero (no contact)");
-  NormalDistribution out;
-  out.bins = bins;
-  out.probability = Eigen::VectorXd::Zero(bins.size());
-  out.bin_mean = Eigen::MatrixXd::Zero(bins.dim, bins.size());
-  double used = 0.0;
-  for (Eigen::Index k = 0; k < joint.T; ++k) {
-    const double w = weights(k) / wsum;
-    if (w <= 1e-12) {  // negligible weight: skipped (the skipped mass is renormalised away)
-      if (weights(k) > 0.0) ++out.zero_weight_points;
-      continue;
-    }
-    const NormalDistribution d = inward_normal_distribution(gradient_at(joint, k, conditioning), bins);
-    out.probability += w * d.probability;  // eq. 13
-    out.bin_mean += w * d.bin_mean;
-    out.quadrature_total += w * d.quadrature_total;
-    out.point_masses += d.point_masses;
-    used += w;
-  }
-  out.probability /= used;
-  out.bin_mean /= used;
-  out.quadrature_total /= used;
-  return out;
+  return detail::normal_mixture(
+      weights, bins, [](Eigen::Index) { return true; },
+      [&](Eigen::Index k) { return gradient_at(joint, k, conditioning); }, false);
 }
 
 Eigen::VectorXd histogram_directions(const Eigen::MatrixXd& normals, const DirectionBins& bins) {
