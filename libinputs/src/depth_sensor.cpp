@@ -68,12 +68,7 @@ std::vector<Ray> make_rays(int dim, const Vec3& axis, const Vec3& up_hint, const
 
 Eigen::VectorXd default_depth_camera(const std::string& object) {
   const ObjectInfo& info = find_object(object);
-  const Eigen::VectorXd c = 0.5 * (info.workspace_lower + info.workspace_upper);
-  const double extent = detail::workspace_extent(info);
-  Eigen::VectorXd p = c;
-  p(1) = info.workspace_lower(1) - (info.dim == 2 ? 0.375 : 0.1) * extent;
-  if (info.dim == 3) p(2) = c(2) + 0.35 * extent;
-  return p;
+  return detail::default_camera_position(info, info.dim == 2 ? 0.375 : 0.1, 0.35);
 }
 
 DepthView simulate_depth_view(const std::string& object, const DepthSensorOptions& options) {

@@ -318,6 +318,15 @@ double sphere_trace(const Shape& s, const Vec3& origin, const Vec3& dir, double 
 
 double workspace_extent(const ObjectInfo& info) { return (info.workspace_upper - info.workspace_lower).maxCoeff(); }
 
+Eigen::VectorXd default_camera_position(const ObjectInfo& info, double back, double up) {
+  const Eigen::VectorXd c = 0.5 * (info.workspace_lower + info.workspace_upper);
+  const double extent = workspace_extent(info);
+  Eigen::VectorXd p = c;
+  p(1) = info.workspace_lower(1) - back * extent;
+  if (info.dim == 3) p(2) = c(2) + up * extent;
+  return p;
+}
+
 }  // namespace detail
 
 const std::vector<ObjectInfo>& bundled_objects() {

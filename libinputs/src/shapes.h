@@ -42,4 +42,8 @@ double sphere_trace(const Shape& shape, const Vec3& origin, const Vec3& dir, dou
 // Size of an object's workspace (the longest side), the length scale for tolerances.
 double workspace_extent(const ObjectInfo& info);
 
+// A default camera position: the workspace centre with y moved to `back` extents below the
+// workspace's lower y and, in 3-D, z raised `up` extents above the centre (up unused in 2-D).
+Eigen::VectorXd default_camera_position(const ObjectInfo& info, double back, double up);
+
 }  // namespace gpis::inputs::detail

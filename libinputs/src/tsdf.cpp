@@ -27,16 +27,9 @@ void check(const TsdfOptions& o) {
 
 Eigen::VectorXd default_view_position(const std::string& object) {
   const ObjectInfo& info = find_object(object);
-  const Eigen::VectorXd c = 0.5 * (info.workspace_lower + info.workspace_upper);
-  const double extent = detail::workspace_extent(info);
-  Eigen::VectorXd p = c;
-  if (info.dim == 2) {
-    p(1) = info.workspace_lower(1) - extent;  // (13, -23) in the seed frame
-  } else {
-    p(1) = info.workspace_lower(1) - 0.8 * extent;  // (0.5, -0.8, 1.1) m
-    p(2) = c(2) + 0.6 * extent;
-  }
-  return p;
+  // 2-D: (13, -23) in the seed frame; 3-D: (0.5, -0.8, 1.1) m.
+  return info.dim == 2 ? detail::default_camera_position(info, 1.0, 0.0)
+                       : detail::default_camera_position(info, 0.8, 0.6);
 }
 
 TsdfRendering render_tsdf_full(const std::string& object, const TsdfOptions& options) {
