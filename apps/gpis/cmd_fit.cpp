@@ -251,21 +251,7 @@ int run_fit(const FitArgs& a) {
     j["message"] = summary.message;
     j["jitter"] = summary.jitter;
     j["jitter_attempts"] = summary.jitter_attempts;
-    if (report) {
-      nlohmann::json starts = nlohmann::json::array();
-      for (const StartReport& s : report->starts) {
-        starts.push_back({{"initial", std::vector<double>(s.initial.data(), s.initial.data() + s.initial.size())},
-                          {"final", std::vector<double>(s.final.data(), s.final.data() + s.final.size())},
-                          {"lml", std::isfinite(s.lml) ? nlohmann::json(s.lml) : nlohmann::json(nullptr)},
-                          {"evaluations", s.evaluations},
-                          {"nlopt_result", s.nlopt_result},
-                          {"status", s.status},
-                          {"ok", s.ok}});
-      }
-      j["optimizer"] = {{"best", report->best}, {"starts", starts}};
-    } else {
-      j["optimizer"] = nullptr;
-    }
+    j["optimizer"] = nlohmann::json::parse(optimizer_report_json(report ? &*report : nullptr));
     std::cout << j.dump(1) << "\n";
   } else {
     std::cout << "gpis fit: " << gp.data().num_values() << " values, " << gp.data().num_gradients()

@@ -61,6 +61,21 @@ ordered_json columns_json(const Eigen::MatrixXd& M) {
 // JSON has no infinity: a failed start's LML (-inf) is written as null.
 ordered_json finite_or_null(double v) { return std::isfinite(v) ? ordered_json(v) : ordered_json(nullptr); }
 
+ordered_json optimizer_json(const OptimizationReport* report) {
+  if (!report) return nullptr;
+  ordered_json starts = ordered_json::array();
+  for (const StartReport& s : report->starts) {
+    starts.push_back({{"initial", vector_json(s.initial)},
+                      {"final", vector_json(s.final)},
+                      {"lml", finite_or_null(s.lml)},
+                      {"evaluations", s.evaluations},
+                      {"nlopt_result", s.nlopt_result},
+                      {"status", s.status},
+                      {"ok", s.ok}});
+  }
+  return {{"best", report->best}, {"starts", starts}};
+}
+
 const char* mean_kind_name(PriorMean::Kind kind) {
   switch (kind) {
     case PriorMean::Kind::Zero: return "zero";
@@ -261,24 +276,12 @@ std::string model_to_json(const GaussianProcess& gp, const OptimizationReport* r
       {"grad", columns_json(data.grad)},
       {"grad_noise_var", vector_json(data.grad_noise_var)},
   };
-  if (report) {
-    ordered_json starts = ordered_json::array();
-    for (const StartReport& s : report->starts) {
-      starts.push_back({{"initial", vector_json(s.initial)},
-                        {"final", vector_json(s.final)},
-                        {"lml", finite_or_null(s.lml)},
-                        {"evaluations", s.evaluations},
-                        {"nlopt_result", s.nlopt_result},
-                        {"status", s.status},
-                        {"ok", s.ok}});
-    }
-    model["optimizer"] = {{"best", report->best}, {"starts", starts}};
-  } else {
-    model["optimizer"] = nullptr;
-  }
+  model["optimizer"] = optimizer_json(report);
   // nlohmann writes doubles with enough digits to round-trip exactly.
   return layout(model);
 }
+
+std::string optimizer_report_json(const OptimizationReport* report) { return optimizer_json(report).dump(); }
 
 void save_model(const std::string& path, const GaussianProcess& gp, const OptimizationReport* report) {
   write_file_atomically(path, model_to_json(gp, report));

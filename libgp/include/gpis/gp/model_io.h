@@ -22,6 +22,10 @@ inline constexpr int kModelVersion = 1;
 // Serialises a fitted GP (and the optimiser's report, if any) as JSON text.
 // Throws gpis::Error (Usage) if gp is not fitted.
 std::string model_to_json(const GaussianProcess& gp, const OptimizationReport* report = nullptr);
+// The optimiser's report as JSON text, the model file's "optimizer" value: {"best", "starts":
+// [{"initial", "final", "lml" (null when not finite), "evaluations", "nlopt_result", "status",
+// "ok"}, ...]}, or null without a report.
+std::string optimizer_report_json(const OptimizationReport* report);
 // model_to_json written atomically to path (gpis::Error Io on failure).
 void save_model(const std::string& path, const GaussianProcess& gp, const OptimizationReport* report = nullptr);
 
