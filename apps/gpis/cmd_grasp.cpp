@@ -165,10 +165,7 @@ CommandRegistration registration{
           ->type_name("FILE.json");
       sub.add_option("--samples", a->samples, "Monte Carlo shapes (0: none; default 1000)")->type_name("N");
       sub.add_option("--seed", a->seed, "seed of the rendering, the fit starts and the sampling (default 1)")->type_name("S");
-      add_solver_flags(sub, a->solver, true);
-      sub.add_option("--resolution", a->resolution,
-                     "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D)")->type_name("N");
-      sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 1)");
+      add_fit_object_flags(sub, a->solver, a->resolution, a->restarts);
       sub.add_option("--friction", a->friction, "tau of the default grasp (default 0.5)");
       auto* patch_radius = sub.add_option("--patch-radius", a->patch_radius,
                      "3-D default grasp: soft-finger contact patch radius a, gamma = (2/3) tau a "

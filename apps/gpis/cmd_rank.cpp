@@ -320,10 +320,7 @@ CommandRegistration registration{
       sub.add_option("--threads", a->threads, "worker threads (default 2)");
       sub.add_option("--best", a->best, "how many of the best to print and plot (default 5)");
       sub.add_option("--seed", a->seed, "seed (default 1)")->type_name("S");
-      add_solver_flags(sub, a->solver, true);
-      sub.add_option("--resolution", a->resolution,
-                     "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D)")->type_name("N");
-      sub.add_option("--restarts", a->restarts, "random optimiser starts besides the initial guess (default 1)");
+      add_fit_object_flags(sub, a->solver, a->resolution, a->restarts);
       sub.add_option("--friction", a->friction, "tau of generated candidates (default 0.5)");
       auto* jaw_width = sub.add_option("--jaw-width", a->jaw_width, "3-D: the jaw's maximum opening (default half the workspace's largest extent)")
           ->type_name("W");

@@ -74,6 +74,15 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = fa
       ->check(CLI::IsMember({"amd", "metis", "auto"}))->type_name("NAME");
 }
 
+// The fitting flags of the commands that fit a bundled object's rendering or a CSV through
+// pipeline::fit_object (grasp, rank): the back end, --resolution and --restarts.
+inline void add_fit_object_flags(CLI::App& sub, SolverFlags& f, int& resolution, int& restarts) {
+  add_solver_flags(sub, f, true);
+  sub.add_option("--resolution", resolution,
+                 "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D)")->type_name("N");
+  sub.add_option("--restarts", restarts, "random optimiser starts besides the initial guess (default 1)");
+}
+
 // Usage error naming --solver for an unknown back end.
 inline const solvers::SolverOptions& checked(const SolverFlags& f) {
   if (f.fit_object) {
