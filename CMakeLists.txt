@@ -24,9 +24,11 @@ if(GPIS_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "GPIS_FUZZ needs clang (CXX=clang++-14; scripts/setup.sh --fuzz)")
   endif()
-  # Coverage instrumentation and sanitizers for everything the fuzzers link.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
-                      -fno-omit-frame-pointer)
+  # Sanitizers for everything the fuzzers link; libFuzzer's coverage instrumentation only where the
+  # fuzzers aim (gpis_fuzzed_sources in each library): the same build runs the whole test suite
+  # (scripts/sanitizer_build.sh), and with coverage on every file its numerical tests ran 2.5x
+  # slower (docs/benchmarks.md, issue 19).
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -8,6 +8,7 @@ target_include_directories(gpis_gp PUBLIC
 target_link_libraries(gpis_gp PUBLIC gpis_solvers Eigen3::Eigen
   PRIVATE NLopt::nlopt nlohmann_json::nlohmann_json OpenBLAS::OpenBLAS OpenMP::OpenMP_CXX Threads::Threads)
 gpis_configure_target(gpis_gp)
+gpis_fuzzed_sources(PARSERS src/csv_reader.cpp src/model_io.cpp src/read_file.cpp src/training_data.cpp)
 install(TARGETS gpis_gp EXPORT gpisTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 if(GPIS_BUILD_BENCHMARKS)

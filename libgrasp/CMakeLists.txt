@@ -11,6 +11,9 @@ target_include_directories(gpis_grasp PUBLIC
 target_link_libraries(gpis_grasp PUBLIC gpis_gp Eigen3::Eigen PRIVATE Threads::Threads)
 target_link_libraries(gpis_grasp PRIVATE Qhull::qhull_r OpenBLAS::OpenBLAS)
 gpis_configure_target(gpis_grasp)
+gpis_fuzzed_sources(PARSERS src/grasp_file.cpp
+                    NUMERIC src/ferrari_canny.cpp src/expanding_polytope.cpp src/expanding_polytope_3.cpp
+                            src/expanding_polytope_4.cpp src/expanding_polytope_5.cpp src/expanding_polytope_6.cpp)
 install(TARGETS gpis_grasp EXPORT gpisTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 if(GPIS_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)

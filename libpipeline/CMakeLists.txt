@@ -9,6 +9,7 @@ target_include_directories(gpis_pipeline PUBLIC
 target_link_libraries(gpis_pipeline PUBLIC gpis_grasp gpis_inputs gpis_gp nlohmann_json::nlohmann_json
   PRIVATE OpenMP::OpenMP_CXX Threads::Threads)
 gpis_configure_target(gpis_pipeline)
+gpis_fuzzed_sources(PARSERS src/manifest.cpp src/result_log.cpp)
 install(TARGETS gpis_pipeline EXPORT gpisTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 if(GPIS_BUILD_BENCHMARKS)
