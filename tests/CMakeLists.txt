@@ -9,6 +9,13 @@ target_link_libraries(gpis_catch_main PUBLIC Catch2::Catch2)
 target_compile_definitions(gpis_catch_main PUBLIC GPIS_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
                                                  GPIS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
+# A folder's test files are compiled GPIS_TEST_UNITY_BATCH at a time as one translation unit
+# (CMake's unity build): they instantiate the same Eigen and Catch2 templates, which one unit
+# then compiles once; 0 compiles them one by one (docs/benchmarks.md, issue 19). Their
+# file-scope helpers must therefore have distinct names within a folder (the shared ones are in
+# cli/cli_runner.h, expect_error.h and the folders' fixture headers).
+set(GPIS_TEST_UNITY_BATCH 4 CACHE STRING "Test files per translation unit (0: no unity build)")
+
 function(gpis_add_test_folder folder)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/test_*.cpp)
   if(NOT sources)
@@ -18,6 +25,10 @@ function(gpis_add_test_folder folder)
   add_executable(${exe} ${sources} $<TARGET_OBJECTS:gpis_catch_main>)
   target_link_libraries(${exe} PRIVATE gpis_catch_main ${ARGN})
   target_include_directories(${exe} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  if(GPIS_TEST_UNITY_BATCH GREATER 0)
+    set_target_properties(${exe} PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH
+                                            UNITY_BUILD_BATCH_SIZE ${GPIS_TEST_UNITY_BATCH})
+  endif()
   gpis_configure_target(${exe})
   catch_discover_tests(${exe} TEST_SPEC "~[slow]" TEST_PREFIX "${folder}: " PROPERTIES TIMEOUT 900)
   catch_discover_tests(${exe} TEST_SPEC "[slow]" TEST_PREFIX "${folder} (slow): " PROPERTIES LABELS slow TIMEOUT 3600)

@@ -1,6 +1,7 @@
 #pragma once
-// The CLI tests' one harness: a scratch folder per test process, whole-file reads, and runs of
-// `gpis` (or any shell command) with the exit code, stdout and stderr captured.
+// The tests' one harness: a scratch folder per test process, folders of a test's own in it,
+// whole-file reads, and runs of `gpis` (or any shell command) with the exit code, stdout and
+// stderr captured. (Used by every test folder, not only tests/cli.)
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -41,6 +42,26 @@ inline fs::path fresh_dir(const std::string& name) {
   fs::create_directories(d);
   return d;
 }
+
+// A folder of its own in the scratch folder for as long as it lives (emptied when made, removed
+// when it goes out of scope); `name` defaults to a fresh "tmp<k>".
+struct TempDir {
+  fs::path path;
+  explicit TempDir(const std::string& name = "") : path(fresh_dir(name.empty() ? next_name() : name)) {}
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+  std::string file(const std::string& name) const { return (path / name).string(); }
+
+ private:
+  static std::string next_name() {
+    static int count = 0;
+    return "tmp" + std::to_string(count++);
+  }
+};
 
 // The whole file; empty when it cannot be read.
 inline std::string slurp(const fs::path& p) {

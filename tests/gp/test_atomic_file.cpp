@@ -13,40 +13,17 @@
 #include <string>
 
 #include "gpis/error.h"
+#include "cli/cli_runner.h"
 #include "gpis/gp/atomic_file.h"
 
 namespace fs = std::filesystem;
 using gpis::gp::AtomicFile;
 using gpis::gp::write_file_atomically;
+using gpis::cli_test::fresh_dir;
+using gpis::cli_test::scratch_root;
+using gpis::cli_test::slurp;
 
 namespace {
-
-// This process's scratch directory, removed when the test program exits.
-const fs::path& scratch_root() {
-  struct Scratch {
-    fs::path dir;
-    ~Scratch() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  };
-  static const Scratch scratch{fs::temp_directory_path() / ("gpis_test_atomic_" + std::to_string(::getpid()))};
-  return scratch.dir;
-}
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path d = scratch_root() / name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-std::string read_all(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 int entries(const fs::path& dir) {
   int n = 0;
@@ -68,12 +45,12 @@ TEST_CASE("commit renames the temporary onto the target", "[atomic]") {
     file.commit();
     CHECK(file.committed());
   }
-  CHECK(read_all(target) == "hello\n42\n");
+  CHECK(slurp(target) == "hello\n42\n");
   CHECK(entries(dir) == 1);  // no temporary left
 
   // Overwriting replaces the whole contents.
   write_file_atomically(target, "second");
-  CHECK(read_all(target) == "second");
+  CHECK(slurp(target) == "second");
   CHECK(entries(dir) == 1);
 }
 
@@ -95,7 +72,7 @@ TEST_CASE("without commit, nothing is left and an old target is untouched", "[at
     throw std::runtime_error("the computation failed");
   } catch (const std::runtime_error&) {
   }
-  CHECK(read_all(target) == "old");
+  CHECK(slurp(target) == "old");
   CHECK(entries(dir) == 1);
 }
 

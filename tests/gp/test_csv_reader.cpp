@@ -13,6 +13,8 @@
 #include <vector>
 
 #include "gpis/error.h"
+#include "cli/cli_runner.h"
+#include "expect_error.h"
 #include "gpis/gp/csv_reader.h"
 
 namespace fs = std::filesystem;
@@ -20,20 +22,10 @@ using gpis::gp::CsvOptions;
 using gpis::gp::read_points_csv;
 using gpis::gp::read_training_csv;
 
-namespace {
+using gpis::cli_test::scratch_root;
+using gpis::test::error_of;
 
-// This process's scratch directory, removed when the test program exits.
-const fs::path& scratch_root() {
-  struct Scratch {
-    fs::path dir;
-    ~Scratch() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  };
-  static const Scratch scratch{fs::temp_directory_path() / ("gpis_test_csv_" + std::to_string(::getpid()))};
-  return scratch.dir;
-}
+namespace {
 
 // A fresh directory for this test process's fixtures.
 fs::path fixture_dir() {
@@ -52,16 +44,6 @@ std::string write_fixture(const std::string& name, const std::string& contents) 
 }
 
 // The error a call throws, with its category; fails the test if none is thrown.
-template <class F>
-gpis::Error error_of(F&& f) {
-  try {
-    f();
-  } catch (const gpis::Error& e) {
-    return e;
-  }
-  FAIL("no gpis::Error was thrown");
-  return gpis::Error(gpis::ErrorCategory::Usage, "");
-}
 
 // Independent parse of a seed file: x,y,tsdf,noise,nx,ny with sscanf, one row per line.
 struct SeedRows {

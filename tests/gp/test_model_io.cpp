@@ -14,6 +14,8 @@
 #include <string>
 
 #include "gpis/error.h"
+#include "cli/cli_runner.h"
+#include "expect_error.h"
 #include "gpis/gp/gaussian_process.h"
 #include "gpis/gp/hyperparameter_optimizer.h"
 #include "gpis/gp/model_io.h"
@@ -22,20 +24,10 @@ namespace fs = std::filesystem;
 using namespace gpis::gp;
 using json = nlohmann::json;
 
-namespace {
+using gpis::cli_test::scratch_root;
+using gpis::test::error_of;
 
-// This process's scratch directory, removed when the test program exits.
-const fs::path& scratch_root() {
-  struct Scratch {
-    fs::path dir;
-    ~Scratch() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  };
-  static const Scratch scratch{fs::temp_directory_path() / ("gpis_test_model_io_" + std::to_string(::getpid()))};
-  return scratch.dir;
-}
+namespace {
 
 fs::path test_dir() {
   static const fs::path dir = [] {
@@ -139,17 +131,6 @@ void check_same_model(const GaussianProcess& original, const GaussianProcess& lo
   CHECK(close(b.variance, a.variance));
   CHECK(close(b.gradient, a.gradient));
   CHECK(close(b.gradient_cov, a.gradient_cov));
-}
-
-template <class F>
-gpis::Error error_of(F&& f) {
-  try {
-    f();
-  } catch (const gpis::Error& e) {
-    return e;
-  }
-  FAIL("no gpis::Error was thrown");
-  return gpis::Error(gpis::ErrorCategory::Usage, "");
 }
 
 }  // namespace

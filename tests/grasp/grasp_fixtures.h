@@ -9,6 +9,8 @@
 
 namespace grasp_fixtures {
 
+inline constexpr double kPi = 3.14159265358979323846;
+
 inline Eigen::VectorXd vec(std::initializer_list<double> values) {
   Eigen::VectorXd v(static_cast<Eigen::Index>(values.size()));
   Eigen::Index i = 0;

@@ -6,13 +6,15 @@
 #include <cmath>
 
 #include "gpis/error.h"
+#include "grasp/grasp_fixtures.h"
 #include "gpis/grasp/contact_distribution.h"
 #include "grasp/synthetic_joint.h"
 
 using namespace gpis::grasp;
 
+using grasp_fixtures::kPi;
+
 namespace {
-const double kPi = std::acos(-1.0);
 
 // Disc of radius 0.4 at (1, 0.1); the line runs from (0, 0) along +x over [0, 2].
 gpis::gp::JointPrediction disc_line(Eigen::Index T, double s2 = 0.04, double ell = 0.3) {

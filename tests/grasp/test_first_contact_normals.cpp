@@ -76,14 +76,14 @@ void check_against_sampling(const gpis::gp::JointPrediction& J, const DirectionB
 }
 // Disc of radius 0.4 at (1, 0.1) (sigma_f^2 = 0.04, l = 0.3); the line runs from (0, y0) along +x
 // over [0, 2] in T points.
-gpis::gp::JointPrediction disc_line(Eigen::Index T, double y0 = 0.0, double s2 = 0.04) {
+gpis::gp::JointPrediction normals_disc_line(Eigen::Index T, double y0 = 0.0, double s2 = 0.04) {
   return synthetic::se_joint(synthetic::line_points(Eigen::Vector2d(0.0, y0), Eigen::Vector2d(1.0, 0.0), 2.0, T),
                              s2, 0.3, Eigen::Vector2d(1.0, 0.1), 0.4);
 }
 }  // namespace
 
 TEST_CASE("conditional first-contact normals match brute-force sampling on S^1", "[normals]") {
-  const auto J = disc_line(40);
+  const auto J = normals_disc_line(40);
   DirectionBins bins;
   bins.dim = 2;
   bins.n_angle = 36;
@@ -133,7 +133,7 @@ TEST_CASE("with the gradient independent of f the normal is the projected normal
 }
 
 TEST_CASE("the normals pass is seeded and independent of the thread count", "[normals]") {
-  const auto J = disc_line(30);
+  const auto J = normals_disc_line(30);
   DirectionBins bins;
   ContactOptions opt;
   opt.points_per_shift = 512;
@@ -148,7 +148,7 @@ TEST_CASE("the normals pass is seeded and independent of the thread count", "[no
 }
 
 TEST_CASE("the normals pass rejects bad input", "[normals]") {
-  const auto J = disc_line(10);
+  const auto J = normals_disc_line(10);
   DirectionBins bins3;
   bins3.dim = 3;
   CHECK_THROWS_AS(conditional_first_contact_normals(J, bins3), gpis::Error);
@@ -162,6 +162,6 @@ TEST_CASE("the normals pass rejects bad input", "[normals]") {
   bad.mean(3) = std::nan("");
   CHECK_THROWS_AS(conditional_first_contact_normals(bad, DirectionBins{}), gpis::Error);
   // A line that never reaches the object (shifted far off): no contact, a clear error.
-  const auto miss = disc_line(10, 5.0, 1e-4);
+  const auto miss = normals_disc_line(10, 5.0, 1e-4);
   CHECK_THROWS_AS(conditional_first_contact_normals(miss, DirectionBins{}), gpis::Error);
 }

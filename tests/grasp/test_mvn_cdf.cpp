@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "gpis/error.h"
+#include "grasp/grasp_fixtures.h"
 #include "gpis/grasp/mvn_cdf.h"
 
 using gpis::grasp::MvnOptions;
@@ -16,15 +17,10 @@ using gpis::grasp::normal_quantile_approx;
 using gpis::grasp::NormalTailTable;
 
 namespace {
-const double kPi = std::acos(-1.0);
 const double kInf = std::numeric_limits<double>::infinity();
-Eigen::VectorXd vec(std::initializer_list<double> v) {
-  Eigen::VectorXd out(static_cast<Eigen::Index>(v.size()));
-  Eigen::Index i = 0;
-  for (double x : v) out(i++) = x;
-  return out;
-}
 }  // namespace
+using grasp_fixtures::kPi;
+using grasp_fixtures::vec;
 
 TEST_CASE("normal quantile inverts the normal cdf in both tails", "[mvn]") {
   for (double p : {1e-300, 1e-20, 1e-8, 0.001, 0.02425, 0.1, 0.3, 0.5, 0.7, 0.97575, 0.999}) {

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "gpis/error.h"
+#include "grasp/grasp_fixtures.h"
 #include "gpis/grasp/contact_distribution.h"
 #include "gpis/grasp/grasp_parameters.h"
 #include "gpis/grasp/monte_carlo.h"
@@ -12,8 +13,9 @@
 
 using namespace gpis::grasp;
 
+using grasp_fixtures::kPi;
+
 namespace {
-const double kPi = std::acos(-1.0);
 }
 
 TEST_CASE("projected normal density integrates to 1 on S^1 and S^2", "[normal]") {

@@ -14,25 +14,16 @@
 #include <unistd.h>
 
 #include "gpis/error.h"
+#include "cli/cli_runner.h"
 #include "gpis/inputs/grid_io.h"
 #include "gpis/inputs/objects.h"
 
 using namespace gpis::inputs;
 namespace fs = std::filesystem;
 
-namespace {
+using gpis::cli_test::TempDir;
 
-struct TempDir {
-  fs::path path;
-  TempDir() : path(fs::temp_directory_path() / ("gpis_test_grid_io_" + std::to_string(::getpid()))) {
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string file(const std::string& name) const { return (path / name).string(); }
-};
+namespace {
 
 void write_bytes(const std::string& path, const std::string& bytes) {
   std::ofstream out(path, std::ios::binary);

@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "gpis/error.h"
+#include "cli/cli_runner.h"
 #include "gpis/inputs/marching.h"
 #include "gpis/inputs/mesh.h"
 #include "gpis/inputs/objects.h"
@@ -18,17 +19,9 @@
 using namespace gpis::inputs;
 namespace fs = std::filesystem;
 
-namespace {
+using gpis::cli_test::TempDir;
 
-struct TempDir {
-  fs::path path;
-  TempDir() : path(fs::temp_directory_path() / ("gpis_test_mesh_" + std::to_string(::getpid()))) { fs::create_directories(path); }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string file(const std::string& name) const { return (path / name).string(); }
-};
+namespace {
 
 // The axis-aligned box [lo, hi]^3 as 12 triangles, each wound so that its
 // normal points away from the centre (outward: the box is convex).
@@ -68,7 +61,7 @@ bool same_triangles(const TriangleMesh& a, const TriangleMesh& b) {
   return true;
 }
 
-std::string error_of(const std::function<void()>& f) {
+std::string message_of(const std::function<void()>& f) {
   try {
     f();
   } catch (const gpis::Error& e) {
@@ -143,18 +136,18 @@ TEST_CASE("malformed mesh files are rejected with the file and line or byte", "[
   };
   for (const auto& f : fixtures) {
     INFO(f.what);
-    const std::string message = error_of(f.parse);
+    const std::string message = message_of(f.parse);
     INFO(message);
     for (const auto& e : f.expect) CHECK(message.find(e) != std::string::npos);
   }
   // An open mesh (one face removed): signed distance says why it cannot.
   TriangleMesh open = box;
   open.faces.conservativeResize(3, 11);
-  const std::string message = error_of([&] { mesh_signed_distance(open, Eigen::MatrixXd::Zero(3, 1)); });
+  const std::string message = message_of([&] { mesh_signed_distance(open, Eigen::MatrixXd::Zero(3, 1)); });
   CHECK(message.find("mesh is not closed: signed distance needs a closed mesh (3 boundary edges)") != std::string::npos);
   TriangleMesh flipped = box;
   std::swap(flipped.faces(1, 0), flipped.faces(2, 0));
-  CHECK(error_of([&] { mesh_signed_distance(flipped, Eigen::MatrixXd::Zero(3, 1)); }).find("not consistently oriented") != std::string::npos);
+  CHECK(message_of([&] { mesh_signed_distance(flipped, Eigen::MatrixXd::Zero(3, 1)); }).find("not consistently oriented") != std::string::npos);
 }
 
 TEST_CASE("mesh signed distance of a box matches the closed form", "[inputs][mesh]") {

@@ -11,24 +11,15 @@
 #include <unistd.h>
 
 #include "gpis/error.h"
+#include "cli/cli_runner.h"
 #include "gpis/inputs/point_cloud.h"
 
 using namespace gpis::inputs;
 namespace fs = std::filesystem;
 
-namespace {
+using gpis::cli_test::TempDir;
 
-struct TempDir {
-  fs::path path;
-  TempDir() : path(fs::temp_directory_path() / ("gpis_test_point_cloud_" + std::to_string(::getpid()))) {
-    fs::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  std::string file(const std::string& name) const { return (path / name).string(); }
-};
+namespace {
 
 // n points uniform on the sphere |x - c| = r (normalised Gaussian vectors), true outward normals.
 PointCloud sphere_cloud(Eigen::Index n, double r, std::uint64_t seed, const Eigen::Vector3d& c = Eigen::Vector3d::Zero()) {

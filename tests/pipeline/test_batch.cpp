@@ -10,10 +10,13 @@
 #include <mutex>
 
 #include "gpis/pipeline/batch.h"
+#include "cli/cli_runner.h"
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 using namespace gpis::pipeline;
+
+using gpis::cli_test::TempDir;
 
 namespace {
 
@@ -53,15 +56,6 @@ std::map<std::size_t, json> run(const Manifest& m, WorkSource& source, int threa
   return out;
 }
 
-struct Folder {
-  fs::path dir = fs::temp_directory_path() / ("gpis_test_batch_" + std::to_string(::getpid()));
-  Folder() { fs::create_directories(dir); }
-  ~Folder() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-};
-
 }  // namespace
 
 TEST_CASE("batch: results do not depend on threads or on the order objects are handed out", "[batch]") {
@@ -93,14 +87,14 @@ TEST_CASE("batch: results do not depend on threads or on the order objects are h
 }
 
 TEST_CASE("batch: a missing file, a bad grasp and a fit that fails mark their items failed", "[batch]") {
-  Folder f;
+  TempDir f;
   // All observations on the line x = 1: no box to be the workspace, so the fit fails.
-  std::ofstream(f.dir / "flat.csv") << "x,y,f,noise\n1,0,1,0.01\n1,1,0,0.01\n1,2,-1,0.01\n";
-  std::ofstream(f.dir / "m.json") << R"({"settings": {"samples": 0},
+  std::ofstream(f.path / "flat.csv") << "x,y,f,noise\n1,0,1,0.01\n1,1,0,0.01\n1,2,-1,0.01\n";
+  std::ofstream(f.path / "m.json") << R"({"settings": {"samples": 0},
       "objects": ["circle", {"data": "missing.csv"}, {"data": "flat.csv"}, "no-such-object"],
       "grasps": ["default", {"file": "absent.json"}, {"grasp": {"friction": 0.5, "contacts": []}, "id": "bad"},
                  {"candidates": 1}]})";
-  const auto m = read_manifest((f.dir / "m.json").string());
+  const auto m = read_manifest((f.path / "m.json").string());
   REQUIRE(m.items.size() == 16);
   ManifestSource source(m, nullptr);
   const auto r = run(m, source, 2);
@@ -112,9 +106,9 @@ TEST_CASE("batch: a missing file, a bad grasp and a fit that fails mark their it
   };
   CHECK(error("circle/default") == "done");
   CHECK(error("circle/candidates#0") == "done");
-  CHECK(error("circle/absent").find((f.dir / "absent.json").string()) == 0);
+  CHECK(error("circle/absent").find((f.path / "absent.json").string()) == 0);
   CHECK(error("circle/bad").find(": circle/bad: workspace: missing") != std::string::npos);
-  CHECK(error("missing/default").find((f.dir / "missing.csv").string() + ": cannot open") == 0);
+  CHECK(error("missing/default").find((f.path / "missing.csv").string() + ": cannot open") == 0);
   CHECK(error("flat/default").find("flat.csv: the observations do not span a box") != std::string::npos);
   CHECK(error("no-such-object/default").find("unknown object 'no-such-object'") == 0);
   CHECK(is_failed_line(json{{"outcome", "failed"}}.dump()));

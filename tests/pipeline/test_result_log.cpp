@@ -8,10 +8,13 @@
 #include <sstream>
 
 #include "gpis/error.h"
+#include "cli/cli_runner.h"
 #include "gpis/pipeline/result_log.h"
 
 namespace fs = std::filesystem;
 using gpis::pipeline::ResultLog;
+
+using gpis::cli_test::TempDir;
 
 namespace {
 
@@ -22,15 +25,6 @@ std::string slurp(const fs::path& p) {
   return s.str();
 }
 
-struct Folder {
-  fs::path dir = fs::temp_directory_path() / ("gpis_test_result_log_" + std::to_string(::getpid()));
-  Folder() { fs::create_directories(dir); }
-  ~Folder() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
-};
-
 const auto kManifest = gpis::pipeline::parse_manifest(R"({"objects": ["a", "b"], "grasps": [{"candidates": 2}]})", "m.json");
 
 std::string line(std::size_t item) {
@@ -40,8 +34,8 @@ std::string line(std::size_t item) {
 }  // namespace
 
 TEST_CASE("result log: appends, recovers finished items and sorts on finalize", "[result_log]") {
-  Folder f;
-  const fs::path out = f.dir / "r.jsonl";
+  TempDir f;
+  const fs::path out = f.path / "r.jsonl";
   REQUIRE(kManifest.items.size() == 4);
   {
     ResultLog log(out.string(), kManifest, false);
@@ -65,12 +59,12 @@ TEST_CASE("result log: appends, recovers finished items and sorts on finalize", 
     log.append(1, line(1));  // still finished after the reopen in finalize
   }
   CHECK(slurp(out) == line(0) + "\n" + line(1) + "\n" + line(2) + "\n" + line(3) + "\n");
-  CHECK(std::distance(fs::directory_iterator(f.dir), fs::directory_iterator()) == 1);  // no temporary left
+  CHECK(std::distance(fs::directory_iterator(f.path), fs::directory_iterator()) == 1);  // no temporary left
 }
 
 TEST_CASE("result log: a partial last line is dropped and its item runs again", "[result_log]") {
-  Folder f;
-  const fs::path out = f.dir / "r.jsonl";
+  TempDir f;
+  const fs::path out = f.path / "r.jsonl";
   std::ofstream(out) << line(1) << "\n" << line(3).substr(0, 9);
   ResultLog log(out.string(), kManifest, false);
   CHECK(log.recovered() == 1);
@@ -80,8 +74,8 @@ TEST_CASE("result log: a partial last line is dropped and its item runs again", 
 }
 
 TEST_CASE("result log: a line that is not this manifest's is an error naming the line", "[result_log]") {
-  Folder f;
-  const fs::path out = f.dir / "r.jsonl";
+  TempDir f;
+  const fs::path out = f.path / "r.jsonl";
   std::ofstream(out) << line(0) << "\n" << R"({"key":"other/default"})" << "\n";
   try {
     ResultLog log(out.string(), kManifest, false);
@@ -98,8 +92,8 @@ TEST_CASE("result log: a line that is not this manifest's is an error naming the
 }
 
 TEST_CASE("result log: a second writer of the same file is refused", "[result_log]") {
-  Folder f;
-  const fs::path out = f.dir / "r.jsonl";
+  TempDir f;
+  const fs::path out = f.path / "r.jsonl";
   ResultLog first(out.string(), kManifest, false);
   try {
     ResultLog second(out.string(), kManifest, false);

@@ -17,7 +17,7 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 namespace {
-VectorXd theta0() { return (VectorXd(3) << 0.1, std::log(0.4), 0.2).finished(); }
+VectorXd sor_theta0() { return (VectorXd(3) << 0.1, std::log(0.4), 0.2).finished(); }
 
 VectorXd residual(const SeSource& s) {
   VectorXd r(s.size());
@@ -48,9 +48,9 @@ double rel(const MatrixXd& a, const MatrixXd& b) { return (a - b).norm() / std::
 }  // namespace
 
 TEST_CASE("sor matches its closed form with Q written out", "[solvers][sor]") {
-  const SeSource src = SeSource::random(120, 11, theta0());
+  const SeSource src = SeSource::random(120, 11, sor_theta0());
   const VectorXd r = residual(src);
-  const MatrixXd Q = queries(), C = src.cross(Q), P = SeSource(Q, VectorXd::Zero(Q.cols()), theta0()).kernel_matrix();
+  const MatrixXd Q = queries(), C = src.cross(Q), P = SeSource(Q, VectorXd::Zero(Q.cols()), sor_theta0()).kernel_matrix();
   for (const std::string variance : {"sor", "dtc", "fitc"}) {
     INFO("variance " << variance);
     SubsetOfRegressors sor(subset_options("sor", 25, "random", variance));
@@ -94,7 +94,7 @@ TEST_CASE("sor matches its closed form with Q written out", "[solvers][sor]") {
 
 TEST_CASE("sor (dtc, fitc) and sod with the subset = all data equal the exact GP", "[solvers][sor]") {
   // l = 0.15 on 60 points keeps K well conditioned (~1e3), so K_uu^{-1} is accurate.
-  VectorXd th = theta0();
+  VectorXd th = sor_theta0();
   th[1] = std::log(0.15);
   const SeSource src = SeSource::random(60, 5, th);
   const VectorXd r = residual(src);
@@ -117,7 +117,7 @@ TEST_CASE("sor (dtc, fitc) and sod with the subset = all data equal the exact GP
 }
 
 TEST_CASE("sor and sod LML gradients agree with central finite differences", "[solvers][sor]") {
-  const SeSource src = SeSource::random(80, 7, theta0());
+  const SeSource src = SeSource::random(80, 7, sor_theta0());
   const VectorXd r = residual(src);
   for (const auto& [type, variance] : std::vector<std::pair<std::string, std::string>>{
            {"sor", "dtc"}, {"sor", "fitc"}, {"sod", "dtc"}}) {
@@ -131,7 +131,7 @@ TEST_CASE("sor and sod LML gradients agree with central finite differences", "[s
       // h = 1e-5: truncation ~h^2 |L'''| ~ 1e-9, rounding ~1e-16 |L| / h ~ 1e-9.
       const double h = 1e-5;
       for (int p = 0; p < 3; ++p) {
-        VectorXd tp = theta0(), tm = theta0();
+        VectorXd tp = sor_theta0(), tm = sor_theta0();
         tp[p] += h;
         tm[p] -= h;
         auto sp = Solver::Create(o), sm = Solver::Create(o);
@@ -148,7 +148,7 @@ TEST_CASE("sor and sod LML gradients agree with central finite differences", "[s
 }
 
 TEST_CASE("selection rules: sizes, distinct indices, farthest point and greedy order", "[solvers][sor]") {
-  const SeSource src = SeSource::random(50, 9, theta0());
+  const SeSource src = SeSource::random(50, 9, sor_theta0());
   for (const std::string rule : {"random", "farthest", "greedy"}) {
     const InducingSet set = select_inducing(src, 17, rule, 4);
     CHECK(set.indices.size() == 17);
@@ -178,7 +178,7 @@ TEST_CASE("selection rules: sizes, distinct indices, farthest point and greedy o
 }
 
 TEST_CASE("subset sizes outside [1, n] and unknown options are refused with FATAL_ERROR", "[solvers][sor]") {
-  const SeSource src = SeSource::random(30, 1, theta0());
+  const SeSource src = SeSource::random(30, 1, sor_theta0());
   for (const std::string type : {"sor", "sod"}) {
     for (int m : {0, -3, 31}) {
       auto solver = Solver::Create(subset_options(type, m, "random"));
