@@ -25,5 +25,9 @@ if(GPIS_MPI)
     message(STATUS "gpis batch: no MPI found (libopenmpi-dev), building the threads-only batch")
   endif()
 endif()
+# Compiled 4 files a translation unit (CMake's unity build): the commands share CLI11, Eigen and
+# nlohmann/json, which one unit then compiles once (docs/benchmarks.md, issue 19). The files'
+# private helpers must have distinct names (shared ones: command.h, grasp_common.h, solver_flags.h).
+set_target_properties(gpis PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 4)
 gpis_configure_target(gpis)
 install(TARGETS gpis EXPORT gpisTargets)

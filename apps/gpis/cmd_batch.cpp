@@ -117,7 +117,7 @@ int run_batch(const BatchArgs& a) {
   return run_local(a);
 }
 
-CommandRegistration registration{
+CommandRegistration batch_registration{
     "batch",
     "Evaluate many objects x grasps from a JSON manifest: JSON Lines results, threads, MPI, restartable",
     [](CLI::App& sub) -> Action {

@@ -80,7 +80,6 @@ Eigen::VectorXd parse_vector(const std::string& text, const char* option) {
   return Eigen::Map<Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
 }
 
-std::vector<double> to_std(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
 
 nlohmann::json divergence_json(const grasp::Divergence& d) {
   auto num = [](double x) -> nlohmann::json { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json("inf"); };
@@ -329,7 +328,7 @@ int run_contact(const ContactArgs& a) {
   return 0;
 }
 
-const gpis::app::CommandRegistration registration{
+const gpis::app::CommandRegistration contact_registration{
     "contact", "Contact and normal distributions along a line of action, with Monte Carlo validation",
     [](CLI::App& sub) -> gpis::app::Action {
       auto a = std::make_shared<ContactArgs>();

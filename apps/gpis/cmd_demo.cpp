@@ -120,7 +120,7 @@ int run_demo(const DemoArgs& a) {
   return 0;
 }
 
-CommandRegistration registration{
+CommandRegistration demo_registration{
     "demo", "Fit and predict a GPIS on a bundled object and compare with its true shape (the default job)",
     [](CLI::App& sub) -> Action {
       auto a = std::make_shared<DemoArgs>();

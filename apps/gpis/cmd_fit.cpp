@@ -290,7 +290,7 @@ int run_fit(const FitArgs& a) {
   return 0;
 }
 
-const gpis::app::CommandRegistration registration{
+const gpis::app::CommandRegistration fit_registration{
     "fit", "Fit a GPIS to signed-distance observations (CSV) and write a model file",
     [](CLI::App& sub) -> gpis::app::Action {
       auto a = std::make_shared<FitArgs>();

@@ -152,7 +152,7 @@ int run_grasp(const GraspArgs& a) {
   return 0;
 }
 
-CommandRegistration registration{
+CommandRegistration grasp_registration{
     "grasp", "Evaluate a grasp under shape uncertainty: distributions, Q(ḡ), bounds, Monte Carlo quality",
     [](CLI::App& sub) -> Action {
       auto a = std::make_shared<GraspArgs>();

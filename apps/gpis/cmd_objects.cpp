@@ -27,7 +27,6 @@
 namespace gpis::app {
 namespace {
 
-std::vector<double> to_std(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
 
 int run_objects(bool json) {
   const auto& all = inputs::bundled_objects();

@@ -140,7 +140,7 @@ int run_predict(const PredictArgs& a) {
   return 0;
 }
 
-const gpis::app::CommandRegistration registration{
+const gpis::app::CommandRegistration predict_registration{
     "predict", "Predict the posterior mean and variance (and gradient) of a fitted GPIS at query points",
     [](CLI::App& sub) -> gpis::app::Action {
       auto a = std::make_shared<PredictArgs>();

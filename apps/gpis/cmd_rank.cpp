@@ -304,7 +304,7 @@ int run_rank(const RankArgs& a) {
   return 0;
 }
 
-CommandRegistration registration{
+CommandRegistration rank_registration{
     "rank", "Rank candidate grasps (2-D line pairs, 3-D parallel jaws) by Q_l, Q(ḡ) - b_loc, E[Q] or P(force closure)",
     [](CLI::App& sub) -> Action {
       auto a = std::make_shared<RankArgs>();

@@ -9,6 +9,7 @@
 // to run when the command was chosen. Actions throw gpis::Error for anything the
 // user did wrong; main() prints it on one line and exits with its category's code.
 #include <CLI/CLI.hpp>
+#include <Eigen/Core>
 #include <functional>
 #include <string>
 #include <vector>
@@ -27,5 +28,8 @@ struct Command {
   Setup setup;
 };
 std::vector<Command>& commands();
+
+// A vector's entries as a std::vector (what nlohmann::json writes as an array).
+inline std::vector<double> to_std(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
 
 }  // namespace gpis::app
