@@ -98,10 +98,12 @@ inline Result shell(const std::string& command) {
   return r;
 }
 
+#ifdef GPIS_EXE  // the test folders that run the tool (tests/CMakeLists.txt defines it)
 // The gpis executable under test, quoted.
 inline std::string gpis_command() { return quoted(GPIS_EXE); }
 
 // Runs `gpis <args>`.
 inline Result run_gpis(const std::string& args) { return shell(gpis_command() + " " + args); }
+#endif
 
 }  // namespace gpis::cli_test
