@@ -183,7 +183,8 @@ int run_rank(const RankArgs& a) {
     if (candidates.empty()) {
       // Not an error: the jaw cannot hold the object anywhere (or the mean has no surface).
       json j{{"object", fo.name}, {"criterion", a.by}, {"candidates", 0}, {"generation", generation},
-             {"ranking", json::array()}, {"status", "no candidates"}, {"fit_seconds", fo.fit_seconds}};
+             {"ranking", json::array()}, {"status", "no candidates"}, {"fit_seconds", fo.fit_seconds},
+             {"fit", pipeline::fit_report(fo)}};
       if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
       std::cout << "gpis rank: no candidates on " << fo.name << ": no antipodal pair within the friction cone fits a jaw width of "
                 << generation["max_width"].get<double>() << " (" << jc.result.attempts << " surface draws)\n";
@@ -213,6 +214,7 @@ int run_rank(const RankArgs& a) {
   j["threads"] = a.threads;
   j["rank_seconds"] = seconds;
   j["fit_seconds"] = fo.fit_seconds;
+  j["fit"] = pipeline::fit_report(fo);
   if (!generation.is_null()) j["generation"] = generation;
   j["ranking"] = json::array();
   for (const auto& r : ranked) {

@@ -60,14 +60,18 @@ GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec&
   return r;
 }
 
+json fit_report(const FittedObject& object) {
+  return {{"solver", object.choice.solver}, {"kernel", object.choice.kernel}, {"reason", object.choice.reason},
+          {"hyperparameters", object.hyperparameter_method}, {"observations", object.gp->data().num_observations()}};
+}
+
 json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobResult& result,
                   const GraspJobOptions& options) {
   const auto& ev = result.evaluation;
   json j;
   j["object"] = object.name;
   j["fit_seconds"] = object.fit_seconds;
-  j["fit"] = {{"solver", object.choice.solver}, {"kernel", object.choice.kernel}, {"reason", object.choice.reason},
-              {"hyperparameters", object.hyperparameter_method}, {"observations", object.gp->data().num_observations()}};
+  j["fit"] = fit_report(object);
   j["log_params"] = vec(object.gp->log_params());
   j["param_names"] = object.gp->param_names();
   j["grasp"] = json::parse(grasp::grasp_to_json(spec));

@@ -150,6 +150,11 @@ TEST_CASE("gpis rank in 3-D: a jaw narrower than the object everywhere is no can
   const auto j = nlohmann::json::parse(slurp(out));
   CHECK(j["status"] == "no candidates");
   CHECK(j["ranking"].empty());
+  // the fit block, as gpis grasp reports it (issue 16): the sphere's view is dense with SE
+  CHECK(j["fit"]["solver"] == "dense");
+  CHECK(j["fit"]["kernel"] == "se");
+  CHECK(j["fit"]["observations"].get<long>() > 0);
+  CHECK(j["fit"]["reason"].get<std::string>().find("auto: ") == 0);
 }
 
 TEST_CASE("gpis rank in 3-D: parallel-jaw candidates on the sphere with the best one's full report",
@@ -162,6 +167,7 @@ TEST_CASE("gpis rank in 3-D: parallel-jaw candidates on the sphere with the best
   const auto j = nlohmann::json::parse(slurp(out));
   REQUIRE(j["ranking"].size() == 3);
   CHECK(j["generation"]["contact_model"] == "soft_finger");
+  CHECK(j["fit"]["hyperparameters"] == j["reports"][0]["fit"]["hyperparameters"]);
   for (const auto& c : j["ranking"]) CHECK(c["grasp"].contains("jaw"));
   REQUIRE(j["reports"].size() == 1);
   CHECK(j["reports"][0]["contact_model"] == "soft_finger");

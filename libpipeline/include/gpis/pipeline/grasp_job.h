@@ -41,6 +41,10 @@ struct GraspJobResult {
 GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobOptions& options,
                              const std::string& source = "grasp", const std::function<void()>& before_monte_carlo = {});
 
+// What the fit used and why (solver, kernel, the auto rule's reason, the hyperparameter method,
+// the observation count): the "fit" block of every report (gpis grasp, gpis rank).
+nlohmann::json fit_report(const FittedObject& object);
+
 nlohmann::json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobResult& result,
                             const GraspJobOptions& options);
 
