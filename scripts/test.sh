@@ -5,9 +5,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+stage_start=$(date +%s)
+# Prints how long the stage since the last call took (the CI breakdown in docs/benchmarks.md).
+stage_done() { local now; now=$(date +%s); echo "== $1 took $((now - stage_start)) s"; stage_start=$now; }
 export GPIS_BUILD_DIR=${GPIS_BUILD_DIR:-build}
 echo "== build ($GPIS_BUILD_DIR, Release, -Werror)"
 bash scripts/build.sh -DGPIS_WERROR=ON -DGPIS_REQUIRE_MPI=ON > "$GPIS_BUILD_DIR.build.log" 2>&1 || { tail -80 "$GPIS_BUILD_DIR.build.log"; exit 1; }
+stage_done build
 
 echo "== tests"
 if [[ "${GPIS_TEST_LABEL:-}" == "slow" ]]; then
@@ -16,6 +20,7 @@ else
   (cd "$GPIS_BUILD_DIR" && ctest -LE slow --output-on-failure -j2 --timeout 900)
 fi
 
+stage_done ctest
 echo "== python (pytest)"
 # The module built in $GPIS_BUILD_DIR/python (docs/python.md), with Debian's interpreter (the one
 # with numpy); GPIS_EXE is the CLI the agreement tests compare with. pytest's exit code 5 (no
@@ -31,6 +36,7 @@ else
   echo "python: the module was not built (pybind11-dev/python3-dev missing?)"; exit 1
 fi
 
+stage_done pytest
 echo "== install and consume"
 prefix=$(mktemp -d)
 trap 'rm -rf "$prefix"' EXIT
@@ -40,6 +46,7 @@ cmake -S tests/consumer -B "$prefix/consumer" -DCMAKE_PREFIX_PATH="$prefix/usr" 
 cmake --build "$prefix/consumer" > /dev/null
 "$prefix/consumer/consumer"
 echo "consumer: find_package(gpis) project built and ran OK"
+stage_done "install and consume"
 # The installed Python package (<prefix>/lib/python3/dist-packages/gpis) imports and works.
 (cd "$prefix" && PYTHONPATH="$prefix/usr/lib/python3/dist-packages" /usr/bin/python3 -c \
   "import gpis; assert gpis.__file__.startswith('$prefix'); print('python: installed package', gpis.__file__, 'imports OK')")
