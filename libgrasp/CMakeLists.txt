@@ -11,8 +11,10 @@ target_include_directories(gpis_grasp PUBLIC
 target_link_libraries(gpis_grasp PUBLIC gpis_gp Eigen3::Eigen PRIVATE Threads::Threads)
 target_link_libraries(gpis_grasp PRIVATE Qhull::qhull_r OpenBLAS::OpenBLAS)
 gpis_configure_target(gpis_grasp)
+# (ferrari_canny.cpp is left out: with edge counters the exact-quality tests, which run its
+# support functions millions of times, took 1.3-1.9x as long under the sanitizers.)
 gpis_fuzzed_sources(PARSERS src/grasp_file.cpp
-                    NUMERIC src/ferrari_canny.cpp src/expanding_polytope.cpp src/expanding_polytope_3.cpp
+                    NUMERIC src/expanding_polytope.cpp src/expanding_polytope_3.cpp
                             src/expanding_polytope_4.cpp src/expanding_polytope_5.cpp src/expanding_polytope_6.cpp)
 install(TARGETS gpis_grasp EXPORT gpisTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
