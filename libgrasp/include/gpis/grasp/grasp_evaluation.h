@@ -69,7 +69,7 @@ struct EvaluationOptions {
   std::uint64_t seed = 1;
   // Polled by evaluate_grasp before the centre of mass, before each line and before the bounds:
   // true stops it with gpis::Cancelled (gpis/cancelled.h). Empty: never cancelled.
-  std::function<bool()> cancelled;
+  std::function<bool()> cancelled{};
 };
 
 struct LineEvaluation {

@@ -40,7 +40,7 @@ struct QualityMonteCarloOptions {
   FerrariCannyOptions quality;
   double torsion = 0.0;  // soft-finger gamma of every contact (grasp.h); the GraspEvaluation overload uses its spec's
   // Polled before every chunk of draws: true stops the run with gpis::Cancelled. Empty: never.
-  std::function<bool()> cancelled;
+  std::function<bool()> cancelled{};
 };
 
 struct QualityMonteCarlo {

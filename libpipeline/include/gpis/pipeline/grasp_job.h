@@ -26,7 +26,7 @@ struct GraspJobOptions {
   double confidence = 0.99;    // of the local bound b_loc
   // Polled through the evaluation and between Monte Carlo chunks: true stops the job with
   // gpis::Cancelled. Empty: never cancelled.
-  std::function<bool()> cancelled;
+  std::function<bool()> cancelled{};
   void validate() const;       // Usage errors naming the flag
 };
 

@@ -27,7 +27,7 @@ struct FitSettings {
   int resolution = 0;  // TSDF nodes per axis of a bundled object (0: 25 in 2-D, 12 in 3-D)
   // Polled by the hyperparameter optimiser before every LML evaluation: when it returns true,
   // fit_object throws gpis::Cancelled (gpis/cancelled.h). Empty: never cancelled.
-  std::function<bool()> cancelled;
+  std::function<bool()> cancelled{};
   static solvers::SolverOptions auto_solver() {
     solvers::SolverOptions o;
     o.type = "auto";
