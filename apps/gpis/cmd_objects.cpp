@@ -28,9 +28,9 @@ namespace gpis::app {
 namespace {
 
 
-int run_objects(bool json) {
+int run_objects(bool as_json) {
   const auto& all = inputs::bundled_objects();
-  if (json) {
+  if (as_json) {
     nlohmann::json out = nlohmann::json::array();
     for (const auto& o : all) {
       out.push_back({{"name", o.name},
@@ -165,9 +165,9 @@ int run_render(const RenderArgs& a) {
 
 const CommandRegistration objects_registration{
     "objects", "List the bundled objects (name, dimension, description)", [](CLI::App& sub) -> Action {
-      auto json = std::make_shared<bool>(false);
-      sub.add_flag("--json", *json, "Print a JSON array (name, dim, description, workspace, centre, exactness)");
-      return [json]() { return run_objects(*json); };
+      auto as_json = std::make_shared<bool>(false);
+      sub.add_flag("--json", *as_json, "Print a JSON array (name, dim, description, workspace, centre, exactness)");
+      return [as_json]() { return run_objects(*as_json); };
     }};
 
 const CommandRegistration render_registration{
