@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh --bench
-bash scripts/build.sh > build.log 2>&1 || { tail -50 build.log; exit 1; }
+bash scripts/build.sh -DGPIS_BUILD_BENCHMARKS=ON -DGPIS_PYTHON=ON > build.log 2>&1 || { tail -50 build.log; exit 1; }
 mkdir -p docs/bench
 b=build/libgp/bench
 "$b/bench_dense_fit" 4000 > docs/bench/dense_fit.json

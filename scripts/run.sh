@@ -8,10 +8,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
-bash scripts/setup.sh
+bash scripts/setup.sh --tool
 export GPIS_BUILD_DIR=${GPIS_BUILD_DIR:-build}
 echo "== build the gpis tool ($GPIS_BUILD_DIR/apps/gpis; log in $GPIS_BUILD_DIR.build.log)"
-bash scripts/build.sh --target gpis > "$GPIS_BUILD_DIR.build.log" 2>&1 || { tail -50 "$GPIS_BUILD_DIR.build.log"; exit 1; }
+# Tests, benchmarks and the Python module are off here (their packages may not be installed yet);
+# scripts/test.sh turns them on in the same build folder and reuses what was compiled.
+bash scripts/build.sh -DGPIS_BUILD_TESTS=OFF -DGPIS_BUILD_BENCHMARKS=OFF -DGPIS_PYTHON=OFF --target gpis > "$GPIS_BUILD_DIR.build.log" 2>&1 || { tail -50 "$GPIS_BUILD_DIR.build.log"; exit 1; }
 mkdir -p out
 echo "== gpis grasp --object marker --out out/marker_grasp.json --plot out/marker_grasp.png $*"
 "./$GPIS_BUILD_DIR/apps/gpis" grasp --object marker --out out/marker_grasp.json --plot out/marker_grasp.png "$@"

@@ -10,7 +10,8 @@ stage_start=$(date +%s)
 stage_done() { local now; now=$(date +%s); echo "== $1 took $((now - stage_start)) s"; stage_start=$now; }
 export GPIS_BUILD_DIR=${GPIS_BUILD_DIR:-build}
 echo "== build ($GPIS_BUILD_DIR, Release, -Werror)"
-bash scripts/build.sh -DGPIS_WERROR=ON -DGPIS_REQUIRE_MPI=ON > "$GPIS_BUILD_DIR.build.log" 2>&1 || { tail -80 "$GPIS_BUILD_DIR.build.log"; exit 1; }
+bash scripts/build.sh -DGPIS_WERROR=ON -DGPIS_REQUIRE_MPI=ON -DGPIS_BUILD_TESTS=ON -DGPIS_BUILD_BENCHMARKS=ON \
+  -DGPIS_PYTHON=ON > "$GPIS_BUILD_DIR.build.log" 2>&1 || { tail -80 "$GPIS_BUILD_DIR.build.log"; exit 1; }
 stage_done build
 
 echo "== tests"
