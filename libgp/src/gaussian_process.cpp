@@ -361,8 +361,13 @@ std::vector<std::string> GaussianProcess::param_names() const {
   return names;
 }
 
-const solvers::Summary& GaussianProcess::fit() {
+const solvers::Summary& GaussianProcess::fit(const std::function<bool()>& cancelled) {
   fitted_ = false;
+  struct HookGuard {  // the hook lives for this call only
+    solvers::Solver& solver;
+    ~HookGuard() { solver.set_cancelled({}); }
+  } guard{*solver_};
+  solver_->set_cancelled(cancelled);
   Source source(*this);
   const solvers::Summary& s = solver_->compute(source);
   throw_on_failure(s);

@@ -78,7 +78,7 @@ struct Objective {
     const VectorXd theta = Eigen::Map<const VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
     try {
       gp->set_log_params(theta);
-      gp->fit();
+      gp->fit(cancelled ? *cancelled : std::function<bool()>{});
       const double lml = gp->log_marginal_likelihood();
       if (!grad.empty()) {
         const VectorXd g = gp->lml_gradient();
@@ -93,6 +93,9 @@ struct Objective {
     } catch (const Error& e) {
       failure = e.what();
       if (e.category() == ErrorCategory::Usage && !usage) usage = std::current_exception();
+      throw nlopt::forced_stop();
+    } catch (const Cancelled&) {  // the fit saw the stop request (the start then ends)
+      failure = "cancelled";
       throw nlopt::forced_stop();
     }
   }

@@ -10,7 +10,8 @@ numpy arrays in and out: points are arrays of shape (n, d). The calls bind the C
   best = gpis.rank(gp, 50, by="ql")
 
 Errors are gpis.UsageError, gpis.InputError, gpis.NumericalError and gpis.IoError (base
-gpis.Error). Long calls release the GIL; optimize() and rank() stop on Ctrl-C.
+gpis.Error). Long calls release the GIL; fit(), optimize(), fit_object(), evaluate_grasp() and
+rank() stop on Ctrl-C.
 """
 import os as _os
 

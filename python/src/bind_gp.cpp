@@ -247,15 +247,18 @@ The model is not fitted until fit() or optimize().
   }, "The back end's summary of the last fit (termination, message, jitter, seconds, ...).");
 
   cls.def("fit", [](Model& s) {
-    const auto summary = without_gil(&s, [&] {
+    const auto summary = interruptible<solvers::Summary>(&s, [&](const std::function<bool()>& cancelled) {
       const auto t0 = Clock::now();
-      auto r = s.gp().fit();
+      auto r = s.gp().fit(cancelled);
       s.fo.fit_seconds = seconds_since(t0);
       return r;
     });
     return summary_dict(summary);
-  }, "Factorise at the current hyperparameters (one call of the back end; releases the GIL, not\n"
-     "interruptible). Returns the back end's summary; NumericalError when it fails.");
+  }, "Factorise at the current hyperparameters (one call of the back end; releases the GIL).\n"
+     "Returns the back end's summary; NumericalError when it fails. Ctrl-C raises\n"
+     "KeyboardInterrupt at the back end's next stage (dense: every 512-column tile above\n"
+     "n = 4096; cg: every iteration; sor: every 8192 rows; sparse: between assembly, ordering and\n"
+     "factorisation) and leaves the model unfitted: call fit() again.");
 
   const gp::OptimizerOptions oo{};
   cls.def("optimize", [](Model& s, int restarts, std::uint64_t seed, int threads, const std::string& local_algorithm,

@@ -88,3 +88,23 @@ def test_ctrl_c_stops_evaluate_grasp():
     print(f"KeyboardInterrupt after {elapsed:.2f} s (signal at 0.5 s)")
     assert elapsed < 10
     assert gpis.evaluate_grasp(gp, spec, samples=10, seed=2)["expected_quality"] is not None  # still usable
+
+
+def test_ctrl_c_stops_fit_mid_factorisation():
+    # n = 6000: above the size where the dense back end factorises in polled tiles
+    # (DenseCholesky::kUntiledCholeskyMax = 4096); one fit is about a second on two cores.
+    X, y = toy_data(n=6000, seed=3)
+    gp = gpis.GaussianProcess(X, y, 1e-3, solver="dense")
+    timer = interrupt_after(0.3)
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        gp.fit()
+    elapsed = time.perf_counter() - t0
+    timer.join()
+    print(f"KeyboardInterrupt after {elapsed:.2f} s (signal at 0.3 s)")
+    assert not gp.fitted  # the back end stopped before the factor was done
+    with pytest.raises(gpis.UsageError, match="not fitted"):
+        gp.predict(X[:3])
+    assert gp.fit()["termination"] == "SUCCESS"  # still usable
+    mean, _ = gp.predict(X[:3])
+    assert np.all(np.abs(mean - y[:3]) < 0.1)

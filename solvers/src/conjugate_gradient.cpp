@@ -89,6 +89,7 @@ Summary ConjugateGradient::compute(const CovarianceSource& A) {
     A_.resize(n, n);
     advise_huge_pages(A_.data(), static_cast<std::size_t>(bytes));
     A.assemble_lower(A_);
+    poll_cancelled("cg back end");
     diagA = A_.diagonal();
   } else {
     source_ = A.persistent_copy();
@@ -192,6 +193,7 @@ ConjugateGradient::SolveReport ConjugateGradient::batched_cg(const MatrixXd& B, 
     if (bnorm[j] > 0 && !converged(j)) active.push_back(j);
   int it = 0;
   for (; it < options_.max_iterations && !active.empty(); ++it) {
+    poll_cancelled("cg back end");
     const Index na = static_cast<Index>(active.size());
     MatrixXd Pa(n, na);
     for (Index a = 0; a < na; ++a) Pa.col(a) = P.col(active[static_cast<size_t>(a)]);

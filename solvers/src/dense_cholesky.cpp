@@ -23,6 +23,34 @@ int as_int(Index n) {
   return static_cast<int>(n);
 }
 
+// dpotrf of the lower triangle of the n x n column-major matrix a, in tiles of `tile` columns with
+// `poll()` between the BLAS calls, so that a stop request is seen within one tile's work: for each
+// tile column, factor its diagonal block, solve the panel below it, then update the trailing
+// matrix a block column at a time (right-looking blocked Cholesky). Returns dpotrf's info: the
+// order of the first leading minor that is not positive, 0 on success.
+template <class Poll>
+int tiled_potrf(double* a, int n, int tile, const Poll& poll) {
+  const double one = 1.0, minus_one = -1.0;
+  const auto at = [&](int row, int col) { return a + row + static_cast<Index>(col) * n; };
+  for (int k = 0; k < n; k += tile) {
+    const int w = std::min(tile, n - k);
+    int info = 0;
+    dpotrf_("L", &w, at(k, k), &n, &info);
+    if (info != 0) return info < 0 ? info : k + info;
+    const int rest = n - k - w;
+    if (rest == 0) break;
+    poll();
+    dtrsm_("R", "L", "T", "N", &rest, &w, &one, at(k, k), &n, at(k + w, k), &n);
+    for (int j = k + w; j < n; j += tile) {
+      poll();
+      const int wj = std::min(tile, n - j), below = n - j - wj;
+      dsyrk_("L", "N", &wj, &w, &minus_one, at(j, k), &n, &one, at(j, j), &n);
+      if (below > 0) dgemm_("N", "T", &below, &wj, &w, &minus_one, at(j + wj, k), &n, at(j, k), &n, &one, at(j + wj, j), &n);
+    }
+  }
+  return 0;
+}
+
 }  // namespace
 
 Summary DenseCholesky::compute(const CovarianceSource& A) {
@@ -43,6 +71,7 @@ Summary DenseCholesky::compute(const CovarianceSource& A) {
   L_.resize(n, n);
   advise_huge_pages(L_.data(), sizeof(double) * static_cast<std::size_t>(L_.size()));
   A.assemble_lower(L_);
+  poll_cancelled("dense back end");
   const VectorXd diagonal = L_.diagonal();
   if (!diagonal.allFinite() || (diagonal.array() <= 0).any()) {
     summary_.termination = TerminationType::FAILURE;
@@ -56,11 +85,17 @@ Summary DenseCholesky::compute(const CovarianceSource& A) {
   for (int attempt = 0;; ++attempt) {
     if (attempt > 0) {  // re-assemble: dpotrf overwrote the matrix
       A.assemble_lower(L_);
+      poll_cancelled("dense back end");
       jitter = eps * scale;
       L_.diagonal().array() += jitter;
       eps *= 10;
     }
-    dpotrf_("L", &n, L_.data(), &n, &info);
+    // One dpotrf (~0.4 s at n = 4096 on two cores) unless a stop hook is set and the
+    // matrix is larger: then in tiles, polled between them.
+    if (has_cancel_hook() && n > kUntiledCholeskyMax)
+      info = tiled_potrf(L_.data(), n, kCholeskyTile, [this] { poll_cancelled("dense back end"); });
+    else
+      dpotrf_("L", &n, L_.data(), &n, &info);
     summary_.jitter_attempts = attempt;
     if (info == 0) break;
     if (info < 0 || eps > options_.jitter_max * (1 + 1e-12)) break;

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "solver_common.h"
 
@@ -28,6 +29,10 @@ std::unique_ptr<Solver> Solver::Create(const SolverOptions& options) {
   std::string names;
   for (const auto& n : SolverNames()) names += (names.empty() ? "" : ", ") + n;
   throw usage_error("--solver: unknown back end '" + options.type + "' (expected one of: " + names + ")");
+}
+
+void Solver::poll_cancelled(const char* stage) const {
+  if (cancelled_ && cancelled_()) throw Cancelled(std::string(stage) + ": cancelled");
 }
 
 std::vector<std::string> SolverNames() {

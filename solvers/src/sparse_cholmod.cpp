@@ -379,6 +379,16 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
   }
   Al.makeCompressed();
   stats_.assemble_seconds = seconds_since(t_assemble);
+  // The stop hook between the stages (CHOLMOD's own calls cannot be interrupted).
+  const auto poll = [&] {
+    try {
+      poll_cancelled("sparse back end");
+    } catch (...) {
+      m.free_factor();
+      throw;
+    }
+  };
+  poll();
   if (Al.rows() != n || Al.cols() != n) return fail(TerminationType::FATAL_ERROR, "sparse assembly has the wrong size");
   const Index nnz = Al.nonZeros();
   double diag_sum = 0;
@@ -456,6 +466,7 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
       return fail(TerminationType::FAILURE, std::string("cholmod_analyze_p failed (") + status_name(c.status) + ")");
   }
   stats_.analyse_seconds = seconds_since(t_analyse);
+  poll();
   stats_.nnz_A = static_cast<double>(nnz);
   stats_.nnz_L = c.lnz;
   stats_.flops = c.fl;
@@ -499,6 +510,7 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
       for (Index j = 0; j < n; ++j) sx[sp[j]] += next - jitter;
       jitter = next;
       eps *= 10;
+      poll();
     }
     cholmod_l_factorize(S, m.L, &c);
     status = c.status;

@@ -107,10 +107,12 @@ Summary SubsetOfRegressors::compute(const CovarianceSource& A) {
   }
   u_ = set.indices;
   const Index m = static_cast<Index>(u_.size());
+  poll_cancelled("sor back end");
   if (set.columns.size() == 0) {
     std::vector<Index> all(static_cast<size_t>(n));
     std::iota(all.begin(), all.end(), Index{0});
     Kfu_ = A.block(all, u_);
+    poll_cancelled("sor back end");
   } else {
     Kfu_ = std::move(set.columns);
   }
@@ -142,6 +144,7 @@ Summary SubsetOfRegressors::compute(const CovarianceSource& A) {
     const int mi = static_cast<int>(m);
     const double one = 1.0;
     for (Index r0 = 0; r0 < n; r0 += kRows) {
+      poll_cancelled("sor back end");
       const Index len = std::min(kRows, n - r0);
       Phi.topRows(len) = scale.segment(r0, len).asDiagonal() * Kfu_.middleRows(r0, len);
       const int li = static_cast<int>(len), ld = static_cast<int>(Phi.rows());
@@ -300,6 +303,7 @@ Summary SubsetOfData::compute(const CovarianceSource& A) {
     summary_.message = std::string("sod: ") + e.what();
     return summary_;
   }
+  poll_cancelled("sod back end");
   MatrixXd Auu = A.block(u_, u_);
   const VectorXd noise = A.noise_diagonal();
   for (size_t a = 0; a < u_.size(); ++a) Auu(static_cast<Index>(a), static_cast<Index>(a)) += noise[u_[a]];

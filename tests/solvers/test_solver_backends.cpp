@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <random>
 
+#include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/solvers/solver.h"
 
@@ -153,5 +154,43 @@ TEST_CASE("every back end estimates its memory first and refuses with the number
     const Summary s = solver->compute(huge);
     CHECK(s.termination == TerminationType::FAILURE);
     CHECK_THAT(s.message, Catch::Contains("GB") && Catch::Contains("available"));
+  }
+}
+
+TEST_CASE("every back end stops at each poll of its stop hook, and fits again after it", "[solvers]") {
+  for (const auto& name : SolverNames()) {
+    INFO("back end " << name);
+    std::mt19937_64 rng(2);
+    const int n = 80;
+    const ExplicitSource source = make_source(n, rng);
+    const VectorXd b = VectorXd::LinSpaced(n, -1, 1);
+    SolverOptions options;
+    options.type = name;
+    options.inducing = 20;  // sor and sod need m < n
+    const auto run = [&](Solver& solver) {
+      REQUIRE(solver.compute(source).ok());
+      return VectorXd(solver.predictive_weights(b));
+    };
+    const VectorXd reference = run(*Solver::Create(options));
+
+    auto solver = Solver::Create(options);
+    int polls = 0;
+    solver->set_cancelled([&] { ++polls; return false; });
+    CHECK(run(*solver) == reference);  // a hook that never stops changes nothing
+    CHECK(polls >= 1);
+    for (int k = 1; k <= polls; ++k) {
+      INFO("stopped at poll " << k << " of " << polls);
+      int seen = 0;
+      solver->set_cancelled([&] { return ++seen == k; });
+      bool computed = false;
+      CHECK_THROWS_AS((solver->compute(source), computed = true, solver->predictive_weights(b)), gpis::Cancelled);
+      CHECK(seen == k);
+      if (!computed) {  // stopped inside compute(): left unfactorised
+        CHECK_FALSE(solver->summary().ok());
+        CHECK_THROWS_AS(solver->solve(b), gpis::Error);
+      }
+    }
+    solver->set_cancelled({});
+    CHECK(run(*solver) == reference);
   }
 }

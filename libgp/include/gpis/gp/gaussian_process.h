@@ -3,6 +3,7 @@
 // with predictions of the value, its gradient and their joint covariance.
 #include <Eigen/Core>
 #include <cmath>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -80,7 +81,10 @@ class GaussianProcess {
 
   // Factorise at the current hyperparameters. Throws gpis::Error (Numerical)
   // when the back end reports FAILURE or FATAL_ERROR; NO_CONVERGENCE is returned.
-  const solvers::Summary& fit();
+  // `cancelled`, when given, is polled by the back end between its stages
+  // (Solver::set_cancelled); when it returns true, fit throws gpis::Cancelled and the
+  // model is left unfitted, with its data and hyperparameters as they were.
+  const solvers::Summary& fit(const std::function<bool()>& cancelled = {});
   bool fitted() const { return fitted_; }
   // New value observations (columns of X, their values y and noise variances) as
   // they arrive, at the current hyperparameters: the back end's incremental update

@@ -7,6 +7,11 @@ namespace gpis::solvers {
 
 class DenseCholesky final : public Solver {
  public:
+  // With a stop hook set (Solver::set_cancelled), matrices larger than this are factorised in
+  // tiles of kCholeskyTile columns and the hook is polled between them; otherwise one dpotrf.
+  static constexpr int kUntiledCholeskyMax = 4096;
+  static constexpr int kCholeskyTile = 512;
+
   explicit DenseCholesky(const SolverOptions& options) : options_(options) {}
   std::string name() const override { return "dense"; }
   Summary compute(const CovarianceSource& A) override;

@@ -147,6 +147,11 @@ class Solver {
   virtual Summary add_observations(const CovarianceSource& updated, Eigen::Index new_count);
   const Summary& summary() const { return summary_; }
   Eigen::Index size() const { return size_; }
+  // A stop hook that compute() and add_observations() poll between their stages (dense: every
+  // tile of a blocked factorisation; cg: every iteration; sor: every block of rows; sparse:
+  // between assembly, analysis and factorisation). When it returns true they throw
+  // gpis::Cancelled and the back end is left unfactorised. Empty (the default): never polled.
+  void set_cancelled(std::function<bool()> hook) { cancelled_ = std::move(hook); }
 
   // A^{-1} B for one or many right-hand sides (approximate back ends: their A).
   virtual Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const = 0;
@@ -198,9 +203,16 @@ class Solver {
   }
 
  protected:
+  // Throws gpis::Cancelled ("<stage>: cancelled") when the stop hook says so.
+  void poll_cancelled(const char* stage) const;
+  bool has_cancel_hook() const { return static_cast<bool>(cancelled_); }
+
   // mutable: iterative back ends record iterations and residuals of const solves.
   mutable Summary summary_;
   Eigen::Index size_ = 0;
+
+ private:
+  std::function<bool()> cancelled_;
 };
 
 // The one place back ends are registered: name -> factory.
