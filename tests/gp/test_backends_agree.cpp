@@ -147,6 +147,37 @@ TEST_CASE("the sor LML gradient does not depend on the OpenMP thread count", "[g
   CHECK(two == again);
 }
 
+TEST_CASE("the sor fit, LML, gradient and posterior do not depend on the thread count at the bundled circle's size", "[gp][backends]") {
+  // 625 observations, m = 60 greedy (gpis grasp --object circle --solver sor --inducing 60
+  // --selection greedy): large enough that Eigen would split its products over OpenMP threads,
+  // with a blocking chosen by the thread count (0.2365 vs 0.2809 expected quality in Release for
+  // 2 and 1 threads, before EIGEN_DONT_PARALLELIZE). BLAS at its default threads: its results do
+  // not depend on them.
+  const int saved = omp_get_max_threads();
+  auto tweak = [](GpOptions& o) {
+    o.solver.inducing = 60;
+    o.solver.selection = "greedy";
+  };
+  struct Result {
+    double lml;
+    VectorXd gradient, mean, variance;
+  };
+  auto run = [&](int threads) {
+    omp_set_num_threads(threads);
+    GaussianProcess gp = make_gp("sor", 625, std::log(0.4), tweak);
+    gp.fit();
+    const Prediction p = gp.predict(queries());
+    return Result{gp.log_marginal_likelihood(), gp.lml_gradient(), p.mean, p.variance};
+  };
+  const Result one = run(1), two = run(2);
+  omp_set_num_threads(saved);
+  REQUIRE(one.gradient.allFinite());
+  CHECK(one.lml == two.lml);
+  CHECK(one.gradient == two.gradient);
+  CHECK(one.mean == two.mean);
+  CHECK(one.variance == two.variance);
+}
+
 // KNOWN OPEN: cg stops at a lower optimum than dense (120.293 vs 120.301 on this data)
 // although its estimate is exact here (rank-100 preconditioner on n = 100): NLopt's
 // L-BFGS ends with "nlopt failure" after ~51 evaluations, most likely because the
