@@ -147,10 +147,12 @@ class Solver {
   virtual Summary add_observations(const CovarianceSource& updated, Eigen::Index new_count);
   const Summary& summary() const { return summary_; }
   Eigen::Index size() const { return size_; }
-  // A stop hook that compute() and add_observations() poll between their stages (dense: every
-  // tile of a blocked factorisation; cg: every iteration; sor: every block of rows; sparse:
-  // between assembly, analysis and factorisation). When it returns true they throw
-  // gpis::Cancelled and the back end is left unfactorised. Empty (the default): never polled.
+  // A stop hook that compute() polls between its stages (dense: every tile of a blocked
+  // factorisation above DenseCholesky::kUntiledCholeskyMax; cg: every iteration, solves included;
+  // sor: every block of rows; sparse: between assembly, analysis and factorisation), and so does
+  // add_observations() where it refits through compute() (not sparse's bordered update). When it
+  // returns true they throw gpis::Cancelled and the back end is left unfactorised. Empty (the
+  // default): never polled.
   void set_cancelled(std::function<bool()> hook) { cancelled_ = std::move(hook); }
 
   // A^{-1} B for one or many right-hand sides (approximate back ends: their A).
