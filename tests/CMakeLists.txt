@@ -30,8 +30,13 @@ function(gpis_add_test_folder folder)
                                             UNITY_BUILD_BATCH_SIZE ${GPIS_TEST_UNITY_BATCH})
   endif()
   gpis_configure_target(${exe})
-  catch_discover_tests(${exe} TEST_SPEC "~[slow]" TEST_PREFIX "${folder}: " PROPERTIES TIMEOUT 900)
-  catch_discover_tests(${exe} TEST_SPEC "[slow]" TEST_PREFIX "${folder} (slow): " PROPERTIES LABELS slow TIMEOUT 3600)
+  # --warn NoTests: a ctest entry that matches no test case fails instead of passing with "No
+  # tests ran" (a name with ';' is split into two such entries by catch_discover_tests; nine test
+  # cases went unrun that way until session 10).
+  catch_discover_tests(${exe} TEST_SPEC "~[slow]" TEST_PREFIX "${folder}: " EXTRA_ARGS --warn NoTests
+                       PROPERTIES TIMEOUT 900)
+  catch_discover_tests(${exe} TEST_SPEC "[slow]" TEST_PREFIX "${folder} (slow): " EXTRA_ARGS --warn NoTests
+                       PROPERTIES LABELS slow TIMEOUT 3600)
 endfunction()
 
 gpis_add_test_folder(solvers gpis_solvers)

@@ -278,7 +278,7 @@ TEST_CASE("joint (f, grad f) covariance matches sample covariances of posterior 
   }
 }
 
-TEST_CASE("duplicate points with noise still fit; bad inputs are refused", "[gp]") {
+TEST_CASE("duplicate points with noise still fit, bad inputs are refused", "[gp]") {
   TrainingData d;
   d.dim = 2;
   d.X = MatrixXd::Zero(2, 50);  // 50 copies of one point

@@ -66,7 +66,7 @@ TEST_CASE("centre of mass of a symmetric field is its centre", "[com]") {
   CHECK(c.zero_variance_cells == 0);
 }
 
-TEST_CASE("zero variance uses the indicator; an empty object is flagged", "[com]") {
+TEST_CASE("zero variance uses the indicator, an empty object is flagged", "[com]") {
   const Workspace w = box(0.0, 2.0, 0.0, 2.0);
   const Eigen::MatrixXd cells = workspace_cells(w, 4);  // centres 0.25, 0.75, 1.25, 1.75
   Eigen::VectorXd mean = Eigen::VectorXd::Ones(cells.cols());

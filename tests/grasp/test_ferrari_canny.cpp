@@ -339,7 +339,7 @@ TEST_CASE("Soft-finger Ferrari-Canny: the expanding polytope equals Qhull to 1e-
   CHECK(closure < total - total / 10);
 }
 
-TEST_CASE("Parallel jaw on opposite box faces: force closure with torsion only; closed form",
+TEST_CASE("Parallel jaw on opposite box faces: force closure with torsion only, closed form",
           "[grasp][ferrari_canny][soft_finger]") {
   // Contacts (∓a, 0, 0), inward normals ±x, z = 0, friction tau, l = 8, torsion gamma. Each
   // primitive wrench is (s, p, q, t, a s q, −a s p) with s = ±1 (the contact), (p, q) a vertex of

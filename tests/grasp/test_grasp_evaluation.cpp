@@ -119,7 +119,7 @@ TEST_CASE("grasp file: round trip and errors name the file and the key", "[grasp
   CHECK_THROWS_AS(read_grasp_file("/nonexistent/grasp.json"), Error);
 }
 
-TEST_CASE("grasp file: a parallel jaw gives two finger lines; bad jaws name the field", "[grasp_evaluation][jaw]") {
+TEST_CASE("grasp file: a parallel jaw gives two finger lines, bad jaws name the field", "[grasp_evaluation][jaw]") {
   const std::string ws = R"("workspace": {"lower": [0, 0, 0], "upper": [1, 1, 1]})";
   const std::string jaw = R"("jaw": {"center": [0.5, 0.4, 0.5], "axis": [0, 2, 0], "width": 0.6, "approach": 0.3})";
   const GraspSpec s = parse_grasp_json("{\"friction\": 0.5, \"patch_radius\": 0.03, " + ws + ", " + jaw + "}", "j.json");

@@ -198,7 +198,7 @@ TEST_CASE("malformed cloud files are rejected with the file and line or byte", "
   }
 }
 
-TEST_CASE("cloud parsers survive random corruption (no crash; a gpis::Error or a valid cloud)", "[inputs][cloud][fuzz]") {
+TEST_CASE("cloud parsers survive random corruption (no crash, a gpis::Error or a valid cloud)", "[inputs][cloud][fuzz]") {
   const PointCloud cloud = sphere_cloud(20, 1.0, 5);
   const std::vector<std::pair<std::string, std::function<PointCloud(std::string_view)>>> seeds = {
       {ply_cloud_bytes(cloud, {BinaryEncoding::LittleEndian, true}), [](std::string_view b) { return parse_ply_cloud(b, "f"); }},

@@ -91,7 +91,7 @@ TEST_CASE("GPIS of the circle's SDF grid recovers the circle", "[inputs][recover
   }
 }
 
-TEST_CASE("GPIS of the sphere: from its SDF grid and from a surface cloud; marching mesh closed and on the sphere",
+TEST_CASE("GPIS of the sphere: from its SDF grid and from a surface cloud, marching mesh closed and on the sphere",
           "[inputs][recovery][marching]") {
   const Eigen::Vector3d c(0.5, 0.5, 0.5);
   const double r = 0.2;

@@ -81,7 +81,7 @@ TEST_CASE("manifest: structural errors name the manifest and the place", "[manif
         "b.json: grasps[0]: grasp: expected an object (the grasp file schema)");
 }
 
-TEST_CASE("manifest: generated jaw candidates take a jaw width and a patch radius; bad ones are usage errors",
+TEST_CASE("manifest: generated jaw candidates take a jaw width and a patch radius, bad ones are usage errors",
           "[manifest]") {
   const auto m = parse_manifest(
       R"({"objects": ["sphere"], "grasps": [{"candidates": 2, "jaw_width": 0.3, "patch_radius": 0.02}]})", "b.json");

@@ -75,7 +75,7 @@ TEST_CASE("cg that runs out of iterations reports NO_CONVERGENCE with iterations
                                        Catch::Contains("relative residual"));
 }
 
-TEST_CASE("cg matrix-free products equal the explicit ones; no persistent source is refused", "[solvers][cg]") {
+TEST_CASE("cg matrix-free products equal the explicit ones, no persistent source is refused", "[solvers][cg]") {
   const SeSource src = SeSource::random(150, 4, theta0());
   SolverOptions o = cg_options("pivchol");
   ConjugateGradient dense_op(o);
