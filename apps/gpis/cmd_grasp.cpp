@@ -124,6 +124,9 @@ int run_grasp(const GraspArgs& a) {
       std::cout << ", E[c] (" << l.contact_parameters.mean.transpose() << "), E|c-c̄| " << l.contact_parameters.expected_deviation;
     if (!l.missed && !l.normal_undefined)
       std::cout << ", n̄ (" << l.normal_parameters.mean_direction.transpose() << "), E|n-n̄| " << l.normal_parameters.expected_deviation;
+    std::cout << "; " << l.line.size() << " points";
+    if (l.refinement.refined && !l.refinement.windows.empty())
+      std::cout << ", step " << l.refinement.fine_step << " where the contact can be";
     std::cout << "\n";
   }
   std::cout << "  centre of mass z̄ (" << ev.com.mean.transpose() << "), P(inside) " << ev.com.inside_probability

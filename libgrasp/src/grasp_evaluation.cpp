@@ -8,14 +8,13 @@
 #include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/grasp/center_of_mass.h"
+#include "gpis/grasp/mvn_cdf.h"
 #include "gpis/grasp/quality_monte_carlo.h"
 
 namespace gpis::grasp {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-double normal_cdf(double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); }
 
 // P(f < 0) for f ~ N(mu, var); the indicator mu < 0 at zero variance.
 double inside_probability(double mu, double var) {
@@ -132,10 +131,20 @@ CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Worksp
   return com;
 }
 
+bool refines_lines(const GraspSpec& spec, const EvaluationOptions& options) {
+  switch (options.refinement.mode) {
+    case LineRefinementOptions::Mode::On: return true;
+    case LineRefinementOptions::Mode::Off: return false;
+    case LineRefinementOptions::Mode::Auto: break;
+  }
+  return spec.dim() == 3 && spec.points_per_line == 0 && options.points_per_line == 0;
+}
+
 LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
-                             Eigen::Index points, const EvaluationOptions& options) {
+                             Eigen::Index points, const EvaluationOptions& options, bool refine) {
   LineEvaluation e;
-  e.line = discretise_by_count(workspace, line, points);
+  e.line = refine ? refined_line(gp, workspace, line, points, options.refinement, &e.refinement)
+                  : discretise_by_count(workspace, line, points);
   const auto joint = gp.predict_joint(e.line.points, true);
   e.contact = first_contact_distribution(joint, options.contact);
   const double total = e.contact.probability.sum();
@@ -303,9 +312,10 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
   poll();
   ev.com = com ? *com : expected_center_of_mass(gp, spec.workspace, options);
   const Eigen::Index T = points_per_line(spec, options);
+  const bool refine = refines_lines(spec, options);
   for (const auto& line : spec.lines) {
     poll();
-    ev.lines.push_back(evaluate_line(gp, spec.workspace, line, T, options));
+    ev.lines.push_back(evaluate_line(gp, spec.workspace, line, T, options, refine));
   }
   for (const auto& e : ev.lines) {
     ev.p_miss_max = std::max(ev.p_miss_max, e.contact.p_miss);

@@ -1,5 +1,6 @@
 #include "gpis/pipeline/grasp_job.h"
 
+#include <algorithm>
 #include <chrono>
 
 #include "gpis/error.h"
@@ -77,11 +78,22 @@ json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, cons
   j["grasp"] = json::parse(grasp::grasp_to_json(spec));
   j["contact_model"] = grasp::contact_model_name(spec.torsion);  // "point" or "soft_finger" (grasp.h)
   j["torsion"] = spec.torsion;
-  j["points_per_line"] = ev.lines.front().line.size();
+  Eigen::Index most = 0;
+  for (const auto& l : ev.lines) most = std::max(most, l.line.size());
+  j["points_per_line"] = most;  // the largest T (refined lines differ; each line has "points")
   j["lines"] = json::array();
   for (const auto& l : ev.lines) {
     json lj{{"t", vec(l.line.t)}, {"probability", vec(l.contact.probability)}, {"p_miss", l.contact.p_miss},
-            {"missed", l.missed}, {"contact_jitter", l.contact.jitter_added}};
+            {"missed", l.missed}, {"contact_jitter", l.contact.jitter_added}, {"points", l.line.size()}};
+    const auto& rf = l.refinement;
+    if (rf.refined) {
+      json windows = json::array();
+      for (const auto& [t0, t1] : rf.windows) windows.push_back({t0, t1});
+      lj["refinement"] = {{"refined", true}, {"scan_points", rf.scan_points}, {"scan_step", rf.scan_step}, {"fine_step", rf.fine_step},
+                          {"windows", windows}, {"excluded_bound", rf.excluded_bound}};
+    } else {
+      lj["refinement"] = {{"refined", false}};
+    }
     if (!l.missed) {
       lj["expected_contact"] = vec(l.contact_parameters.mean);
       lj["contact_deviation"] = l.contact_parameters.expected_deviation;

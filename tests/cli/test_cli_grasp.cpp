@@ -66,12 +66,16 @@ TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force clos
     const auto& line = j["lines"][i];
     const int axis = 0;
     const bool from_below = i % 2 == 0;
-    const auto& t = line["t"];
-    const double step = t[1].get<double>() - t[0].get<double>();
-    // The first line point inside lies within one step past the true crossing.
+    // The line is refined where the contact can be: a step of at most 1 mm (1e-3 of the 1 m
+    // workspace) or below the contact's own spread.
+    REQUIRE(line["refinement"]["refined"] == true);
+    const double step = line["refinement"]["fine_step"].get<double>();
+    CHECK(step <= std::max(1e-3 * (1.0 + 1e-9), line["contact_deviation"].get<double>()));
+    // c̄ lies within a quarter of the rendering's cell (12 nodes on 1 m: 1/11) of the true surface:
+    // what the fit of that TSDF resolves (the even line's half-cell step bounded it before).
     const double surface = from_below ? 0.3 : 0.7;
     const double contact = line["expected_contact"][axis].get<double>();
-    CHECK(std::abs(contact - surface) <= step);
+    CHECK(std::abs(contact - surface) <= 0.25 / 11.0);
     // The inward normal points along the line's direction of travel.
     double norm2 = 0.0;
     for (int c = 0; c < 3; ++c) norm2 += std::pow(line["mean_normal"][c].get<double>(), 2);

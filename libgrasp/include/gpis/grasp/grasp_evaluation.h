@@ -35,6 +35,7 @@
 #include "gpis/grasp/ferrari_canny.h"
 #include "gpis/grasp/grasp_file.h"
 #include "gpis/grasp/grasp_parameters.h"
+#include "gpis/grasp/line_refinement.h"
 #include "gpis/grasp/lipschitz_bound.h"
 #include "gpis/grasp/normal_distribution.h"
 
@@ -57,6 +58,7 @@ struct CenterOfMass {
 
 struct EvaluationOptions {
   Eigen::Index points_per_line = 0;  // T; 0: the spec's, else one point per half grid cell
+  LineRefinementOptions refinement;  // where the contact can be, finer (3-D by default)
   int com_resolution = 25;           // grid nodes per axis for eq. 14
   int com_samples = 1000;            // draws for the COM spread (0: none)
   Eigen::Index max_com_sample_grid = 4000;  // larger grids are not sampled
@@ -73,7 +75,8 @@ struct EvaluationOptions {
 };
 
 struct LineEvaluation {
-  DiscretisedLine line;
+  DiscretisedLine line;          // the points used (refined: the windows' points, uneven)
+  LineRefinement refinement;
   ContactDistribution contact;   // exact discrete first-contact distribution, P(miss)
   bool missed = false;           // P(miss) = 1: no contact, no normal
   ContactParameters contact_parameters;  // c̄, E|c − c̄| (conditioned on contact)
@@ -120,8 +123,13 @@ struct GraspEvaluation {
 CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
                                      const EvaluationOptions& options = {});
 
+// `points` is the even discretisation's T, refined when `refine` (see LineRefinementOptions).
 LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& workspace,
-                             const LineOfAction& line, Eigen::Index points, const EvaluationOptions& options = {});
+                             const LineOfAction& line, Eigen::Index points, const EvaluationOptions& options = {},
+                             bool refine = false);
+
+// Whether evaluate_grasp refines the lines of `spec` under `options`.
+bool refines_lines(const GraspSpec& spec, const EvaluationOptions& options);
 
 // Everything above; `com` may be given (e.g. shared by many candidate grasps).
 GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& spec,

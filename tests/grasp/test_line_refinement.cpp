@@ -1,0 +1,144 @@
+// The refined line discretisation (issue 16, part 4): windows where the contact can be, a step of
+// at most min_step or a fraction of the posterior's spread, agreement with a uniformly fine line.
+#include <catch2/catch.hpp>
+#include <cmath>
+
+#include "gpis/error.h"
+#include "gpis/grasp/contact_distribution.h"
+#include "gpis/grasp/grasp_evaluation.h"
+#include "gpis/grasp/grasp_parameters.h"
+#include "gpis/grasp/line_refinement.h"
+#include "grasp/solid_gp.h"
+
+using namespace gpis;
+using namespace gpis::grasp;
+
+namespace {
+
+const gp::GaussianProcess& sphere_gp() {
+  static const gp::GaussianProcess g = solidgp::fit_sdf(solidgp::sphere_sdf, 9);
+  return g;
+}
+
+LineOfAction along_x(double y) { return {Eigen::Vector3d(-2.0, y, 0.0), Eigen::Vector3d::UnitX()}; }
+
+}  // namespace
+
+TEST_CASE("a refined line finds the sphere's surface to within 2e-3 of the extent, with its step bounded",
+          "[line_refinement]") {
+  const auto& g = sphere_gp();
+  const Workspace w = solidgp::cube();
+  LineRefinement info;
+  const DiscretisedLine line = refined_line(g, w, along_x(0.0), 13, LineRefinementOptions{}, &info);
+  REQUIRE(info.refined);
+  REQUIRE(info.windows.size() == 1);
+  // The window holds the crossing at t = 1 (x = -1), and the points lie on it, in order.
+  CHECK(info.windows[0].first < 1.0);
+  CHECK(info.windows[0].second > 1.0);
+  for (Eigen::Index k = 1; k < line.size(); ++k) REQUIRE(line.t[k] > line.t[k - 1]);
+  const auto joint = g.predict_joint(line.points, false);
+  const ContactDistribution c = first_contact_distribution(joint);
+  CHECK(c.p_miss < 1e-9);
+  const auto params = contact_parameters(line.points, c.probability, c.p_miss);
+  // The posterior mean's zero crossing on the line, by bisection: c̄ is within 2e-3 of the 4-wide
+  // workspace of it (the issue's 2 mm on a 1 m box), far below the even line's step of 1/3.
+  double lo = -1.5, hi = -0.5;
+  for (int it = 0; it < 60; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (g.predict(Eigen::Vector3d(mid, 0.0, 0.0), false).mean[0] > 0.0 ? lo : hi) = mid;
+  }
+  const double crossing = 0.5 * (lo + hi);
+  INFO("c̄ " << params.mean[0] << ", mean crossing " << crossing << ", fine step " << info.fine_step
+            << ", E|c - c̄| " << params.expected_deviation);
+  CHECK(std::abs(params.mean[0] - crossing) < 8e-3);
+  // So c̄ is as close to the exact surface as the fit's surface is (9^3 nodes, spacing 0.5), plus that.
+  CHECK(std::abs(params.mean[0] - (-1.0)) <= std::abs(crossing - (-1.0)) + 8e-3);
+
+  // The step: at most min_step (1e-3 of the extent), or below the posterior's spread.
+  const double min_step = 4e-3;
+  CHECK(info.fine_step <= std::max(min_step * (1.0 + 1e-9), params.expected_deviation));
+  // The even discretisation of the same T puts the contact on its grid (step 1/3).
+  const DiscretisedLine even = discretise_by_count(w, along_x(0.0), 13);
+  CHECK(even.step > 80.0 * info.fine_step);
+  CHECK(info.excluded_bound < 1e-9);
+}
+
+TEST_CASE("a line beside the sphere misses: no window, the scan itself, P(miss) ~ 1", "[line_refinement]") {
+  const auto& g = sphere_gp();
+  LineRefinement info;
+  const DiscretisedLine line = refined_line(g, solidgp::cube(), along_x(1.6), 13, LineRefinementOptions{}, &info);
+  CHECK(info.refined);
+  CHECK(info.windows.empty());
+  CHECK(line.size() == info.scan_points);
+  const ContactDistribution c = first_contact_distribution(g.predict_joint(line.points, false));
+  CHECK(c.p_miss > 1.0 - 1e-9);
+}
+
+TEST_CASE("the refined line agrees with the uniformly fine one on its points to the standard error",
+          "[line_refinement]") {
+  // A noisier fit, so the contact is spread over several fine steps.
+  const gp::GaussianProcess g = solidgp::fit_sdf(solidgp::sphere_sdf, 9, 4e-3);
+  const Workspace w = solidgp::cube();
+  LineRefinementOptions options;
+  options.min_step = 0.01;
+  LineRefinement info;
+  const DiscretisedLine fine = refined_line(g, w, along_x(0.3), 13, options, &info);
+  REQUIRE(info.windows.size() == 1);
+  const DiscretisedLine uniform = discretise_by_step(w, along_x(0.3), info.fine_step);
+  REQUIRE(uniform.size() > 3 * fine.size());
+  ContactOptions co;
+  co.method = ContactMethod::LineOrder;
+  co.points_per_shift = 4096;
+  const ContactDistribution cf = first_contact_distribution(g.predict_joint(fine.points, false), co);
+  const ContactDistribution cu = first_contact_distribution(g.predict_joint(uniform.points, false), co);
+  // Every refined point is a point of the uniform line; the uniform line's mass off them is
+  // within the excluded bound, and the shared points' probabilities agree to the standard error.
+  double shared = 0.0;
+  Eigen::Index j = 0;
+  for (Eigen::Index k = 0; k < fine.size(); ++k) {
+    while (j < uniform.size() && uniform.t[j] < fine.t[k] - 1e-9) ++j;
+    REQUIRE(j < uniform.size());
+    REQUIRE(std::abs(uniform.t[j] - fine.t[k]) < 1e-9);
+    const double se = std::hypot(cf.std_error[k], cu.std_error[j]);
+    CHECK(std::abs(cf.probability[k] - cu.probability[j]) <= 4.0 * se + info.excluded_bound + 1e-12);
+    shared += cu.probability[j];
+  }
+  CHECK(cu.probability.sum() - shared <= info.excluded_bound + 4.0 * cu.std_error.norm() + 1e-12);
+  CHECK(std::abs(cf.p_miss - cu.p_miss) <= 4.0 * std::hypot(cf.p_miss_std_error, cu.p_miss_std_error) +
+                                               info.excluded_bound + 1e-12);
+  CHECK(cf.p_miss < 1e-6);
+}
+
+TEST_CASE("evaluate_grasp refines in 3-D by default, not in 2-D, not with a fixed T, bad options name the field",
+          "[line_refinement]") {
+  GraspSpec spec;
+  spec.workspace = solidgp::cube();
+  spec.lines = {along_x(0.0), {Eigen::Vector3d(2.0, 0.0, 0.0), -Eigen::Vector3d::UnitX()}};
+  EvaluationOptions eo;
+  CHECK(refines_lines(spec, eo));
+  eo.refinement.mode = LineRefinementOptions::Mode::Off;
+  CHECK_FALSE(refines_lines(spec, eo));
+  eo.refinement.mode = LineRefinementOptions::Mode::Auto;
+  spec.points_per_line = 40;
+  CHECK_FALSE(refines_lines(spec, eo));
+  spec.points_per_line = 0;
+  eo.points_per_line = 40;
+  CHECK_FALSE(refines_lines(spec, eo));
+  eo.points_per_line = 0;
+  GraspSpec flat;
+  flat.workspace.lower = Eigen::Vector2d(-2.0, -2.0);
+  flat.workspace.upper = Eigen::Vector2d(2.0, 2.0);
+  flat.lines = {{Eigen::Vector2d(-2.0, 0.0), Eigen::Vector2d::UnitX()}, {Eigen::Vector2d(2.0, 0.0), -Eigen::Vector2d::UnitX()}};
+  CHECK_FALSE(refines_lines(flat, eo));
+  eo.refinement.mode = LineRefinementOptions::Mode::On;
+  CHECK(refines_lines(flat, eo));
+
+  LineRefinementOptions bad;
+  bad.mass_tolerance = -1.0;
+  CHECK_THROWS_WITH(refined_line(sphere_gp(), solidgp::cube(), along_x(0.0), 13, bad),
+                    Catch::Contains("mass_tolerance"));
+  bad = {};
+  bad.points_per_window = 0;
+  CHECK_THROWS_WITH(refined_line(sphere_gp(), solidgp::cube(), along_x(0.0), 13, bad),
+                    Catch::Contains("points_per_window"));
+}
