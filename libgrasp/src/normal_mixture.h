@@ -4,9 +4,12 @@
 // probabilities. Used by marginal_normal_distribution (normal_distribution.cpp) and
 // first_contact_normal_distribution (first_contact_normals.cpp).
 #include <Eigen/Core>
+#include <exception>
+#include <vector>
 
 #include "gpis/error.h"
 #include "gpis/grasp/normal_distribution.h"
+#include "parallel_blocks.h"
 
 namespace gpis::grasp::detail {
 
@@ -23,14 +26,33 @@ NormalDistribution normal_mixture(const Eigen::VectorXd& weights, const Directio
   out.bins = bins;
   out.probability = Eigen::VectorXd::Zero(bins.size());
   out.bin_mean = Eigen::MatrixXd::Zero(bins.dim, bins.size());
-  double used = 0.0;
+  std::vector<Eigen::Index> points;
   for (Eigen::Index k = 0; k < weights.size(); ++k) {
-    const double w = weights(k) / wsum;
-    if (w <= 1e-12 || !usable(k)) {
+    if (weights(k) / wsum <= 1e-12 || !usable(k)) {
       if (weights(k) > 0.0) ++out.zero_weight_points;
       continue;
     }
-    const NormalDistribution d = inward_normal_distribution(gradient(k), bins);
+    points.push_back(k);
+  }
+  // Each point's quadrature on its own (on the cores in 3-D, where it is costly: the sphere's
+  // bins), then summed in point order, so the result does not depend on the thread count.
+  const auto n = static_cast<Eigen::Index>(points.size());
+  std::vector<NormalDistribution> parts(points.size());
+  std::vector<std::exception_ptr> failed(points.size());
+  const int threads = bins.dim == 3 && n >= 4 ? resolve_threads(0, "normal distribution") : 1;
+  for_blocks(n, 1, threads, [&](Eigen::Index, Eigen::Index i, Eigen::Index) {
+    const auto u = static_cast<std::size_t>(i);
+    try {
+      parts[u] = inward_normal_distribution(gradient(points[u]), bins);
+    } catch (...) {
+      failed[u] = std::current_exception();
+    }
+  });
+  double used = 0.0;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (failed[i]) std::rethrow_exception(failed[i]);
+    const double w = weights(points[i]) / wsum;
+    const NormalDistribution& d = parts[i];
     out.probability += w * d.probability;  // eq. 13
     out.bin_mean += w * d.bin_mean;
     out.quadrature_total += w * d.quadrature_total;
