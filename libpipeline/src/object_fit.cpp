@@ -32,6 +32,8 @@ void check_kernel_name(const std::string& kernel) {
 
 // Observations of the multi-start subsample above kDenseMaxObservations.
 constexpr long kSubsampleSize = 1000;
+// The refinement on all observations at scale stops at this relative LML change.
+constexpr double kRefineTolerance = 1e-6;
 // Observations within a compact kernel's largest support, at their mean density (see fit_object).
 constexpr double kCompactNeighbours = 100.0;
 
@@ -84,6 +86,8 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
 
 FittedObject fit_object(const ObjectSource& source, const FitSettings& settings) {
   const auto t0 = std::chrono::steady_clock::now();
+  if (settings.refine_evaluations < 0)
+    throw usage_error("refine_evaluations must be >= 0, got " + std::to_string(settings.refine_evaluations));
   FittedObject fo;
   gp::TrainingData data;
   if (!source.csv.empty()) {
@@ -213,11 +217,19 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
     fo.gp->set_log_params(coarse.log_params());
     gp::OptimizerOptions refine = opt;
     refine.restarts = 0;
-    (void)gp::optimize_hyperparameters(*fo.gp, refine);
+    refine.max_evaluations = settings.refine_evaluations;
+    refine.ftol_rel = kRefineTolerance;
+    gp::OptimizationReport report;
+    if (settings.refine_evaluations > 0) report = gp::optimize_hyperparameters(*fo.gp, refine);
+    int used = 0;
+    for (const auto& st : report.starts) used += st.evaluations;
     fo.hyperparameter_method = "multi-start LML (" + std::to_string(settings.restarts) +
                                " random starts besides the initial guess) on every " + std::to_string(stride) +
-                               "th observation (" + std::to_string(m) + " of " + std::to_string(n) +
-                               "), then one local LML refinement on all " + std::to_string(n);
+                               "th observation (" + std::to_string(m) + " of " + std::to_string(n) + "), then " +
+                               (settings.refine_evaluations > 0
+                                    ? "a local LML refinement on all " + std::to_string(n) + " (" + std::to_string(used) +
+                                          " evaluations, at most " + std::to_string(settings.refine_evaluations) + ")"
+                                    : "those hyperparameters on all " + std::to_string(n) + " (no refinement)");
   }
   if (!fo.gp->fitted()) fo.gp->fit();
   fo.fit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -25,6 +25,11 @@ struct FitSettings {
   solvers::SolverOptions solver = auto_solver();  // the training back end; type "auto": choose_fit()
   std::string kernel = "auto";  // a Kernel::Names() entry, or auto (se on dense, wendland2 on sparse)
   int resolution = 0;  // TSDF nodes per axis of a bundled object (0: 25 in 2-D, 12 in 3-D)
+  // Above kDenseMaxObservations: LML evaluations of the local refinement on all observations after
+  // the subsample's multi-start (0: none, the subsample's hyperparameters are used). Each costs a
+  // sparse factorisation and a selected inverse: ~25 s at n = 2e4 in 3-D (a mug depth view: 291 s
+  // for the unbounded refinement, 199 s for 8 evaluations, 7.5 s with none; docs/benchmarks.md).
+  int refine_evaluations = 0;
   // Polled by the hyperparameter optimiser before every LML evaluation: when it returns true,
   // fit_object throws gpis::Cancelled (gpis/cancelled.h). Empty: never cancelled.
   std::function<bool()> cancelled{};
@@ -62,7 +67,8 @@ struct FittedObject {
 };
 
 // The kernel and back end of choose_fit(), length scales started at 2 grid cells (4 for a compact
-// kernel's support), multi-start LML (on a subsample above kDenseMaxObservations, then refined on all). Throws gpis::Error
+// kernel's support), multi-start LML (on a subsample above kDenseMaxObservations, used on all, refined
+// when refine_evaluations > 0). Throws gpis::Error
 // (Input for a bad file or unknown name, Numerical for a fit that fails).
 FittedObject fit_object(const ObjectSource& source, const FitSettings& settings);
 
