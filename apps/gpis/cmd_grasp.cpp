@@ -9,6 +9,7 @@
 
 #include "command.h"
 #include "gpis/gp/atomic_file.h"
+#include "gpis/inputs/plot.h"
 #include "gpis/pipeline/grasp_job.h"
 #include "grasp_common.h"
 #include "solver_flags.h"
@@ -40,22 +41,45 @@ void plot_report(const std::string& output, const FittedObject& fo, const grasp:
   grasping::TempDir tmp;
   const std::string d = tmp.path.string();
   std::ostringstream s;
-  const bool planar = ev.spec.dim() == 2;
-  if (planar) s << grasping::contour_script(*fo.gp, ev.spec.workspace, tmp.path);
+  const auto& ws = ev.spec.workspace;
+  const int dim = ev.spec.dim();
+  const bool planar = dim == 2;
+  if (planar) s << grasping::contour_script(*fo.gp, ws, tmp.path);
+  // n̄ is drawn with length 2 grid units in 2-D, a tenth of the workspace in 3-D.
+  const double arrow = planar ? 2.0 : 0.1 * (ws.upper - ws.lower).maxCoeff();
+  Eigen::Index mesh_faces = 0;
+  int contact_rows = 0;
   {
     std::ofstream lines(tmp.path / "lines.dat"), contacts(tmp.path / "contacts.dat"), dist(tmp.path / "dist.dat");
     for (std::size_t i = 0; i < ev.lines.size(); ++i) {
       const auto& l = ev.lines[i].line;
-      lines << l.a[0] << " " << l.a[1] << " " << l.b[0] - l.a[0] << " " << l.b[1] - l.a[1] << "\n";
-      if (!ev.lines[i].missed) {
+      for (int c = 0; c < dim; ++c) lines << l.a[c] << " ";
+      for (int c = 0; c < dim; ++c) lines << l.b[c] - l.a[c] << (c + 1 < dim ? " " : "\n");
+      if (!ev.lines[i].missed && !ev.lines[i].normal_undefined) {
         const auto& c = ev.lines[i].contact_parameters.mean;
         const auto& n = ev.lines[i].normal_parameters.mean_direction;
-        contacts << c[0] << " " << c[1] << " " << 2 * n[0] << " " << 2 * n[1] << "\n";
+        for (int k = 0; k < dim; ++k) contacts << c[k] << " ";
+        for (int k = 0; k < dim; ++k) contacts << arrow * n[k] << (k + 1 < dim ? " " : "\n");
+        ++contact_rows;
       }
       for (Eigen::Index k = 0; k < l.size(); ++k) dist << l.t[k] << " " << ev.lines[i].contact.probability[k] << "\n";
       dist << "\n\n";
     }
-    std::ofstream(tmp.path / "com.dat") << ev.com.mean[0] << " " << ev.com.mean[1] << "\n";
+    std::ofstream com(tmp.path / "com.dat");
+    for (int k = 0; k < dim; ++k) com << ev.com.mean[k] << (k + 1 < dim ? " " : "\n");
+    if (!planar) {
+      // The mean's zero level set over the workspace (24 nodes per axis), as triangle outlines.
+      const inputs::TriangleMesh m = inputs::zero_level_mesh(*fo.gp, ws.lower, ws.upper, 24);
+      mesh_faces = m.num_faces();
+      std::ofstream mesh(tmp.path / "mesh.dat");
+      for (Eigen::Index f = 0; f < m.num_faces(); ++f) {
+        for (int k = 0; k <= 3; ++k) {
+          const auto v = m.vertices.col(m.faces(k % 3, f));
+          mesh << v[0] << " " << v[1] << " " << v[2] << "\n";
+        }
+        mesh << "\n\n";
+      }
+    }
   }
   s << "set terminal " << term << "\nset output '" << output << "'\nset multiplot layout 1,3\n";
   if (planar) {
@@ -67,6 +91,17 @@ void plot_report(const std::string& output, const FittedObject& fo, const grasp:
       << d << "/lines.dat' u 1:2:3:4 w vectors lc rgb 'blue' t 'lines of action', '" << d
       << "/contacts.dat' u 1:2:3:4 w vectors lc rgb 'red' lw 2 t 'c̄, n̄', '" << d
       << "/com.dat' w p pt 7 ps 1.5 lc rgb 'dark-green' t 'z̄'\nset size noratio\nunset xrange\nunset yrange\n";
+  }
+  if (!planar) {
+    s << "set title 'GPIS " << fo.name << ": mean zero level set, lines, c̄, n̄, z̄'\nset view equal xyz\n"
+      << "set xrange [" << ws.lower[0] << ":" << ws.upper[0] << "]\nset yrange [" << ws.lower[1] << ":" << ws.upper[1]
+      << "]\nset zrange [" << ws.lower[2] << ":" << ws.upper[2] << "]\nset xyplane at " << ws.lower[2] << "\nset xlabel 'x'\nset ylabel 'y'\nset zlabel 'z'\nsplot ";
+    if (mesh_faces > 0) s << "'" << d << "/mesh.dat' w l lc rgb '#bbbbbb' t 'μ = 0', ";
+    s << "'" << d << "/lines.dat' u 1:2:3:4:5:6 w vectors lc rgb 'blue' t 'lines of action', ";
+    if (contact_rows > 0)
+      s << "'" << d << "/contacts.dat' u 1:2:3:4:5:6 w vectors lc rgb 'red' lw 2 t 'c̄, n̄', ";
+    s << "'" << d << "/com.dat' w p pt 7 ps 1.5 lc rgb 'dark-green' t 'z̄'\n"
+      << "unset xrange\nunset yrange\nunset zrange\nunset zlabel\nset view noequal\n";
   }
   s << "set title 'Contact distributions (exact, P(first = k))'\nset xlabel 'arc length t'\nset ylabel 'probability'\n"
     << "plot for [i=0:" << ev.lines.size() - 1 << "] '" << d << "/dist.dat' index i w lp t sprintf('line %d', i)\n";

@@ -78,7 +78,14 @@ int run_plot(const PlotArgs& a) {
     inputs::write_mesh(a.mesh, m);
     std::cout << "gpis plot: wrote the zero level set (" << m.num_vertices() << " vertices, " << m.num_faces()
               << " triangles, " << (t.closed() ? "closed" : std::to_string(t.boundary_edges) + " boundary edges at the box")
-              << ") to " << a.mesh << "\n";
+              << ") to " << a.mesh;
+    const bool ply = inputs::mesh_format_from_path(a.mesh) == inputs::MeshFormat::Ply;
+    if (ply && m.quality.size() > 0)
+      std::cout << ", with the posterior sigma per vertex as the property 'quality' (" << m.quality.minCoeff()
+                << " to " << m.quality.maxCoeff() << ")";
+    else
+      std::cout << " (the posterior sigma per vertex is written to .ply only)";
+    std::cout << "\n";
   }
   const inputs::PlotSummary s = inputs::plot_gpis(gp, a.out, o);
   std::cout << "gpis plot: wrote " << a.out << " (" << s.grid_points << " grid points, " << s.samples_drawn
@@ -179,7 +186,7 @@ const CommandRegistration plot_registration{
       sub.add_option("--out", a->out, "Image, .png or .svg (written whole or not at all)")->required();
       sub.add_option("--resolution", a->resolution, "Grid nodes per axis of the picture (default 100)");
       sub.add_option("--slice", a->slice, "3-D: the plane drawn, x=VALUE, y=VALUE or z=VALUE (default: z through the box's middle)");
-      sub.add_option("--mesh", a->mesh, "3-D: also write the mean's zero level set as a mesh (.ply, .obj or .stl)");
+      sub.add_option("--mesh", a->mesh, "3-D: also write the mean's zero level set as a mesh (.ply, .obj or .stl; .ply carries the posterior sigma per vertex as 'quality')");
       sub.add_option("--mesh-resolution", a->mesh_resolution, "3-D: grid nodes per axis for --mesh")->capture_default_str();
       sub.add_option("--box", a->box, "Region drawn: xmin,xmax,ymin,ymax[,zmin,zmax] (default: the samples' box + 5%)")->delimiter(',');
       sub.add_option("--band", a->band, "Width of the band in posterior standard deviations")->capture_default_str();

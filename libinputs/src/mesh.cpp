@@ -92,6 +92,11 @@ void TriangleMesh::validate(const std::string& source) const {
   for (Eigen::Index v = 0; v < vertices.cols(); ++v) {
     if (!vertices.col(v).allFinite()) throw input_error(source + ": vertex " + std::to_string(v) + ": non-finite coordinate");
   }
+  if (quality.size() != 0 && quality.size() != vertices.cols())
+    throw input_error(source + ": quality has " + std::to_string(quality.size()) + " values for " +
+                      std::to_string(vertices.cols()) + " vertices (expected none or one per vertex)");
+  for (Eigen::Index v = 0; v < quality.size(); ++v)
+    if (!std::isfinite(quality[v])) throw input_error(source + ": vertex " + std::to_string(v) + ": non-finite quality");
   for (Eigen::Index f = 0; f < faces.cols(); ++f) {
     for (int k = 0; k < 3; ++k) {
       if (faces(k, f) < 0 || faces(k, f) >= vertices.cols()) {
@@ -340,12 +345,17 @@ std::string ply_mesh_bytes(const TriangleMesh& mesh, BinaryEncoding encoding) {
   const bool big = encoding == BinaryEncoding::BigEndian;
   std::string out = std::string("ply\nformat ") + (ascii ? "ascii" : big ? "binary_big_endian" : "binary_little_endian") +
                     " 1.0\ncomment written by gpis\nelement vertex " + std::to_string(mesh.num_vertices()) +
-                    "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                    "\nproperty float x\nproperty float y\nproperty float z\n" +
+                    (mesh.quality.size() ? "property float quality\n" : "") + "element face " +
                     std::to_string(mesh.num_faces()) + "\nproperty list uchar int vertex_indices\nend_header\n";
   for (Eigen::Index v = 0; v < mesh.num_vertices(); ++v) {
     for (int d = 0; d < 3; ++d) {
       if (ascii) out += (d ? " " : "") + detail::format_double(static_cast<float>(mesh.vertices(d, v)));
       else detail::append_scalar(out, mesh.vertices(d, v), detail::Scalar::Float32, big);
+    }
+    if (mesh.quality.size()) {
+      if (ascii) out += " " + detail::format_double(static_cast<float>(mesh.quality[v]));
+      else detail::append_scalar(out, mesh.quality[v], detail::Scalar::Float32, big);
     }
     if (ascii) out += "\n";
   }

@@ -227,7 +227,14 @@ TriangleMesh zero_level_mesh(const gp::GaussianProcess& gp, const Eigen::VectorX
   Grid g = make_grid(lower, upper, resolution);
   g.values = gp.predict_mean(g.points());
   if (!g.values.allFinite()) throw numerical_error("zero_level_mesh: the posterior mean is not finite on the grid");
-  return marching_tetrahedra(g, 0.0);
+  TriangleMesh mesh = marching_tetrahedra(g, 0.0);
+  if (mesh.num_vertices() > 0) {
+    // The posterior sigma at each vertex: where the shape is uncertain.
+    const auto at = gp.predict(mesh.vertices, false);
+    mesh.quality = at.variance.cwiseMax(0.0).cwiseSqrt();
+    if (!mesh.quality.allFinite()) throw numerical_error("zero_level_mesh: the posterior variance is not finite on the mesh");
+  }
+  return mesh;
 }
 
 }  // namespace gpis::inputs

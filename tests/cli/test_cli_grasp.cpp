@@ -178,3 +178,34 @@ TEST_CASE("gpis rank in 3-D: parallel-jaw candidates on the sphere with the best
   CHECK(j["reports"][0]["index"] == j["ranking"][0]["index"]);
   CHECK(j["reports"][0]["lines"].size() == 2);
 }
+
+TEST_CASE("gpis grasp and plot in 3-D: the grasp on the mean surface, and a PLY mesh with sigma per vertex",
+          "[cli_grasp][plot]") {
+  if (std::system("gnuplot --version > /dev/null 2>&1") != 0) {
+    WARN("skipped: gnuplot is not installed");
+    return;
+  }
+  const fs::path svg = scratch_root() / "sphere_grasp.svg", csv = scratch_root() / "sphere8.csv",
+                 model = scratch_root() / "sphere8.json", ply = scratch_root() / "sphere8.ply",
+                 png = scratch_root() / "sphere8.png";
+  const auto r = run_gpis("grasp --object sphere --samples 0 --restarts 0 --plot '" + svg.string() + "'");
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const std::string text = slurp(svg);
+  // The first panel: the mean's zero level set with the lines, c̄ and n̄ (it was empty in 3-D).
+  CHECK(text.find("mean zero level set, lines") != std::string::npos);
+  CHECK(text.find("μ = 0") != std::string::npos);
+  CHECK(text.find("lines of action") != std::string::npos);
+  CHECK(text.find("c̄, n̄") != std::string::npos);
+
+  REQUIRE(run_gpis("render --object sphere --resolution 8 --out '" + csv.string() + "'").code == 0);
+  REQUIRE(run_gpis("fit --data '" + csv.string() + "' --optimize --out '" + model.string() + "'").code == 0);
+  const auto p = run_gpis("plot --model '" + model.string() + "' --out '" + png.string() + "' --mesh '" +
+                          ply.string() + "' --mesh-resolution 20");
+  INFO(p.err);
+  REQUIRE(p.code == 0);
+  CHECK(p.out.find("posterior sigma per vertex as the property 'quality'") != std::string::npos);
+  const std::string mesh = slurp(ply);
+  const auto header = mesh.substr(0, mesh.find("end_header"));
+  CHECK(header.find("property float quality") != std::string::npos);
+}

@@ -106,6 +106,34 @@ TEST_CASE("every mesh writer's file reads back to the same mesh", "[inputs][mesh
   CHECK(q.faces.col(1) == Eigen::Vector3i(0, 2, 3));
 }
 
+TEST_CASE("a per-vertex quality goes to PLY as the property 'quality', readers skip it, bad sizes are refused",
+          "[inputs][mesh]") {
+  TriangleMesh box = box_mesh(-0.5, 1.25);
+  box.quality = Eigen::VectorXd::LinSpaced(box.num_vertices(), 0.25, 2.0);  // float-exact values
+  for (const auto enc : {BinaryEncoding::Ascii, BinaryEncoding::LittleEndian, BinaryEncoding::BigEndian}) {
+    const std::string bytes = ply_mesh_bytes(box, enc);
+    const auto header = bytes.substr(0, bytes.find("end_header"));
+    CHECK(header.find("property float z\nproperty float quality\nelement face") != std::string::npos);
+    const TriangleMesh back = parse_ply_mesh(bytes, "q.ply");
+    CHECK(back.vertices == box.vertices);
+    CHECK(back.faces == box.faces);
+    CHECK(back.quality.size() == 0);
+  }
+  // Ascii: each vertex line ends with its quality.
+  const std::string ascii = ply_mesh_bytes(box, BinaryEncoding::Ascii);
+  const auto body = ascii.substr(ascii.find("end_header\n") + 11);
+  CHECK(body.substr(0, body.find('\n')) == "-0.5 -0.5 -0.5 0.25");
+  // OBJ and STL drop it; a mesh without quality writes no such property.
+  CHECK(obj_mesh_bytes(box).find("quality") == std::string::npos);
+  CHECK(ply_mesh_bytes(box_mesh(0.0, 1.0)).find("quality") == std::string::npos);
+  TriangleMesh bad = box;
+  bad.quality.resize(3);
+  CHECK_THROWS_WITH(bad.validate("m"), Catch::Contains("quality has 3 values for 8 vertices"));
+  bad.quality = box.quality;
+  bad.quality[2] = std::nan("");
+  CHECK_THROWS_WITH(ply_mesh_bytes(bad), Catch::Contains("vertex 2: non-finite quality"));
+}
+
 TEST_CASE("malformed mesh files are rejected with the file and line or byte", "[inputs][mesh]") {
   const TriangleMesh box = box_mesh(0.0, 1.0);
   const std::string stl = stl_mesh_bytes(box, true);

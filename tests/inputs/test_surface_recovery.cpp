@@ -161,6 +161,46 @@ TEST_CASE("GPIS of the sphere: from its SDF grid and from a surface cloud, march
   CHECK(worst_carr <= 0.02 * r);
 }
 
+TEST_CASE("the zero level mesh carries the posterior sigma per vertex, larger on the unseen side",
+          "[inputs][recovery][mesh]") {
+  // 300 surface points with normals on the half of a sphere facing -x only (the side a camera
+  // at -x sees); the other half is unobserved, so the shape is uncertain there.
+  const Eigen::Vector3d c(0.5, 0.5, 0.5);
+  const double r = 0.2;
+  PointCloud cloud;
+  cloud.dim = 3;
+  cloud.points.resize(3, 300);
+  cloud.normals.resize(3, 300);
+  for (int i = 0; i < 300; ++i) {
+    const double z = 1.0 - 2.0 * (i + 0.5) / 300, phi = 0.5 * M_PI + M_PI * (i * 0.6180339887 - std::floor(i * 0.6180339887));
+    const Eigen::Vector3d n(std::sqrt(1 - z * z) * std::cos(phi), std::sqrt(1 - z * z) * std::sin(phi), z);
+    cloud.points.col(i) = c + r * n;
+    cloud.normals.col(i) = n;
+  }
+  REQUIRE((cloud.points.row(0).array() <= c.x() + 1e-12).all());
+  const gp::GaussianProcess g = fit_se(cloud_to_training(cloud), 0.2, 0.15);
+  const TriangleMesh m = zero_level_mesh(g, Eigen::Vector3d::Constant(0.15), Eigen::Vector3d::Constant(0.85), 25);
+  REQUIRE(m.num_vertices() > 100);
+  REQUIRE(m.quality.size() == m.num_vertices());
+  // The quality is the posterior sigma at the vertex.
+  const gp::Prediction p = g.predict(m.vertices, false);
+  for (Eigen::Index v = 0; v < m.num_vertices(); ++v) REQUIRE(m.quality[v] == Approx(std::sqrt(p.variance[v])).margin(1e-15));
+  // Seen side (x < c - r/2) against the unseen side (x > c + r/2): the median sigma is larger there.
+  std::vector<double> seen, unseen;
+  for (Eigen::Index v = 0; v < m.num_vertices(); ++v) {
+    if (m.vertices(0, v) < c.x() - 0.5 * r) seen.push_back(m.quality[v]);
+    if (m.vertices(0, v) > c.x() + 0.5 * r) unseen.push_back(m.quality[v]);
+  }
+  REQUIRE(seen.size() > 10);
+  REQUIRE(unseen.size() > 10);
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  INFO("median sigma seen " << median(seen) << ", unseen " << median(unseen));
+  CHECK(median(unseen) > 3.0 * median(seen));
+}
+
 TEST_CASE("each seed object loads and fits", "[inputs][recovery][seed]") {
   const std::string dir = std::string(GPIS_SHARED_DIR) + "/data/seed-objects";
   for (const char* name : {"marker", "tape", "loofa", "stapler"}) {

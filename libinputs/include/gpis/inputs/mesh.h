@@ -33,9 +33,15 @@ namespace gpis::inputs {
 struct TriangleMesh {
   Eigen::MatrixXd vertices;  // 3 x nv
   Eigen::MatrixXi faces;     // 3 x nf, vertex indices from 0, counter-clockwise seen from outside
+  // Optional per-vertex scalar (empty, or one per vertex), e.g. the posterior sigma of
+  // zero_level_mesh(). PLY writes it as the vertex property 'quality' (MeshLab's vertex quality:
+  // Render > Color > Per Vertex after Filters > Quality Measure and Computations > Colorize by
+  // vertex quality); OBJ and STL have no place for it and drop it. Readers leave it empty.
+  Eigen::VectorXd quality;
   Eigen::Index num_vertices() const { return vertices.cols(); }
   Eigen::Index num_faces() const { return faces.cols(); }
-  // Indices in range, coordinates finite; throws Input naming `source`.
+  // Indices in range, coordinates and quality finite, quality empty or one per vertex; throws
+  // Input naming `source`.
   void validate(const std::string& source = "mesh") const;
 };
 

@@ -44,7 +44,8 @@ struct PlotSummary {
 PlotSummary plot_gpis(const gp::GaussianProcess& gp, const std::string& out_path, const PlotOptions& options = {});
 
 // The zero level set of the posterior mean over [lower, upper] (3-D GP), on a
-// grid of `resolution` nodes per axis, as a triangle mesh (marching tetrahedra).
+// grid of `resolution` nodes per axis, as a triangle mesh (marching tetrahedra), with the
+// posterior sigma at each vertex as its quality (written to PLY).
 TriangleMesh zero_level_mesh(const gp::GaussianProcess& gp, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
                              int resolution = 40);
 
