@@ -162,17 +162,157 @@ LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& wor
   return e;
 }
 
+namespace {
+
+// b_loc in 3-D (see grasp_evaluation.h): per contact the arc length t_i in its two-sided interval,
+// the normal within the cone of half-angle psi_i about n̄_i (one-sided quantile of the bins'
+// farthest directions, angle(n̄, centre_b) + angular_radius(b)), parametrised by two tangent
+// angles (alpha_i, beta_i) in the box [-psi_i, psi_i]^2 (which holds the cone), and z in the ball
+// of radius rho; tail mass delta / (2m + 1) per block. Q as in 2-D: the larger of the
+// linearisation and the region search (corners x 7 COM points, then random interior points).
+LocalBound local_bound_3d(const Grasp& expected, const std::vector<LineEvaluation>& lines, const CenterOfMass& com,
+                          const EvaluationOptions& options, double tail) {
+  LocalBound lb;
+  const int m = expected.num_contacts();
+  lb.confidence = options.confidence;
+  std::vector<Eigen::Vector3d> e1(static_cast<std::size_t>(m)), e2(static_cast<std::size_t>(m));
+  for (int i = 0; i < m; ++i) {
+    const auto si = static_cast<std::size_t>(i);
+    const auto& e = lines[si];
+    const Eigen::VectorXd pc = e.contact.conditional_on_contact();
+    std::vector<std::pair<double, double>> tw;
+    for (Eigen::Index k = 0; k < pc.size(); ++k) tw.emplace_back(e.line.t[k], pc[k]);
+    lb.t_mean.push_back((expected.contacts[si] - e.line.a).dot(e.line.unit));
+    lb.t_low.push_back(std::min(discrete_quantile(tw, 0.5 * tail), lb.t_mean.back()));
+    lb.t_high.push_back(std::max(discrete_quantile(tw, 1.0 - 0.5 * tail), lb.t_mean.back()));
+    const Eigen::Vector3d nbar = expected.normals[si];
+    std::vector<std::pair<double, double>> aw;
+    for (Eigen::Index b = 0; b < e.normals.probability.size(); ++b) {
+      if (e.normals.probability[b] <= 0.0) continue;
+      const double to_centre = std::acos(std::clamp(nbar.dot(e.normals.bins.centre(b)), -1.0, 1.0));
+      aw.emplace_back(to_centre + e.normals.bins.angular_radius(b), e.normals.probability[b]);
+    }
+    const double psi = std::min(kPi, discrete_quantile(aw, 1.0 - tail));
+    lb.angle_low.push_back(-psi);
+    lb.angle_high.push_back(psi);
+    // A tangent frame at n̄.
+    const Eigen::Vector3d helper = std::abs(nbar.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+    e1[si] = nbar.cross(helper).normalized();
+    e2[si] = nbar.cross(e1[si]);
+  }
+  lb.com_radius = com.radius(1.0 - tail);
+
+  // Q of θ = (t_1, alpha_1, beta_1, ..., t_m, alpha_m, beta_m) and z.
+  auto quality = [&](const std::vector<double>& theta, const Eigen::Vector3d& z, bool* ok) {
+    Grasp g = expected;
+    for (int i = 0; i < m; ++i) {
+      const auto si = static_cast<std::size_t>(i);
+      const auto& e = lines[si];
+      g.contacts[si] = e.line.a + theta[3 * si] * e.line.unit;
+      const double a = theta[3 * si + 1], b = theta[3 * si + 2], psi = std::hypot(a, b);
+      const Eigen::Vector3d nbar = expected.normals[si];
+      g.normals[si] = psi > 0.0 ? Eigen::Vector3d(std::cos(psi) * nbar + std::sin(psi) * (a * e1[si] + b * e2[si]) / psi)
+                                : nbar;
+    }
+    g.center_of_mass = z;
+    try {
+      *ok = true;
+      return ferrari_canny(g, options.quality).quality;
+    } catch (const Error&) {
+      *ok = false;  // coincident contacts inside the region: skipped
+      return 0.0;
+    }
+  };
+  const int params = 3 * m;
+  std::vector<double> theta0(static_cast<std::size_t>(params), 0.0);
+  for (int i = 0; i < m; ++i) theta0[static_cast<std::size_t>(3 * i)] = lb.t_mean[static_cast<std::size_t>(i)];
+  const Eigen::Vector3d z0 = expected.center_of_mass;
+  bool ok = true;
+  const double q0 = quality(theta0, z0, &ok);
+
+  lb.gradient = Eigen::VectorXd::Zero(params + 3);
+  const double h = 1e-6 * (1.0 + z0.norm());
+  for (int j = 0; j < params + 3; ++j) {
+    auto tp = theta0, tm = theta0;
+    Eigen::Vector3d zp = z0, zm = z0;
+    if (j < params) {
+      tp[static_cast<std::size_t>(j)] += h;
+      tm[static_cast<std::size_t>(j)] -= h;
+    } else {
+      zp[j - params] += h;
+      zm[j - params] -= h;
+    }
+    bool a = true, b = true;
+    const double qp = quality(tp, zp, &a), qm = quality(tm, zm, &b);
+    if (a && b) lb.gradient[j] = (qp - qm) / (2 * h);
+  }
+  double linear = 0.0;
+  for (int i = 0; i < m; ++i) {
+    const auto si = static_cast<std::size_t>(i);
+    linear += std::abs(lb.gradient[3 * i]) * std::max(lb.t_high[si] - lb.t_mean[si], lb.t_mean[si] - lb.t_low[si]);
+    linear += (std::abs(lb.gradient[3 * i + 1]) + std::abs(lb.gradient[3 * i + 2])) * lb.angle_high[si];
+  }
+  linear += lb.gradient.tail(3).norm() * lb.com_radius;
+  lb.linearised = linear;
+
+  double worst = 0.0, worst_drop = 0.0;
+  auto consider = [&](const std::vector<double>& theta, const Eigen::Vector3d& z) {
+    bool good = true;
+    const double q = quality(theta, z, &good);
+    if (good) {
+      worst = std::max(worst, std::abs(q - q0));
+      worst_drop = std::max(worst_drop, q0 - q);
+    }
+  };
+  auto corner_value = [&](int j, bool high) {
+    const auto si = static_cast<std::size_t>(j / 3);
+    if (j % 3 == 0) return high ? lb.t_high[si] : lb.t_low[si];
+    return high ? lb.angle_high[si] : lb.angle_low[si];
+  };
+  std::vector<Eigen::Vector3d> ball{z0};
+  if (lb.com_radius > 0.0)
+    for (int k = 0; k < 3; ++k)
+      for (double sign : {-1.0, 1.0}) ball.push_back(z0 + sign * lb.com_radius * Eigen::Vector3d::Unit(k));
+  std::mt19937_64 rng(options.seed ^ 0x5bd1e995ull);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const long corners = params <= 8 ? (1L << params) : 256;
+  for (long c = 0; c < corners; ++c) {
+    std::vector<double> theta(static_cast<std::size_t>(params));
+    for (int j = 0; j < params; ++j)
+      theta[static_cast<std::size_t>(j)] = corner_value(j, params <= 8 ? ((c >> j) & 1) != 0 : uniform(rng) < 0.5);
+    for (const auto& z : ball) consider(theta, z);
+  }
+  std::normal_distribution<double> normal;
+  for (int s = 0; s < options.local_samples; ++s) {
+    std::vector<double> theta(static_cast<std::size_t>(params));
+    for (int j = 0; j < params; ++j) {
+      const double lo = corner_value(j, false), hi = corner_value(j, true);
+      theta[static_cast<std::size_t>(j)] = lo + (hi - lo) * uniform(rng);
+    }
+    // A uniform point of the ball: a normal direction, radius rho u^(1/3).
+    Eigen::Vector3d dir(normal(rng), normal(rng), normal(rng));
+    const double r = lb.com_radius * std::cbrt(uniform(rng));
+    consider(theta, dir.norm() > 0.0 ? Eigen::Vector3d(z0 + r * dir.normalized()) : z0);
+  }
+  lb.sampled = worst;
+  lb.bound = std::max(lb.linearised, lb.sampled);
+  lb.lower_bound = std::max(lb.linearised, worst_drop);
+  lb.available = ok;
+  if (!ok) lb.reason = "the expected grasp is invalid";
+  return lb;
+}
+
+}  // namespace
+
 LocalBound local_bound(const Grasp& expected, const std::vector<LineEvaluation>& lines, const CenterOfMass& com,
                        const EvaluationOptions& options) {
   LocalBound lb;
-  if (expected.dim != 2) {
-    lb.reason = "the local bound is implemented in 2-D only";
-    return lb;
-  }
   const int m = expected.num_contacts();
   if (static_cast<int>(lines.size()) != m) throw usage_error("local bound: one line evaluation per contact is needed");
   const double delta = 1.0 - options.confidence;
   if (!(delta > 0.0 && delta < 1.0)) throw usage_error("local bound: confidence must be in (0, 1)");
+  if (expected.dim == 3)
+    return local_bound_3d(expected, lines, com, options, delta / (2 * m + (com.sampled_distance.empty() ? 0 : 1)));
   const int blocks = 2 * m + (com.sampled_distance.empty() ? 0 : 1);
   const double tail = delta / blocks;  // union bound over the parameter blocks
   lb.confidence = options.confidence;

@@ -138,6 +138,23 @@ Eigen::VectorXd DirectionBins::centre(Eigen::Index b) const {
                       -kPi + (static_cast<double>(j) + 0.5) * 2.0 * kPi / n_azimuth);
 }
 
+double DirectionBins::angular_radius(Eigen::Index b) const {
+  if (dim == 2) return kPi / n_angle;
+  const Eigen::Index i = b / n_azimuth, j = b % n_azimuth;
+  const double hz = 2.0 / n_polar, hp = 2.0 * kPi / n_azimuth;
+  const double z0 = -1.0 + static_cast<double>(i) * hz, p0 = -kPi + static_cast<double>(j) * hp;
+  const Eigen::VectorXd c = centre(b);
+  double worst = 0.0;
+  constexpr int kEdge = 16;
+  for (int k = 0; k <= kEdge; ++k) {
+    const double s = static_cast<double>(k) / kEdge;
+    for (const Eigen::VectorXd& u : {sphere_point(z0, p0 + s * hp), sphere_point(z0 + hz, p0 + s * hp),
+                                     sphere_point(z0 + s * hz, p0), sphere_point(z0 + s * hz, p0 + hp)})
+      worst = std::max(worst, std::acos(std::clamp(c.dot(u), -1.0, 1.0)));
+  }
+  return 1.01 * worst;
+}
+
 double DirectionBins::measure(Eigen::Index /*b*/) const {
   return dim == 2 ? 2.0 * kPi / n_angle : 4.0 * kPi / (static_cast<double>(n_polar) * n_azimuth);
 }

@@ -400,3 +400,43 @@ TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate bru
   point.torsion = 0.0;
   CHECK(monte_carlo_quality(g, lines, com.grid, best.friction, point).p_force_closure == 0.0);
 }
+
+TEST_CASE("b_loc in 3-D: a parallel jaw on an uncertain sphere, Monte Carlo violations at its confidence",
+          "[grasp_evaluation][jaw]") {
+  // The sphere of radius 1 on a 7^3 grid with noise variance 0.01 (uncertain), one jaw along x
+  // through the centre with soft fingers.
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  ParallelJaw jaw;
+  jaw.center = Eigen::Vector3d::Zero();
+  jaw.axis = Eigen::Vector3d::UnitX();
+  jaw.width = 4.0;
+  const GraspSpec spec = parallel_jaw_grasp(solidgp::cube(), jaw, 0.5, 0.02);
+  EvaluationOptions eo;
+  eo.com_resolution = 8;
+  const auto ev = evaluate_grasp(g, spec, eo);
+  REQUIRE(ev.expected_valid);
+  REQUIRE(ev.local.available);
+  CHECK(ev.local.gradient.size() == 9);  // (t, alpha, beta) per contact and z
+  CHECK(ev.local.bound >= ev.local.sampled);
+  CHECK(ev.local.bound >= ev.local.linearised);
+  for (int i = 0; i < 2; ++i) {
+    CHECK(ev.local.t_low[static_cast<std::size_t>(i)] <= ev.local.t_mean[static_cast<std::size_t>(i)]);
+    CHECK(ev.local.t_high[static_cast<std::size_t>(i)] >= ev.local.t_mean[static_cast<std::size_t>(i)]);
+    CHECK(ev.local.angle_high[static_cast<std::size_t>(i)] > 0.0);
+    CHECK(ev.local.angle_low[static_cast<std::size_t>(i)] == -ev.local.angle_high[static_cast<std::size_t>(i)]);
+  }
+  CHECK(ev.local.com_radius > 0.0);
+  QualityMonteCarloOptions mo;
+  mo.samples = 600;
+  mo.seed = 11;
+  const auto mc = monte_carlo_quality(g, ev, spec.friction, mo);
+  long contacts = 0;
+  for (auto o : mc.outcome) contacts += o == SampleOutcome::Contact ? 1 : 0;
+  REQUIRE(contacts > 300);
+  // As in 2-D: at confidence 0.99 the violation fraction is binomial; 3 standard errors of 1 %.
+  const double violations = bound_violation_fraction(mc, ev.expected_quality, ev.local.bound);
+  INFO("b_loc " << ev.local.bound << ", b " << ev.lipschitz.bound << ", violations " << violations << " of "
+                << contacts);
+  CHECK(violations <= 0.01 + 3 * std::sqrt(0.01 * 0.99 / static_cast<double>(contacts)));
+  CHECK(ev.local.bound <= ev.lipschitz.bound);
+}

@@ -3,7 +3,7 @@
 // contact distribution with P(miss), the contact normal distribution (eq. 13), c̄, n̄ and
 // their expected deviations; the expected centre of mass z̄ (eq. 14); Q(ḡ) by Ferrari–Canny;
 // the Lipschitz bound b (derived form, and the draft's eq. 22 for reference); Q_l = Q(ḡ) − b
-// and its normalised variant (Sec. VI.D); and in 2-D the local bound b_loc (Sec. VI.C).
+// and its normalised variant (Sec. VI.D); and the local bound b_loc (Sec. VI.C).
 //
 // Centre of mass (eq. 14): z̄ = Σ_x D(x) x / Σ_x D(x) over a regular workspace grid with
 // D(x) = Φ(−μ(x)/σ(x)) = P(f(x) < 0) (the indicator μ < 0 where σ = 0). Its spread is
@@ -25,6 +25,11 @@
 //    times 8 points on the COM circle) and `local_samples` random interior points, which
 //    catches a change of the active facet.
 // The bound is conditional on contact on every line (misses are reported as P(miss)).
+//
+// In 3-D the normal's block is the cone of half-angle psi_i about n̄_i that holds all but the
+// tail of the binned distribution (one-sided quantile of angle(n̄_i, bin centre) + the bin's
+// angular radius), parametrised by two tangent angles in [-psi_i, psi_i]^2; z lies in the ball of
+// radius rho; corners are 2^(3m) (m <= 2; else 256 random) times z̄ and the ball's 6 axis points.
 #include <cstdint>
 #include <string>
 #include <functional>
@@ -86,7 +91,7 @@ struct LineEvaluation {
 };
 
 struct LocalBound {
-  bool available = false;   // 2-D with a valid expected grasp
+  bool available = false;   // a valid expected grasp
   std::string reason;       // why not, if not
   double bound = 0.0;       // b_loc
   double linearised = 0.0;
@@ -96,9 +101,9 @@ struct LocalBound {
   double lower_bound = 0.0;
   double confidence = 0.0;
   std::vector<double> t_low, t_mean, t_high;        // per contact, arc length on the line
-  std::vector<double> angle_low, angle_high;        // per contact, radians from n̄_i
+  std::vector<double> angle_low, angle_high;        // per contact, radians from n̄_i (3-D: -psi_i, psi_i)
   double com_radius = 0.0;
-  Eigen::VectorXd gradient;  // ∂Q/∂(t_1, φ_1, ..., t_m, φ_m, z_x, z_y) at ḡ
+  Eigen::VectorXd gradient;  // ∂Q/∂(t_1, φ_1, ..., t_m, φ_m, z) at ḡ (3-D: t_i, alpha_i, beta_i per contact)
 };
 
 struct GraspEvaluation {

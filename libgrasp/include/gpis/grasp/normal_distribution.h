@@ -64,6 +64,9 @@ struct DirectionBins {
   Eigen::Index bin_of(const double* u) const;            // the same on dim values (no allocation)
   Eigen::VectorXd centre(Eigen::Index b) const;          // unit vector at the bin centre
   double measure(Eigen::Index b) const;                  // arc length / area of the bin
+  // The largest angle from centre(b) to a direction in the bin (2-D: half the bin; 3-D: over
+  // the bin's boundary, sampled at 17 points per edge, plus 1%).
+  double angular_radius(Eigen::Index b) const;
   void validate() const;
 };
 
