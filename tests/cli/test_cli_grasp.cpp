@@ -188,7 +188,7 @@ TEST_CASE("gpis grasp and plot in 3-D: the grasp on the mean surface, and a PLY 
   const fs::path svg = scratch_root() / "sphere_grasp.svg", csv = scratch_root() / "sphere8.csv",
                  model = scratch_root() / "sphere8.json", ply = scratch_root() / "sphere8.ply",
                  png = scratch_root() / "sphere8.png";
-  const auto r = run_gpis("grasp --object sphere --samples 0 --restarts 0 --plot '" + svg.string() + "'");
+  const auto r = run_gpis("grasp --object sphere --resolution 8 --samples 0 --restarts 0 --plot '" + svg.string() + "'");
   INFO(r.err);
   REQUIRE(r.code == 0);
   const std::string text = slurp(svg);
