@@ -34,6 +34,8 @@
 #include "gpis/grasp/mvn_cdf.h"
 #include "gpis/inputs/objects.h"
 #include "gpis/inputs/tsdf.h"
+#include "gpis/pipeline/grasp_job.h"
+#include "gpis/pipeline/object_fit.h"
 
 namespace gpis::app {
 namespace {
@@ -43,7 +45,7 @@ struct ContactArgs {
   std::string method = "line";  // 3b estimator: line | conditional
   SolverFlags solver;
   int points = 100;
-  int resolution = 25;  // --object: TSDF nodes per axis
+  int resolution = 0;  // --object: TSDF nodes per axis (pipeline::default_resolution unless given)
   bool resolution_given = false;
   long samples = 100000;
   std::uint64_t seed = 1;
@@ -181,55 +183,39 @@ int run_contact(const ContactArgs& a) {
     throw usage_error("--com-resolution must be >= 1, got " + std::to_string(a.com_resolution));
   const Eigen::VectorXd start = parse_vector(a.start, "--start");
   const Eigen::VectorXd direction = parse_vector(a.direction, "--direction");
-  gp::TrainingData data;
-  grasp::Workspace w;
-  double cell = 1.0;  // grid cell: the unit of the default hyperparameters
   if (!a.object.empty()) {
     const auto& info = inputs::find_object(a.object);
     const int max_resolution = info.dim == 2 ? 400 : 40;
-    if (a.resolution < 4 || a.resolution > max_resolution)
+    if (a.resolution_given && (a.resolution < 4 || a.resolution > max_resolution))
       throw usage_error("--resolution: " + std::to_string(a.resolution) + " is out of range (4.." +
                         std::to_string(max_resolution) + " for a " + std::to_string(info.dim) + "-D object)");
-    inputs::TsdfOptions t;
-    t.occlude = true;
-    t.seed = a.seed;
-    t.resolution = a.resolution;
-    const inputs::TsdfRendering r = inputs::render_tsdf_full(a.object, t);
-    data = r.data;
-    cell = r.spacing;
-    w.lower = info.workspace_lower;
-    w.upper = info.workspace_upper;
-  } else {
-    data = gp::read_training_csv(a.data);
-    w.lower = data.X.rowwise().minCoeff();
-    w.upper = data.X.rowwise().maxCoeff();
   }
-  w.validate();
+  // One fit path with `gpis grasp` (pipeline::fit_object): the same rendering, workspace and
+  // spacing; the SE kernel on the chosen back end, fixed hyperparameters unless --restarts.
+  pipeline::FitSettings fs;
+  fs.seed = a.seed;
+  fs.resolution = a.resolution_given ? a.resolution : 0;
+  fs.solver = checked(a.solver);
+  fs.kernel = "se";
+  fs.restarts = std::max(0, a.restarts);
+  fs.optimize = a.restarts >= 0;
+  pipeline::ObjectData object = pipeline::load_object({a.object, a.data}, fs);
+  const grasp::Workspace w = object.workspace;
   const int dim = w.dim();
-  if (!a.data.empty() && dim == 3) cell = (w.upper - w.lower).maxCoeff() / 24.0;
+  const double cell = object.spacing;  // grid cell: the unit of the default hyperparameters
   if (start.size() != dim) throw usage_error("--start: the data are " + std::to_string(dim) + "-D");
   if (direction.size() != dim) throw usage_error("--direction: the data are " + std::to_string(dim) + "-D");
   if (dim == 3 && !a.plot.empty())
     throw usage_error("--plot: the figure is 2-D only (level-set contours, normal angles); not available for 3-D data");
   grasp::LineOfAction line{start, direction};
   (void)grasp::exit_distance(w, line);  // the bad-line errors before any fitting
-  gp::GpOptions gp_options;
-  gp_options.solver = checked(a.solver);
-  gp::GaussianProcess gp(gp::Kernel::Create("se", w.dim()), data, gp_options);
   const double length_scale = a.length_scale_given ? a.length_scale : a.length_scale * cell;
   const double signal_std = a.signal_std_given ? a.signal_std : a.signal_std * cell;
-  Eigen::VectorXd theta = gp.log_params();
-  theta(0) = std::log(signal_std);
-  for (Eigen::Index p = 1; p < theta.size(); ++p) theta(p) = std::log(length_scale);
-  gp.set_log_params(theta);
-  if (a.restarts >= 0) {
-    gp::OptimizerOptions o;
-    o.restarts = a.restarts;
-    o.seed = a.seed;
-    gp::optimize_hyperparameters(gp, o);
-  } else {
-    gp.fit();
-  }
+  fs.initial_log_params = gp::Kernel::Create("se", dim)->log_params();
+  fs.initial_log_params(0) = std::log(signal_std);
+  for (Eigen::Index p = 1; p < fs.initial_log_params.size(); ++p) fs.initial_log_params(p) = std::log(length_scale);
+  const pipeline::FittedObject fitted = pipeline::fit_object(std::move(object), fs);
+  const gp::GaussianProcess& gp = *fitted.gp;
   grasp::LineDistributionOptions o;
   o.T = a.points;
   o.contact.seed = a.seed;
@@ -246,11 +232,12 @@ int run_contact(const ContactArgs& a) {
 
   nlohmann::json j;
   j["input"] = a.object.empty() ? nlohmann::json{{"data", a.data}}
-                                 : nlohmann::json{{"object", a.object}, {"resolution", a.resolution}};
+                                 : nlohmann::json{{"object", a.object}, {"resolution", a.resolution_given ? a.resolution : pipeline::default_resolution(dim)}};
   j["dimension"] = dim;
   j["workspace"] = {{"lower", to_std(w.lower)}, {"upper", to_std(w.upper)}};
   j["hyperparameters"] = {{"names", gp.param_names()}, {"log_values", to_std(gp.log_params())},
-                          {"grid_cell", cell}, {"fixed", a.restarts < 0}};
+                          {"grid_cell", cell}, {"fixed", a.restarts < 0}, {"method", fitted.hyperparameter_method}};
+  j["fit"] = pipeline::fit_report(fitted);
   j["line"] = {{"a", to_std(d.line.a)}, {"b", to_std(d.line.b)}, {"T", d.line.size()}, {"step", d.line.step},
                {"t", to_std(d.line.t)}};
   j["joint"] = {{"min_f_variance", d.min_f_variance}, {"max_f_variance", d.max_f_variance},
@@ -334,7 +321,9 @@ const gpis::app::CommandRegistration contact_registration{
       auto a = std::make_shared<ContactArgs>();
       sub.footer(
           "Fits a GPIS (SE kernel; fixed hyperparameters unless --restarts) to a bundled object's occluded\n"
-          "TSDF view (--object) or a CSV of observations (--data; the workspace is the data's bounding box),\n"
+          "TSDF view (--object) or a CSV of observations (--data; the workspace is the data's bounding box\n"
+          "widened by 10% of its largest side), through the same fit as `gpis grasp` (its rendering and\n"
+          "workspace; JSON \"fit\"),\n"
           "discretises the line from --start along --direction to the workspace boundary into --points\n"
           "points, and reports the exact first-contact distribution (3b), the paper's formula (3a), P(miss),\n"
           "the inward normal distribution, c_bar, n_bar, E|c - c_bar|, E|n - n_bar|, the expected centre of\n"
@@ -348,12 +337,12 @@ const gpis::app::CommandRegistration contact_registration{
           "centre-of-mass grid defaults to 20 cells per axis; there is no figure in 3-D (--plot is\n"
           "refused, the JSON's figure.available is false). Default hyperparameters are in grid cells\n"
           "(length scale 2, signal std 1): a cell is the rendering's node spacing for --object (1 for a\n"
-          "2-D object at --resolution 25, 1/24 m for a 3-D one), 1 for 2-D --data, and the data's\n"
-          "largest bounding-box side / 24 for 3-D --data (reported as hyperparameters.grid_cell).");
+          "2-D object at the default 25 nodes, 1/11 m for a 3-D one at the default 12), and the data's\n"
+          "largest bounding-box side / 24 for --data (reported as hyperparameters.grid_cell).");
       sub.add_option("--object", a->object, "bundled object, 2-D or 3-D (see `gpis objects`)")->type_name("NAME");
       auto* resolution = sub.add_option("--resolution", a->resolution,
-                     "--object: TSDF nodes per axis (default 25; a 3-D object's 25^3 view is ~14000 observations:"
-                     " ~70 s and 1.6 GB with the dense solver on 2 cores; 10 takes ~1 s)")
+                     "--object: TSDF nodes per axis (default 25 in 2-D, 12 in 3-D, as gpis grasp; a 3-D object's"
+                     " 25^3 view is ~14000 observations: ~70 s and 1.6 GB with the dense solver on 2 cores)")
           ->type_name("N");
       sub.add_option("--data", a->data, "CSV of observations (x,y,f[,noise] or x,y,z,f[,noise])")->type_name("CSV");
       sub.add_option("--start", a->start, "start of the line, x,y or x,y,z (inside the workspace; required)")

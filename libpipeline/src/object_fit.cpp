@@ -84,12 +84,13 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
   return c;
 }
 
-FittedObject fit_object(const ObjectSource& source, const FitSettings& settings) {
-  const auto t0 = std::chrono::steady_clock::now();
-  if (settings.refine_evaluations < 0)
-    throw usage_error("refine_evaluations must be >= 0, got " + std::to_string(settings.refine_evaluations));
-  FittedObject fo;
-  gp::TrainingData data;
+// 3-D: 12 nodes per axis. At the 2-D default's 25 the occluded sphere gives ~14,000
+// observations, and the dense fit of `gpis grasp --object sphere` had not finished in 6 min.
+int default_resolution(int dim) { return dim == 3 ? 12 : 25; }
+
+ObjectData load_object(const ObjectSource& source, const FitSettings& settings) {
+  ObjectData fo;
+  gp::TrainingData& data = fo.data;
   if (!source.csv.empty()) {
     if (!source.bundled.empty()) throw usage_error("give --object or --data, not both");
     data = gp::read_training_csv(source.csv);
@@ -134,9 +135,7 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
     inputs::TsdfOptions tsdf;
     tsdf.seed = settings.seed;
     tsdf.occlude = true;
-    // 3-D: 12 nodes per axis. At the 2-D default's 25 the occluded sphere gives ~14,000
-    // observations, and the dense fit of `gpis grasp --object sphere` had not finished in 6 min.
-    if (info.dim == 3) tsdf.resolution = 12;
+    tsdf.resolution = default_resolution(info.dim);
     if (settings.resolution < 0 || settings.resolution == 1)
       throw usage_error("--resolution: expected 0 (the default) or at least 2 nodes per axis, got " +
                         std::to_string(settings.resolution));
@@ -149,6 +148,26 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
     fo.center = info.center;
     fo.spacing = rendering.spacing;
   }
+  return fo;
+}
+
+FittedObject fit_object(const ObjectSource& source, const FitSettings& settings) {
+  const auto t0 = std::chrono::steady_clock::now();
+  FittedObject fo = fit_object(load_object(source, settings), settings);
+  fo.fit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return fo;
+}
+
+FittedObject fit_object(ObjectData object, const FitSettings& settings) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (settings.refine_evaluations < 0)
+    throw usage_error("refine_evaluations must be >= 0, got " + std::to_string(settings.refine_evaluations));
+  FittedObject fo;
+  fo.name = std::move(object.name);
+  fo.workspace = std::move(object.workspace);
+  fo.center = std::move(object.center);
+  fo.spacing = object.spacing;
+  const gp::TrainingData& data = object.data;
   const long n = static_cast<long>(data.num_observations());
   fo.choice = choose_fit(n, data.dim, settings.solver.type, settings.kernel);
   gp::GpOptions options;
@@ -182,7 +201,21 @@ FittedObject fit_object(const ObjectSource& source, const FitSettings& settings)
     }
     kernel->set_bounds(lower, upper);
   }
+  if (settings.initial_log_params.size() > 0) {
+    if (settings.initial_log_params.size() != theta.size())
+      throw usage_error("initial hyperparameters: " + std::to_string(settings.initial_log_params.size()) +
+                        " values for the " + std::to_string(theta.size()) + " of kernel " + fo.choice.kernel);
+    theta = settings.initial_log_params;
+  }
   kernel->set_log_params(theta);
+  if (!settings.optimize) {
+    fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
+    fo.gp->fit();
+    fo.hyperparameter_method = std::string("fixed (not fitted): ") +
+                               (settings.initial_log_params.size() > 0 ? "as given" : "the defaults");
+    fo.fit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return fo;
+  }
   gp::OptimizerOptions opt;
   opt.restarts = settings.restarts;
   opt.seed = settings.seed;

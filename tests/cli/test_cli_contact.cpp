@@ -162,6 +162,30 @@ TEST_CASE("gpis contact: --threads changes nothing but the thread count", "[cli_
   CHECK(one["normals"]["model"].get<std::string>().find("conditional pass") != std::string::npos);
 }
 
+TEST_CASE("gpis contact: one fit path with gpis grasp (rendering, resolution, workspace, fit report)", "[cli_contact]") {
+  const fs::path c = scratch_root() / "one_path_contact.json", g = scratch_root() / "one_path_grasp.json";
+  const Result rc = run_gpis("contact --object sphere --start 0.05,0.5,0.5 --direction 1,0,0 --points 30 --samples 2000 "
+                             "--no-paper --out " + quoted(c));
+  INFO("contact: " << rc.err);
+  REQUIRE(rc.code == 0);
+  const Result rg = run_gpis("grasp --object sphere --samples 0 --restarts 0 --out " + quoted(g));
+  INFO("grasp: " << rg.err);
+  REQUIRE(rg.code == 0);
+  const json jc = json::parse(slurp(c)), jg = json::parse(slurp(g));
+  // The same rendering (gpis grasp's default 12 nodes in 3-D) and observations, the same workspace.
+  CHECK(jc["input"]["resolution"] == 12);
+  CHECK(jc["fit"]["observations"] == jg["fit"]["observations"]);
+  CHECK(jc["workspace"]["lower"] == jg["grasp"]["workspace"]["lower"]);
+  CHECK(jc["workspace"]["upper"] == jg["grasp"]["workspace"]["upper"]);
+  CHECK(jc["hyperparameters"]["grid_cell"].get<double>() == Approx(1.0 / 11.0));
+  // The SE kernel on dense, with contact's fixed hyperparameters (2 cells, 1 cell), as reported.
+  CHECK(jc["fit"]["solver"] == "dense");
+  CHECK(jc["fit"]["kernel"] == "se");
+  CHECK(jc["hyperparameters"]["method"] == "fixed (not fitted): as given");
+  CHECK(jc["hyperparameters"]["log_values"][0].get<double>() == Approx(std::log(1.0 / 11.0)));
+  CHECK(jc["hyperparameters"]["log_values"][1].get<double>() == Approx(std::log(2.0 / 11.0)));
+}
+
 TEST_CASE("gpis contact: the bundled 3-D sphere", "[cli_contact]") {
   const fs::path out = scratch_root() / "bundled.json";
   // 9^3 TSDF nodes (occluded view): a small fit. Sphere of radius 0.2 m at (0.5, 0.5, 0.5).

@@ -187,3 +187,35 @@ TEST_CASE("fit_object: a dense fit larger than the machine's memory is refused w
     CHECK(std::string(e.what()).find("GB available: refused") != std::string::npos);
   }
 }
+
+TEST_CASE("fit_object: load_object then fit_object on its data is the one-call fit, and optimize = false keeps the given hyperparameters",
+          "[pipeline][object_fit]") {
+  Scratch s;
+  const ObjectSource source{"", circle_csv(s.dir).string()};
+  FitSettings fs;
+  fs.restarts = 1;
+  fs.threads = 1;
+  const FittedObject one = fit_object(source, fs);
+  const ObjectData data = load_object(source, fs);
+  CHECK(data.data.num_observations() == 81);
+  CHECK(data.spacing == Approx(3.2 / 24.0));
+  const FittedObject two = fit_object(data, fs);
+  CHECK(two.gp->log_params() == one.gp->log_params());
+  CHECK(two.workspace.lower == one.workspace.lower);
+  CHECK(two.center == one.center);
+  CHECK(two.hyperparameter_method == one.hyperparameter_method);
+
+  // Fixed: exactly the given values, fitted once (no LML search), and the report says so.
+  FitSettings fixed = fs;
+  fixed.optimize = false;
+  fixed.initial_log_params = Eigen::Vector3d(std::log(0.5), std::log(0.7), std::log(0.9));
+  const FittedObject f = fit_object(data, fixed);
+  CHECK(f.gp->log_params() == fixed.initial_log_params);
+  CHECK(f.gp->fitted());
+  CHECK(f.hyperparameter_method == "fixed (not fitted): as given");
+  // The given values start the search when optimize is true: the result differs from them.
+  fixed.optimize = true;
+  CHECK(fit_object(data, fixed).gp->log_params() != fixed.initial_log_params);
+  fixed.initial_log_params = Eigen::Vector2d(0.0, 0.0);
+  CHECK_THROWS_WITH(fit_object(data, fixed), Catch::Contains("initial hyperparameters: 2 values for the 3 of kernel se"));
+}

@@ -30,6 +30,11 @@ struct FitSettings {
   // sparse factorisation and a selected inverse: ~25 s at n = 2e4 in 3-D (a mug depth view: 291 s
   // for the unbounded refinement, 199 s for 8 evaluations, 7.5 s with none; docs/benchmarks.md).
   int refine_evaluations = 0;
+  // The hyperparameters to start from, as the kernel's log parameters (Kernel::log_params; the
+  // size is checked); empty: the defaults (see fit_object). With optimize = false they are the
+  // model's, unfitted (`gpis contact`'s default, the setting of the paper's Table I).
+  Eigen::VectorXd initial_log_params{};
+  bool optimize = true;
   // Polled by the hyperparameter optimiser before every LML evaluation: when it returns true,
   // fit_object throws gpis::Cancelled (gpis/cancelled.h). Empty: never cancelled.
   std::function<bool()> cancelled{};
@@ -55,6 +60,23 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
 // The same check before any data are read (auto solver: nothing to check yet).
 void check_fit_names(const std::string& solver, const std::string& kernel);
 
+// Stage 1a: an object's observations with its workspace, a point inside and the grid spacing
+// (the unit of the default length scales): a bundled object's occluded TSDF view, or a CSV.
+struct ObjectData {
+  std::string name;  // object name or CSV path
+  gp::TrainingData data;
+  grasp::Workspace workspace;
+  Eigen::VectorXd center;
+  double spacing = 1.0;  // the rendering's node spacing; a CSV's largest bounding-box side / 24
+};
+
+// TSDF nodes per axis of a bundled object's rendering when FitSettings::resolution is 0: 25 in
+// 2-D, 12 in 3-D (at 25 the occluded 3-D sphere gives ~14,000 observations).
+int default_resolution(int dim);
+
+// Reads or renders (settings.seed and settings.resolution); the checks and errors of fit_object.
+ObjectData load_object(const ObjectSource& source, const FitSettings& settings);
+
 struct FittedObject {
   std::string name;  // object name or CSV path
   std::unique_ptr<gp::GaussianProcess> gp;
@@ -66,11 +88,15 @@ struct FittedObject {
   std::string hyperparameter_method;  // how the hyperparameters were fitted
 };
 
-// The kernel and back end of choose_fit(), length scales started at 2 grid cells (4 for a compact
-// kernel's support), multi-start LML (on a subsample above kDenseMaxObservations, used on all, refined
-// when refine_evaluations > 0). Throws gpis::Error
-// (Input for a bad file or unknown name, Numerical for a fit that fails).
+// load_object, then the kernel and back end of choose_fit(), length scales started at 2 grid cells
+// (4 for a compact kernel's support) or at settings.initial_log_params, multi-start LML (on a
+// subsample above kDenseMaxObservations, used on all, refined when refine_evaluations > 0), or
+// none when optimize is false. Throws gpis::Error (Input for a bad file or unknown name, Usage
+// for bad settings, Numerical for a fit that fails). `gpis grasp`, `rank`, `batch`, `contact`
+// and the Python module all fit through it.
 FittedObject fit_object(const ObjectSource& source, const FitSettings& settings);
+// Stage 1b alone, on loaded data (fit_seconds: the fit only).
+FittedObject fit_object(ObjectData object, const FitSettings& settings);
 
 // 2-D: antipodal lines through the object's centre from outside, along x. 3-D: one parallel jaw
 // along x through the centre, opened across the workspace, with soft fingers of patch radius
