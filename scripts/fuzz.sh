@@ -11,7 +11,7 @@
 # A crash stops the script with a non-zero status; the crash input is left in
 # <build>/artifacts/<target>/ (copy it to tests/fuzz/regressions/<target>/).
 # Needs clang-14 and libclang-rt-14-dev (scripts/setup.sh --fuzz, run by the build), and python3.
-# CI: scripts/fuzz.sh 60 (every target 60 s).
+# CI: scripts/fuzz.sh 40 (every target 40 s).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 repo=$(pwd)

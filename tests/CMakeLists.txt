@@ -33,8 +33,12 @@ function(gpis_add_test_folder folder)
   # --warn NoTests: a ctest entry that matches no test case fails instead of passing with "No
   # tests ran" (a name with ';' is split into two such entries by catch_discover_tests; nine test
   # cases went unrun that way until session 10).
-  catch_discover_tests(${exe} TEST_SPEC "~[slow]" TEST_PREFIX "${folder}: " EXTRA_ARGS --warn NoTests
+  catch_discover_tests(${exe} TEST_SPEC "~[slow]~[heavy]" TEST_PREFIX "${folder}: " EXTRA_ARGS --warn NoTests
                        PROPERTIES TIMEOUT 900)
+  # [heavy]: in the default run, but left out under the sanitizers (scripts/sanitize.sh): numeric
+  # property tests whose sanitized run costs 27-79 s each while lighter tests cover the same code.
+  catch_discover_tests(${exe} TEST_SPEC "[heavy]~[slow]" TEST_PREFIX "${folder}: " EXTRA_ARGS --warn NoTests
+                       PROPERTIES LABELS heavy TIMEOUT 900)
   catch_discover_tests(${exe} TEST_SPEC "[slow]" TEST_PREFIX "${folder} (slow): " EXTRA_ARGS --warn NoTests
                        PROPERTIES LABELS slow TIMEOUT 3600)
 endfunction()

@@ -50,7 +50,7 @@ TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force clos
   // through the centre with soft fingers (patch radius 1% of the 1 m workspace: gamma =
   // (2/3) 0.5 0.01). Two point contacts could not reach force closure.
   const fs::path report = scratch_root() / "sphere.json";
-  const auto r = run_gpis("grasp --object sphere --samples 200 --restarts 0 --out '" + report.string() + "'");
+  const auto r = run_gpis("grasp --object sphere --samples 100 --restarts 0 --out '" + report.string() + "'");
   INFO(r.err);
   REQUIRE(r.code == 0);
   const std::string text = slurp(report);

@@ -81,7 +81,7 @@ TEST_CASE("exact first-contact distribution matches brute-force Monte Carlo", "[
   }
 }
 
-TEST_CASE("highly correlated fine lines stay consistent with sampling", "[contact]") {
+TEST_CASE("highly correlated fine lines stay consistent with sampling", "[contact][heavy]") {
   // T = 200 on a length-2 line with l = 0.5: adjacent correlation ~ 0.9998.
   const auto J = disc_line(200, 0.02, 0.5);
   Eigen::VectorXd m;

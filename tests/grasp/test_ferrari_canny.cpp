@@ -121,7 +121,7 @@ TEST_CASE("Enumerated 3-D hull equals Qhull on random 2-D grasps", "[grasp][ferr
   CHECK(closure < total - total / 10);
 }
 
-TEST_CASE("2-D Q_l^- equals the exact support-function quality", "[grasp][ferrari_canny]") {
+TEST_CASE("2-D Q_l^- equals the exact support-function quality", "[grasp][ferrari_canny][heavy]") {
   std::mt19937_64 rng(7);
   int closure = 0;
   for (int trial = 0; trial < 150; ++trial) {

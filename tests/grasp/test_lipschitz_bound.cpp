@@ -100,7 +100,7 @@ TEST_CASE("Lipschitz inequality |q(g) - q(g')| <= L d(g, g') in 2-D", "[grasp][l
   // (How close the bound gets is checked in the contact-only test below.)
 }
 
-TEST_CASE("Lipschitz inequality in 3-D with the exact circular-cone q", "[grasp][lipschitz]") {
+TEST_CASE("Lipschitz inequality in 3-D with the exact circular-cone q", "[grasp][lipschitz][heavy]") {
   // The exact minimiser returns an upper bound on q; Theorem 1's sandwich test shows it
   // is at the global minimum for such grasps, so no slack beyond rounding is allowed.
   std::mt19937_64 rng(37);
@@ -199,7 +199,7 @@ TEST_CASE("Lipschitz bound: invalid input is a clear error, never NaN", "[grasp]
 }
 
 TEST_CASE("Soft fingers: the bound gains s gamma |Δn_i| and holds with the exact q",
-          "[grasp][lipschitz][soft_finger]") {
+          "[grasp][lipschitz][soft_finger][heavy]") {
   // eq. 20 plus the torsion term s gamma |<b, n_i>| (grasp.h), which changes by at most
   // s gamma |Δn_i| for |b| <= 1.
   std::mt19937_64 rng(41);
