@@ -47,6 +47,8 @@ struct ContactArgs {
   int points = 100;
   int resolution = 0;  // --object: TSDF nodes per axis (pipeline::default_resolution unless given)
   bool resolution_given = false;
+  int views = 0;  // --object: depth cameras instead of the TSDF grid
+  std::string prior_mean = "auto";
   long samples = 100000;
   std::uint64_t seed = 1;
   // In grid cells unless given: 2 and 1 cells (a cell: the rendering's node spacing for
@@ -195,6 +197,8 @@ int run_contact(const ContactArgs& a) {
   pipeline::FitSettings fs;
   fs.seed = a.seed;
   fs.resolution = a.resolution_given ? a.resolution : 0;
+  fs.views = a.views;
+  fs.prior_mean = a.prior_mean;
   fs.solver = checked(a.solver);
   fs.kernel = "se";
   fs.restarts = std::max(0, a.restarts);
@@ -232,7 +236,7 @@ int run_contact(const ContactArgs& a) {
 
   nlohmann::json j;
   j["input"] = a.object.empty() ? nlohmann::json{{"data", a.data}}
-                                 : nlohmann::json{{"object", a.object}, {"resolution", a.resolution_given ? a.resolution : pipeline::default_resolution(dim)}};
+                                 : nlohmann::json{{"object", a.object}, {"resolution", a.resolution_given ? a.resolution : pipeline::default_resolution(dim)}, {"views", a.views}};
   j["dimension"] = dim;
   j["workspace"] = {{"lower", to_std(w.lower)}, {"upper", to_std(w.upper)}};
   j["hyperparameters"] = {{"names", gp.param_names()}, {"log_values", to_std(gp.log_params())},
@@ -364,6 +368,8 @@ const gpis::app::CommandRegistration contact_registration{
       auto* signal_std = sub.add_option("--signal-std", a->signal_std,
                                         "SE signal standard deviation (default 1 grid cell)")->type_name("S");
       add_solver_flags(sub, a->solver);
+      add_views_flag(sub, a->views);
+      add_prior_mean_flag(sub, a->prior_mean);
       sub.add_option("--restarts", a->restarts, "optimise the hyperparameters with this many random starts (default: fixed)")->type_name("N");
       auto* com = sub.add_option("--com-resolution", a->com_resolution,
                                  "centre-of-mass grid cells per axis (default 100 in 2-D, 20 in 3-D)")->type_name("R");

@@ -26,6 +26,8 @@ struct GraspArgs {
   std::uint64_t seed = 1;
   int restarts = 1;
   int resolution = 0;  // 0: the object's default
+  int views = 0;       // 0: the TSDF grid
+  std::string prior_mean = "auto";
   double friction = 0.5;
   double patch_radius = 0.0;  // unless given, pipeline::default_patch_radius
   bool patch_radius_given = false;
@@ -133,7 +135,7 @@ int run_grasp(const GraspArgs& a) {
   if (!a.grasp_file.empty()) file_spec = grasp::read_grasp_file(a.grasp_file);  // before the slow fit
   grasping::Progress progress("", 0);
   progress.note("fitting the GPIS ...");
-  const FittedObject fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution});
+  const FittedObject fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean});
   const grasp::GraspSpec spec = file_spec ? *file_spec : pipeline::default_grasp(fo, a.friction, a.patch_radius_given ? a.patch_radius : -1.0);
   const auto job = pipeline::run_grasp_job(fo, spec, jo, a.grasp_file, [&] {
     progress.note("Monte Carlo over " + std::to_string(a.samples) + " posterior shapes ...");
@@ -203,7 +205,7 @@ CommandRegistration grasp_registration{
           ->type_name("FILE.json");
       sub.add_option("--samples", a->samples, "Monte Carlo shapes (0: none; default 1000)")->type_name("N");
       sub.add_option("--seed", a->seed, "seed of the rendering, the fit starts and the sampling (default 1)")->type_name("S");
-      add_fit_object_flags(sub, a->solver, a->resolution, a->restarts);
+      add_fit_object_flags(sub, a->solver, a->resolution, a->views, a->prior_mean, a->restarts);
       sub.add_option("--friction", a->friction, "tau of the default grasp (default 0.5)");
       auto* patch_radius = sub.add_option("--patch-radius", a->patch_radius,
                      "3-D default grasp: soft-finger contact patch radius a, gamma = (2/3) tau a "

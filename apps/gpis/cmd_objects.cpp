@@ -62,6 +62,7 @@ struct RenderArgs {
   double fov = 60.0;
   int rays = 64;
   int free_samples = 2;
+  int views = 1, interior_samples = 0;
   bool normals = false;
 };
 
@@ -123,6 +124,9 @@ int run_render(const RenderArgs& a) {
     o.sigma0 = a.noise;
     o.depth_coeff = a.depth_coeff;
     o.free_space_samples = a.free_samples;
+    o.views = a.views;
+    o.interior_samples = a.interior_samples;
+    o.point_to_plane = a.views > 1 || a.interior_samples > 0;
     o.seed = a.seed;
     const auto v = inputs::simulate_depth_view(a.object, o);
     X = v.data.X;
@@ -131,9 +135,10 @@ int run_render(const RenderArgs& a) {
     normals = Eigen::MatrixXd::Zero(dim, X.cols());
     normals.leftCols(v.num_surface) = v.normals;
     made << " camera " << v.camera_position.transpose() << " axis " << v.camera_direction.transpose() << " fov "
-         << a.fov;
-    summary = std::to_string(v.num_surface) + " surface points from " + std::to_string(v.num_rays) + " rays, " +
-              std::to_string(v.num_free) + " free-space points";
+         << a.fov << " --views " << a.views << " --interior-samples " << a.interior_samples;
+    summary = std::to_string(v.num_surface) + " surface points from " + std::to_string(v.num_rays) + " rays (" +
+              std::to_string(a.views) + (a.views > 1 ? " views" : " view") + "), " + std::to_string(v.num_free) +
+              " free-space points, " + std::to_string(v.num_interior) + " interior points";
   } else {
     throw usage_error("--source: '" + a.source + "' (expected tsdf or depth)");
   }
@@ -199,6 +204,14 @@ const CommandRegistration render_registration{
       sub.add_option("--rays", a->rays, "depth: rays (2-D), image width (3-D; height = 3/4 of it)")
           ->capture_default_str();
       sub.add_option("--free-samples", a->free_samples, "depth: free-space samples per ray")->capture_default_str();
+      sub.add_option("--views", a->views,
+                     "depth: cameras around the object, the --view camera turned about the vertical by 360/N "
+                     "degrees each, fused into one file")
+          ->capture_default_str();
+      sub.add_option("--interior-samples", a->interior_samples,
+                     "depth: points per hit in the 1 cm band behind it (2-D: 0.5 units), f = minus the distance "
+                     "to the nearest observed tangent plane (assumes the object is that thick)")
+          ->capture_default_str();
       sub.add_flag("--normals", a->normals, "Add normal columns nx,ny[,nz] (zero where there is no normal)");
       sub.add_option("--out", a->out, "Output CSV (written whole or not at all)")->required();
       return [a]() { return run_render(*a); };

@@ -36,6 +36,8 @@ struct RankArgs {
   double patch_radius = 0.0;   // 3-D: unless given, pipeline::default_patch_radius
   bool jaw_width_given = false, patch_radius_given = false;
   int resolution = 0;  // 0: the object's default
+  int views = 0;       // 0: the TSDF grid
+  std::string prior_mean = "auto";
   SolverFlags solver;
 };
 
@@ -153,7 +155,7 @@ int run_rank(const RankArgs& a) {
   if (!a.candidates_file.empty()) candidates = read_candidates(a.candidates_file);
   grasping::Progress note("", 0);
   note.note("fitting the GPIS ...");
-  const auto fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution});
+  const auto fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean});
   const bool solid = fo.workspace.dim() == 3;
   json generation;
   inputs::TriangleMesh mesh;  // 3-D: the mean's zero level set (for the pictures)
@@ -321,7 +323,7 @@ CommandRegistration rank_registration{
       sub.add_option("--threads", a->threads, "worker threads (default 2)");
       sub.add_option("--best", a->best, "how many of the best to print and plot (default 5)");
       sub.add_option("--seed", a->seed, "seed (default 1)")->type_name("S");
-      add_fit_object_flags(sub, a->solver, a->resolution, a->restarts);
+      add_fit_object_flags(sub, a->solver, a->resolution, a->views, a->prior_mean, a->restarts);
       sub.add_option("--friction", a->friction, "tau of generated candidates (default 0.5)");
       auto* jaw_width = sub.add_option("--jaw-width", a->jaw_width, "3-D: the jaw's maximum opening (default half the workspace's largest extent)")
           ->type_name("W");

@@ -74,12 +74,33 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = fa
       ->check(CLI::IsMember({"amd", "metis", "auto"}))->type_name("NAME");
 }
 
+// --views N: a bundled object seen by N simulated depth cameras around it (pipeline::FitSettings::views).
+inline void add_views_flag(CLI::App& sub, int& views) {
+  sub.add_option("--views", views,
+                 "see a bundled object with N simulated depth cameras around it (the default camera turned "
+                 "about the vertical, 1 cm interior band behind each hit) instead of the occluded TSDF grid "
+                 "(default 0: the grid)")
+      ->type_name("N");
+}
+
+// --prior-mean: pipeline::FitSettings::prior_mean.
+inline void add_prior_mean_flag(CLI::App& sub, std::string& prior_mean) {
+  sub.add_option("--prior-mean", prior_mean,
+                 "the GP's prior mean: auto (an ellipsoid fitted to the surface points when at least 10% of the "
+                 "values are 0, as depth views and clouds, which see no interior; else max), max (the largest "
+                 "observed value: unobserved space is outside), ellipsoid, zero, or a number (default auto)")
+      ->type_name("KIND");
+}
+
 // The fitting flags of the commands that fit a bundled object's rendering or a CSV through
-// pipeline::fit_object (grasp, rank): the back end, --resolution and --restarts.
-inline void add_fit_object_flags(CLI::App& sub, SolverFlags& f, int& resolution, int& restarts) {
+// pipeline::fit_object (grasp, rank): the back end, --resolution, --views and --restarts.
+inline void add_fit_object_flags(CLI::App& sub, SolverFlags& f, int& resolution, int& views, std::string& prior_mean,
+                                 int& restarts) {
   add_solver_flags(sub, f, true);
   sub.add_option("--resolution", resolution,
                  "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D)")->type_name("N");
+  add_views_flag(sub, views);
+  add_prior_mean_flag(sub, prior_mean);
   sub.add_option("--restarts", restarts, "random optimiser starts besides the initial guess (default 1)");
 }
 

@@ -1,5 +1,7 @@
 #include "gpis/gp/gaussian_process.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -49,8 +51,65 @@ std::string PriorMean::to_string() const {
     case Kind::Zero: return "zero";
     case Kind::MaxObserved: return "max";
     case Kind::Constant: return std::to_string(value);
+    case Kind::Ellipsoid: return "ellipsoid";
   }
   return "max";
+}
+
+PriorMean PriorMean::FitEllipsoid(const Eigen::MatrixXd& P) {
+  const Index dim = P.rows();
+  if (dim < 1 || P.cols() < dim + 1)
+    throw usage_error("ellipsoid prior: needs at least " + std::to_string(dim + 1) + " surface points, got " +
+                      std::to_string(P.cols()));
+  if (!P.allFinite()) throw usage_error("ellipsoid prior: a surface point is not finite");
+  const VectorXd mean = P.rowwise().mean();
+  const MatrixXd centred = P.colwise() - mean;
+  const Eigen::SelfAdjointEigenSolver<MatrixXd> eig(centred * centred.transpose());
+  PriorMean m;
+  m.kind = Kind::Ellipsoid;
+  m.axes = eig.eigenvectors();
+  const MatrixXd local = m.axes.transpose() * centred;  // dim x n
+  const VectorXd lo = local.rowwise().minCoeff(), hi = local.rowwise().maxCoeff();
+  m.center = mean + m.axes * (0.5 * (lo + hi));
+  m.radii = 0.5 * (hi - lo);
+  const double largest = m.radii.maxCoeff();
+  if (!(largest > 0.0)) throw usage_error("ellipsoid prior: the surface points do not span an extent");
+  m.radii = m.radii.cwiseMax(0.5 * largest);
+  return m;
+}
+
+void PriorMean::validate(int dim) const {
+  if (kind != Kind::Ellipsoid) return;
+  if (center.size() != dim || radii.size() != dim || axes.rows() != dim || axes.cols() != dim)
+    throw usage_error("ellipsoid prior: centre, radii and axes must be " + std::to_string(dim) + "-D");
+  if (!center.allFinite() || !axes.allFinite() || !(radii.array() > 0.0).all() || !radii.allFinite())
+    throw usage_error("ellipsoid prior: the centre and axes must be finite and the radii finite and > 0");
+  if (!(axes.transpose() * axes).isIdentity(1e-8)) throw usage_error("ellipsoid prior: the axes are not orthonormal");
+}
+
+double PriorMean::ellipsoid_at(const double* x, double* gradient) const {
+  // q = |u|, u = M (x - c), M = diag(1/r) R^T; m = (q - 1) / |grad q| = (q^2 - q) / |a|, a = M^T u
+  // (Taubin's first-order distance: grows like the distance along every axis), floored at -r_min
+  // (a flat core: the ratio has no limit at the centre).
+  const Index dim = center.size();
+  const double r_min = radii.minCoeff();
+  const Eigen::Map<const VectorXd> p(x, dim);
+  const VectorXd u = (axes.transpose() * (p - center)).cwiseQuotient(radii);
+  const VectorXd a = axes * u.cwiseQuotient(radii);
+  const double q = u.norm(), norm_a = a.norm();
+  const double m = norm_a > 0.0 ? (q * q - q) / norm_a : -r_min;
+  if (!(m > -r_min)) {
+    if (gradient)
+      for (Index i = 0; i < dim; ++i) gradient[i] = 0.0;
+    return -r_min;
+  }
+  if (gradient) {
+    // grad (q^2 - q) = 2a - a/q; grad |a| = S a / |a|, S = M^T M = R diag(1/r^2) R^T.
+    const VectorXd Sa = axes * (axes.transpose() * a).cwiseQuotient(radii.cwiseProduct(radii));
+    const VectorXd g = ((2.0 - 1.0 / q) * a * norm_a - (q * q - q) * Sa / norm_a) / (norm_a * norm_a);
+    for (Index i = 0; i < dim; ++i) gradient[i] = g[i];
+  }
+  return m;
 }
 
 // ------------------------------------------------- the covariance of the data
@@ -284,7 +343,9 @@ GaussianProcess::GaussianProcess(std::unique_ptr<Kernel> kernel, TrainingData da
     case PriorMean::Kind::Zero: mean_value_ = 0; break;
     case PriorMean::Kind::Constant: mean_value_ = options_.mean.value; break;
     case PriorMean::Kind::MaxObserved: mean_value_ = data_.y.maxCoeff(); break;
+    case PriorMean::Kind::Ellipsoid: mean_value_ = 0; break;
   }
+  options_.mean.validate(data_.dim);
   if (kernel_->name() == "thinplate") {
     // The thin-plate covariance is positive semi-definite only while R covers the
     // data (Williams & Fitzgibbon): keep the optimiser's lower bound of log R at
@@ -378,7 +439,17 @@ const solvers::Summary& GaussianProcess::fit(const std::function<bool()>& cancel
 void GaussianProcess::update_weights(const solvers::Summary& s) {
   if (options_.mean.kind == PriorMean::Kind::MaxObserved) mean_value_ = data_.y.maxCoeff();
   residual_ = data_.observation_vector();
-  residual_.head(data_.num_values()).array() -= mean_value_;
+  if (options_.mean.kind == PriorMean::Kind::Ellipsoid) {
+    const Index n = data_.num_values();
+    for (Index i = 0; i < n; ++i) residual_[i] -= options_.mean.ellipsoid_at(data_.X.col(i).data(), nullptr);
+    VectorXd g(data_.dim);
+    for (Index a = 0; a < data_.num_gradients(); ++a) {
+      options_.mean.ellipsoid_at(data_.grad_X.col(a).data(), g.data());
+      residual_.segment(n + a * data_.dim, data_.dim) -= g;
+    }
+  } else {
+    residual_.head(data_.num_values()).array() -= mean_value_;
+  }
   alpha_ = solver_->predictive_weights(residual_);
   if (!alpha_.allFinite()) throw numerical_error("solve produced non-finite weights (" + s.message + ")");
   keep_weighted_observations();
@@ -564,7 +635,7 @@ VectorXd GaussianProcess::predict_mean(const Points& Q) const {
     // Compact kernel: the cross covariance is sparse (a radius search per query).
     const Eigen::SparseMatrix<double> C = compact_cross_gram(*kernel_, data_.X, Q);
     VectorXd mean = C.transpose() * alpha_;
-    mean.array() += mean_value_;
+    for (Index t = 0; t < Q.cols(); ++t) mean[t] += prior_mean_at(Q.col(t).data(), nullptr);
     return mean;
   }
   const TrainingData& data = subset ? weighted_data_ : data_;
@@ -574,7 +645,8 @@ VectorXd GaussianProcess::predict_mean(const Points& Q) const {
   for (Index c0 = 0; c0 < Q.cols(); c0 += chunk) {
     const Index len = std::min(chunk, Q.cols() - c0);
     const MatrixXd C = cross_point_major(*kernel_, data, Q.middleCols(c0, len), false);
-    mean.segment(c0, len) = (C.transpose() * weights).array() + mean_value_;
+    mean.segment(c0, len) = C.transpose() * weights;
+    for (Index t = 0; t < len; ++t) mean[c0 + t] += prior_mean_at(Q.col(c0 + t).data(), nullptr);
   }
   return mean;
 }
@@ -605,7 +677,8 @@ Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
         kernel_->block(qt, qt, B);
         prior(0, t) = B(0, 0);
       }
-      out.mean.segment(c0, len) = (C.transpose() * alpha_).array() + mean_value_;
+      out.mean.segment(c0, len) = C.transpose() * alpha_;
+      for (Index t = 0; t < len; ++t) out.mean[c0 + t] += prior_mean_at(Q.col(c0 + t).data(), nullptr);
       const MatrixXd post = solver_->predictive_covariance_blocks_sparse(C, prior, 1);
       for (Index t = 0; t < len; ++t) {
         double v = post(0, t);
@@ -630,9 +703,10 @@ Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
       prior.middleCols(t * w, w) = B.topLeftCorner(w, w);
     }
     const MatrixXd post = solver_->predictive_covariance_blocks(C, prior, w);
+    VectorXd prior_gradient(dim);
     for (Index t = 0; t < len; ++t) {
       const Index g = c0 + t;
-      out.mean[g] = mu[t * w] + mean_value_;
+      out.mean[g] = mu[t * w] + prior_mean_at(Q.col(g).data(), with_gradient ? prior_gradient.data() : nullptr);
       double v = post(0, t * w);
       if (!(v >= 0)) {
         ++out.clamped_variances;
@@ -640,13 +714,28 @@ Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
       }
       out.variance[g] = v;
       if (with_gradient) {
-        out.gradient.col(g) = mu.segment(t * w + 1, dim);
+        out.gradient.col(g) = mu.segment(t * w + 1, dim) + prior_gradient;
         const MatrixXd cov = post.block(1, t * w + 1, dim, dim);
         out.gradient_cov.middleCols(g * dim, dim) = 0.5 * (cov + cov.transpose());
       }
     }
   }
   return out;
+}
+
+double GaussianProcess::prior_mean_at(const double* x, double* gradient) const {
+  if (options_.mean.kind == PriorMean::Kind::Ellipsoid) return options_.mean.ellipsoid_at(x, gradient);
+  if (gradient)
+    for (int i = 0; i < data_.dim; ++i) gradient[i] = 0.0;
+  return mean_value_;
+}
+
+VectorXd GaussianProcess::prior_mean_at(const Points& Q, bool with_gradient) const {
+  const Index T = Q.cols();
+  const int dim = data_.dim;
+  VectorXd m = VectorXd::Zero(with_gradient ? T * (dim + 1) : T);
+  for (Index t = 0; t < T; ++t) m[t] = prior_mean_at(Q.col(t).data(), with_gradient ? m.data() + T + t * dim : nullptr);
+  return m;
 }
 
 JointPrediction GaussianProcess::predict_joint(const Points& Q, bool with_gradient) const {
@@ -656,8 +745,7 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, bool with_gradie
   out.T = Q.cols();
   out.with_gradient = with_gradient;
   const MatrixXd C = cross_covariance(Q, with_gradient);
-  out.mean = C.transpose() * alpha_;
-  out.mean.head(out.T).array() += mean_value_;
+  out.mean = C.transpose() * alpha_ + prior_mean_at(Q, with_gradient);
   out.cov = solver_->predictive_covariance(C, prior_covariance(Q, with_gradient));
   out.cov = 0.5 * (out.cov + out.cov.transpose());
   return out;

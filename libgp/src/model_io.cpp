@@ -81,6 +81,7 @@ const char* mean_kind_name(PriorMean::Kind kind) {
     case PriorMean::Kind::Zero: return "zero";
     case PriorMean::Kind::Constant: return "constant";
     case PriorMean::Kind::MaxObserved: return "max_observed";
+    case PriorMean::Kind::Ellipsoid: return "ellipsoid";
   }
   return "zero";
 }
@@ -233,6 +234,12 @@ std::string model_to_json(const GaussianProcess& gp, const OptimizationReport* r
       {"upper_bounds", vector_json(kernel.upper_bounds())},
   };
   model["prior_mean"] = {{"kind", mean_kind_name(options.mean.kind)}, {"value", gp.prior_mean()}};
+  if (options.mean.kind == PriorMean::Kind::Ellipsoid) {
+    const Eigen::MatrixXd& R = options.mean.axes;  // columns: the principal axes
+    model["prior_mean"]["center"] = vector_json(options.mean.center);
+    model["prior_mean"]["radii"] = vector_json(options.mean.radii);
+    model["prior_mean"]["axes"] = vector_json(Eigen::Map<const Eigen::VectorXd>(R.data(), R.size()));  // column-major
+  }
   model["noise"] = {
       {"learn", options.learn_noise},
       {"scale", gp.noise_scale()},
@@ -332,8 +339,15 @@ ParsedModel parse_model(const std::string& text, const std::string& source) {
     options.mean.kind = PriorMean::Kind::Constant;
   } else if (kind == "max_observed") {
     options.mean.kind = PriorMean::Kind::MaxObserved;
+  } else if (kind == "ellipsoid") {
+    options.mean.kind = PriorMean::Kind::Ellipsoid;
+    options.mean.center = r.vector(mean, "prior_mean", "center", dim);
+    options.mean.radii = r.vector(mean, "prior_mean", "radii", dim);
+    const Eigen::VectorXd axes = r.vector(mean, "prior_mean", "axes", static_cast<long>(dim) * dim);
+    options.mean.axes = Eigen::Map<const Eigen::MatrixXd>(axes.data(), dim, dim);
+    at_key(r, "prior_mean.radii", [&] { options.mean.validate(d); });
   } else {
-    r.fail("prior_mean.kind", "is '" + kind + "' (expected zero, constant or max_observed)");
+    r.fail("prior_mean.kind", "is '" + kind + "' (expected zero, constant, max_observed or ellipsoid)");
   }
   options.mean.value = mean_value;
   const json& noise = r.member(model, "", "noise");

@@ -28,9 +28,10 @@ void mean_and_gradient(const gp::GaussianProcess& gp, const Eigen::MatrixXd& Q, 
   const Eigen::Index chunk = 128;
   for (Eigen::Index c0 = 0; c0 < q; c0 += chunk) {
     const Eigen::Index len = std::min(chunk, q - c0);
-    const Eigen::VectorXd v = gp.cross_covariance(Q.middleCols(c0, len), true).transpose() * gp.alpha();
+    const Eigen::VectorXd v = gp.cross_covariance(Q.middleCols(c0, len), true).transpose() * gp.alpha() +
+                              gp.prior_mean_at(Q.middleCols(c0, len), true);
     // JointPrediction ordering: f(q_0..q_{len-1}), then grad f(q_t) at len + t d + i.
-    mean.segment(c0, len) = v.head(len).array() + gp.prior_mean();
+    mean.segment(c0, len) = v.head(len);
     gradient.middleCols(c0, len) = Eigen::Map<const Eigen::MatrixXd>(v.data() + len, d, len);
   }
 }

@@ -109,7 +109,7 @@ FieldCenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const W
       // cross-covariance (eq. 3-4), and the back end gives the posterior variance.
       Eigen::MatrixXd C;
       gp.kernel().gram(gp.data().X, Q, C);
-      mean.segment(start, B) = (C.transpose() * gp.alpha()).array() + gp.prior_mean();
+      mean.segment(start, B) = C.transpose() * gp.alpha() + gp.prior_mean_at(Q, false);
       const Eigen::MatrixXd prior =
           Eigen::RowVectorXd::Constant(B, gp.kernel().signal_variance());  // stationary: k(x, x)
       const Eigen::MatrixXd post = gp.solver().predictive_covariance_blocks(C, prior, 1);

@@ -128,6 +128,9 @@ DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& wor
                              Eigen::Index points, const LineRefinementOptions& options, LineRefinement* info) {
   if (!(options.mass_tolerance >= 0.0 && options.mass_tolerance < 1.0))
     throw usage_error("line refinement: mass_tolerance must be in [0, 1), got " + std::to_string(options.mass_tolerance));
+  if (!(options.fine_mass >= options.mass_tolerance && options.fine_mass < 1.0))
+    throw usage_error("line refinement: fine_mass must be in [mass_tolerance, 1), got " +
+                      std::to_string(options.fine_mass));
   if (options.points_per_window < 1) throw usage_error("line refinement: points_per_window must be >= 1");
   if (options.max_points < 2) throw usage_error("line refinement: max_points must be >= 2");
   if (!std::isfinite(options.min_step)) throw usage_error("line refinement: min_step must be finite");
@@ -142,9 +145,11 @@ DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& wor
   }
   r.scan_points = scan.size();
   r.scan_step = scan.step;
-  auto level = mass_windows(gp, scan, options.mass_tolerance);
-  r.excluded_bound = level.excluded;
-  if (level.windows.empty()) {
+  // Kept at all (u_k > mass_tolerance), and refined (u_k > fine_mass): the fine windows lie in the kept ones.
+  const auto kept = mass_windows(gp, scan, options.mass_tolerance);
+  auto level = mass_windows(gp, scan, options.fine_mass);
+  r.excluded_bound = kept.excluded;
+  if (kept.windows.empty()) {
     // Nothing can touch the line at the scan's resolution: the scan itself is the line.
     r.excluded_bound = 0.0;
     r.fine_step = scan.step;
@@ -153,23 +158,41 @@ DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& wor
   }
   const double min_step = options.min_step > 0.0 ? options.min_step
                                                   : 1e-3 * (workspace.upper - workspace.lower).maxCoeff();
-  // Each pass scans the windows' points and keeps the runs that can hold the contact, until the
-  // step reaches min_step or the windows stop shrinking.
-  DiscretisedLine current = on_line(scan, window_points(level.windows, scan.length, min_step,
-                                                        options.points_per_window, options.max_points));
-  for (int pass = 0; pass < kMaxPasses && smallest_step(current.t) > min_step * (1.0 + 1e-9); ++pass) {
-    auto next = mass_windows(gp, current, options.mass_tolerance);
-    if (next.windows.empty() || total_length(next.windows) > 0.9 * total_length(level.windows)) break;
-    r.excluded_bound += next.excluded;
-    level = std::move(next);
-    current = on_line(scan, window_points(level.windows, scan.length, min_step, options.points_per_window,
-                                          options.max_points));
+  // Each pass scans the fine windows' points and keeps the runs that can hold more than fine_mass,
+  // until the step reaches min_step or the windows stop shrinking. What a pass drops stays in the
+  // kept windows, at the coarse step.
+  Eigen::VectorXd fine(0);
+  if (!level.windows.empty()) {
+    DiscretisedLine current = on_line(scan, window_points(level.windows, scan.length, min_step,
+                                                          options.points_per_window, options.max_points));
+    for (int pass = 0; pass < kMaxPasses && smallest_step(current.t) > min_step * (1.0 + 1e-9); ++pass) {
+      auto next = mass_windows(gp, current, options.fine_mass);
+      if (next.windows.empty() || total_length(next.windows) > 0.9 * total_length(level.windows)) break;
+      level = std::move(next);
+      current = on_line(scan, window_points(level.windows, scan.length, min_step, options.points_per_window,
+                                            options.max_points));
+    }
+    fine = current.t;
+    r.windows = level.windows;
   }
-  r.windows = level.windows;
-  r.fine_step = smallest_step(current.t);
-  current.step = r.fine_step;
+  // The kept windows at the coarse step: the fine step times the largest power of two within the
+  // scan's step, so that every point stays on the grid of the finest step.
+  const double h = fine.size() > 1 ? smallest_step(fine) : scan.step;
+  double coarse_step = h;
+  while (2.0 * coarse_step <= scan.step * (1.0 + 1e-9)) coarse_step *= 2.0;
+  r.kept_windows = kept.windows;
+  r.coarse_step = coarse_step;
+  std::vector<double> t(fine.data(), fine.data() + fine.size());
+  for (const auto& [t0, t1] : kept.windows) append_window(t, t0, t1, scan.length, coarse_step, 1 << 30);
+  // Windows of different steps can put points a round-off or a sliver apart: keep one of any two
+  // closer than a quarter of the finest step.
+  std::sort(t.begin(), t.end());
+  const double merge = 0.25 * std::min(h, min_step);
+  t.erase(std::unique(t.begin(), t.end(), [&](double x, double y) { return y - x <= merge; }), t.end());
+  DiscretisedLine out = on_line(scan, Eigen::Map<const Eigen::VectorXd>(t.data(), static_cast<Eigen::Index>(t.size())));
+  r.fine_step = out.step;
   if (info) *info = r;
-  return current;
+  return out;
 }
 
 }  // namespace gpis::grasp

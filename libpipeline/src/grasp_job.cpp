@@ -63,7 +63,8 @@ GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec&
 
 json fit_report(const FittedObject& object) {
   return {{"solver", object.choice.solver}, {"kernel", object.choice.kernel}, {"reason", object.choice.reason},
-          {"hyperparameters", object.hyperparameter_method}, {"observations", object.gp->data().num_observations()}};
+          {"hyperparameters", object.hyperparameter_method}, {"observations", object.gp->data().num_observations()},
+          {"observed_as", object.observed_as}, {"prior_mean", object.prior_mean}};
 }
 
 json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobResult& result,
@@ -88,9 +89,12 @@ json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, cons
     const auto& rf = l.refinement;
     if (rf.refined) {
       json windows = json::array();
+      json kept = json::array();
       for (const auto& [t0, t1] : rf.windows) windows.push_back({t0, t1});
+      for (const auto& [t0, t1] : rf.kept_windows) kept.push_back({t0, t1});
       lj["refinement"] = {{"refined", true}, {"scan_points", rf.scan_points}, {"scan_step", rf.scan_step}, {"fine_step", rf.fine_step},
-                          {"windows", windows}, {"excluded_bound", rf.excluded_bound}};
+                          {"windows", windows}, {"kept_windows", kept}, {"coarse_step", rf.coarse_step},
+                          {"excluded_bound", rf.excluded_bound}};
     } else {
       lj["refinement"] = {{"refined", false}};
     }

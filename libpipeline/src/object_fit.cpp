@@ -1,6 +1,7 @@
 #include "gpis/pipeline/object_fit.h"
 
 #include <chrono>
+#include <sstream>
 #include <algorithm>
 #include <Eigen/SVD>
 #include <cmath>
@@ -10,6 +11,7 @@
 #include "gpis/gp/hyperparameter_optimizer.h"
 #include "gpis/grasp/grasp.h"
 #include "gpis/inputs/objects.h"
+#include "gpis/inputs/depth_sensor.h"
 #include "gpis/inputs/tsdf.h"
 #include "gpis/gp/kernel.h"
 
@@ -97,6 +99,7 @@ ObjectData load_object(const ObjectSource& source, const FitSettings& settings) 
     fo.name = source.csv;
     const Eigen::MatrixXd& X = data.X;
     if (settings.resolution != 0) throw usage_error("--resolution applies to bundled objects, not to --data");
+    if (settings.views != 0) throw usage_error("--views applies to bundled objects, not to --data");
     fo.workspace.lower = X.rowwise().minCoeff();
     fo.workspace.upper = X.rowwise().maxCoeff();
     try {
@@ -129,6 +132,7 @@ ObjectData load_object(const ObjectSource& source, const FitSettings& settings) 
       }
     fo.center = any ? Eigen::VectorXd(0.5 * (lo + hi)) : Eigen::VectorXd(0.5 * (box_lower + box_upper));
     fo.spacing = (box_upper - box_lower).maxCoeff() / 24.0;
+    fo.observed_as = "csv";
   } else {
     const std::string name = source.bundled.empty() ? "marker" : source.bundled;
     const auto& info = inputs::find_object(name);
@@ -140,15 +144,67 @@ ObjectData load_object(const ObjectSource& source, const FitSettings& settings) 
       throw usage_error("--resolution: expected 0 (the default) or at least 2 nodes per axis, got " +
                         std::to_string(settings.resolution));
     if (settings.resolution > 0) tsdf.resolution = settings.resolution;
-    const auto rendering = inputs::render_tsdf_full(name, tsdf);
-    data = rendering.data;
+    if (settings.views < 0 || settings.views > 64)
+      throw usage_error("--views: expected 0 (the TSDF grid) or 1..64 depth cameras, got " +
+                        std::to_string(settings.views));
     fo.name = name;
     fo.workspace.lower = info.workspace_lower;
     fo.workspace.upper = info.workspace_upper;
     fo.center = info.center;
-    fo.spacing = rendering.spacing;
+    if (settings.views > 0) {
+      const inputs::DepthSensorOptions o = inputs::fused_depth_views(settings.views, settings.seed);
+      data = inputs::simulate_depth_view(name, o).data;
+      fo.spacing = (info.workspace_upper - info.workspace_lower).maxCoeff() / (tsdf.resolution - 1);
+      fo.observed_as = std::to_string(settings.views) + " depth view" + (settings.views > 1 ? "s" : "") +
+                       " (" + (info.dim == 2 ? std::to_string(o.num_rays) + " rays"
+                                              : std::to_string(o.image_width) + "x" + std::to_string(o.image_height) +
+                                                    " pixels") +
+                       " each, an interior band behind every hit)";
+    } else {
+      const auto rendering = inputs::render_tsdf_full(name, tsdf);
+      data = rendering.data;
+      fo.spacing = rendering.spacing;
+      fo.observed_as = "tsdf grid, " + std::to_string(tsdf.resolution) + " nodes per axis, occluded";
+    }
   }
   return fo;
+}
+
+gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string& prior_mean, std::string& reason) {
+  const Eigen::Index n = data.num_values();
+  std::vector<Eigen::Index> surface;
+  for (Eigen::Index k = 0; k < n; ++k)
+    if (data.y[k] == 0.0) surface.push_back(k);
+  const double fraction = n > 0 ? static_cast<double>(surface.size()) / static_cast<double>(n) : 0.0;
+  std::string kind = prior_mean;
+  if (kind == "auto") {
+    kind = fraction >= kSurfaceSampleFraction && static_cast<int>(surface.size()) > data.dim ? "ellipsoid" : "max";
+    reason = "auto: " + std::to_string(surface.size()) + " of " + std::to_string(n) + " values are 0 (" +
+             (kind == "ellipsoid" ? "surface samples, no interior seen: a closed shape where nothing was observed"
+                                  : "a TSDF: unobserved space is outside") +
+             ")";
+  } else {
+    reason = "--prior-mean " + kind + " as asked";
+  }
+  if (kind != "ellipsoid") {
+    try {
+      return gp::PriorMean::Parse(kind);
+    } catch (const Error&) {
+      throw usage_error("--prior-mean: expected auto, max, ellipsoid, zero or a finite number (got '" + kind + "')");
+    }
+  }
+  if (static_cast<int>(surface.size()) <= data.dim)
+    throw usage_error("--prior-mean ellipsoid: needs at least " + std::to_string(data.dim + 1) +
+                      " surface points (f = 0) to fit, the data have " + std::to_string(surface.size()));
+  Eigen::MatrixXd P(data.dim, static_cast<Eigen::Index>(surface.size()));
+  for (std::size_t j = 0; j < surface.size(); ++j) P.col(static_cast<Eigen::Index>(j)) = data.X.col(surface[j]);
+  gp::PriorMean m = gp::PriorMean::FitEllipsoid(P);
+  std::ostringstream text;
+  text.precision(4);
+  text << "; ellipsoid of the " << surface.size() << " surface points: centre (" << m.center.transpose()
+       << "), radii (" << m.radii.transpose() << ")";
+  reason += text.str();
+  return m;
 }
 
 FittedObject fit_object(const ObjectSource& source, const FitSettings& settings) {
@@ -167,10 +223,12 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   fo.workspace = std::move(object.workspace);
   fo.center = std::move(object.center);
   fo.spacing = object.spacing;
+  fo.observed_as = std::move(object.observed_as);
   const gp::TrainingData& data = object.data;
   const long n = static_cast<long>(data.num_observations());
   fo.choice = choose_fit(n, data.dim, settings.solver.type, settings.kernel);
   gp::GpOptions options;
+  options.mean = choose_prior_mean(data, settings.prior_mean, fo.prior_mean);
   options.solver = settings.solver;
   options.solver.type = fo.choice.solver;
   // The estimate-first memory check of the back ends, before any work (the dense factor: 8 n^2

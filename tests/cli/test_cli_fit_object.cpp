@@ -71,3 +71,31 @@ TEST_CASE("cli fit_object: --resolution renders the bundled object finer, the re
   CHECK(f["fit"]["kernel"] == "se");
   CHECK(f["fit"]["reason"].get<std::string>().find("auto: ") == 0);
 }
+
+TEST_CASE("cli fit_object: --views sees a bundled object with depth cameras, the report says so and names the prior",
+          "[cli][fit_object]") {
+  const Result r = run_gpis("grasp --object circle --views 2 --samples 0 --restarts 0 --json");
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const json j = json::parse(r.out);
+  CHECK(j["fit"]["observed_as"].get<std::string>().find("2 depth views") == 0);
+  CHECK(j["fit"]["prior_mean"].get<std::string>().find("ellipsoid of the") != std::string::npos);
+  for (const auto& line : j["lines"]) CHECK(line["p_miss"].get<double>() < 1e-6);
+  // The TSDF grid is the default, with the largest observed value as its prior mean.
+  const Result grid = run_gpis("grasp --object circle --samples 0 --restarts 0 --json");
+  REQUIRE(grid.code == 0);
+  const json g = json::parse(grid.out);
+  CHECK(g["fit"]["observed_as"].get<std::string>().find("tsdf grid, 25 nodes per axis") == 0);
+  CHECK(g["fit"]["prior_mean"].get<std::string>().find("a TSDF") != std::string::npos);
+  // Bad input: --views on a CSV, or out of range, in one line.
+  const fs::path dir = fresh_dir("fit_object_views");
+  const Result render = run_gpis("render --object box --source depth --views 2 --interior-samples 1 --rays 16 --out '" +
+                                 (dir / "box.csv").string() + "'");
+  REQUIRE(render.code == 0);
+  CHECK(render.out.find("(2 views)") != std::string::npos);
+  CHECK(render.out.find(" 0 interior points") == std::string::npos);
+  check_one_line(run_gpis("grasp --data '" + (dir / "box.csv").string() + "' --views 2"), 2,
+                 "--views applies to bundled objects");
+  check_one_line(run_gpis("grasp --object circle --views 65"), 2, "--views: expected 0");
+  check_one_line(run_gpis("grasp --object circle --prior-mean sphere"), 2, "--prior-mean: expected auto, max, ellipsoid, zero or a finite number (got 'sphere')");
+}

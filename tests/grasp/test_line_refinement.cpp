@@ -109,6 +109,47 @@ TEST_CASE("the refined line agrees with the uniformly fine one on its points to 
   CHECK(cf.p_miss < 1e-6);
 }
 
+TEST_CASE("points that can hold at most fine_mass stay on the line at the coarse step, on the fine grid",
+          "[line_refinement]") {
+  const gp::GaussianProcess g = solidgp::fit_sdf(solidgp::sphere_sdf, 9, 4e-3);
+  const Workspace w = solidgp::cube();
+  LineRefinementOptions options;
+  options.min_step = 0.01;
+  LineRefinement info, all_info;
+  const DiscretisedLine line = refined_line(g, w, along_x(0.3), 13, options, &info);
+  LineRefinementOptions all = options;
+  all.fine_mass = all.mass_tolerance;  // every kept point refined
+  const DiscretisedLine everywhere = refined_line(g, w, along_x(0.3), 13, all, &all_info);
+  REQUIRE(!info.windows.empty());
+  // The fine windows lie in the kept ones; the coarse step is the fine step times a power of two,
+  // at most the scan's, so every point is on the grid k * fine_step.
+  for (const auto& [t0, t1] : info.windows) {
+    bool inside = false;
+    for (const auto& [k0, k1] : info.kept_windows) inside = inside || (k0 <= t0 + 1e-12 && t1 <= k1 + 1e-12);
+    CHECK(inside);
+  }
+  const double ratio = info.coarse_step / info.fine_step;
+  CHECK(std::abs(std::exp2(std::round(std::log2(ratio))) - ratio) < 1e-9 * ratio);
+  CHECK(info.coarse_step <= info.scan_step * (1.0 + 1e-9));
+  for (Eigen::Index k = 0; k < line.size(); ++k) {
+    const double m = line.t[k] / info.fine_step;
+    CHECK(std::abs(m - std::round(m)) < 1e-6);
+  }
+  CHECK(line.size() <= everywhere.size());
+  // The contact is where it was: c̄ within one fine step of the line refined everywhere.
+  ContactOptions co;
+  co.method = ContactMethod::LineOrder;
+  co.points_per_shift = 4096;
+  const ContactDistribution c = first_contact_distribution(g.predict_joint(line.points, false), co);
+  const ContactDistribution ce = first_contact_distribution(g.predict_joint(everywhere.points, false), co);
+  const auto p = contact_parameters(line.points, c.probability, c.p_miss);
+  const auto pe = contact_parameters(everywhere.points, ce.probability, ce.p_miss);
+  CHECK((p.mean - pe.mean).norm() <= info.fine_step);
+  // fine_mass below mass_tolerance is refused, naming the field.
+  all.fine_mass = 0.5 * all.mass_tolerance;
+  CHECK_THROWS_WITH(refined_line(g, w, along_x(0.3), 13, all, nullptr), Catch::Contains("fine_mass must be in"));
+}
+
 TEST_CASE("evaluate_grasp refines in 3-D by default, not in 2-D, not with a fixed T, bad options name the field",
           "[line_refinement]") {
   GraspSpec spec;

@@ -17,7 +17,8 @@ void check_view(const std::string& object, const DepthView& v, const DepthSensor
   const int dim = find_object(object).dim;
   const auto& d = v.data;
   REQUIRE(v.num_surface > 0);
-  REQUIRE(d.num_values() == v.num_surface + v.num_free);
+  REQUIRE(d.num_values() == v.num_surface + v.num_free + v.num_interior);
+  REQUIRE(v.camera_positions.cols() == o.views);
   const Eigen::MatrixXd surf = d.X.leftCols(v.num_surface);
   const Eigen::VectorXd f_obs = signed_distance(object, surf);
   const Eigen::VectorXd f_hit = signed_distance(object, v.true_hits);
@@ -31,18 +32,22 @@ void check_view(const std::string& object, const DepthView& v, const DepthSensor
     REQUIRE(std::abs(f_obs(i)) <= 5.0 * sigma + 1e-9 * scale);
     REQUIRE(std::abs(f_hit(i)) <= 1e-8 * scale);
     // The hit is the first along its ray: the segment before it is outside.
-    const Eigen::VectorXd cam = v.camera_position;
+    const Eigen::VectorXd cam = v.camera_positions.col(v.surface_camera(i));
     Eigen::MatrixXd seg(dim, 199);
     for (int s = 0; s < 199; ++s) seg.col(s) = cam + (s + 1) / 200.0 * (v.true_hits.col(i) - cam);
     REQUIRE(signed_distance(object, seg).minCoeff() > 0.0);
     // noise model sigma(z) = sigma0 + k z^2
-    const double z = (v.true_hits.col(i) - cam).dot(v.camera_direction);
+    // The optical axis: the first view's, or (the default look-at) towards the centre.
+    const Eigen::VectorXd axis = v.surface_camera(i) == 0
+                                     ? v.camera_direction
+                                     : Eigen::VectorXd((find_object(object).center - cam).normalized());
+    const double z = (v.true_hits.col(i) - cam).dot(axis);
     REQUIRE(v.depths(i) == Approx(z));
     if (o.sigma0 >= 0.0 && o.depth_coeff >= 0.0) REQUIRE(sigma == Approx(o.sigma0 + o.depth_coeff * z * z));
     REQUIRE(v.normals.col(i).norm() == Approx(1.0));
   }
   const double max_sigma = v.surface_sigma.maxCoeff();
-  const Eigen::MatrixXd free = d.X.rightCols(v.num_free);
+  const Eigen::MatrixXd free = d.X.middleCols(v.num_surface, v.num_free);
   const Eigen::VectorXd f_free = signed_distance(object, free);
   for (Eigen::Index j = 0; j < v.num_free; ++j) {
     const double y = d.y(v.num_surface + j);
@@ -55,10 +60,33 @@ void check_view(const std::string& object, const DepthView& v, const DepthSensor
     REQUIRE(y >= std::min(f_free(j), cap) - 5.0 * max_sigma);
     // on its own ray, before the hit
     const Eigen::VectorXd hit = v.true_hits.col(v.free_ray(j));
-    const Eigen::VectorXd to_hit = hit - v.camera_position, to_free = free.col(j) - v.camera_position;
+    const Eigen::VectorXd cam = v.camera_positions.col(v.surface_camera(v.free_ray(j)));
+    const Eigen::VectorXd to_hit = hit - cam, to_free = free.col(j) - cam;
     REQUIRE(to_free.norm() < to_hit.norm());
     REQUIRE(to_free.normalized().dot(to_hit.normalized()) == Approx(1.0).epsilon(1e-12));
   }
+  // Interior points (objects thicker than the band): behind their hit on its ray, inside but for
+  // rays that leave the object again within the band (near a silhouette edge), and
+  // y = -min(d_obs, depth behind) is a lower bound of f up to the surface noise.
+  const Eigen::MatrixXd inner = d.X.rightCols(v.num_interior);
+  const Eigen::VectorXd f_inner = signed_distance(object, inner);
+  Eigen::Index outside = 0;
+  for (Eigen::Index j = 0; j < v.num_interior; ++j) {
+    const Eigen::Index row = v.num_surface + v.num_free + j;
+    const double y = d.y(row);
+    outside += f_inner(j) >= 0.0;
+    REQUIRE(f_inner(j) < 0.01);
+    REQUIRE(y < 0.0);
+    REQUIRE(f_inner(j) >= y - 5.0 * max_sigma);
+    REQUIRE(d.noise_var(row) > 0.0);
+    const Eigen::VectorXd hit = v.true_hits.col(v.interior_ray(j));
+    const Eigen::VectorXd cam = v.camera_positions.col(v.surface_camera(v.interior_ray(j)));
+    const Eigen::VectorXd to_hit = hit - cam, to_inner = inner.col(j) - cam;
+    REQUIRE(to_inner.norm() > to_hit.norm());
+    REQUIRE(to_inner.norm() <= to_hit.norm() + 0.01 + 1e-12);
+    REQUIRE(to_inner.normalized().dot(to_hit.normalized()) == Approx(1.0).epsilon(1e-12));
+  }
+  CHECK(outside <= v.num_interior / 50);
 }
 
 }  // namespace
@@ -148,6 +176,42 @@ TEST_CASE("3-D depth view of the mug: noise model and free space", "[depth]") {
   for (Eigen::Index i = 0; i < m; ++i) {
     if (v.true_hits(1, i) > 0.606) CHECK(v.true_hits(2, i) > 0.68 - 1e-6);
   }
+}
+
+TEST_CASE("fused depth views of the box: cameras all around and an interior band", "[depth]") {
+  DepthSensorOptions o = fused_depth_views(4, 5);
+  o.image_width = 32;
+  o.image_height = 24;
+  const DepthView v = simulate_depth_view("box", o);
+  check_view("box", v, o);
+  CHECK(v.num_interior == v.num_surface);  // one per hit, all kept
+  // The four cameras are the first turned by 90 degrees about the vertical through the centre:
+  // same height and distance to the axis.
+  const Eigen::Vector3d c = find_object("box").center;
+  for (int k = 1; k < 4; ++k) {
+    CHECK(v.camera_positions(2, k) == Approx(v.camera_positions(2, 0)));
+    CHECK((v.camera_positions.col(k) - c).head<2>().norm() ==
+          Approx((v.camera_positions.col(0) - c).head<2>().norm()));
+  }
+  // Every vertical face is seen: hits on x = 0.3, x = 0.7, y = 0.38 and y = 0.62 (box 0.4 x 0.24).
+  int faces[4] = {0, 0, 0, 0};
+  for (Eigen::Index i = 0; i < v.num_surface; ++i) {
+    const Eigen::Vector3d p = v.true_hits.col(i);
+    faces[0] += std::abs(p.x() - 0.3) < 1e-6;
+    faces[1] += std::abs(p.x() - 0.7) < 1e-6;
+    faces[2] += std::abs(p.y() - 0.38) < 1e-6;
+    faces[3] += std::abs(p.y() - 0.62) < 1e-6;
+  }
+  for (int f : faces) CHECK(f > 20);
+  // One view of the fused set is the single view with the same seed.
+  DepthSensorOptions one = o;
+  one.views = 1;
+  one.interior_samples = 0;
+  const DepthView single = simulate_depth_view("box", one);
+  CHECK(single.num_interior == 0);
+  CHECK(single.num_surface == (v.surface_camera.array() == 0).count());
+  o.views = 0;
+  CHECK_THROWS_WITH(simulate_depth_view("box", o), Catch::Contains("views must be in 1..64"));
 }
 
 TEST_CASE("a pose that sees nothing is an input error", "[depth]") {

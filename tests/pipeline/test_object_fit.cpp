@@ -7,9 +7,12 @@
 #include <filesystem>
 #include <set>
 #include <fstream>
+#include <limits>
 #include <string>
 
 #include "gpis/error.h"
+#include "gpis/grasp/grasp_evaluation.h"
+#include "gpis/inputs/objects.h"
 #include "gpis/pipeline/grasp_job.h"
 #include "gpis/pipeline/object_fit.h"
 #include "gpis/solvers/solver.h"
@@ -218,4 +221,110 @@ TEST_CASE("fit_object: load_object then fit_object on its data is the one-call f
   CHECK(fit_object(data, fixed).gp->log_params() != fixed.initial_log_params);
   fixed.initial_log_params = Eigen::Vector2d(0.0, 0.0);
   CHECK_THROWS_WITH(fit_object(data, fixed), Catch::Contains("initial hyperparameters: 2 values for the 3 of kernel se"));
+}
+
+TEST_CASE("choose_prior_mean: auto picks the ellipsoid for surface samples and max for a TSDF, names are kept",
+          "[pipeline][object_fit]") {
+  // A TSDF: the unit circle's signed distance on a grid, no value exactly 0.
+  gpis::gp::TrainingData tsdf;
+  tsdf.dim = 2;
+  tsdf.X.resize(2, 81);
+  tsdf.y.resize(81);
+  for (int i = 0; i < 81; ++i) {
+    tsdf.X.col(i) = Eigen::Vector2d(-1.6 + 0.4 * (i / 9), -1.6 + 0.4 * (i % 9)) + Eigen::Vector2d(1e-3, 2e-3);
+    tsdf.y[i] = tsdf.X.col(i).norm() - 1.0;
+  }
+  tsdf.noise_var = Eigen::VectorXd::Constant(81, 1e-4);
+  std::string why;
+  CHECK(choose_prior_mean(tsdf, "auto", why).kind == gpis::gp::PriorMean::Kind::MaxObserved);
+  CHECK_THAT(why, Catch::Contains("0 of 81 values are 0") && Catch::Contains("a TSDF"));
+  // Surface samples: 40 points on the circle (f = 0) and one free-space point each at f = 0.1.
+  gpis::gp::TrainingData view;
+  view.dim = 2;
+  view.X.resize(2, 80);
+  view.y.resize(80);
+  for (int i = 0; i < 40; ++i) {
+    const double a = 2.0 * 3.14159265358979 * i / 40;
+    view.X.col(i) = Eigen::Vector2d(3.0 + 0.5 * std::cos(a), 1.0 + 0.5 * std::sin(a));
+    view.X.col(40 + i) = Eigen::Vector2d(3.0 + 0.6 * std::cos(a), 1.0 + 0.6 * std::sin(a));
+    view.y[i] = 0.0;
+    view.y[40 + i] = 0.1;
+  }
+  view.noise_var = Eigen::VectorXd::Constant(80, 1e-4);
+  const gpis::gp::PriorMean m = choose_prior_mean(view, "auto", why);
+  REQUIRE(m.kind == gpis::gp::PriorMean::Kind::Ellipsoid);
+  CHECK_THAT(why, Catch::Contains("40 of 80 values are 0") && Catch::Contains("ellipsoid of the 40 surface points"));
+  CHECK((m.center - Eigen::Vector2d(3.0, 1.0)).norm() < 1e-9);
+  CHECK(m.radii[0] == Approx(0.5).epsilon(0.02));
+  CHECK(m.radii[1] == Approx(0.5).epsilon(0.02));
+  // Names are kept; a bad one is a usage error.
+  CHECK(choose_prior_mean(view, "max", why).kind == gpis::gp::PriorMean::Kind::MaxObserved);
+  CHECK_THAT(why, Catch::Contains("--prior-mean max as asked"));
+  CHECK(choose_prior_mean(view, "ellipsoid", why).kind == gpis::gp::PriorMean::Kind::Ellipsoid);
+  CHECK_THROWS_WITH(choose_prior_mean(tsdf, "ellipsoid", why),
+                    Catch::Contains("--prior-mean ellipsoid: needs at least 3 surface points (f = 0) to fit, the data have 0"));
+  CHECK(choose_prior_mean(tsdf, "zero", why).kind == gpis::gp::PriorMean::Kind::Zero);
+  CHECK_THROWS_WITH(choose_prior_mean(tsdf, "sphere", why), Catch::Contains("--prior-mean: expected auto, max, ellipsoid, zero or a finite number (got 'sphere')"));
+  // --views: bundled objects only, 0..64.
+  Scratch s;
+  FitSettings fs;
+  fs.views = 2;
+  CHECK_THROWS_WITH(load_object({"", circle_csv(s.dir).string()}, fs), Catch::Contains("--views applies to bundled objects"));
+  fs.views = 65;
+  CHECK_THROWS_WITH(load_object({"sphere", ""}, fs), Catch::Contains("--views: expected 0"));
+}
+
+namespace {
+
+// The exact first crossing of the object's SDF along a line: a march at 1e-3, then bisection.
+double exact_contact(const std::string& object, const Eigen::VectorXd& a, const Eigen::VectorXd& unit, double length) {
+  auto f = [&](double t) { return gpis::inputs::signed_distance(object, Eigen::MatrixXd(a + t * unit))[0]; };
+  double lo = 0.0;
+  for (double t = 1e-3; t <= length; t += 1e-3) {
+    if (f(t) <= 0.0) {
+      double hi = t;
+      for (int it = 0; it < 50; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (f(mid) > 0.0 ? lo : hi) = mid;
+      }
+      return 0.5 * (lo + hi);
+    }
+    lo = t;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+}  // namespace
+
+TEST_CASE("fit_object: the sphere and the box seen by 4 depth cameras give contacts within 2 mm of the exact surface",
+          "[pipeline][object_fit][heavy]") {
+  for (const std::string object : {"sphere", "box"}) {
+    INFO(object);
+    FitSettings fs;
+    fs.views = 4;
+    fs.threads = 1;
+    const FittedObject fo = fit_object({object, ""}, fs);
+    CHECK_THAT(fo.observed_as, Catch::Contains("4 depth views"));
+    CHECK_THAT(fo.prior_mean, Catch::Contains("ellipsoid of the"));
+    CHECK(fo.gp->data().num_observations() > 10000);
+    const auto spec = default_grasp(fo, 0.5);
+    gpis::grasp::EvaluationOptions eo;
+    const Eigen::Index T = gpis::grasp::points_per_line(spec, eo);
+    for (const auto& line : spec.lines) {
+      const auto e = gpis::grasp::evaluate_line(*fo.gp, spec.workspace, line, T, eo, true);
+      REQUIRE(e.refinement.refined);
+      CHECK(e.contact.p_miss < 1e-6);
+      const Eigen::VectorXd unit = line.direction.normalized();
+      const double t_true = exact_contact(object, e.line.a, unit, e.line.length);
+      REQUIRE(std::isfinite(t_true));
+      const double t_bar = (e.contact_parameters.mean - e.line.a).dot(unit);
+      INFO("c̄ at t = " << t_bar << ", exact " << t_true << ", fine step " << e.refinement.fine_step);
+      CHECK(std::abs(t_bar - t_true) <= 2e-3);
+      CHECK(e.refinement.fine_step <= 1e-3 * (1.0 + 1e-9));
+    }
+    // A line beside the object (z = 0.95, above both): it misses.
+    gpis::grasp::LineOfAction beside{Eigen::Vector3d(0.0, 0.5, 0.95), Eigen::Vector3d::UnitX()};
+    const auto e = gpis::grasp::evaluate_line(*fo.gp, spec.workspace, beside, T, eo, true);
+    CHECK(e.contact.p_miss > 1.0 - 1e-6);
+  }
 }

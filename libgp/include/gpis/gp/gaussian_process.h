@@ -17,12 +17,29 @@ namespace gpis::gp {
 // "surface everywhere"; the default is therefore a constant equal to the largest
 // observed value (the truncation distance of a TSDF), so unobserved space
 // reverts to "outside".
+//
+// Ellipsoid: a shape prior (as in Martens et al., "Geometric priors for Gaussian process
+// implicit surfaces", 2017) for views that see no interior: m(x) = (|u| - 1) / |grad |u||, u =
+// diag(1/r) R^T (x - c) (Taubin's first-order distance to the ellipsoid with centre c, principal
+// axes R (columns) and radii r), floored at -min(r): zero on the ellipsoid, negative inside,
+// growing like the distance outside along every axis (exact for a sphere). Far from the data
+// the posterior returns to this closed shape instead of to "outside everywhere".
 struct PriorMean {
-  enum class Kind { Zero, Constant, MaxObserved };
+  enum class Kind { Zero, Constant, MaxObserved, Ellipsoid };
   Kind kind = Kind::MaxObserved;
   double value = 0.0;  // used for Constant; resolved for MaxObserved by the GP
+  Eigen::VectorXd center, radii;  // Ellipsoid (dim each, radii > 0)
+  Eigen::MatrixXd axes;           // Ellipsoid: dim x dim, orthonormal columns
   static PriorMean Parse(const std::string& text);  // "zero", "max", or a number; throws Usage
+  // The ellipsoid of a set of surface points (columns): the principal axes of their covariance,
+  // the centre and half-widths of their extent along each axis, every radius at least half the
+  // largest (a one-sided view's depth is not seen). Throws Usage for fewer than dim + 1 points
+  // or a degenerate extent.
+  static PriorMean FitEllipsoid(const Eigen::MatrixXd& surface_points);
   std::string to_string() const;
+  // Ellipsoid: m(x) and, when gradient is not null, grad m(x) (dim entries). Checks nothing.
+  double ellipsoid_at(const double* x, double* gradient) const;
+  void validate(int dim) const;  // Ellipsoid's sizes and radii; throws Usage
 };
 
 struct GpOptions {
@@ -64,7 +81,12 @@ class GaussianProcess {
   Kernel& kernel() { return *kernel_; }
   const TrainingData& data() const { return data_; }
   const GpOptions& options() const { return options_; }
+  // The constant prior mean (0 for an ellipsoid; see prior_mean_at).
   double prior_mean() const { return mean_value_; }
+  // The prior mean of (f, grad f) at the columns of Q, JointPrediction ordering (f's first).
+  Eigen::VectorXd prior_mean_at(const Points& Q, bool with_gradient) const;
+  // m(x) and, when gradient is not null, grad m(x).
+  double prior_mean_at(const double* x, double* gradient) const;
 
   // All hyperparameters in log space: kernel's, then log noise scale if learned.
   int num_params() const;

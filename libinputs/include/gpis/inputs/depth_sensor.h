@@ -19,7 +19,17 @@
 //    the nearest surface point is a visible one; the hidden side may be closer,
 //    so the noise standard deviation is inflated: sigma_free = sigma(z_hit) +
 //    free_space_relative_noise * d_obs.
-//  - Nothing behind a surface hit, so the occluded side stays uncertain.
+//  - Optionally (interior_samples > 0), the projective TSDF's band behind each hit:
+//    points at depths in [margin, interior_range] behind the observed hit, with
+//    f = -d_obs (d_obs as above, capped at the depth behind the hit) and the same
+//    inflated noise. This assumes the object is at least interior_range thick
+//    along each ray (the mug's wall is 15 mm; the default band is 1 cm in 3-D).
+//  - Nothing further behind a surface hit, so the occluded side stays uncertain.
+//
+// Several views (views > 1): cameras at `position` rotated about the vertical
+// axis through `look_at` (z in 3-D; in 2-D, in the plane) by 360/views degrees
+// each, all looking at `look_at`, traced in order with one random stream; d_obs
+// is the distance to the nearest observed surface point of all the views.
 //  - Optionally, observed normals: the true outward normal at the hit plus
 //    N(0, normal_noise_std^2) per component, renormalised; as gradient
 //    observations of f when normals_as_gradients (variance normal_noise_std^2).
@@ -54,21 +64,36 @@ struct DepthSensorOptions {
   double free_space_range = -1.0;           // negative: 3 grid units (2-D), 0.05 m (3-D)
   double free_space_truncation = -1.0;      // cap of d_obs; negative: same as free_space_range
   double free_space_relative_noise = 0.25;  // sigma_free = sigma(z_hit) + this * d_obs
+  int interior_samples = 0;       // per hit, behind it (0: none)
+  double interior_range = -1.0;   // negative: 0.5 grid units (2-D), 0.01 m (3-D)
+  int views = 1;                  // cameras around the object (>= 1)
+  // d_obs as the distance to the nearest observed point's tangent plane (its observed normal),
+  // |(x - s) . n_s|, instead of to the point: the point overestimates the distance near the
+  // surface by up to the pixel spacing (1 cm at 0.6 m for 64 pixels over 60 degrees), which
+  // biases the surface inwards. No longer an upper bound of f near edges and corners.
+  bool point_to_plane = false;
   bool normals_as_gradients = false;
   double normal_noise_std = 0.05;
   std::uint64_t seed = 1;
 };
 
+// The interior band and views the pipeline renders a bundled object's depth views with: one
+// interior sample per hit at the default range, the frame's other defaults.
+DepthSensorOptions fused_depth_views(int views, std::uint64_t seed);
+
 struct DepthView {
-  gp::TrainingData data;            // surface points (f = 0) first, then free-space points
-  Eigen::Index num_rays = 0, num_surface = 0, num_free = 0;
+  gp::TrainingData data;            // surface points (f = 0) first, then free-space, then interior points
+  Eigen::Index num_rays = 0, num_surface = 0, num_free = 0, num_interior = 0;
   Eigen::MatrixXd true_hits;        // dim x num_surface: noise-free ray hits
   Eigen::MatrixXd normals;          // dim x num_surface: observed unit normals
   Eigen::VectorXd depths;           // num_surface: z of each true hit (along the optical axis)
   Eigen::VectorXd surface_sigma;    // num_surface: sigma(z)
   Eigen::VectorXi free_ray;         // num_free: index (among surface points) of each free point's ray
-  Eigen::VectorXd camera_position;  // the pose used
-  Eigen::VectorXd camera_direction; // unit optical axis
+  Eigen::VectorXi interior_ray;     // num_interior: the same for the interior points
+  Eigen::VectorXi surface_camera;   // num_surface: the view (column of camera_positions) of each hit
+  Eigen::MatrixXd camera_positions; // dim x views
+  Eigen::VectorXd camera_position;  // the first view's pose
+  Eigen::VectorXd camera_direction; // its unit optical axis
 };
 
 DepthView simulate_depth_view(const std::string& object, const DepthSensorOptions& options = {});

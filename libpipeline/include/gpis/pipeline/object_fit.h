@@ -25,6 +25,14 @@ struct FitSettings {
   solvers::SolverOptions solver = auto_solver();  // the training back end; type "auto": choose_fit()
   std::string kernel = "auto";  // a Kernel::Names() entry, or auto (se on dense, wendland2 on sparse)
   int resolution = 0;  // TSDF nodes per axis of a bundled object (0: 25 in 2-D, 12 in 3-D)
+  // A bundled object seen by this many simulated depth cameras around it (inputs::fused_depth_views:
+  // the default camera turned about the vertical, an interior band behind every hit) instead of the
+  // occluded TSDF grid; 0: the grid. The grid spacing of `resolution` stays the length-scale unit.
+  int views = 0;
+  // The GP's prior mean: "auto" (choose_prior_mean), "max" (the largest observed value, a TSDF's
+  // truncation: unobserved space is outside), "ellipsoid" (gp::PriorMean::FitEllipsoid of the surface
+  // points, y = 0: a closed shape where nothing was seen), "zero" or a number.
+  std::string prior_mean = "auto";
   // Above kDenseMaxObservations: LML evaluations of the local refinement on all observations after
   // the subsample's multi-start (0: none, the subsample's hyperparameters are used). Each costs a
   // sparse factorisation and a selected inverse: ~25 s at n = 2e4 in 3-D (a mug depth view: 291 s
@@ -68,13 +76,20 @@ struct ObjectData {
   grasp::Workspace workspace;
   Eigen::VectorXd center;
   double spacing = 1.0;  // the rendering's node spacing; a CSV's largest bounding-box side / 24
+  std::string observed_as;  // how: "csv", "tsdf grid, N nodes per axis, occluded", "N depth views"
 };
 
 // TSDF nodes per axis of a bundled object's rendering when FitSettings::resolution is 0: 25 in
 // 2-D, 12 in 3-D (at 25 the occluded 3-D sphere gives ~14,000 observations).
 int default_resolution(int dim);
 
-// Reads or renders (settings.seed and settings.resolution); the checks and errors of fit_object.
+// The prior mean of settings.prior_mean for these observations, and why. auto: the ellipsoid when
+// at least kSurfaceSampleFraction of the values are exactly 0 (surface samples: depth views and point
+// clouds, which see no interior beyond a thin band), the largest observed value otherwise (a TSDF grid).
+inline constexpr double kSurfaceSampleFraction = 0.1;
+gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string& prior_mean, std::string& reason);
+
+// Reads or renders (settings.seed, resolution and views); the checks and errors of fit_object.
 ObjectData load_object(const ObjectSource& source, const FitSettings& settings);
 
 struct FittedObject {
@@ -83,8 +98,10 @@ struct FittedObject {
   grasp::Workspace workspace;
   Eigen::VectorXd center;  // a point inside the object's bounding box
   double spacing = 1.0;
+  std::string observed_as;  // ObjectData::observed_as
   double fit_seconds = 0.0;
   FitChoice choice;                // what was picked and why
+  std::string prior_mean;          // the prior mean used and why
   std::string hyperparameter_method;  // how the hyperparameters were fitted
 };
 
