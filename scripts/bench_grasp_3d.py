@@ -2,8 +2,10 @@
 """Benchmark of the 3-D main job as a user runs it (issue 16): `gpis grasp` on each bundled 3-D
 object and on a simulated depth view, end to end through the CLI, medians of --reps runs.
 
-    scripts/bench_grasp_3d.py [--gpis BUILD/apps/gpis] [--reps 3] [--samples 0,1000]
+    scripts/bench_grasp_3d.py [--gpis BUILD/apps/gpis] [--reps 3] [--samples 0,1000] [--views 0]
                               [--depth-rays 200] [--depth-reps 3] [--out FILE.json]
+
+--views 0,4 runs each bundled object as the occluded TSDF grid (0) and seen by 4 depth cameras.
 
 Per run: wall seconds and peak RSS (from wait4), and from the report the fit, analytic and Monte
 Carlo seconds, the fit's back end, and per line P(miss), c̄, E|c - c̄|, the points and the fine
@@ -19,8 +21,9 @@ import time
 
 OBJECTS = ["sphere", "box", "cylinder", "mug", "dumbbell"]
 # x of the exact first contacts of the default jaw (along x through (0.5, 0.5, 0.5), from both
-# sides), from `gpis objects`' closed forms; the mug's handle side has none here.
-TRUE_CONTACT_X = {"sphere": (0.3, 0.7), "box": (0.3, 0.7), "cylinder": (0.38, 0.62), "dumbbell": (0.16, 0.84)}
+# sides), from `gpis objects` closed forms; the mug's handle side (0.715) by bisection on its SDF.
+TRUE_CONTACT_X = {"sphere": (0.3, 0.7), "box": (0.3, 0.7), "cylinder": (0.38, 0.62), "dumbbell": (0.16, 0.84),
+                  "mug": (0.38, 0.715)}
 
 
 def run(cmd):
@@ -59,11 +62,14 @@ def grasp_row(gpis, source, samples, reps, tmp):
            "analytic_seconds": med([x["analytic_seconds"] for _, _, x in runs]),
            "monte_carlo_seconds": med([x.get("monte_carlo_seconds", 0.0) for _, _, x in runs]),
            "solver": j["fit"]["solver"], "kernel": j["fit"]["kernel"], "observations": j["fit"]["observations"],
+           "observed_as": j["fit"].get("observed_as"), "prior_mean": j["fit"].get("prior_mean"),
            "status": j["status"], "expected_quality": j["expected_quality"],
            "force_closure": j.get("force_closure"), "lines": lines}
     truth = TRUE_CONTACT_X.get(source[1]) if source[0] == "--object" else None
     if truth:
         for l, x in zip(lines, truth):
+            if x is None:
+                continue
             l["true_contact_x"] = x
             if l["expected_contact"] is not None:
                 l["error_mm"] = 1000.0 * abs(l["expected_contact"][0] - x)
@@ -78,6 +84,7 @@ def main():
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--samples", default="0,1000")
     ap.add_argument("--objects", default=",".join(OBJECTS))
+    ap.add_argument("--views", default="0", help="comma-separated --views values per object (0: the TSDF grid)")
     ap.add_argument("--depth-rays", type=int, default=200, help="image width of the depth view (0: none)")
     ap.add_argument("--depth-object", default="mug")
     ap.add_argument("--depth-reps", type=int, default=3)
@@ -86,9 +93,11 @@ def main():
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in a.objects.split(","):
-            for s in (int(x) for x in a.samples.split(",")):
-                rows.append(grasp_row(a.gpis, ["--object", name], s, a.reps, tmp))
-                print(f"{name} samples {s}: {rows[-1]['wall_seconds']:.2f} s", file=sys.stderr)
+            for v in (int(x) for x in a.views.split(",")):
+                for s in (int(x) for x in a.samples.split(",")):
+                    source = ["--object", name] + (["--views", str(v)] if v > 0 else [])
+                    rows.append(grasp_row(a.gpis, source, s, a.reps, tmp))
+                    print(f"{name} views {v} samples {s}: {rows[-1]['wall_seconds']:.2f} s", file=sys.stderr)
         if a.depth_rays > 0:
             csv = os.path.join(tmp, "depth.csv")
             subprocess.run([a.gpis, "render", "--object", a.depth_object, "--source", "depth", "--rays",

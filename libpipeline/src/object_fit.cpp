@@ -95,11 +95,11 @@ ObjectData load_object(const ObjectSource& source, const FitSettings& settings) 
   gp::TrainingData& data = fo.data;
   if (!source.csv.empty()) {
     if (!source.bundled.empty()) throw usage_error("give --object or --data, not both");
+    if (settings.resolution != 0) throw usage_error("--resolution applies to bundled objects, not to --data");
+    if (settings.views != 0) throw usage_error("--views applies to bundled objects, not to --data");
     data = gp::read_training_csv(source.csv);
     fo.name = source.csv;
     const Eigen::MatrixXd& X = data.X;
-    if (settings.resolution != 0) throw usage_error("--resolution applies to bundled objects, not to --data");
-    if (settings.views != 0) throw usage_error("--views applies to bundled objects, not to --data");
     fo.workspace.lower = X.rowwise().minCoeff();
     fo.workspace.upper = X.rowwise().maxCoeff();
     try {

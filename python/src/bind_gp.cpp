@@ -393,7 +393,8 @@ The model is not fitted until fit() or optimize().
 
   const pipeline::FitSettings fs{};
   m.def("fit_object", [](const py::object& object, const py::object& data, std::uint64_t seed, int restarts, int threads,
-                         const std::string& solver, const std::string& kernel, int resolution) {
+                         const std::string& solver, const std::string& kernel, int resolution, int views,
+                         const std::string& prior_mean) {
     pipeline::ObjectSource src;
     if (!object.is_none()) src.bundled = object.cast<std::string>();
     if (!data.is_none()) src.csv = data.cast<std::string>();
@@ -406,6 +407,8 @@ The model is not fitted until fit() or optimize().
     if (solver != "auto") settings.solver.type = solver_type(solver);
     settings.kernel = kernel;
     settings.resolution = resolution;
+    settings.views = views;
+    settings.prior_mean = prior_mean;
     auto out = std::make_unique<Model>();
     out->fo = interruptible<pipeline::FittedObject>(nullptr, [&](const std::function<bool()>& cancelled) {
       settings.cancelled = cancelled;
@@ -417,11 +420,14 @@ The model is not fitted until fit() or optimize().
      "observations, Wendland C2 on sparse CHOLMOD beyond; kernel='auto' follows the solver; length\n"
      "scales started at 2 grid cells, multi-start LML with `restarts` random starts; the workspace is\n"
      "the object's, or the data's bounding box plus a margin; resolution: TSDF nodes per axis of a\n"
-     "bundled object, 0 for its default). Ctrl-C stops the hyperparameter search with\n"
+     "bundled object, 0 for its default; views: N simulated depth cameras around a bundled object\n"
+     "instead of the TSDF grid, as `--views`; prior_mean: 'auto' (an ellipsoid fitted to the surface\n"
+     "points when at least 10% of the values are 0), 'max', 'ellipsoid', 'zero' or a number). Ctrl-C stops the hyperparameter search with\n"
      "KeyboardInterrupt. Returns a fitted GaussianProcess.",
      py::arg("object") = py::none(), py::kw_only(), py::arg("data") = py::none(), py::arg("seed") = fs.seed,
      py::arg("restarts") = fs.restarts, py::arg("threads") = fs.threads, py::arg("solver") = fs.solver.type,
-     py::arg("kernel") = fs.kernel, py::arg("resolution") = fs.resolution);
+     py::arg("kernel") = fs.kernel, py::arg("resolution") = fs.resolution, py::arg("views") = fs.views,
+     py::arg("prior_mean") = fs.prior_mean);
 
   m.attr("SOLVERS") = solvers::SolverNames();
   m.attr("KERNELS") = gp::Kernel::Names();

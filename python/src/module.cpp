@@ -270,7 +270,7 @@ void bind_inputs(py::module_& m) {
   const inputs::DepthSensorOptions ds{};
   m.def("render_depth", [](const std::string& object, const py::object& position, const py::object& look_at,
                            double fov_deg, int num_rays, int image_width, int image_height, int free_space_samples,
-                           bool normals_as_gradients, std::uint64_t seed) {
+                           bool normals_as_gradients, std::uint64_t seed, int views, int interior_samples) {
     const int dim = inputs::find_object(object).dim;
     inputs::DepthSensorOptions o;
     if (!position.is_none()) o.position = vector_in(position, "position", dim);
@@ -282,23 +282,30 @@ void bind_inputs(py::module_& m) {
     o.free_space_samples = free_space_samples;
     o.normals_as_gradients = normals_as_gradients;
     o.seed = seed;
+    o.views = views;
+    o.interior_samples = interior_samples;
+    o.point_to_plane = views > 1 || interior_samples > 0;
     const auto v = without_gil(nullptr, [&] { return inputs::simulate_depth_view(object, o); });
     py::dict out = training_dict(v.data);
     out["surface_points"] = v.num_surface;
     out["free_points"] = v.num_free;
+    out["interior_points"] = v.num_interior;
     out["true_hits"] = points_out(v.true_hits);
     out["surface_normals"] = points_out(v.normals);
     out["camera_position"] = vector_out(v.camera_position);
     out["camera_direction"] = vector_out(v.camera_direction);
     return out;
-  }, "A simulated single-view depth scan of a bundled object (the paper's Fig. 1), as\n"
-     "`gpis render --source depth`: surface points (f = 0) then free-space points. Returns a dict\n"
-     "with X, y, noise (variances), surface_points, free_points, true_hits, surface_normals (the\n"
-     "observed unit normals at the surface points) and the camera pose.",
+  }, "A simulated depth scan of a bundled object (the paper's Fig. 1), as `gpis render --source\n"
+     "depth`: surface points (f = 0), then free-space points, then interior points (interior_samples\n"
+     "per hit in the band behind it). views > 1 fuses that many cameras turned about the vertical.\n"
+     "Returns a dict with X, y, noise (variances), surface_points, free_points, interior_points,\n"
+     "true_hits, surface_normals (the observed unit normals at the surface points) and the first\n"
+     "camera's pose.",
      py::arg("object"), py::kw_only(), py::arg("position") = py::none(), py::arg("look_at") = py::none(),
      py::arg("fov_deg") = ds.fov_deg, py::arg("num_rays") = ds.num_rays, py::arg("image_width") = ds.image_width,
      py::arg("image_height") = ds.image_height, py::arg("free_space_samples") = ds.free_space_samples,
-     py::arg("normals_as_gradients") = ds.normals_as_gradients, py::arg("seed") = ds.seed);
+     py::arg("normals_as_gradients") = ds.normals_as_gradients, py::arg("seed") = ds.seed,
+     py::arg("views") = ds.views, py::arg("interior_samples") = ds.interior_samples);
 
   m.def("read_point_cloud", [](const std::string& path) {
     return cloud_dict(without_gil(nullptr, [&] { return inputs::read_point_cloud(path); }));

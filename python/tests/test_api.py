@@ -209,3 +209,20 @@ def test_example_grasp_from_cloud(tmp_path, capsys):
     ranking = json.loads(out.read_text())
     assert len(ranking) == 6 and "#1 candidate" in capsys.readouterr().out
     assert sorted(r["index"] for r in ranking) == list(range(6))
+
+
+def test_depth_views_and_the_ellipsoid_prior():
+    """views fuses cameras around the object with an interior band; fit_object(views=N) sees a
+    bundled object that way and gets the ellipsoid prior mean (auto), as `gpis grasp --views`."""
+    one = gpis.render_depth("circle", seed=3)
+    two = gpis.render_depth("circle", seed=3, views=2, interior_samples=1)
+    assert two["surface_points"] > one["surface_points"]
+    assert two["interior_points"] == two["surface_points"] and one["interior_points"] == 0
+    assert np.all(two["y"][two["X"].shape[0] - two["interior_points"]:] < 0)
+    gp = gpis.fit_object("circle", views=2, restarts=0)
+    # The posterior far from the data returns to the ellipsoid: negative at the centre.
+    assert gp.predict(np.array([[13.0, 13.0]]))[0][0] < 0
+    with pytest.raises(gpis.UsageError, match="--views applies to bundled objects"):
+        gpis.fit_object(data="nonexistent.csv", views=2)
+    with pytest.raises(gpis.UsageError, match="--prior-mean: expected auto"):
+        gpis.fit_object("circle", prior_mean="sphere")
