@@ -87,10 +87,9 @@ struct MassWindows {
   double excluded = 0.0;  // sum of u_k over the points left out
 };
 
-// From the marginals at the points of `line`: u_k = min(P(f_k <= 0), min_{j<k} P(f_j > 0)) bounds
-// P(first contact at k); the points with u_k > tolerance and their neighbours, as maximal runs.
-MassWindows mass_windows(const gp::GaussianProcess& gp, const DiscretisedLine& line, double tolerance) {
-  const auto pred = gp.predict(line.points, false);
+// From the marginals `pred` at the points of `line`: u_k = min(P(f_k <= 0), min_{j<k} P(f_j > 0))
+// bounds P(first contact at k); the points with u_k > tolerance and their neighbours, as maximal runs.
+MassWindows mass_windows(const gp::Prediction& pred, const DiscretisedLine& line, double tolerance) {
   const Eigen::Index T = line.size();
   std::vector<char> keep(static_cast<std::size_t>(T), 0);
   std::vector<double> bound(static_cast<std::size_t>(T), 0.0);
@@ -146,8 +145,9 @@ DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& wor
   r.scan_points = scan.size();
   r.scan_step = scan.step;
   // Kept at all (u_k > mass_tolerance), and refined (u_k > fine_mass): the fine windows lie in the kept ones.
-  const auto kept = mass_windows(gp, scan, options.mass_tolerance);
-  auto level = mass_windows(gp, scan, options.fine_mass);
+  const gp::Prediction scan_marginals = gp.predict(scan.points, false);  // one prediction for both
+  const auto kept = mass_windows(scan_marginals, scan, options.mass_tolerance);
+  auto level = mass_windows(scan_marginals, scan, options.fine_mass);
   r.excluded_bound = kept.excluded;
   if (kept.windows.empty()) {
     // Nothing can touch the line at the scan's resolution: the scan itself is the line.
@@ -166,7 +166,7 @@ DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& wor
     DiscretisedLine current = on_line(scan, window_points(level.windows, scan.length, min_step,
                                                           options.points_per_window, options.max_points));
     for (int pass = 0; pass < kMaxPasses && smallest_step(current.t) > min_step * (1.0 + 1e-9); ++pass) {
-      auto next = mass_windows(gp, current, options.fine_mass);
+      auto next = mass_windows(gp.predict(current.points, false), current, options.fine_mass);
       if (next.windows.empty() || total_length(next.windows) > 0.9 * total_length(level.windows)) break;
       level = std::move(next);
       current = on_line(scan, window_points(level.windows, scan.length, min_step, options.points_per_window,

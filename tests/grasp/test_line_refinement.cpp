@@ -22,6 +22,17 @@ const gp::GaussianProcess& sphere_gp() {
 
 LineOfAction along_x(double y) { return {Eigen::Vector3d(-2.0, y, 0.0), Eigen::Vector3d::UnitX()}; }
 
+// A noisier fit, so the contact is spread over several fine steps, and options with a 0.01 step.
+const gp::GaussianProcess& noisy_sphere_gp() {
+  static const gp::GaussianProcess g = solidgp::fit_sdf(solidgp::sphere_sdf, 9, 4e-3);
+  return g;
+}
+LineRefinementOptions coarse_min_step() {
+  LineRefinementOptions options;
+  options.min_step = 0.01;
+  return options;
+}
+
 }  // namespace
 
 TEST_CASE("a refined line finds the sphere's surface to within 2e-3 of the extent, with its step bounded",
@@ -76,11 +87,9 @@ TEST_CASE("a line beside the sphere misses: no window, the scan itself, P(miss) 
 
 TEST_CASE("the refined line agrees with the uniformly fine one on its points to the standard error",
           "[line_refinement]") {
-  // A noisier fit, so the contact is spread over several fine steps.
-  const gp::GaussianProcess g = solidgp::fit_sdf(solidgp::sphere_sdf, 9, 4e-3);
+  const gp::GaussianProcess& g = noisy_sphere_gp();
   const Workspace w = solidgp::cube();
-  LineRefinementOptions options;
-  options.min_step = 0.01;
+  const LineRefinementOptions options = coarse_min_step();
   LineRefinement info;
   const DiscretisedLine fine = refined_line(g, w, along_x(0.3), 13, options, &info);
   REQUIRE(info.windows.size() == 1);
@@ -111,10 +120,9 @@ TEST_CASE("the refined line agrees with the uniformly fine one on its points to 
 
 TEST_CASE("points that can hold at most fine_mass stay on the line at the coarse step, on the fine grid",
           "[line_refinement]") {
-  const gp::GaussianProcess g = solidgp::fit_sdf(solidgp::sphere_sdf, 9, 4e-3);
+  const gp::GaussianProcess& g = noisy_sphere_gp();
   const Workspace w = solidgp::cube();
-  LineRefinementOptions options;
-  options.min_step = 0.01;
+  const LineRefinementOptions options = coarse_min_step();
   LineRefinement info, all_info;
   const DiscretisedLine line = refined_line(g, w, along_x(0.3), 13, options, &info);
   LineRefinementOptions all = options;
