@@ -129,8 +129,59 @@ Sparse compact_gram_columns(const Kernel& kernel, const Points& X, const VectorX
   return to_sparse(X.cols(), columns);
 }
 
+namespace {
+// Every pair within the support radius, with value 1 (the pattern of the cross covariance).
+Sparse compact_cross_gram_pattern(const Kernel& kernel, const Points& X, const Points& Q) {
+  const double radius = checked_radius(kernel, X);
+  if (Q.rows() != X.rows()) throw usage_error("compact Gram: the queries and the points differ in dimension");
+  const PointCloud cloud{X};
+  const Tree tree(static_cast<size_t>(X.rows()), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  std::vector<std::vector<Entry>> columns(static_cast<size_t>(Q.cols()));
+  const nanoflann::SearchParams params(32, 0.0f, false);
+#pragma omp parallel
+  {
+    std::vector<std::pair<size_t, double>> found;
+#pragma omp for schedule(dynamic, 64)
+    for (Index j = 0; j < Q.cols(); ++j) {
+      found.clear();
+      tree.radiusSearch(Q.col(j).data(), radius * radius, found, params);
+      auto& column = columns[static_cast<size_t>(j)];
+      for (const auto& hit : found) column.push_back({static_cast<int>(hit.first), 1.0});
+      std::sort(column.begin(), column.end(), [](const Entry& a, const Entry& b) { return a.row < b.row; });
+    }
+  }
+  return to_sparse(X.cols(), columns);
+}
+}  // namespace
+
 Sparse compact_cross_gram(const Kernel& kernel, const Points& X, const Points& Q) {
   const auto columns = neighbour_columns(kernel, X, Q, 0, nullptr, [](Index, Index) { return true; });
+  return to_sparse(X.cols(), columns);
+}
+
+Sparse compact_cross_gram_joint(const Kernel& kernel, const Points& X, const Points& Q) {
+  // The radius search of compact_cross_gram (a pair beyond the support has zero value and
+  // gradient), then per pair the kernel's block: row 0 is (k, dk/dq_1, ..., dk/dq_d).
+  const Sparse pattern = compact_cross_gram_pattern(kernel, X, Q);
+  const Index q = Q.cols();
+  const int dim = kernel.dim();
+  std::vector<std::vector<Entry>> columns(static_cast<size_t>(q * (dim + 1)));
+#pragma omp parallel
+  {
+    MatrixXd B(dim + 1, dim + 1);
+#pragma omp for schedule(dynamic, 16)
+    for (Index t = 0; t < q; ++t) {
+      for (Sparse::InnerIterator it(pattern, t); it; ++it) {
+        const Index row = it.row();
+        kernel.block(X.col(row).data(), Q.col(t).data(), B);
+        for (int b = 0; b <= dim; ++b) {
+          if (B(0, b) == 0.0) continue;
+          const Index col = b == 0 ? t : q + t * dim + (b - 1);
+          columns[static_cast<size_t>(col)].push_back({static_cast<int>(row), B(0, b)});
+        }
+      }
+    }
+  }
   return to_sparse(X.cols(), columns);
 }
 

@@ -744,9 +744,20 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, bool with_gradie
   out.dim = data_.dim;
   out.T = Q.cols();
   out.with_gradient = with_gradient;
-  const MatrixXd C = cross_covariance(Q, with_gradient);
-  out.mean = C.transpose() * alpha_ + prior_mean_at(Q, with_gradient);
-  out.cov = solver_->predictive_covariance(C, prior_covariance(Q, with_gradient));
+  if (weighted_alpha_.size() == 0 && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius())) {
+    // Compact kernel: the cross covariance is sparse (a radius search per query), and the back
+    // end solves on the reach of its nonzeros.
+    check_queries(Q, data_.dim);
+    const Eigen::SparseMatrix<double> C =
+        with_gradient ? compact_cross_gram_joint(*kernel_, data_.X, Q) : compact_cross_gram(*kernel_, data_.X, Q);
+    out.mean = C.transpose() * alpha_;
+    out.mean += prior_mean_at(Q, with_gradient);
+    out.cov = solver_->predictive_covariance_sparse(C, prior_covariance(Q, with_gradient));
+  } else {
+    const MatrixXd C = cross_covariance(Q, with_gradient);
+    out.mean = C.transpose() * alpha_ + prior_mean_at(Q, with_gradient);
+    out.cov = solver_->predictive_covariance(C, prior_covariance(Q, with_gradient));
+  }
   out.cov = 0.5 * (out.cov + out.cov.transpose());
   return out;
 }

@@ -187,6 +187,14 @@ struct SparseCholmod::Impl {
   static constexpr Index kReachChunk = 128;  // the reach of 128 compact-kernel columns: ~2e4 of 1e5 rows
   template <class Visit>
   void whitened_sparse(const Sparse& B1, const MatrixXd& B2, Visit visit);
+  // Whether the reach path pays for right-hand sides with these nonzeros on the covered rows:
+  // a supernodal factor and at most max(64, 1% of the rows) nonzeros per column (beyond, the
+  // reach is most of the factor and CHOLMOD's dense supernodal solve is faster).
+  bool reach_pays(Index nonzeros, Index cols) const {
+    return L->is_super && nonzeros <= cols * std::max<Index>(64, factor_size / 100);
+  }
+  // B^T A^{-1} B for B = [B1; B2] on the reach path (a supernodal factor).
+  MatrixXd inverse_quadratic_sparse(const Sparse& B1, const MatrixXd& B2);
   // P^T L^{-T} D^{-1/2} V: the adjoint of V1's map, the covered rows.
   MatrixXd unwhiten(MatrixXd V);
 
@@ -593,7 +601,7 @@ template <class Visit>
 void SparseCholmod::Impl::whitened(const MatrixXd& B, Visit visit, bool quadratic_only) {
   const Index K = border();
   const Index nonzeros = (B.topRows(factor_size).array() != 0.0).count();
-  if (quadratic_only && L->is_super && nonzeros <= B.cols() * std::max<Index>(64, factor_size / 100)) {
+  if (quadratic_only && reach_pays(nonzeros, B.cols())) {
     const Sparse B1 = B.topRows(factor_size).sparseView();
     whitened_sparse(B1, B.bottomRows(K), visit);
     return;
@@ -686,24 +694,76 @@ MatrixXd SparseCholmod::solve(const MatrixXd& B) const {
   return X;
 }
 
-MatrixXd SparseCholmod::inverse_quadratic(const MatrixXd& B) const {
-  require_factor("inverse_quadratic");
-  if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
-  // Q = V^T V with V = [V1; V2], V1 scattered to its rows where it was solved on a reach.
-  const Index m = B.cols(), K = impl_->border(), nt = impl_->n_total;
-  MatrixXd V = MatrixXd::Zero(nt + K, m);
-  impl_->whitened(
-      B,
-      [&](Index c0, const auto& V1, const MatrixXd& V2, const std::vector<Index>* rows) {
-        if (rows) V(*rows, Eigen::seqN(c0, V1.cols())) = V1;
-        else V.block(0, c0, nt, V1.cols()) = V1;
-        V.block(nt, c0, K, V1.cols()) = V2;
-      },
-      true);
-  MatrixXd Q(m, m);
+namespace {
+// Q = V^T V (lower triangle computed, then mirrored).
+MatrixXd gram_of_columns(const MatrixXd& V) {
+  if (V.rows() == 0) return MatrixXd::Zero(V.cols(), V.cols());  // no reach: Eigen's blocking divides by 0
+  MatrixXd Q(V.cols(), V.cols());
   Q.triangularView<Eigen::Lower>() = V.transpose() * V;
   Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
   return Q;
+}
+}  // namespace
+
+MatrixXd SparseCholmod::Impl::inverse_quadratic_sparse(const Sparse& B1, const MatrixXd& B2) {
+  // Q = V^T V with V = [V1; V2], each chunk's V1 solved on its reach. V keeps only the union
+  // of the reaches' rows (outside it V1 is zero), so the product costs |union| m^2, not n m^2.
+  const Index m = B1.cols(), K = border();
+  std::vector<std::vector<Index>> chunk_rows;
+  std::vector<MatrixXd> chunk_V1;
+  MatrixXd V2(K, m);
+  whitened_sparse(B1, B2, [&](Index c0, const MatrixXd& V1, const MatrixXd& V2c, const std::vector<Index>* rows) {
+    chunk_rows.push_back(*rows);
+    chunk_V1.push_back(V1);
+    V2.middleCols(c0, V1.cols()) = V2c;
+  });
+  std::vector<Index> slot(static_cast<size_t>(n_total), -1);
+  Index used = 0;
+  for (const auto& rows : chunk_rows)
+    for (Index r : rows)
+      if (slot[static_cast<size_t>(r)] < 0) slot[static_cast<size_t>(r)] = used++;
+  MatrixXd V = MatrixXd::Zero(used + K, m);
+  Index c0 = 0;
+  for (size_t c = 0; c < chunk_rows.size(); ++c) {
+    const auto& rows = chunk_rows[c];
+    for (size_t q = 0; q < rows.size(); ++q)
+      V.block(slot[static_cast<size_t>(rows[q])], c0, 1, chunk_V1[c].cols()) = chunk_V1[c].row(static_cast<Index>(q));
+    c0 += chunk_V1[c].cols();
+  }
+  V.bottomRows(K) = V2;
+  return gram_of_columns(V);
+}
+
+MatrixXd SparseCholmod::inverse_quadratic(const MatrixXd& B) const {
+  require_factor("inverse_quadratic");
+  if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
+  Impl& im = *impl_;
+  const Index nf = im.factor_size, K = im.border(), nt = im.n_total;
+  const Index nonzeros = (B.topRows(nf).array() != 0.0).count();
+  if (im.reach_pays(nonzeros, B.cols())) {
+    const Sparse B1 = B.topRows(nf).sparseView();
+    return im.inverse_quadratic_sparse(B1, B.bottomRows(K));
+  }
+  const Index m = B.cols();
+  MatrixXd V = MatrixXd::Zero(nt + K, m);
+  im.whitened(B, [&](Index c0, const auto& V1, const MatrixXd& V2, const std::vector<Index>*) {
+    V.block(0, c0, nt, V1.cols()) = V1;
+    V.block(nt, c0, K, V1.cols()) = V2;
+  });
+  return gram_of_columns(V);
+}
+
+MatrixXd SparseCholmod::predictive_covariance_sparse(const Sparse& C, const MatrixXd& P) const {
+  require_factor("predictive_covariance_sparse");
+  if (C.rows() != size_) throw usage_error("sparse back end: cross covariance has the wrong number of rows");
+  if (P.rows() != C.cols() || P.cols() != C.cols())
+    throw usage_error("sparse back end: the prior covariance does not match the cross covariance");
+  const Index nf = impl_->factor_size, K = impl_->border();
+  // After row-adds (a simplicial factor), or where the reach is most of the factor (as
+  // whitened() decides): the dense right-hand sides through CHOLMOD's supernodal solve.
+  const Sparse C1 = C.topRows(nf);
+  if (!impl_->reach_pays(C1.nonZeros(), C.cols())) return Solver::predictive_covariance_sparse(C, P);
+  return P - impl_->inverse_quadratic_sparse(C1, MatrixXd(C.bottomRows(K)));
 }
 
 MatrixXd SparseCholmod::inverse_quadratic_blocks(const MatrixXd& B, int block) const {

@@ -36,8 +36,10 @@ TrainingData circle_data(int n, int m_grad, std::mt19937_64& rng, int dim = 2) {
     VectorXd p(dim);
     for (int k = 0; k < dim; ++k) p[k] = u(rng);
     p.normalize();
-    d.grad_X.col(a) = p;
-    d.grad.col(a) = p;  // the SDF gradient on the circle is the outward normal
+    for (int k = 0; k < dim; ++k) {  // element-wise: GCC 12 warns falsely on the 1-D column copy
+      d.grad_X(k, a) = p[k];
+      d.grad(k, a) = p[k];  // the SDF gradient on the circle is the outward normal
+    }
     d.grad_noise_var[a] = 0.01;
   }
   return d;

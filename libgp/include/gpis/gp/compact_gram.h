@@ -24,6 +24,10 @@ Eigen::SparseMatrix<double> compact_gram_columns(const Kernel& kernel, const Poi
 // K(X, Q): n x q, the pairs within the support (rows sorted).
 Eigen::SparseMatrix<double> compact_cross_gram(const Kernel& kernel, const Points& X, const Points& Q);
 
+// The joint cross covariance of values and gradients at Q, n x (q + d q) in JointPrediction's
+// column order: column t is k(x_i, q_t), column q + t d + b is dk(x_i, q_t)/dq_b.
+Eigen::SparseMatrix<double> compact_cross_gram_joint(const Kernel& kernel, const Points& X, const Points& Q);
+
 // g_p = sum over the stored entries (i >= j) of the lower-triangular W of
 // W_ij dk(x_i, x_j)/dtheta_p, off-diagonal entries twice: tr(W dK/dtheta_p) for the
 // symmetric W that W's lower triangle stands for (the LML gradient, eq. 6).

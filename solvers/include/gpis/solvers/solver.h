@@ -203,6 +203,12 @@ class Solver {
   virtual Eigen::MatrixXd predictive_covariance(const Eigen::MatrixXd& C, const Eigen::MatrixXd& P) const {
     return P - inverse_quadratic(C);
   }
+  // The same for a sparse C. The default densifies C; the sparse back end solves on the reach of
+  // its nonzeros and multiplies only the rows the reach touches.
+  virtual Eigen::MatrixXd predictive_covariance_sparse(const Eigen::SparseMatrix<double>& C,
+                                                       const Eigen::MatrixXd& P) const {
+    return predictive_covariance(Eigen::MatrixXd(C), P);
+  }
 
  protected:
   // Throws gpis::Cancelled ("<stage>: cancelled") when the stop hook says so.

@@ -32,6 +32,8 @@ class SparseCholmod final : public Solver {
   Eigen::MatrixXd inverse_quadratic(const Eigen::MatrixXd& B) const override;
   Eigen::MatrixXd inverse_quadratic_blocks(const Eigen::MatrixXd& B, int block) const override;
   double log_determinant() const override;
+  Eigen::MatrixXd predictive_covariance_sparse(const Eigen::SparseMatrix<double>& C,
+                                               const Eigen::MatrixXd& P) const override;
   Eigen::MatrixXd predictive_covariance_blocks_sparse(const Eigen::SparseMatrix<double>& C, const Eigen::MatrixXd& P,
                                                       int block) const override;
   Eigen::VectorXd lml_gradient(const CovarianceSource& A, const Eigen::VectorXd& alpha) const override;

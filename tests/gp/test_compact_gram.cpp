@@ -1,0 +1,96 @@
+// The sparse cross covariances of a compactly supported kernel (compact_gram.h) against the
+// dense ones GaussianProcess::cross_covariance builds pair by pair from Kernel::block.
+#include <catch2/catch.hpp>
+#include <Eigen/Dense>
+#include <cmath>
+#include <random>
+
+#include "gpis/gp/compact_gram.h"
+#include "gpis/gp/gaussian_process.h"
+
+using namespace gpis::gp;
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+namespace {
+
+MatrixXd uniform_points(int dim, Index n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  MatrixXd X(dim, n);
+  for (Index i = 0; i < X.size(); ++i) X.data()[i] = u(rng);
+  return X;
+}
+
+}  // namespace
+
+TEST_CASE("compact joint cross covariance equals the dense pairwise one", "[gp][compact]") {
+  for (const std::string name : {"wendland2", "wendland4"}) {
+    for (int dim : {2, 3}) {
+      INFO(name << " " << dim << "-D");
+      TrainingData d;
+      d.dim = dim;
+      d.X = uniform_points(dim, 400, 1);
+      d.y = d.X.row(0).transpose().array() - 0.5;
+      d.noise_var = VectorXd::Constant(400, 1e-4);
+      auto k = Kernel::Create(name, dim);
+      VectorXd theta = k->log_params();
+      theta[1] = std::log(0.25);  // about 10% of the points within the support in 2-D
+      k->set_log_params(theta);
+      GaussianProcess gp(k->clone(), d, GpOptions{});
+      // Queries inside, on a training point, and beyond the support of every point.
+      MatrixXd Q = uniform_points(dim, 37, 2);
+      Q.col(0) = d.X.col(5);
+      Q.col(1).setConstant(3.0);
+      const MatrixXd dense = gp.cross_covariance(Q, true);
+      const Eigen::SparseMatrix<double> sparse = compact_cross_gram_joint(*k, d.X, Q);
+      REQUIRE(sparse.rows() == dense.rows());
+      REQUIRE(sparse.cols() == dense.cols());
+      CHECK((MatrixXd(sparse) - dense).cwiseAbs().maxCoeff() <= 1e-15 * dense.cwiseAbs().maxCoeff());
+      CHECK(sparse.nonZeros() < dense.size() / 2);  // it is sparse
+      CHECK(MatrixXd(sparse).col(1).isZero(0.0));   // beyond every support
+      // The value columns are compact_cross_gram's.
+      CHECK((MatrixXd(compact_cross_gram(*k, d.X, Q)) - dense.leftCols(Q.cols())).cwiseAbs().maxCoeff() == 0.0);
+    }
+  }
+}
+
+TEST_CASE("compact predict_joint equals the dense formula on several reach chunks", "[gp][compact]") {
+  // 3-D, 160 query points with gradients: 640 columns, five of the sparse back end's chunks.
+  TrainingData d;
+  d.dim = 3;
+  d.X = uniform_points(3, 1500, 3);
+  d.y = (d.X.colwise() - Eigen::Vector3d::Constant(0.5)).colwise().norm().transpose().array() - 0.3;
+  d.noise_var = VectorXd::Constant(1500, 1e-4);
+  for (const std::string solver : {"sparse", "dense"}) {
+    INFO(solver);
+    GpOptions o;
+    o.solver.type = solver;
+    auto k = Kernel::Create("wendland2", 3);
+    VectorXd theta = k->log_params();
+    theta[1] = std::log(0.2);
+    k->set_log_params(theta);
+    GaussianProcess gp(std::move(k), d, o);
+    REQUIRE(gp.fit().ok());
+    MatrixXd Q(3, 160);
+    for (Index t = 0; t < 160; ++t) Q.col(t) << 0.05 + 0.9 * static_cast<double>(t) / 159.0, 0.5, 0.45;
+    for (bool grad : {true, false}) {
+      const JointPrediction j = gp.predict_joint(Q, grad);
+      const MatrixXd C = gp.cross_covariance(Q, grad);
+      MatrixXd A;
+      gp.kernel().gram(d.X, d.X, A);
+      A.diagonal() += d.noise_var;  // noise scale 1 (not learned)
+      const Eigen::LLT<MatrixXd> llt(A);
+      const VectorXd mean = C.transpose() * llt.solve(d.y - gp.prior_mean_at(d.X, false)) + gp.prior_mean_at(Q, grad);
+      const MatrixXd cov = gp.prior_covariance(Q, grad) - C.transpose() * llt.solve(C);
+      CHECK((j.mean - mean).cwiseAbs().maxCoeff() <= 1e-8 * mean.cwiseAbs().maxCoeff());
+      CHECK((j.cov - cov).cwiseAbs().maxCoeff() <= 1e-8 * cov.cwiseAbs().maxCoeff());
+    }
+    // Beyond every observation's support: nothing to solve, the prior.
+    const MatrixXd far = Q.array() + 5.0;
+    const JointPrediction jf = gp.predict_joint(far, true);
+    CHECK(jf.cov == gp.prior_covariance(far, true));
+    CHECK(jf.mean == gp.prior_mean_at(far, true));
+  }
+}
