@@ -36,7 +36,7 @@ inline CLI::Validator number_check(double bound, bool inclusive, const std::stri
 // default) and --kernel.
 inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = false) {
   f.fit_object = fit_object;
-  if (fit_object) f.options.type = "auto";
+  if (fit_object) f.options = pipeline::FitSettings::auto_solver();
   const auto positive = number_check(0, false, "a number > 0");
   const auto count = number_check(1, true, "an integer >= 1");
   const auto non_negative = number_check(0, true, "an integer >= 0");
@@ -70,7 +70,9 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = fa
   sub.add_option("--sor-variance", o.variance, "sor: predictive variance sor|dtc|fitc (default dtc)")
       ->check(CLI::IsMember({"sor", "dtc", "fitc"}))->type_name("KIND");
   sub.add_option("--ordering", o.ordering,
-                 "sparse: fill-reducing ordering amd|metis|auto (default amd; see docs/benchmarks.md)")
+                 fit_object ? "sparse: fill-reducing ordering amd|metis|auto (default: auto, CHOLMOD's choice, in 3-D; "
+                              "amd in 2-D; see docs/benchmarks.md)"
+                            : "sparse: fill-reducing ordering amd|metis|auto (default amd; see docs/benchmarks.md)")
       ->check(CLI::IsMember({"amd", "metis", "auto"}))->type_name("NAME");
 }
 

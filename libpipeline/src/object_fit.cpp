@@ -86,6 +86,15 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
   return c;
 }
 
+std::string choose_ordering(int dim, std::string& reason) {
+  if (dim == 3) {
+    reason = "ordering auto (CHOLMOD's choice: METIS as well when AMD fills badly, as 3-D surface data do)";
+    return "auto";
+  }
+  reason = "ordering amd (2-D: METIS's analysis costs more than it saves)";
+  return "amd";
+}
+
 // 3-D: 12 nodes per axis. At the 2-D default's 25 the occluded sphere gives ~14,000
 // observations, and the dense fit of `gpis grasp --object sphere` had not finished in 6 min.
 int default_resolution(int dim) { return dim == 3 ? 12 : 25; }
@@ -231,6 +240,13 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   options.mean = choose_prior_mean(data, settings.prior_mean, fo.prior_mean);
   options.solver = settings.solver;
   options.solver.type = fo.choice.solver;
+  if (options.solver.ordering.empty()) {
+    std::string why;
+    options.solver.ordering = choose_ordering(data.dim, why);
+    if (fo.choice.solver == "sparse") fo.choice.reason += "; " + why;
+  } else if (fo.choice.solver == "sparse") {
+    fo.choice.reason += "; --ordering " + options.solver.ordering + " as asked";
+  }
   // The estimate-first memory check of the back ends, before any work (the dense factor: 8 n^2
   // bytes; the others estimate what they need in compute()).
   solvers::Summary refused;

@@ -151,6 +151,33 @@ TEST_CASE("fit_object: the report says what auto picked, why, and the hyperparam
   CHECK(r["fit"]["hyperparameters"].get<std::string>().find("multi-start LML") == 0);
 }
 
+TEST_CASE("fit_object: the sparse fit orders by CHOLMOD's choice in 3-D and by AMD in 2-D unless asked, and says which",
+          "[pipeline][object_fit]") {
+  std::string why;
+  CHECK(choose_ordering(3, why) == "auto");
+  CHECK_THAT(why, Catch::Contains("ordering auto"));
+  CHECK(choose_ordering(2, why) == "amd");
+  CHECK_THAT(why, Catch::Contains("ordering amd"));
+  CHECK(FitSettings{}.solver.ordering.empty());  // fit_object's rule unless set
+  for (const std::string object : {"sphere", "marker"}) {
+    INFO(object);
+    FitSettings settings;
+    settings.solver.type = "sparse";
+    settings.optimize = false;
+    const FittedObject by_rule = fit_object({object, ""}, settings);
+    CHECK_THAT(by_rule.choice.reason, Catch::Contains(object == "sphere" ? "ordering auto" : "ordering amd"));
+    settings.solver.ordering = "metis";
+    const FittedObject asked = fit_object({object, ""}, settings);
+    CHECK_THAT(asked.choice.reason, Catch::Contains("--ordering metis as asked"));
+    CHECK_THAT(asked.gp->summary().message, Catch::Contains("METIS ordering"));
+    // The ordering changes the factor, not the model: the same predictions.
+    const Eigen::MatrixXd Q = by_rule.center.replicate(1, 3);
+    const auto a = by_rule.gp->predict(Q, true), b = asked.gp->predict(Q, true);
+    CHECK((a.mean - b.mean).cwiseAbs().maxCoeff() <= 1e-10);
+    CHECK((a.variance - b.variance).cwiseAbs().maxCoeff() <= 1e-10);
+  }
+}
+
 TEST_CASE("fit_object: a CSV's workspace is its bounding box plus the stated margin", "[pipeline][object_fit]") {
   Scratch s;
   FitSettings fs;

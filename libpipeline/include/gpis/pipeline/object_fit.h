@@ -46,9 +46,11 @@ struct FitSettings {
   // Polled by the hyperparameter optimiser before every LML evaluation: when it returns true,
   // fit_object throws gpis::Cancelled (gpis/cancelled.h). Empty: never cancelled.
   std::function<bool()> cancelled{};
+  // type "auto" (choose_fit) and ordering "" (fit_object's rule, choose_ordering).
   static solvers::SolverOptions auto_solver() {
     solvers::SolverOptions o;
     o.type = "auto";
+    o.ordering.clear();
     return o;
   }
 };
@@ -65,6 +67,12 @@ inline constexpr long kDenseMaxObservations = 2000;
 // The rule for solver/kernel "auto"; an explicit name is kept. Throws gpis::Error (Usage) naming both
 // for a kernel the solver cannot use (sparse needs a compact kernel), or an unknown name.
 FitChoice choose_fit(long n, int dim, const std::string& solver, const std::string& kernel);
+// The sparse back end's fill-reducing ordering when FitSettings::solver.ordering is empty, and
+// why: CHOLMOD's choice ("auto": METIS as well when AMD fills badly) in 3-D, where the fitted support
+// holds ~2000 observations per row and METIS halves the factor (fit 10.5 -> 7.7 s, the analytic part
+// 5.5 -> 3.1 s on the box seen by 4 cameras); AMD in 2-D, where at 1e6 observations METIS's analysis
+// costs more than it saves (53 s against 31 s; docs/benchmarks.md).
+std::string choose_ordering(int dim, std::string& reason);
 // The same check before any data are read (auto solver: nothing to check yet).
 void check_fit_names(const std::string& solver, const std::string& kernel);
 
