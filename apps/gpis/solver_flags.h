@@ -70,8 +70,8 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = fa
   sub.add_option("--sor-variance", o.variance, "sor: predictive variance sor|dtc|fitc (default dtc)")
       ->check(CLI::IsMember({"sor", "dtc", "fitc"}))->type_name("KIND");
   sub.add_option("--ordering", o.ordering,
-                 fit_object ? "sparse: fill-reducing ordering amd|metis|auto (default: auto, CHOLMOD's choice, in 3-D; "
-                              "amd in 2-D; see docs/benchmarks.md)"
+                 fit_object ? "sparse: fill-reducing ordering amd|metis|auto (default: metis when the fitted support holds "
+                              ">= 1000 observations per row, else amd; auto: CHOLMOD's choice; see docs/benchmarks.md)"
                             : "sparse: fill-reducing ordering amd|metis|auto (default amd; see docs/benchmarks.md)")
       ->check(CLI::IsMember({"amd", "metis", "auto"}))->type_name("NAME");
 }

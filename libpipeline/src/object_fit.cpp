@@ -86,13 +86,26 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
   return c;
 }
 
-std::string choose_ordering(int dim, std::string& reason) {
-  if (dim == 3) {
-    reason = "ordering auto (CHOLMOD's choice: METIS as well when AMD fills badly, as 3-D surface data do)";
-    return "auto";
+std::string choose_ordering(const gp::TrainingData& data, const gp::Kernel& kernel, std::string& reason) {
+  const double r = kernel.support_radius();
+  const Eigen::Index n = data.num_values();
+  if (!std::isfinite(r) || n == 0) {
+    reason = "ordering amd";
+    return "amd";
   }
-  reason = "ordering amd (2-D: METIS's analysis costs more than it saves)";
-  return "amd";
+  const Eigen::Index samples = std::min<Eigen::Index>(256, n), stride = n / samples;
+  double within = 0;
+  for (Eigen::Index s = 0; s < samples; ++s) {
+    const Eigen::VectorXd x = data.X.col(s * stride);
+    within += static_cast<double>(((data.X.colwise() - x).colwise().squaredNorm().array() < r * r).count());
+  }
+  const double per_row = within / static_cast<double>(samples);
+  const bool metis = per_row >= kMetisNeighbours;
+  std::ostringstream text;
+  text << "ordering " << (metis ? "metis" : "amd") << " (" << std::lround(per_row) << " observations per row in the support "
+       << (metis ? ">= " : "< ") << kMetisNeighbours << ")";
+  reason = text.str();
+  return metis ? "metis" : "amd";
 }
 
 // 3-D: 12 nodes per axis. At the 2-D default's 25 the occluded sphere gives ~14,000
@@ -240,13 +253,16 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   options.mean = choose_prior_mean(data, settings.prior_mean, fo.prior_mean);
   options.solver = settings.solver;
   options.solver.type = fo.choice.solver;
-  if (options.solver.ordering.empty()) {
+  const bool order_by_rule = options.solver.ordering.empty();
+  if (order_by_rule) options.solver.ordering = "amd";  // until the support is known (order_by)
+  else if (fo.choice.solver == "sparse") fo.choice.reason += "; --ordering " + options.solver.ordering + " as asked";
+  // The ordering of the factor at the kernel's support (choose_ordering), when it is fit_object's to pick.
+  auto order_by = [&](const gp::Kernel& k) {
+    if (!order_by_rule || fo.choice.solver != "sparse") return;
     std::string why;
-    options.solver.ordering = choose_ordering(data.dim, why);
-    if (fo.choice.solver == "sparse") fo.choice.reason += "; " + why;
-  } else if (fo.choice.solver == "sparse") {
-    fo.choice.reason += "; --ordering " + options.solver.ordering + " as asked";
-  }
+    options.solver.ordering = choose_ordering(data, k, why);
+    fo.choice.reason += "; " + why;
+  };
   // The estimate-first memory check of the back ends, before any work (the dense factor: 8 n^2
   // bytes; the others estimate what they need in compute()).
   solvers::Summary refused;
@@ -283,6 +299,7 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   }
   kernel->set_log_params(theta);
   if (!settings.optimize) {
+    order_by(*kernel);
     fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
     fo.gp->fit();
     fo.hyperparameter_method = std::string("fixed (not fitted): ") +
@@ -296,6 +313,7 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   opt.threads = settings.threads;
   opt.cancelled = settings.cancelled;
   if (n <= kDenseMaxObservations || data.num_gradients() > 0) {
+    order_by(*kernel);
     fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
     (void)gp::optimize_hyperparameters(*fo.gp, opt);
     fo.hyperparameter_method = "multi-start LML (" + std::to_string(settings.restarts) +
@@ -320,6 +338,8 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
     }
     gp::GaussianProcess coarse(kernel->clone(), sub, options);
     (void)gp::optimize_hyperparameters(coarse, opt);
+    kernel->set_log_params(coarse.log_params().head(kernel->num_params()));
+    order_by(*kernel);
     fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
     fo.gp->set_log_params(coarse.log_params());
     gp::OptimizerOptions refine = opt;

@@ -151,21 +151,40 @@ TEST_CASE("fit_object: the report says what auto picked, why, and the hyperparam
   CHECK(r["fit"]["hyperparameters"].get<std::string>().find("multi-start LML") == 0);
 }
 
-TEST_CASE("fit_object: the sparse fit orders by CHOLMOD's choice in 3-D and by AMD in 2-D unless asked, and says which",
+TEST_CASE("choose_ordering: METIS when the support holds >= kMetisNeighbours observations per row, else AMD",
           "[pipeline][object_fit]") {
+  gpis::gp::TrainingData d;
+  d.dim = 3;
+  const int side = 16;  // a 16^3 grid of spacing 1/15 in the unit cube
+  d.X.resize(3, side * side * side);
+  for (int i = 0; i < side * side * side; ++i)
+    d.X.col(i) << (i % side) / 15.0, (i / side % side) / 15.0, (i / (side * side)) / 15.0;
+  d.y = Eigen::VectorXd::Zero(d.X.cols());
+  d.noise_var = Eigen::VectorXd::Constant(d.X.cols(), 1e-4);
+  auto k = gpis::gp::Kernel::Create("wendland2", 3);
+  Eigen::VectorXd theta = k->log_params();
   std::string why;
-  CHECK(choose_ordering(3, why) == "auto");
-  CHECK_THAT(why, Catch::Contains("ordering auto"));
-  CHECK(choose_ordering(2, why) == "amd");
-  CHECK_THAT(why, Catch::Contains("ordering amd"));
+  theta[1] = std::log(0.05 / k->scaled_support());  // a support radius below the spacing: the point alone
+  k->set_log_params(theta);
+  CHECK(choose_ordering(d, *k, why) == "amd");
+  CHECK_THAT(why, Catch::Contains("ordering amd (1 observations per row in the support < 1000)"));
+  theta[1] = std::log(0.9 / k->scaled_support());  // most of the cube
+  k->set_log_params(theta);
+  CHECK(choose_ordering(d, *k, why) == "metis");
+  CHECK_THAT(why, Catch::Contains("ordering metis ("));
+  CHECK(choose_ordering(d, *gpis::gp::Kernel::Create("se", 3), why) == "amd");  // no compact support
   CHECK(FitSettings{}.solver.ordering.empty());  // fit_object's rule unless set
+}
+
+TEST_CASE("fit_object: the sparse fit's ordering is the rule's unless asked, and the report says which",
+          "[pipeline][object_fit]") {
   for (const std::string object : {"sphere", "marker"}) {
     INFO(object);
     FitSettings settings;
     settings.solver.type = "sparse";
     settings.optimize = false;
     const FittedObject by_rule = fit_object({object, ""}, settings);
-    CHECK_THAT(by_rule.choice.reason, Catch::Contains(object == "sphere" ? "ordering auto" : "ordering amd"));
+    CHECK_THAT(by_rule.choice.reason, Catch::Contains("observations per row in the support"));
     settings.solver.ordering = "metis";
     const FittedObject asked = fit_object({object, ""}, settings);
     CHECK_THAT(asked.choice.reason, Catch::Contains("--ordering metis as asked"));

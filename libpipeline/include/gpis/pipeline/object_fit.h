@@ -68,11 +68,14 @@ inline constexpr long kDenseMaxObservations = 2000;
 // for a kernel the solver cannot use (sparse needs a compact kernel), or an unknown name.
 FitChoice choose_fit(long n, int dim, const std::string& solver, const std::string& kernel);
 // The sparse back end's fill-reducing ordering when FitSettings::solver.ordering is empty, and
-// why: CHOLMOD's choice ("auto": METIS as well when AMD fills badly) in 3-D, where the fitted support
-// holds ~2000 observations per row and METIS halves the factor (fit 10.5 -> 7.7 s, the analytic part
-// 5.5 -> 3.1 s on the box seen by 4 cameras); AMD in 2-D, where at 1e6 observations METIS's analysis
-// costs more than it saves (53 s against 31 s; docs/benchmarks.md).
-std::string choose_ordering(int dim, std::string& reason);
+// why: METIS when the kernel's support holds at least kMetisNeighbours observations per row on
+// average (counted on an evenly spaced sample of at most 256 of them), AMD below. Measured
+// (docs/benchmarks.md, session 12): the box seen by 4 cameras, ~2000 per row: METIS's factor has
+// 3.5e7 nonzeros against AMD's 5.7e7, end to end 11.6 s against 16 s; one mug depth view, ~760 per
+// row: METIS 4.1e7 against 3.7e7 and its analysis 2 s longer, 10.8 s against 9.5 s; 2-D at 1e6
+// observations, ~40 per row: METIS 53 s against AMD's 31 s. A kernel without compact support: amd.
+inline constexpr double kMetisNeighbours = 1000.0;
+std::string choose_ordering(const gp::TrainingData& data, const gp::Kernel& kernel, std::string& reason);
 // The same check before any data are read (auto solver: nothing to check yet).
 void check_fit_names(const std::string& solver, const std::string& kernel);
 
