@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <fstream>
 #include <iterator>
 #include <limits>
@@ -98,6 +99,7 @@ struct SparseCholmod::Impl {
   // W = L^{-1} P B for the sparse B (covered rows) on the supernodal factor, on the rows
   // where it can be nonzero only; see the definition.
   void forward_sparse(const Sparse& B, std::vector<Index>& rows, MatrixXd& W);
+  void ensure_supernodal_tree();
 
   Impl() {
     cholmod_l_start(&common);
@@ -696,10 +698,15 @@ MatrixXd SparseCholmod::solve(const MatrixXd& B) const {
 
 namespace {
 // Q = V^T V (lower triangle computed, then mirrored).
+// Q = V^T V by OpenBLAS's dsyrk (multi-threaded; its result does not depend on the thread count).
 MatrixXd gram_of_columns(const MatrixXd& V) {
-  if (V.rows() == 0) return MatrixXd::Zero(V.cols(), V.cols());  // no reach: Eigen's blocking divides by 0
-  MatrixXd Q(V.cols(), V.cols());
-  Q.triangularView<Eigen::Lower>() = V.transpose() * V;
+  MatrixXd Q = MatrixXd::Zero(V.cols(), V.cols());
+  if (V.rows() == 0 || V.cols() == 0) return Q;  // no reach
+  if (V.rows() > std::numeric_limits<int>::max() || V.cols() > std::numeric_limits<int>::max())
+    throw usage_error("sparse back end: the quadratic form is too large for BLAS's 32-bit sizes");
+  const int m = static_cast<int>(V.cols()), k = static_cast<int>(V.rows());
+  const double one = 1.0, zero = 0.0;
+  dsyrk_("L", "T", &m, &k, &one, V.data(), &k, &zero, Q.data(), &m);
   Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
   return Q;
 }
@@ -708,15 +715,29 @@ MatrixXd gram_of_columns(const MatrixXd& V) {
 MatrixXd SparseCholmod::Impl::inverse_quadratic_sparse(const Sparse& B1, const MatrixXd& B2) {
   // Q = V^T V with V = [V1; V2], each chunk's V1 solved on its reach. V keeps only the union
   // of the reaches' rows (outside it V1 is zero), so the product costs |union| m^2, not n m^2.
-  const Index m = B1.cols(), K = border();
-  std::vector<std::vector<Index>> chunk_rows;
-  std::vector<MatrixXd> chunk_V1;
+  // The chunks are independent: one per thread (each chunk's result is the same on any count).
+  const Index m = B1.cols(), K = border(), chunks = (m + kReachChunk - 1) / kReachChunk;
+  std::vector<std::vector<Index>> chunk_rows(static_cast<size_t>(chunks));
+  std::vector<MatrixXd> chunk_V1(static_cast<size_t>(chunks));
   MatrixXd V2(K, m);
-  whitened_sparse(B1, B2, [&](Index c0, const MatrixXd& V1, const MatrixXd& V2c, const std::vector<Index>* rows) {
-    chunk_rows.push_back(*rows);
-    chunk_V1.push_back(V1);
-    V2.middleCols(c0, V1.cols()) = V2c;
-  });
+  ensure_supernodal_tree();
+  std::exception_ptr failure;
+#pragma omp parallel for schedule(dynamic, 1)
+  for (Index c = 0; c < chunks; ++c) {
+    try {
+      const Index c0 = c * kReachChunk, len = std::min(kReachChunk, m - c0);
+      whitened_sparse(B1.middleCols(c0, len), B2.middleCols(c0, len),
+                      [&](Index, const MatrixXd& V1, const MatrixXd& V2c, const std::vector<Index>* rows) {
+                        chunk_rows[static_cast<size_t>(c)] = *rows;
+                        chunk_V1[static_cast<size_t>(c)] = V1;
+                        V2.middleCols(c0, len) = V2c;
+                      });
+    } catch (...) {
+#pragma omp critical(gpis_sparse_reach_failure)
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
   std::vector<Index> slot(static_cast<size_t>(n_total), -1);
   Index used = 0;
   for (const auto& rows : chunk_rows)
@@ -1000,6 +1021,24 @@ Summary SparseCholmod::add_observations(const CovarianceSource& updated, Index n
   return summary_;
 }
 
+// The supernodal tree of forward_sparse (built once per factor; not thread-safe itself: called
+// before any parallel use).
+void SparseCholmod::Impl::ensure_supernodal_tree() {
+  if (!super_of_col.empty()) return;
+  const Long* super = static_cast<const Long*>(L->super);
+  const Long* pi = static_cast<const Long*>(L->pi);
+  const Long* ls = static_cast<const Long*>(L->s);
+  const Index ns = static_cast<Index>(L->nsuper);
+  super_of_col.resize(static_cast<size_t>(n_total));
+  super_parent.assign(static_cast<size_t>(ns), -1);
+  for (Index t = 0; t < ns; ++t)
+    for (Long c = super[t]; c < super[t + 1]; ++c) super_of_col[static_cast<size_t>(c)] = t;
+  for (Index t = 0; t < ns; ++t) {
+    const Long ncols = super[t + 1] - super[t];
+    if (pi[t + 1] - pi[t] > ncols) super_parent[static_cast<size_t>(t)] = super_of_col[static_cast<size_t>(ls[pi[t] + ncols])];
+  }
+}
+
 // W = L^{-1} P B restricted to where it can be nonzero: the columns of the supernodes
 // on the paths from B's nonzeros to the root of the supernodal tree (the reach). Each
 // supernode on it, children first, does X_J = L_JJ^{-1} X_J and X_R -= L_RJ X_J in dense
@@ -1013,16 +1052,7 @@ void SparseCholmod::Impl::forward_sparse(const Sparse& B, std::vector<Index>& ro
   const Long* ls = static_cast<const Long*>(L->s);
   const double* lx = static_cast<const double*>(L->x);
   const Index ns = static_cast<Index>(L->nsuper), k = B.cols();
-  if (super_of_col.empty()) {
-    super_of_col.resize(static_cast<size_t>(n_total));
-    super_parent.assign(static_cast<size_t>(ns), -1);
-    for (Index t = 0; t < ns; ++t)
-      for (Long c = super[t]; c < super[t + 1]; ++c) super_of_col[static_cast<size_t>(c)] = t;
-    for (Index t = 0; t < ns; ++t) {
-      const Long ncols = super[t + 1] - super[t];
-      if (pi[t + 1] - pi[t] > ncols) super_parent[static_cast<size_t>(t)] = super_of_col[static_cast<size_t>(ls[pi[t] + ncols])];
-    }
-  }
+  ensure_supernodal_tree();
   std::vector<char> on_path(static_cast<size_t>(ns), 0);
   std::vector<Index> order;
   for (Index j = 0; j < k; ++j)
