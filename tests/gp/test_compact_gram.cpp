@@ -1,12 +1,14 @@
 // The sparse cross covariances of a compactly supported kernel (compact_gram.h) against the
 // dense ones GaussianProcess::cross_covariance builds pair by pair from Kernel::block.
 #include <catch2/catch.hpp>
+#include <omp.h>
 #include <Eigen/Dense>
 #include <cmath>
 #include <random>
 
 #include "gpis/gp/compact_gram.h"
 #include "gpis/gp/gaussian_process.h"
+#include "gpis/solvers/blas_threads.h"
 
 using namespace gpis::gp;
 using Eigen::Index;
@@ -87,6 +89,23 @@ TEST_CASE("compact predict_joint equals the dense formula on several reach chunk
       CHECK((j.mean - mean).cwiseAbs().maxCoeff() <= 1e-8 * mean.cwiseAbs().maxCoeff());
       CHECK((j.cov - cov).cwiseAbs().maxCoeff() <= 1e-8 * cov.cwiseAbs().maxCoeff());
     }
+    // The same bits on one thread and on two (the reach chunks run in parallel; BLAS's dsyrk).
+    const int saved = omp_get_max_threads();
+    omp_set_num_threads(1);
+    JointPrediction one;
+    {
+      const gpis::solvers::BlasThreads blas(1);
+      one = gp.predict_joint(Q, true);
+    }
+    omp_set_num_threads(2);
+    JointPrediction two;
+    {
+      const gpis::solvers::BlasThreads blas(2);
+      two = gp.predict_joint(Q, true);
+    }
+    omp_set_num_threads(saved);
+    CHECK(one.cov == two.cov);
+    CHECK(one.mean == two.mean);
     // Beyond every observation's support: nothing to solve, the prior.
     const MatrixXd far = Q.array() + 5.0;
     const JointPrediction jf = gp.predict_joint(far, true);
