@@ -574,16 +574,24 @@ MatrixXd cross_point_major(const Kernel& k, const TrainingData& d, const Points&
   return C;
 }
 
-MatrixXd prior_point_major(const Kernel& k, const Points& Q, bool grad) {
-  const int dim = k.dim(), w = grad ? dim + 1 : 1;
-  const Index q = Q.cols();
-  MatrixXd P(q * w, q * w);
+// Prior covariance of f at every column of Q and grad f at the columns g0.. (JointPrediction's
+// ordering with gradients_from = g0): B = block(q_s, q_t) holds cov(D_a f(q_s), D_b f(q_t)).
+MatrixXd prior_joint(const Kernel& k, const Points& Q, Index g0) {
+  const int dim = k.dim();
+  const Index T = Q.cols(), N = T + (T - g0) * dim;
+  auto g = [&](Index t, int i) { return T + (t - g0) * dim + i; };
+  MatrixXd P(N, N);
   MatrixXd B(dim + 1, dim + 1);
-  for (Index t = 0; t < q; ++t)
+  for (Index t = 0; t < T; ++t)
     for (Index s = 0; s <= t; ++s) {
       k.block(Q.col(s).data(), Q.col(t).data(), B);
-      P.block(s * w, t * w, w, w) = B.topLeftCorner(w, w);
-      P.block(t * w, s * w, w, w) = B.topLeftCorner(w, w).transpose();
+      P(s, t) = P(t, s) = B(0, 0);
+      for (int i = 0; i < dim; ++i) {
+        if (t >= g0) P(s, g(t, i)) = P(g(t, i), s) = B(0, 1 + i);
+        if (s >= g0) P(g(s, i), t) = P(t, g(s, i)) = B(1 + i, 0);
+        if (s >= g0 && t >= g0)
+          for (int j = 0; j < dim; ++j) P(g(s, i), g(t, j)) = P(g(t, j), g(s, i)) = B(1 + i, 1 + j);
+      }
     }
   return P;
 }
@@ -618,13 +626,7 @@ MatrixXd GaussianProcess::cross_covariance(const Points& Q, bool with_gradient) 
 
 MatrixXd GaussianProcess::prior_covariance(const Points& Q, bool with_gradient) const {
   check_queries(Q, data_.dim);
-  const MatrixXd P = prior_point_major(*kernel_, Q, with_gradient);
-  const auto perm = joint_order(Q.cols(), data_.dim, with_gradient);
-  const Index N = static_cast<Index>(perm.size());
-  MatrixXd out(N, N);
-  for (Index j = 0; j < N; ++j)
-    for (Index i = 0; i < N; ++i) out(i, j) = P(perm[static_cast<size_t>(i)], perm[static_cast<size_t>(j)]);
-  return out;
+  return prior_joint(*kernel_, Q, with_gradient ? 0 : Q.cols());
 }
 
 VectorXd GaussianProcess::predict_mean(const Points& Q) const {
@@ -739,24 +741,52 @@ VectorXd GaussianProcess::prior_mean_at(const Points& Q, bool with_gradient) con
 }
 
 JointPrediction GaussianProcess::predict_joint(const Points& Q, bool with_gradient) const {
-  require_fitted("predict_joint");
-  JointPrediction out;
-  out.dim = data_.dim;
-  out.T = Q.cols();
+  JointPrediction out = predict_joint(Q, with_gradient ? Index{0} : Q.cols());
   out.with_gradient = with_gradient;
+  return out;
+}
+
+JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_from) const {
+  require_fitted("predict_joint");
+  check_queries(Q, data_.dim);
+  const int dim = data_.dim;
+  const Index T = Q.cols();
+  if (gradients_from < 0 || gradients_from > T)
+    throw usage_error("predict_joint: gradients_from " + std::to_string(gradients_from) + " outside [0, " +
+                      std::to_string(T) + "]");
+  const Index Tg = T - gradients_from, N = T + Tg * dim;
+  JointPrediction out;
+  out.dim = dim;
+  out.T = T;
+  out.with_gradient = Tg > 0;
+  out.gradients_from = gradients_from;
+  // The prior mean, the same selection: f at every point, grad f from gradients_from on.
+  const VectorXd m_all = prior_mean_at(Q, Tg > 0);
+  VectorXd m(N);
+  m.head(T) = m_all.head(T);
+  if (Tg > 0) m.tail(Tg * dim) = m_all.tail(Tg * dim);
+  const MatrixXd prior = prior_joint(*kernel_, Q, gradients_from);
   if (weighted_alpha_.size() == 0 && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius())) {
     // Compact kernel: the cross covariance is sparse (a radius search per query), and the back
     // end solves on the reach of its nonzeros.
-    check_queries(Q, data_.dim);
-    const Eigen::SparseMatrix<double> C =
-        with_gradient ? compact_cross_gram_joint(*kernel_, data_.X, Q) : compact_cross_gram(*kernel_, data_.X, Q);
+    Eigen::SparseMatrix<double> C = compact_cross_gram(*kernel_, data_.X, Q);
+    if (Tg > 0) {
+      const Eigen::SparseMatrix<double> G = compact_cross_gram_joint(*kernel_, data_.X, Q.rightCols(Tg));
+      Eigen::SparseMatrix<double> both(C.rows(), N);
+      both.leftCols(T) = C;
+      both.rightCols(Tg * dim) = G.rightCols(Tg * dim);
+      C = std::move(both);
+    }
     out.mean = C.transpose() * alpha_;
-    out.mean += prior_mean_at(Q, with_gradient);
-    out.cov = solver_->predictive_covariance_sparse(C, prior_covariance(Q, with_gradient));
+    out.mean += m;
+    out.cov = solver_->predictive_covariance_sparse(C, prior);
   } else {
-    const MatrixXd C = cross_covariance(Q, with_gradient);
-    out.mean = C.transpose() * alpha_ + prior_mean_at(Q, with_gradient);
-    out.cov = solver_->predictive_covariance(C, prior_covariance(Q, with_gradient));
+    const MatrixXd full = cross_covariance(Q, Tg > 0);
+    MatrixXd C(full.rows(), N);
+    C.leftCols(T) = full.leftCols(T);
+    if (Tg > 0) C.rightCols(Tg * dim) = full.rightCols(Tg * dim);
+    out.mean = C.transpose() * alpha_ + m;
+    out.cov = solver_->predictive_covariance(C, prior);
   }
   out.cov = 0.5 * (out.cov + out.cov.transpose());
   return out;

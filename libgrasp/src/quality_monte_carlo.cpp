@@ -55,19 +55,11 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   if (P * (d + 1) > 12000)
     throw usage_error("Monte Carlo quality: the joint prediction would have " + std::to_string(P * (d + 1)) +
                       " entries (> 12000); use a coarser centre-of-mass grid or fewer line points");
-  // Joint over f at every point and grad f at the line points only.
-  const auto joint = gp.predict_joint(points, true);
-  std::vector<Eigen::Index> keep;
-  for (Eigen::Index k = 0; k < P; ++k) keep.push_back(k);
-  for (Eigen::Index k = G; k < P; ++k)
-    for (int c = 0; c < d; ++c) keep.push_back(P + k * d + c);
-  const auto n = static_cast<Eigen::Index>(keep.size());
-  Eigen::VectorXd mean(n);
-  Eigen::MatrixXd cov(n, n);
-  for (Eigen::Index a = 0; a < n; ++a) {
-    mean[a] = joint.mean[keep[static_cast<std::size_t>(a)]];
-    for (Eigen::Index b = 0; b < n; ++b) cov(a, b) = joint.cov(keep[static_cast<std::size_t>(a)], keep[static_cast<std::size_t>(b)]);
-  }
+  // Joint over f at every point and grad f at the line points only (the grid's first G points).
+  const auto joint = gp.predict_joint(points, G);
+  const Eigen::VectorXd& mean = joint.mean;
+  const Eigen::MatrixXd& cov = joint.cov;
+  const Eigen::Index n = mean.size();
   QualityMonteCarlo mc;
   mc.joint_size = n;
   const Eigen::MatrixXd L = jittered_cholesky(cov, &mc.jitter_added);

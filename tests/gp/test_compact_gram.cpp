@@ -113,3 +113,39 @@ TEST_CASE("compact predict_joint equals the dense formula on several reach chunk
     CHECK(jf.mean == gp.prior_mean_at(far, true));
   }
 }
+
+TEST_CASE("predict_joint with gradients from a column on equals that selection of the full joint",
+          "[gp][compact]") {
+  TrainingData d;
+  d.dim = 3;
+  d.X = uniform_points(3, 800, 5);
+  d.y = (d.X.colwise() - Eigen::Vector3d::Constant(0.5)).colwise().norm().transpose().array() - 0.3;
+  d.noise_var = VectorXd::Constant(800, 1e-4);
+  for (const std::string kernel : {"wendland2", "se"}) {  // the sparse path and the dense one
+    INFO(kernel);
+    GpOptions o;
+    o.solver.type = kernel == "se" ? "dense" : "sparse";
+    auto k = Kernel::Create(kernel, 3);
+    VectorXd theta = k->log_params();
+    theta[1] = std::log(kernel == "se" ? 0.1 : 0.25);
+    k->set_log_params(theta);
+    GaussianProcess gp(std::move(k), d, o);
+    REQUIRE(gp.fit().ok());
+    const MatrixXd Q = uniform_points(3, 60, 6);
+    const Index T = 60, g0 = 45;
+    const JointPrediction full = gp.predict_joint(Q, true), part = gp.predict_joint(Q, g0);
+    std::vector<Index> keep;
+    for (Index t = 0; t < T; ++t) keep.push_back(t);
+    for (Index t = g0; t < T; ++t)
+      for (int i = 0; i < 3; ++i) keep.push_back(T + t * 3 + i);
+    REQUIRE(part.mean.size() == static_cast<Index>(keep.size()));
+    CHECK(part.gradients_from == g0);
+    CHECK(part.with_gradient);
+    const VectorXd mean = full.mean(keep);
+    const MatrixXd cov = full.cov(keep, keep);
+    CHECK((part.mean - mean).cwiseAbs().maxCoeff() <= 1e-12 * mean.cwiseAbs().maxCoeff());
+    CHECK((part.cov - cov).cwiseAbs().maxCoeff() <= 1e-12 * cov.cwiseAbs().maxCoeff());
+    CHECK(gp.predict_joint(Q, T).cov == gp.predict_joint(Q, false).cov);  // no gradients
+    CHECK_THROWS(gp.predict_joint(Q, T + 1));
+  }
+}

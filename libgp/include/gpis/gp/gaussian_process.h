@@ -61,13 +61,15 @@ struct Prediction {
 // The joint Gaussian of (f, grad f) over a set of T query points (what the
 // grasp modules need along a line of action, eq. 9). Ordering of the
 // T*(dim+1) entries: f(q_0..q_{T-1}) first, then grad f(q_t) for t = 0..T-1,
-// i.e. index(f(q_t)) = t and index(d_i f(q_t)) = T + t*dim + i.
+// i.e. index(f(q_t)) = t and index(d_i f(q_t)) = T + t*dim + i. With gradients_from = g > 0
+// (predict_joint(Q, g)) only q_g..q_{T-1} carry gradients: index(d_i f(q_t)) = T + (t - g)*dim + i.
 struct JointPrediction {
   int dim = 2;
   Eigen::Index T = 0;
   Eigen::VectorXd mean;
   Eigen::MatrixXd cov;
   bool with_gradient = true;
+  Eigen::Index gradients_from = 0;
 };
 
 class GaussianProcess {
@@ -129,6 +131,9 @@ class GaussianProcess {
   Prediction predict(const Points& Q, bool with_gradient = false) const;
   // Full joint posterior of f (and grad f) over the columns of Q.
   JointPrediction predict_joint(const Points& Q, bool with_gradient = true) const;
+  // f at every column of Q and grad f at the columns gradients_from.. only (JointPrediction's
+  // ordering with gradients_from): a centre-of-mass grid's values with a line's gradients.
+  JointPrediction predict_joint(const Points& Q, Eigen::Index gradients_from) const;
   // Posterior mean only (cheap).
   Eigen::VectorXd predict_mean(const Points& Q) const;
 
