@@ -3,9 +3,13 @@
 object and on a simulated depth view, end to end through the CLI, medians of --reps runs.
 
     scripts/bench_grasp_3d.py [--gpis BUILD/apps/gpis] [--reps 3] [--samples 0,1000] [--views 0]
-                              [--depth-rays 200] [--depth-reps 3] [--out FILE.json]
+                              [--depth-rays 200] [--depth-object mug] [--depth-min-rows 0]
+                              [--depth-samples 0] [--depth-reps 3] [--out FILE.json]
 
 --views 0,4 runs each bundled object as the occluded TSDF grid (0) and seen by 4 depth cameras.
+--depth-object sphere,box,... renders one depth view of each (`gpis render --source depth`), its
+image widened by 10 rays at a time until it has --depth-min-rows rows (the issue's 2e4), and runs
+`gpis grasp --data` on it with each of --depth-samples.
 
 Per run: wall seconds and peak RSS (from wait4), and from the report the fit, analytic and Monte
 Carlo seconds, the fit's back end, and per line P(miss), c̄, E|c - c̄|, the points and the fine
@@ -39,7 +43,7 @@ def run(cmd):
     return wall, usage.ru_maxrss / 1024.0
 
 
-def grasp_row(gpis, source, samples, reps, tmp):
+def grasp_row(gpis, source, samples, reps, tmp, truth_of=None):
     runs = []
     for r in range(reps):
         report = os.path.join(tmp, f"report_{r}.json")
@@ -65,7 +69,7 @@ def grasp_row(gpis, source, samples, reps, tmp):
            "observed_as": j["fit"].get("observed_as"), "prior_mean": j["fit"].get("prior_mean"),
            "status": j["status"], "expected_quality": j["expected_quality"],
            "force_closure": j.get("force_closure"), "lines": lines}
-    truth = TRUE_CONTACT_X.get(source[1]) if source[0] == "--object" else None
+    truth = TRUE_CONTACT_X.get(truth_of or (source[1] if source[0] == "--object" else None))
     if truth:
         for l, x in zip(lines, truth):
             if x is None:
@@ -86,7 +90,9 @@ def main():
     ap.add_argument("--objects", default=",".join(OBJECTS))
     ap.add_argument("--views", default="0", help="comma-separated --views values per object (0: the TSDF grid)")
     ap.add_argument("--depth-rays", type=int, default=200, help="image width of the depth view (0: none)")
-    ap.add_argument("--depth-object", default="mug")
+    ap.add_argument("--depth-object", default="mug", help="comma-separated bundled objects")
+    ap.add_argument("--depth-min-rows", type=int, default=0)
+    ap.add_argument("--depth-samples", default="0")
     ap.add_argument("--depth-reps", type=int, default=3)
     ap.add_argument("--out")
     a = ap.parse_args()
@@ -99,12 +105,21 @@ def main():
                     rows.append(grasp_row(a.gpis, source, s, a.reps, tmp))
                     print(f"{name} views {v} samples {s}: {rows[-1]['wall_seconds']:.2f} s", file=sys.stderr)
         if a.depth_rays > 0:
-            csv = os.path.join(tmp, "depth.csv")
-            subprocess.run([a.gpis, "render", "--object", a.depth_object, "--source", "depth", "--rays",
-                            str(a.depth_rays), "--out", csv], check=True, stdout=subprocess.DEVNULL)
-            rows.append(grasp_row(a.gpis, ["--data", csv], 0, a.depth_reps, tmp))
-            rows[-1]["source"] = f"depth view of {a.depth_object}, --rays {a.depth_rays}"
-            print(f"depth view: {rows[-1]['wall_seconds']:.2f} s", file=sys.stderr)
+            for name in a.depth_object.split(","):
+                csv = os.path.join(tmp, f"depth_{name}.csv")
+                rays = a.depth_rays
+                while True:
+                    subprocess.run([a.gpis, "render", "--object", name, "--source", "depth", "--rays", str(rays),
+                                    "--out", csv], check=True, stdout=subprocess.DEVNULL)
+                    with open(csv) as f:
+                        rows_in = sum(1 for line in f if line[:1] not in "#x")
+                    if rows_in >= a.depth_min_rows:
+                        break
+                    rays += 10
+                for s in (int(x) for x in a.depth_samples.split(",")):
+                    rows.append(grasp_row(a.gpis, ["--data", csv], s, a.depth_reps, tmp, truth_of=name))
+                    rows[-1]["source"] = f"depth view of {name}, --rays {rays} ({rows_in} rows)"
+                    print(f"depth view of {name} samples {s}: {rows[-1]['wall_seconds']:.2f} s", file=sys.stderr)
     out = {"command": " ".join(sys.argv), "gpis": a.gpis, "nproc": os.cpu_count(),
            "load_average_at_end": os.getloadavg(), "rows": rows}
     text = json.dumps(out, indent=1)
