@@ -46,43 +46,52 @@ struct Entry {
   double value;
 };
 
+// For each query column j = first.. of Q (in parallel over the queries), the rows of X within
+// the support, sorted: within(c, j, rows) with c = j - first.
+template <class Within>
+void for_each_query_neighbours(const Kernel& kernel, const Points& X, const Points& Q, Index first, Within within) {
+  const double radius = checked_radius(kernel, X);
+  if (Q.rows() != X.rows()) throw usage_error("compact Gram: the queries and the points differ in dimension");
+  const PointCloud cloud{X};
+  const Tree tree(static_cast<size_t>(X.rows()), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  const Index cols = Q.cols() - first;
+  const double r2 = radius * radius;
+  const nanoflann::SearchParams params(32, 0.0f, false);
+#pragma omp parallel
+  {
+    std::vector<std::pair<size_t, double>> found;
+    std::vector<Index> rows;
+#pragma omp for schedule(dynamic, 64)
+    for (Index c = 0; c < cols; ++c) {
+      const Index j = first + c;
+      found.clear();
+      tree.radiusSearch(Q.col(j).data(), r2, found, params);
+      rows.clear();
+      for (const auto& hit : found) rows.push_back(static_cast<Index>(hit.first));
+      std::sort(rows.begin(), rows.end());
+      within(c, j, rows);
+    }
+  }
+}
+
 // For each query column j = first.. of Q, the points of X within the support with the
 // row filter keep(row, j), as sorted (row, k) entries. When noise is given (Q is X),
 // the diagonal gets noise[row] where row == j.
 template <class Keep>
 std::vector<std::vector<Entry>> neighbour_columns(const Kernel& kernel, const Points& X, const Points& Q,
                                                   Index first, const VectorXd* noise, Keep keep) {
-  const double radius = checked_radius(kernel, X);
-  if (Q.rows() != X.rows()) throw usage_error("compact Gram: the queries and the points differ in dimension");
-  const PointCloud cloud{X};
-  const Tree tree(static_cast<size_t>(X.rows()), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-  const Index cols = Q.cols() - first;
-  std::vector<std::vector<Entry>> columns(static_cast<size_t>(cols));
-  const double r2 = radius * radius;
-  const nanoflann::SearchParams params(32, 0.0f, false);
-#pragma omp parallel
-  {
-    std::vector<std::pair<size_t, double>> found;
-#pragma omp for schedule(dynamic, 256)
-    for (Index c = 0; c < cols; ++c) {
-      const Index j = first + c;
-      const double* xj = Q.col(j).data();
-      found.clear();
-      tree.radiusSearch(xj, r2, found, params);
-      auto& column = columns[static_cast<size_t>(c)];
-      column.reserve(found.size());
-      for (const auto& [i, d2] : found) {
-        (void)d2;
-        const Index row = static_cast<Index>(i);
-        if (!keep(row, j)) continue;
-        double v = kernel.value(X.col(row).data(), xj);
-        if (noise && row == j) v += (*noise)[row];
-        else if (v == 0.0) continue;
-        column.push_back({static_cast<int>(row), v});
-      }
-      std::sort(column.begin(), column.end(), [](const Entry& a, const Entry& b) { return a.row < b.row; });
+  std::vector<std::vector<Entry>> columns(static_cast<size_t>(Q.cols() - first));
+  for_each_query_neighbours(kernel, X, Q, first, [&](Index c, Index j, const std::vector<Index>& rows) {
+    auto& column = columns[static_cast<size_t>(c)];
+    column.reserve(rows.size());
+    for (const Index row : rows) {
+      if (!keep(row, j)) continue;
+      double v = kernel.value(X.col(row).data(), Q.col(j).data());
+      if (noise && row == j) v += (*noise)[row];
+      else if (v == 0.0) continue;
+      column.push_back({static_cast<int>(row), v});
     }
-  }
+  });
   return columns;
 }
 
@@ -129,59 +138,27 @@ Sparse compact_gram_columns(const Kernel& kernel, const Points& X, const VectorX
   return to_sparse(X.cols(), columns);
 }
 
-namespace {
-// Every pair within the support radius, with value 1 (the pattern of the cross covariance).
-Sparse compact_cross_gram_pattern(const Kernel& kernel, const Points& X, const Points& Q) {
-  const double radius = checked_radius(kernel, X);
-  if (Q.rows() != X.rows()) throw usage_error("compact Gram: the queries and the points differ in dimension");
-  const PointCloud cloud{X};
-  const Tree tree(static_cast<size_t>(X.rows()), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-  std::vector<std::vector<Entry>> columns(static_cast<size_t>(Q.cols()));
-  const nanoflann::SearchParams params(32, 0.0f, false);
-#pragma omp parallel
-  {
-    std::vector<std::pair<size_t, double>> found;
-#pragma omp for schedule(dynamic, 64)
-    for (Index j = 0; j < Q.cols(); ++j) {
-      found.clear();
-      tree.radiusSearch(Q.col(j).data(), radius * radius, found, params);
-      auto& column = columns[static_cast<size_t>(j)];
-      for (const auto& hit : found) column.push_back({static_cast<int>(hit.first), 1.0});
-      std::sort(column.begin(), column.end(), [](const Entry& a, const Entry& b) { return a.row < b.row; });
-    }
-  }
-  return to_sparse(X.cols(), columns);
-}
-}  // namespace
-
 Sparse compact_cross_gram(const Kernel& kernel, const Points& X, const Points& Q) {
   const auto columns = neighbour_columns(kernel, X, Q, 0, nullptr, [](Index, Index) { return true; });
   return to_sparse(X.cols(), columns);
 }
 
 Sparse compact_cross_gram_joint(const Kernel& kernel, const Points& X, const Points& Q) {
-  // The radius search of compact_cross_gram (a pair beyond the support has zero value and
-  // gradient), then per pair the kernel's block: row 0 is (k, dk/dq_1, ..., dk/dq_d).
-  const Sparse pattern = compact_cross_gram_pattern(kernel, X, Q);
+  // Per pair within the support, the kernel's block: row 0 is (k, dk/dq_1, ..., dk/dq_d).
   const Index q = Q.cols();
   const int dim = kernel.dim();
   std::vector<std::vector<Entry>> columns(static_cast<size_t>(q * (dim + 1)));
-#pragma omp parallel
-  {
+  for_each_query_neighbours(kernel, X, Q, 0, [&](Index, Index t, const std::vector<Index>& rows) {
     MatrixXd B(dim + 1, dim + 1);
-#pragma omp for schedule(dynamic, 16)
-    for (Index t = 0; t < q; ++t) {
-      for (Sparse::InnerIterator it(pattern, t); it; ++it) {
-        const Index row = it.row();
-        kernel.block(X.col(row).data(), Q.col(t).data(), B);
-        for (int b = 0; b <= dim; ++b) {
-          if (B(0, b) == 0.0) continue;
-          const Index col = b == 0 ? t : q + t * dim + (b - 1);
-          columns[static_cast<size_t>(col)].push_back({static_cast<int>(row), B(0, b)});
-        }
+    for (const Index row : rows) {
+      kernel.block(X.col(row).data(), Q.col(t).data(), B);
+      for (int b = 0; b <= dim; ++b) {
+        if (B(0, b) == 0.0) continue;
+        const Index col = b == 0 ? t : q + t * dim + (b - 1);
+        columns[static_cast<size_t>(col)].push_back({static_cast<int>(row), B(0, b)});
       }
     }
-  }
+  });
   return to_sparse(X.cols(), columns);
 }
 

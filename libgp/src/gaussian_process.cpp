@@ -781,10 +781,9 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_
     out.mean += m;
     out.cov = solver_->predictive_covariance_sparse(C, prior);
   } else {
-    const MatrixXd full = cross_covariance(Q, Tg > 0);
-    MatrixXd C(full.rows(), N);
-    C.leftCols(T) = full.leftCols(T);
-    if (Tg > 0) C.rightCols(Tg * dim) = full.rightCols(Tg * dim);
+    MatrixXd C(data_.num_observations(), N);
+    C.leftCols(T) = cross_covariance(Q, false);
+    if (Tg > 0) C.rightCols(Tg * dim) = cross_covariance(Q.rightCols(Tg), true).rightCols(Tg * dim);
     out.mean = C.transpose() * alpha_ + m;
     out.cov = solver_->predictive_covariance(C, prior);
   }
