@@ -135,7 +135,11 @@ int run_grasp(const GraspArgs& a) {
   if (!a.grasp_file.empty()) file_spec = grasp::read_grasp_file(a.grasp_file);  // before the slow fit
   grasping::Progress progress("", 0);
   progress.note("fitting the GPIS ...");
-  const FittedObject fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean});
+  const FittedObject fo = pipeline::fit_object({a.object, a.data}, [&] {
+    pipeline::FitSettings fs{a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean};
+    fs.bin = bin_setting(a.solver);
+    return fs;
+  }());
   const grasp::GraspSpec spec = file_spec ? *file_spec : pipeline::default_grasp(fo, a.friction, a.patch_radius_given ? a.patch_radius : -1.0);
   const auto job = pipeline::run_grasp_job(fo, spec, jo, a.grasp_file, [&] {
     progress.note("Monte Carlo over " + std::to_string(a.samples) + " posterior shapes ...");

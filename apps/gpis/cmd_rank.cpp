@@ -155,7 +155,11 @@ int run_rank(const RankArgs& a) {
   if (!a.candidates_file.empty()) candidates = read_candidates(a.candidates_file);
   grasping::Progress note("", 0);
   note.note("fitting the GPIS ...");
-  const auto fo = pipeline::fit_object({a.object, a.data}, {a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean});
+  const auto fo = pipeline::fit_object({a.object, a.data}, [&] {
+    pipeline::FitSettings fs{a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean};
+    fs.bin = bin_setting(a.solver);
+    return fs;
+  }());
   const bool solid = fo.workspace.dim() == 3;
   json generation;
   inputs::TriangleMesh mesh;  // 3-D: the mean's zero level set (for the pictures)

@@ -3,6 +3,7 @@
 // (fit, grasp, rank, contact): --solver dense|cg|sor|sod|sparse and the per-back-end knobs.
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "gpis/error.h"
@@ -14,6 +15,7 @@ namespace gpis::app {
 struct SolverFlags {
   solvers::SolverOptions options;  // defaults: SolverOptions' (fit_object commands: type auto)
   std::string kernel = "auto";     // fit_object commands only (--kernel)
+  std::string bin = "auto";        // fit_object commands only (--bin): auto, off or a cell side
   bool fit_object = false;         // the command fits through pipeline::fit_object (auto allowed)
 };
 
@@ -50,6 +52,11 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = fa
     sub.add_option("--kernel", f.kernel,
                    "auto|se|matern32|matern52|thinplate|wendland2|wendland4 (default auto: se on dense, "
                    "wendland2 on sparse)")->type_name("NAME");
+    sub.add_option("--bin", f.bin,
+                   "merge the observations per cubic cell after the hyperparameters are fitted (inverse-variance "
+                   "weights; the model kept): auto (when a compact kernel's support holds >= 400 observations per "
+                   "row, cells of min(support / 8, the median nearest-neighbour spacing)), off, or a cell side "
+                   "(default auto)")->type_name("auto|off|SIDE");
   } else {
     sub.add_option("--solver", o.type, "training back end: " + names + " (default dense)")->type_name("NAME");
   }
@@ -104,6 +111,19 @@ inline void add_fit_object_flags(CLI::App& sub, SolverFlags& f, int& resolution,
   add_views_flag(sub, views);
   add_prior_mean_flag(sub, prior_mean);
   sub.add_option("--restarts", restarts, "random optimiser starts besides the initial guess (default 1)");
+}
+
+// --bin as pipeline::FitSettings::bin (-1 auto, 0 off, else the side); Usage error for anything else.
+inline double bin_setting(const SolverFlags& f) {
+  if (f.bin == "auto") return -1.0;
+  if (f.bin == "off") return 0.0;
+  try {
+    std::size_t used = 0;
+    const double side = std::stod(f.bin, &used);
+    if (used == f.bin.size() && std::isfinite(side) && side > 0.0) return side;
+  } catch (const std::exception&) {
+  }
+  throw usage_error("--bin: '" + f.bin + "' is not auto, off or a cell side > 0");
 }
 
 // Usage error naming --solver for an unknown back end.

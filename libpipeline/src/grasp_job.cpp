@@ -63,7 +63,8 @@ GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec&
 
 json fit_report(const FittedObject& object) {
   return {{"solver", object.choice.solver}, {"kernel", object.choice.kernel}, {"reason", object.choice.reason},
-          {"hyperparameters", object.hyperparameter_method}, {"observations", object.gp->data().num_observations()},
+          {"hyperparameters", object.hyperparameter_method}, {"observations", object.observations_given},
+          {"fitted_observations", object.gp->data().num_observations()}, {"binning", object.binning},
           {"observed_as", object.observed_as}, {"prior_mean", object.prior_mean}};
 }
 

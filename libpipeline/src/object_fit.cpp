@@ -1,7 +1,10 @@
 #include "gpis/pipeline/object_fit.h"
 
 #include <chrono>
+#include <iomanip>
+#include <limits>
 #include <sstream>
+#include <vector>
 #include <algorithm>
 #include <Eigen/SVD>
 #include <cmath>
@@ -9,6 +12,7 @@
 #include "gpis/error.h"
 #include "gpis/gp/csv_reader.h"
 #include "gpis/gp/hyperparameter_optimizer.h"
+#include "gpis/gp/observation_bins.h"
 #include "gpis/grasp/grasp.h"
 #include "gpis/inputs/objects.h"
 #include "gpis/inputs/depth_sensor.h"
@@ -86,6 +90,27 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
   return c;
 }
 
+Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius) {
+  Neighbourhoods out;
+  const Eigen::Index n = data.num_values();
+  if (n == 0) return out;
+  const Eigen::Index samples = std::min<Eigen::Index>(256, n), stride = n / samples;
+  double within = 0;
+  std::vector<double> nearest;
+  for (Eigen::Index s = 0; s < samples; ++s) {
+    Eigen::VectorXd d2 = (data.X.colwise() - data.X.col(s * stride)).colwise().squaredNorm().transpose();
+    within += static_cast<double>((d2.array() < radius * radius).count());
+    d2 = (d2.array() > 0.0).select(d2, std::numeric_limits<double>::infinity());  // itself and coincident points
+    if (std::isfinite(d2.minCoeff())) nearest.push_back(std::sqrt(d2.minCoeff()));
+  }
+  out.per_row = within / static_cast<double>(samples);
+  if (!nearest.empty()) {
+    std::nth_element(nearest.begin(), nearest.begin() + static_cast<std::ptrdiff_t>(nearest.size() / 2), nearest.end());
+    out.spacing = nearest[nearest.size() / 2];
+  }
+  return out;
+}
+
 std::string choose_ordering(const gp::TrainingData& data, const gp::Kernel& kernel, std::string& reason) {
   const double r = kernel.support_radius();
   const Eigen::Index n = data.num_values();
@@ -93,13 +118,7 @@ std::string choose_ordering(const gp::TrainingData& data, const gp::Kernel& kern
     reason = "ordering amd";
     return "amd";
   }
-  const Eigen::Index samples = std::min<Eigen::Index>(256, n), stride = n / samples;
-  double within = 0;
-  for (Eigen::Index s = 0; s < samples; ++s) {
-    const Eigen::VectorXd x = data.X.col(s * stride);
-    within += static_cast<double>(((data.X.colwise() - x).colwise().squaredNorm().array() < r * r).count());
-  }
-  const double per_row = within / static_cast<double>(samples);
+  const double per_row = sample_neighbourhoods(data, r).per_row;
   const bool metis = per_row >= kMetisNeighbours;
   std::ostringstream text;
   text << "ordering " << (metis ? "metis" : "amd") << " (" << std::lround(per_row) << " observations per row in the support "
@@ -248,6 +267,7 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   fo.observed_as = std::move(object.observed_as);
   const gp::TrainingData& data = object.data;
   const long n = static_cast<long>(data.num_observations());
+  fo.observations_given = n;
   fo.choice = choose_fit(n, data.dim, settings.solver.type, settings.kernel);
   gp::GpOptions options;
   options.mean = choose_prior_mean(data, settings.prior_mean, fo.prior_mean);
@@ -257,11 +277,55 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   if (order_by_rule) options.solver.ordering = "amd";  // until the support is known (order_by)
   else if (fo.choice.solver == "sparse") fo.choice.reason += "; --ordering " + options.solver.ordering + " as asked";
   // The ordering of the factor at the kernel's support (choose_ordering), when it is fit_object's to pick.
-  auto order_by = [&](const gp::Kernel& k) {
+  auto order_by = [&](const gp::Kernel& k, const gp::TrainingData& fit_data) {
     if (!order_by_rule || fo.choice.solver != "sparse") return;
     std::string why;
-    options.solver.ordering = choose_ordering(data, k, why);
+    options.solver.ordering = choose_ordering(fit_data, k, why);
     fo.choice.reason += "; " + why;
+  };
+  // The observations the final GP is fitted to, at the fitted kernel k (FitSettings::bin).
+  gp::TrainingData binned;
+  auto bin_for = [&](const gp::Kernel& k) -> const gp::TrainingData& {
+    if (settings.bin == 0.0) {
+      fo.binning = "none (--bin 0)";
+      return data;
+    }
+    double side = settings.bin;
+    std::ostringstream why;
+    why << std::setprecision(3);
+    if (side < 0.0) {
+      const double r = k.support_radius();
+      if (!std::isfinite(r)) {
+        fo.binning = "none (the kernel has no compact support)";
+        return data;
+      }
+      const Neighbourhoods nb = sample_neighbourhoods(data, r);
+      if (nb.per_row < kBinNeighbours) {
+        why << "none (" << std::lround(nb.per_row) << " observations per row in the support < " << kBinNeighbours << ")";
+        fo.binning = why.str();
+        return data;
+      }
+      side = std::min(r / kBinCellsPerSupport, nb.spacing);
+      if (!(side > 0.0)) {
+        fo.binning = "none (no two sampled observations apart: no spacing)";
+        return data;
+      }
+      why << "auto: " << std::lround(nb.per_row) << " observations per row in the support >= " << kBinNeighbours
+          << ", cells of " << side << " = min(support / " << kBinCellsPerSupport << ", median spacing " << nb.spacing << ")";
+    } else {
+      why << "--bin " << side;
+    }
+    auto b = gp::bin_observations(data, side);
+    why << ": " << b.before << " values -> " << b.data.num_values() << " (at most " << b.largest
+        << " merged, inverse-variance weights)";
+    fo.binning = why.str();
+    binned = std::move(b.data);
+    // The model kept: "max" stays the largest value given, not the largest merged one.
+    if (options.mean.kind == gp::PriorMean::Kind::MaxObserved) {
+      options.mean.kind = gp::PriorMean::Kind::Constant;
+      options.mean.value = data.y.maxCoeff();
+    }
+    return binned;
   };
   // The estimate-first memory check of the back ends, before any work (the dense factor: 8 n^2
   // bytes; the others estimate what they need in compute()).
@@ -299,8 +363,9 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   }
   kernel->set_log_params(theta);
   if (!settings.optimize) {
-    order_by(*kernel);
-    fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
+    const gp::TrainingData& fit_data = bin_for(*kernel);
+    order_by(*kernel, fit_data);
+    fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), fit_data, options);
     fo.gp->fit();
     fo.hyperparameter_method = std::string("fixed (not fitted): ") +
                                (settings.initial_log_params.size() > 0 ? "as given" : "the defaults");
@@ -313,9 +378,17 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   opt.threads = settings.threads;
   opt.cancelled = settings.cancelled;
   if (n <= kDenseMaxObservations || data.num_gradients() > 0) {
-    order_by(*kernel);
+    order_by(*kernel, data);
     fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
     (void)gp::optimize_hyperparameters(*fo.gp, opt);
+    const gp::TrainingData& fit_data = bin_for(fo.gp->kernel());
+    if (&fit_data != &data) {  // the same model on the merged observations
+      const Eigen::VectorXd theta_fitted = fo.gp->log_params();
+      auto k = fo.gp->kernel().clone();
+      order_by(*k, fit_data);
+      fo.gp = std::make_unique<gp::GaussianProcess>(std::move(k), fit_data, options);
+      fo.gp->set_log_params(theta_fitted);
+    }
     fo.hyperparameter_method = "multi-start LML (" + std::to_string(settings.restarts) +
                                " random starts besides the initial guess) on all " + std::to_string(n) + " observations";
   } else {
@@ -339,8 +412,9 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
     gp::GaussianProcess coarse(kernel->clone(), sub, options);
     (void)gp::optimize_hyperparameters(coarse, opt);
     kernel->set_log_params(coarse.log_params().head(kernel->num_params()));
-    order_by(*kernel);
-    fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), data, options);
+    const gp::TrainingData& fit_data = bin_for(*kernel);
+    order_by(*kernel, fit_data);
+    fo.gp = std::make_unique<gp::GaussianProcess>(std::move(kernel), fit_data, options);
     fo.gp->set_log_params(coarse.log_params());
     gp::OptimizerOptions refine = opt;
     refine.restarts = 0;
@@ -350,13 +424,14 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
     if (settings.refine_evaluations > 0) report = gp::optimize_hyperparameters(*fo.gp, refine);
     int used = 0;
     for (const auto& st : report.starts) used += st.evaluations;
+    const std::string fitted_on = std::to_string(n) + (&fit_data != &data ? " (" + std::to_string(fit_data.num_observations()) + " after the bins)" : "");
     fo.hyperparameter_method = "multi-start LML (" + std::to_string(settings.restarts) +
                                " random starts besides the initial guess) on every " + std::to_string(stride) +
                                "th observation (" + std::to_string(m) + " of " + std::to_string(n) + "), then " +
                                (settings.refine_evaluations > 0
-                                    ? "a local LML refinement on all " + std::to_string(n) + " (" + std::to_string(used) +
+                                    ? "a local LML refinement on all " + fitted_on + " (" + std::to_string(used) +
                                           " evaluations, at most " + std::to_string(settings.refine_evaluations) + ")"
-                                    : "those hyperparameters on all " + std::to_string(n) + " (no refinement)");
+                                    : "those hyperparameters on all " + fitted_on + " (no refinement)");
   }
   if (!fo.gp->fitted()) fo.gp->fit();
   fo.fit_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

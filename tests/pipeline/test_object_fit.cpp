@@ -352,7 +352,8 @@ TEST_CASE("fit_object: the sphere and the box seen by 4 depth cameras give conta
     const FittedObject fo = fit_object({object, ""}, fs);
     CHECK_THAT(fo.observed_as, Catch::Contains("4 depth views"));
     CHECK_THAT(fo.prior_mean, Catch::Contains("ellipsoid of the"));
-    CHECK(fo.gp->data().num_observations() > 10000);
+    CHECK(fo.observations_given > 10000);
+    CHECK_THAT(fo.binning, Catch::Contains("auto: "));  // thousands per row: binned
     const auto spec = default_grasp(fo, 0.5);
     gpis::grasp::EvaluationOptions eo;
     const Eigen::Index T = gpis::grasp::points_per_line(spec, eo);
@@ -373,4 +374,78 @@ TEST_CASE("fit_object: the sphere and the box seen by 4 depth cameras give conta
     const auto e = gpis::grasp::evaluate_line(*fo.gp, spec.workspace, beside, T, eo, true);
     CHECK(e.contact.p_miss > 1.0 - 1e-6);
   }
+}
+
+TEST_CASE("fit_object: overlapping scans are binned after the fit by the rule, the model kept",
+          "[pipeline][object_fit][bins]") {
+  // A sphere of radius 0.3 scanned twice from the same pose: each scan has 1500 surface samples
+  // (f = 0) and 1500 at 1 cm inside (f = -0.01 + 1e-4 per scan), noise sd 1 mm and 2 mm. Wendland
+  // C2 with support 0.2 fixed (~700 observations per row).
+  ObjectData od;
+  od.name = "twice-scanned sphere";
+  od.data.dim = 3;
+  const int m = 1500;
+  od.data.X.resize(3, 4 * m);
+  od.data.y.resize(4 * m);
+  od.data.noise_var = Eigen::VectorXd::Constant(4 * m, 1e-6);
+  const Eigen::Vector3d c(0.5, 0.5, 0.5);
+  for (int scan = 0; scan < 2; ++scan)
+    for (int i = 0; i < m; ++i) {  // a Fibonacci sphere, turned by 0.5 mm / 0.3 for the second scan
+      const double z = 1.0 - (2.0 * i + 1.0) / m, r = std::sqrt(1.0 - z * z), phi = 2.399963229728653 * i;
+      const Eigen::Vector3d u(r * std::cos(phi), r * std::sin(phi), z);
+      const int k = 2 * scan * m + i;
+      od.data.X.col(k) = c + 0.3 * u;
+      od.data.y[k] = 0.0;
+      od.data.X.col(k + m) = c + 0.29 * u;
+      od.data.y[k + m] = -0.01 + 1e-4 * scan;
+      od.data.noise_var[k] = od.data.noise_var[k + m] = scan == 0 ? 1e-6 : 4e-6;
+    }
+  od.workspace.lower = Eigen::Vector3d::Constant(0.1);
+  od.workspace.upper = Eigen::Vector3d::Constant(0.9);
+  od.center = c;
+  od.spacing = 0.05;
+  FitSettings fs;
+  fs.optimize = false;
+  fs.solver.type = "sparse";
+  fs.kernel = "wendland2";
+  fs.prior_mean = "zero";
+  auto k = gpis::gp::Kernel::Create("wendland2", 3);
+  fs.initial_log_params = k->log_params();
+  fs.initial_log_params[0] = std::log(0.05);
+  fs.initial_log_params[1] = std::log(0.2 / k->scaled_support());
+  const auto nb = sample_neighbourhoods(od.data, 0.2);
+  CHECK(nb.per_row >= kBinNeighbours);
+  CHECK(nb.spacing == Approx(0.01).epsilon(0.05));  // the band's point 1 cm below (the other scan's coincides)
+  const FittedObject binned = fit_object(od, fs);
+  INFO(binned.binning);
+  CHECK_THAT(binned.binning, Catch::Contains("auto: ") && Catch::Contains("median spacing"));
+  CHECK(binned.observations_given == 4 * m);
+  // Cells of 1 cm merge the two scans' coincident points, and some neighbours.
+  CHECK(binned.gp->data().num_values() <= 2 * m);
+  CHECK(fit_report(binned)["fitted_observations"] == binned.gp->data().num_values());
+  fs.bin = 0.0;
+  const FittedObject all = fit_object(od, fs);
+  CHECK(all.binning == "none (--bin 0)");
+  REQUIRE(all.gp->data().num_values() == 4 * m);
+  CHECK(binned.gp->log_params() == all.gp->log_params());
+  // The job's requirement of the bins: near the surface, where the contacts are, they move the
+  // posterior mean by less than a tenth of its standard deviation, and the deviation by < 10%.
+  Eigen::MatrixXd Q(3, 60);
+  for (int i = 0; i < 60; ++i) {
+    const double z = 1.0 - (2.0 * i + 1.0) / 60, r = std::sqrt(1.0 - z * z), phi = 1.1 * i;
+    Q.col(i) = c + (0.28 + 0.04 * (i % 5) / 4.0) * Eigen::Vector3d(r * std::cos(phi), r * std::sin(phi), z);
+  }
+  const auto a = all.gp->predict(Q), b = binned.gp->predict(Q);
+  for (int i = 0; i < 60; ++i) {
+    INFO("point " << i << ": mean " << a.mean[i] << " vs " << b.mean[i] << ", sd " << std::sqrt(a.variance[i]) << " vs "
+                  << std::sqrt(b.variance[i]));
+    CHECK(std::abs(a.mean[i] - b.mean[i]) <= 0.1 * std::sqrt(a.variance[i]));
+    CHECK(std::abs(std::sqrt(b.variance[i] / a.variance[i]) - 1.0) <= 0.1);
+  }
+  // Below kBinNeighbours per row, the rule leaves the observations as they are.
+  fs.bin = -1.0;
+  fs.initial_log_params[1] = std::log(0.04 / k->scaled_support());
+  const FittedObject sparse_enough = fit_object(od, fs);
+  CHECK_THAT(sparse_enough.binning, Catch::Contains("observations per row in the support < 400"));
+  CHECK(sparse_enough.gp->data().num_values() == 4 * m);
 }

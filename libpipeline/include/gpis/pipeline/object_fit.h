@@ -38,6 +38,9 @@ struct FitSettings {
   // sparse factorisation and a selected inverse: ~25 s at n = 2e4 in 3-D (a mug depth view: 291 s
   // for the unbounded refinement, 199 s for 8 evaluations, 7.5 s with none; docs/benchmarks.md).
   int refine_evaluations = 0;
+  // Observation bins (gp/observation_bins.h) after the hyperparameters are fitted, the model kept:
+  // < 0 the rule (kBinNeighbours), 0 none, > 0 cells of this side.
+  double bin = -1.0;
   // The hyperparameters to start from, as the kernel's log parameters (Kernel::log_params; the
   // size is checked); empty: the defaults (see fit_object). With optimize = false they are the
   // model's, unfitted (`gpis contact`'s default, the setting of the paper's Table I).
@@ -76,6 +79,22 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
 // observations, ~40 per row: METIS 53 s against AMD's 31 s. A kernel without compact support: amd.
 inline constexpr double kMetisNeighbours = 1000.0;
 std::string choose_ordering(const gp::TrainingData& data, const gp::Kernel& kernel, std::string& reason);
+// On an evenly spaced sample of at most 256 value observations: the mean number of observations
+// within `radius` of one (choose_ordering's and the bin rule's count), and the median distance to
+// its nearest observation elsewhere (coincident ones left out; 0 when there is none).
+struct Neighbourhoods {
+  double per_row = 0.0, spacing = 0.0;
+};
+Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius);
+// The bin rule (FitSettings::bin < 0): with a compact kernel whose support holds at least
+// kBinNeighbours observations per row, the observations are merged after the hyperparameters are
+// fitted, in cells of side min(support / kBinCellsPerSupport, the median nearest-neighbour
+// spacing); below, none. Cells no wider than the data's own spacing merge overlapping views and
+// near-duplicates, not the two sides of a thin part. The support (and its cap) is that of the
+// observations as given, so the bins change the data, not the model. Measured (docs/benchmarks.md,
+// session 13): cells of 1 cm (~1.5 spacings) moved the dumbbell's c̄ 1.2 mm seen by 4 cameras.
+inline constexpr double kBinNeighbours = 400.0;
+inline constexpr double kBinCellsPerSupport = 8.0;
 // The same check before any data are read (auto solver: nothing to check yet).
 void check_fit_names(const std::string& solver, const std::string& kernel);
 
@@ -114,6 +133,8 @@ struct FittedObject {
   FitChoice choice;                // what was picked and why
   std::string prior_mean;          // the prior mean used and why
   std::string hyperparameter_method;  // how the hyperparameters were fitted
+  std::string binning;             // whether the observations were binned, how and why
+  Eigen::Index observations_given = 0;  // before the bins
 };
 
 // load_object, then the kernel and back end of choose_fit(), length scales started at 2 grid cells
