@@ -215,6 +215,8 @@ The model is not fitted until fit() or optimize().
                             "Number of gradient (normal) observations.");
   cls.def_property_readonly("name", [](Model& s) { return s.fo.name; });
   cls.def_property_readonly("kernel", [](Model& s) { return s.gp().kernel().name(); });
+  cls.def_property_readonly("binning", [](Model& s) { return s.fo.binning; },
+                            "fit_object: whether the observations were merged per cell (bin=), how and why; '' otherwise.");
   cls.def_property_readonly("solver", [](Model& s) { return s.gp().solver().name(); }, "The back end's name.");
   cls.def_property_readonly("prior_mean", [](Model& s) { return s.gp().prior_mean(); }, "The prior mean's value.");
   cls.def_property_readonly("fitted", [](Model& s) { return without_gil(&s, [&] { return s.gp().fitted(); }); });
@@ -394,7 +396,7 @@ The model is not fitted until fit() or optimize().
   const pipeline::FitSettings fs{};
   m.def("fit_object", [](const py::object& object, const py::object& data, std::uint64_t seed, int restarts, int threads,
                          const std::string& solver, const std::string& kernel, int resolution, int views,
-                         const std::string& prior_mean) {
+                         const std::string& prior_mean, const py::object& bin) {
     pipeline::ObjectSource src;
     if (!object.is_none()) src.bundled = object.cast<std::string>();
     if (!data.is_none()) src.csv = data.cast<std::string>();
@@ -409,6 +411,16 @@ The model is not fitted until fit() or optimize().
     settings.resolution = resolution;
     settings.views = views;
     settings.prior_mean = prior_mean;
+    // bin: "auto", "off" or a cell side > 0, as `--bin`.
+    if (py::isinstance<py::str>(bin)) {
+      const auto text = bin.cast<std::string>();
+      if (text == "off") settings.bin = 0.0;
+      else if (text != "auto") throw usage_error("bin: '" + text + "' is not 'auto', 'off' or a cell side > 0");
+    } else {
+      const double side = bin.cast<double>();
+      if (!(std::isfinite(side) && side > 0.0)) throw usage_error("bin: " + std::to_string(side) + " is not a cell side > 0");
+      settings.bin = side;
+    }
     auto out = std::make_unique<Model>();
     out->fo = interruptible<pipeline::FittedObject>(nullptr, [&](const std::function<bool()>& cancelled) {
       settings.cancelled = cancelled;
@@ -422,12 +434,14 @@ The model is not fitted until fit() or optimize().
      "the object's, or the data's bounding box plus a margin; resolution: TSDF nodes per axis of a\n"
      "bundled object, 0 for its default; views: N simulated depth cameras around a bundled object\n"
      "instead of the TSDF grid, as `--views`; prior_mean: 'auto' (an ellipsoid fitted to the surface\n"
-     "points when at least 10% of the values are 0), 'max', 'ellipsoid', 'zero' or a number). Ctrl-C stops the hyperparameter search with\n"
+     "points when at least 10% of the values are 0), 'max', 'ellipsoid', 'zero' or a number; bin: 'auto',\n"
+     "'off' or a cell side, as `--bin`: the observations merged per cell after the hyperparameters are\n"
+     "fitted, the model kept; `binning` says what was done). Ctrl-C stops the hyperparameter search with\n"
      "KeyboardInterrupt. Returns a fitted GaussianProcess.",
      py::arg("object") = py::none(), py::kw_only(), py::arg("data") = py::none(), py::arg("seed") = fs.seed,
      py::arg("restarts") = fs.restarts, py::arg("threads") = fs.threads, py::arg("solver") = fs.solver.type,
      py::arg("kernel") = fs.kernel, py::arg("resolution") = fs.resolution, py::arg("views") = fs.views,
-     py::arg("prior_mean") = fs.prior_mean);
+     py::arg("prior_mean") = fs.prior_mean, py::arg("bin") = "auto");
 
   m.attr("SOLVERS") = solvers::SolverNames();
   m.attr("KERNELS") = gp::Kernel::Names();

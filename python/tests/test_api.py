@@ -226,3 +226,27 @@ def test_depth_views_and_the_ellipsoid_prior():
         gpis.fit_object(data="nonexistent.csv", views=2)
     with pytest.raises(gpis.UsageError, match="--prior-mean: expected auto"):
         gpis.fit_object("circle", prior_mean="sphere")
+
+
+def test_fit_object_bins_coincident_observations(tmp_path):
+    """bin= merges the observations per cell after the hyperparameters are fitted, as `--bin`:
+    two scans of the same points give the posterior of one scan with the merged noise."""
+    g = np.linspace(-1.5, 1.5, 13)
+    X = np.array([(x, y) for x in g for y in g])
+    f = np.hypot(X[:, 0], X[:, 1]) - 1.0
+    path = tmp_path / "twice.csv"
+    rows = [f"{x},{y},{v},{nv}" for nv in (1e-4, 4e-4) for (x, y), v in zip(X, f)]
+    path.write_text("x,y,f,noise\n" + "\n".join(rows) + "\n")
+    merged = gpis.fit_object(data=str(path), bin=0.05, restarts=0)
+    kept = gpis.fit_object(data=str(path), bin="off", restarts=0)
+    assert kept.n == 2 * len(X) and merged.n == len(X)
+    assert "--bin 0.05" in merged.binning and kept.binning == "none (--bin 0)"
+    np.testing.assert_allclose(merged.noise, 1.0 / (1.0 / 1e-4 + 1.0 / 4e-4), rtol=1e-12)
+    Q = np.array([[0.3, 0.9], [1.1, -0.2], [0.0, 0.0]])
+    (m1, v1), (m2, v2) = merged.predict(Q), kept.predict(Q)
+    np.testing.assert_allclose(m1, m2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(v1, v2, rtol=0, atol=1e-9)
+    with pytest.raises(gpis.UsageError, match="bin: 'coarse' is not"):
+        gpis.fit_object(data=str(path), bin="coarse")
+    with pytest.raises(gpis.UsageError, match="is not a cell side > 0"):
+        gpis.fit_object(data=str(path), bin=-1.0)
