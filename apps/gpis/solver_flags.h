@@ -51,7 +51,7 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = fa
                    "else sparse with a compact kernel)")->type_name("NAME");
     sub.add_option("--kernel", f.kernel,
                    "auto|se|matern32|matern52|thinplate|wendland2|wendland4 (default auto: se on dense, "
-                   "wendland2 on sparse)")->type_name("NAME");
+                   "wendland2 on sparse in 2-D, wendland4 in 3-D)")->type_name("NAME");
     sub.add_option("--bin", f.bin,
                    "merge the observations per cubic cell after the hyperparameters are fitted (inverse-variance "
                    "weights; the model kept): auto (when a compact kernel's support holds >= 400 observations per "

@@ -78,8 +78,14 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
   }
   const bool sparse = c.solver == "sparse";
   if (kernel == "auto") {
-    c.kernel = sparse ? "wendland2" : "se";
-    c.reason += "; kernel " + c.kernel + (sparse ? " (sparse needs compact support)" : " (the paper's)");
+    // 3-D: the C4 Wendland function. Seen by 4 cameras, its posterior normals spread half as wide
+    // as C2's at the same support and cost (E|n - n̄| 0.32 -> 0.14 on the box), and the default jaw's
+    // P(force closure) over shapes rose from 0.37-0.97 to 0.81-1.0 on the five bundled objects
+    // (docs/benchmarks.md, session 13). 2-D keeps C2 (not measured there against C4).
+    c.kernel = sparse ? (dim == 3 ? "wendland4" : "wendland2") : "se";
+    c.reason += "; kernel " + c.kernel +
+                (sparse ? (dim == 3 ? " (sparse needs compact support; C4 in 3-D: smoother normals)" : " (sparse needs compact support)")
+                        : " (the paper's)");
   } else {
     if (sparse && !compact_kernel(kernel, dim == 3 ? 3 : 2))
       throw usage_error("--kernel " + kernel + " cannot be used with --solver sparse (it needs a compact kernel: "

@@ -429,7 +429,7 @@ The model is not fitted until fit() or optimize().
     return out;
   }, "Fit a GPIS to a bundled object's occluded TSDF view (object=NAME) or a training CSV (data=PATH),\n"
      "exactly as `gpis grasp` and `gpis rank` do (solver='auto': dense with the SE kernel up to 2000\n"
-     "observations, Wendland C2 on sparse CHOLMOD beyond; kernel='auto' follows the solver; length\n"
+     "observations, Wendland on sparse CHOLMOD beyond (C2 in 2-D, C4 in 3-D); kernel='auto' follows the solver; length\n"
      "scales started at 2 grid cells, multi-start LML with `restarts` random starts; the workspace is\n"
      "the object's, or the data's bounding box plus a margin; resolution: TSDF nodes per axis of a\n"
      "bundled object, 0 for its default; views: N simulated depth cameras around a bundled object\n"

@@ -94,12 +94,13 @@ TEST_CASE("choose_fit: auto picks dense on small data and sparse with a compact 
     CHECK(small.reason.find("dense") != std::string::npos);
     const FitChoice large = choose_fit(kDenseMaxObservations + 1, dim, "auto", "auto");
     CHECK(large.solver == "sparse");
-    CHECK(large.kernel == "wendland2");
+    CHECK(large.kernel == (dim == 3 ? "wendland4" : "wendland2"));  // C4 in 3-D: smoother normals
     CHECK(large.reason.find("sparse") != std::string::npos);
     CHECK(choose_fit(100000, dim, "auto", "wendland4").kernel == "wendland4");
   }
   // An explicit back end is kept, and auto's kernel follows it.
   CHECK(choose_fit(10, 2, "sparse", "auto").kernel == "wendland2");
+  CHECK(choose_fit(10, 3, "sparse", "auto").kernel == "wendland4");
   CHECK(choose_fit(100000, 3, "sor", "auto").solver == "sor");
   CHECK(choose_fit(100000, 3, "sor", "auto").kernel == "se");
 }

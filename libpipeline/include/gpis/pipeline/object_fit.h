@@ -23,7 +23,7 @@ struct FitSettings {
   int restarts = 1;        // random starts besides the initial guess
   int threads = 0;         // optimiser threads (0: all cores); results do not depend on it
   solvers::SolverOptions solver = auto_solver();  // the training back end; type "auto": choose_fit()
-  std::string kernel = "auto";  // a Kernel::Names() entry, or auto (se on dense, wendland2 on sparse)
+  std::string kernel = "auto";  // a Kernel::Names() entry, or auto (se on dense; on sparse wendland2 in 2-D, wendland4 in 3-D)
   int resolution = 0;  // TSDF nodes per axis of a bundled object (0: 25 in 2-D, 12 in 3-D)
   // A bundled object seen by this many simulated depth cameras around it (inputs::fused_depth_views:
   // the default camera turned about the vertical, an interior band behind every hit) instead of the
