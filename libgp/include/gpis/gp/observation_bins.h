@@ -8,6 +8,8 @@
 // merged observation (eq. 1 with one row). Surface samples (y = 0 exactly) and the other values
 // are merged separately, so surface rows stay exact zeros. Gradient observations are kept as
 // they are. The order is the first observation's order of each cell (deterministic).
+// (inputs::voxel_downsample thins a point cloud before its signed-distance samples are made; this
+// merges the samples themselves, with their noise.)
 #include "gpis/gp/training_data.h"
 
 namespace gpis::gp {
