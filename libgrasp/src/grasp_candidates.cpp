@@ -133,6 +133,9 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
         if (mc) {
           auto mo = options.monte_carlo;
           mo.seed = options.monte_carlo.seed + static_cast<std::uint64_t>(i);
+          // P(force closure) does not depend on the centre of mass: the lines' joint alone, with
+          // the expected one (quality_monte_carlo.h). E[Q] samples it with the shapes.
+          if (options.criterion == RankCriterion::ForceClosure) mo.center_of_mass = com.mean;
           const auto q = monte_carlo_quality(gp, ev, spec.friction, mo);
           r.mc_mean = q.mean;
           r.mc_p_force_closure = q.p_force_closure;

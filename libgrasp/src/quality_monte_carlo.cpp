@@ -43,14 +43,17 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   if (options.samples < 1) throw usage_error("Monte Carlo quality: --samples must be >= 1");
   if (options.histogram_bins < 1) throw usage_error("Monte Carlo quality: histogram bins must be >= 1");
   const int d = gp.data().dim;
-  const Eigen::Index G = grid.cols();
-  if (grid.rows() != d || G < 1) throw usage_error("Monte Carlo quality: the grid has the wrong dimension");
+  const bool fixed_com = options.center_of_mass.size() > 0;
+  if (fixed_com && (options.center_of_mass.size() != d || !options.center_of_mass.allFinite()))
+    throw usage_error("Monte Carlo quality: the fixed centre of mass must have " + std::to_string(d) + " finite coordinates");
+  const Eigen::Index G = fixed_com ? 0 : grid.cols();
+  if (!fixed_com && (grid.rows() != d || G < 1)) throw usage_error("Monte Carlo quality: the grid has the wrong dimension");
   const int m = static_cast<int>(lines.size());
   std::vector<Eigen::Index> offset(lines.size() + 1, G);
   for (int i = 0; i < m; ++i) offset[static_cast<std::size_t>(i + 1)] = offset[static_cast<std::size_t>(i)] + lines[static_cast<std::size_t>(i)].size();
   const Eigen::Index P = offset.back(), Tl = P - G;
   Eigen::MatrixXd points(d, P);
-  points.leftCols(G) = grid;
+  if (G > 0) points.leftCols(G) = grid;
   for (int i = 0; i < m; ++i) points.middleCols(offset[static_cast<std::size_t>(i)], lines[static_cast<std::size_t>(i)].size()) = lines[static_cast<std::size_t>(i)].points;
   if (P * (d + 1) > 12000)
     throw usage_error("Monte Carlo quality: the joint prediction would have " + std::to_string(P * (d + 1)) +
@@ -110,7 +113,10 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
         g.contacts.push_back(line.points.col(hit));
         g.normals.push_back(-grad / grad.norm());
       }
-      if (outcome == SampleOutcome::Contact) {
+      if (outcome == SampleOutcome::Contact && fixed_com) {
+        g.center_of_mass = options.center_of_mass;
+        mc.com.col(s) = g.center_of_mass;
+      } else if (outcome == SampleOutcome::Contact) {
         Eigen::VectorXd z = Eigen::VectorXd::Zero(d);
         int inside = 0;
         for (Eigen::Index k = 0; k < G; ++k)

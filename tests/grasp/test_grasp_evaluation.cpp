@@ -376,6 +376,7 @@ TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate bru
     QualityMonteCarloOptions mo = ro.monte_carlo;
     mo.seed += static_cast<std::uint64_t>(i);
     mo.torsion = spec.torsion;
+    mo.center_of_mass = com.mean;  // as rank_candidates by P(FC): the lines' joint alone
     const auto mc = monte_carlo_quality(g, lines, com.grid, spec.friction, mo);
     alone.emplace_back(mc.p_force_closure, i);
   }
@@ -399,6 +400,58 @@ TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate bru
   QualityMonteCarloOptions point = ro.monte_carlo;
   point.torsion = 0.0;
   CHECK(monte_carlo_quality(g, lines, com.grid, best.friction, point).p_force_closure == 0.0);
+}
+
+TEST_CASE("Monte Carlo quality: force closure does not depend on the centre of mass",
+          "[grasp_evaluation][jaw]") {
+  // The uncertain sphere and a soft-finger jaw slightly off-centre: some shapes hold, some do not.
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  ParallelJaw jaw;
+  jaw.center = Eigen::Vector3d(0.0, 0.3, 0.1);
+  jaw.axis = Eigen::Vector3d(1.0, 0.2, 0.0);
+  jaw.width = 4.0;
+  const GraspSpec spec = parallel_jaw_grasp(solidgp::cube(), jaw, 0.5, 0.02);
+  EvaluationOptions eo;
+  eo.com_resolution = 8;
+  const auto ev = evaluate_grasp(g, spec, eo);
+  QualityMonteCarloOptions mo;
+  mo.samples = 2000;
+  mo.seed = 5;
+  const auto sampled = monte_carlo_quality(g, ev, spec.friction, mo);
+  // Draw by draw: each shape's grasp is in force closure at its own centre of mass exactly when
+  // it is at the expected one, and at a point far from both.
+  long checked = 0;
+  for (Eigen::Index s = 0; s < sampled.samples; ++s) {
+    if (sampled.outcome[static_cast<std::size_t>(s)] != SampleOutcome::Contact) continue;
+    Grasp gr;
+    gr.dim = 3;
+    gr.friction = spec.friction;
+    gr.torsion = spec.torsion;
+    for (int i = 0; i < 2; ++i) {
+      gr.contacts.push_back(sampled.contacts[static_cast<std::size_t>(s)].col(i));
+      gr.normals.push_back(sampled.normals[static_cast<std::size_t>(s)].col(i));
+    }
+    const bool own = sampled.quality[s] > 0.0;
+    gr.center_of_mass = ev.com.mean;
+    CHECK(ferrari_canny(gr).force_closure == own);
+    gr.center_of_mass = Eigen::Vector3d(0.7, -0.4, 0.5);
+    CHECK(ferrari_canny(gr).force_closure == own);
+    ++checked;
+  }
+  REQUIRE(checked > 1500);
+  // So P(FC) over the lines' joint alone, at the expected centre of mass, estimates the same
+  // probability: within 4 standard errors of the difference of two independent estimates.
+  mo.center_of_mass = ev.com.mean;
+  const auto fixed = monte_carlo_quality(g, ev, spec.friction, mo);
+  CHECK(fixed.joint_size < sampled.joint_size);
+  CHECK(fixed.p_no_object == 0.0);
+  const double p = 0.5 * (sampled.p_force_closure + fixed.p_force_closure);
+  INFO("P(FC) " << sampled.p_force_closure << " (grid) vs " << fixed.p_force_closure << " (fixed)");
+  CHECK(p > 0.05);
+  CHECK(p < 0.95);
+  CHECK(std::abs(sampled.p_force_closure - fixed.p_force_closure) <= 4.0 * std::sqrt(2.0 * p * (1.0 - p) / 2000.0));
+  mo.center_of_mass = Eigen::Vector2d::Zero();
+  CHECK_THROWS_AS(monte_carlo_quality(g, ev, spec.friction, mo), gpis::Error);
 }
 
 TEST_CASE("b_loc in 3-D: a parallel jaw on an uncertain sphere, Monte Carlo violations at its confidence",

@@ -35,7 +35,7 @@ struct RankedCandidate {
   double score = 0.0;         // by the criterion; higher is better
   double expected_quality = 0.0, lower_quality = 0.0, local_lower_quality = 0.0, bound = 0.0, local_bound = 0.0;
   double p_miss_max = 0.0;
-  double mc_mean = 0.0, mc_p_force_closure = 0.0;  // only for the Monte Carlo criteria
+  double mc_mean = 0.0, mc_p_force_closure = 0.0;  // only for the Monte Carlo criteria (pfc: E[Q] at the expected centre of mass)
   bool valid = false;         // an expected grasp exists (every line touches); invalid ones rank last
   std::string status;
 };

@@ -39,6 +39,12 @@ struct QualityMonteCarloOptions {
   Eigen::Index chunk = 256;
   FerrariCannyOptions quality;
   double torsion = 0.0;  // soft-finger gamma of every contact (grasp.h); the GraspEvaluation overload uses its spec's
+  // Given (dim entries): every draw's Q uses this centre of mass and the grid is not sampled, so
+  // the joint is the lines' alone. Force closure does not depend on the centre of mass (a change
+  // of the torque's reference point is an invertible linear map of the wrench space), so
+  // P(force closure) keeps its meaning; Q and E[Q] are then at this fixed point, and no draw is
+  // NoObject. Empty (the default): the centre of mass of each draw, from the grid.
+  Eigen::VectorXd center_of_mass{};
   // Polled before every chunk of draws: true stops the run with gpis::Cancelled. Empty: never.
   std::function<bool()> cancelled{};
 };
