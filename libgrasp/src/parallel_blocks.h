@@ -4,6 +4,7 @@
 // conditional line pass (random lattice shifts, conditional_line_pass.h). Each
 // block owns its output, so the result never depends on the thread count.
 #include <Eigen/Core>
+#include <omp.h>
 #include <algorithm>
 #include <string>
 #include <thread>
@@ -32,11 +33,13 @@ void for_blocks(Eigen::Index items, Eigen::Index chunk, int threads, const Body&
   for (auto& th : pool) th.join();
 }
 
-// threads > 0 as given, 0: one per core; negative: a usage error naming `who`.
+// threads > 0 as given, 0: OpenMP's thread budget here (one per core, or 1 inside a worker that
+// set omp_set_num_threads(1), as rank_candidates and batch workers do: no threads within threads);
+// negative: a usage error naming `who`.
 inline int resolve_threads(int threads, const char* who) {
   if (threads < 0) throw usage_error(std::string(who) + ": threads must be >= 0 (0: one per core)");
   if (threads > 0) return threads;
-  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  return std::max(1, omp_get_max_threads());
 }
 
 }  // namespace gpis::grasp::detail
