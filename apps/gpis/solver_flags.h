@@ -3,7 +3,6 @@
 // (fit, grasp, rank, contact): --solver dense|cg|sor|sod|sparse and the per-back-end knobs.
 #include <CLI/CLI.hpp>
 #include <algorithm>
-#include <cmath>
 #include <string>
 
 #include "gpis/error.h"
@@ -113,18 +112,8 @@ inline void add_fit_object_flags(CLI::App& sub, SolverFlags& f, int& resolution,
   sub.add_option("--restarts", restarts, "random optimiser starts besides the initial guess (default 1)");
 }
 
-// --bin as pipeline::FitSettings::bin (-1 auto, 0 off, else the side); Usage error for anything else.
-inline double bin_setting(const SolverFlags& f) {
-  if (f.bin == "auto") return -1.0;
-  if (f.bin == "off") return 0.0;
-  try {
-    std::size_t used = 0;
-    const double side = std::stod(f.bin, &used);
-    if (used == f.bin.size() && std::isfinite(side) && side > 0.0) return side;
-  } catch (const std::exception&) {
-  }
-  throw usage_error("--bin: '" + f.bin + "' is not auto, off or a cell side > 0");
-}
+// --bin as pipeline::FitSettings::bin (-1 auto, 0 off, else the side).
+inline double bin_setting(const SolverFlags& f) { return pipeline::FitSettings::parse_bin(f.bin, "--bin"); }
 
 // Usage error naming --solver for an unknown back end.
 inline const solvers::SolverOptions& checked(const SolverFlags& f) {

@@ -444,6 +444,18 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   return fo;
 }
 
+double FitSettings::parse_bin(const std::string& text, const std::string& who) {
+  if (text == "auto") return -1.0;
+  if (text == "off") return 0.0;
+  try {
+    std::size_t used = 0;
+    const double side = std::stod(text, &used);
+    if (used == text.size() && std::isfinite(side) && side > 0.0) return side;
+  } catch (const std::exception&) {
+  }
+  throw usage_error(who + ": '" + text + "' is not auto, off or a cell side > 0");
+}
+
 double default_patch_radius(const grasp::Workspace& workspace) {
   return 0.01 * (workspace.upper - workspace.lower).maxCoeff();
 }

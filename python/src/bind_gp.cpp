@@ -413,9 +413,7 @@ The model is not fitted until fit() or optimize().
     settings.prior_mean = prior_mean;
     // bin: "auto", "off" or a cell side > 0, as `--bin`.
     if (py::isinstance<py::str>(bin)) {
-      const auto text = bin.cast<std::string>();
-      if (text == "off") settings.bin = 0.0;
-      else if (text != "auto") throw usage_error("bin: '" + text + "' is not 'auto', 'off' or a cell side > 0");
+      settings.bin = pipeline::FitSettings::parse_bin(bin.cast<std::string>(), "bin");
     } else {
       const double side = bin.cast<double>();
       if (!(std::isfinite(side) && side > 0.0)) throw usage_error("bin: " + std::to_string(side) + " is not a cell side > 0");
