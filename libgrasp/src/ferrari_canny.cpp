@@ -34,11 +34,17 @@ void check_torque_scale(double s) {
                       std::to_string(s) + ")");
 }
 
-// The point of conv(columns) nearest the origin (Wolfe 1976), exact up to rounding.
-Eigen::VectorXd min_norm_point(const Eigen::MatrixXd& points) {
+// The point of conv(columns) nearest the origin (Wolfe 1976), exact up to rounding. MaxDim
+// bounds the points' dimension so that the corral (at most dim + 1 points) lives on the stack
+// (wrench spaces: 3 and 6); Eigen::Dynamic for any dimension.
+template <int MaxDim>
+Eigen::VectorXd min_norm_point_bounded(const Eigen::MatrixXd& points) {
+  constexpr int MaxCorral = MaxDim == Eigen::Dynamic ? Eigen::Dynamic : MaxDim + 1;
+  using Vector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, MaxDim, 1>;
+  using Weights = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, MaxCorral, 1>;
+  using Indices = Eigen::Matrix<Eigen::Index, Eigen::Dynamic, 1, 0, MaxCorral, 1>;
+  using Corral = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, MaxDim, MaxCorral>;
   const Eigen::Index count = points.cols(), dim = points.rows();
-  if (count == 0) throw usage_error("min_norm_point: empty point set");
-  if (!points.allFinite()) throw usage_error("min_norm_point: non-finite point");
   const Eigen::VectorXd norms2 = points.colwise().squaredNorm();
   const double scale2 = norms2.maxCoeff();
   if (scale2 == 0.0) return Eigen::VectorXd::Zero(dim);
@@ -47,80 +53,82 @@ Eigen::VectorXd min_norm_point(const Eigen::MatrixXd& points) {
   // Wolfe's algorithm: a corral S (affinely independent), convex weights on S, and x their
   // combination; major cycles add the most violating point, minor cycles move to the affine
   // minimum-norm point of S, dropping points whose weight reaches zero.
-  std::vector<Eigen::Index> corral{start};
-  std::vector<double> weights{1.0};
-  Eigen::VectorXd x = points.col(start);
+  Indices corral(1);
+  corral(0) = start;
+  Weights weights = Weights::Ones(1);
+  Vector x = points.col(start);
+  Eigen::VectorXd products(count);
   const int max_iterations = 100 + 20 * static_cast<int>(count);
   for (int iteration = 0; iteration < max_iterations; ++iteration) {
     const double xx = x.squaredNorm();
     if (xx <= 1e-30 * scale2) return Eigen::VectorXd::Zero(dim);
     Eigen::Index entering = 0;
-    const double lowest = (points.transpose() * x).minCoeff(&entering);
+    products.noalias() = points.transpose() * x;
+    const double lowest = products.minCoeff(&entering);
     // |x| and lowest / |x| bound d(0, conv) from above and below (duality): stop when
     // they agree to 1e-13 of the point scale.
     if (xx - lowest <= 1e-13 * std::sqrt(xx * scale2)) return x;
-    if (std::find(corral.begin(), corral.end(), entering) != corral.end() ||
-        static_cast<Eigen::Index>(corral.size()) > dim)
+    if ((corral.array() == entering).any() || corral.size() > dim)
       return x;  // rounding stall: x is optimal to working precision
-    corral.push_back(entering);
-    weights.push_back(0.0);
+    const Eigen::Index grown = corral.size() + 1;
+    corral.conservativeResize(grown);
+    corral(grown - 1) = entering;
+    weights.conservativeResize(grown);
+    weights(grown - 1) = 0.0;
     for (;;) {  // minor cycle
-      const Eigen::Index k = static_cast<Eigen::Index>(corral.size());
-      Eigen::MatrixXd corral_points(dim, k);
-      for (Eigen::Index c = 0; c < k; ++c) corral_points.col(c) = points.col(corral[c]);
+      const Eigen::Index k = corral.size();
+      Corral corral_points(dim, k);
+      for (Eigen::Index c = 0; c < k; ++c) corral_points.col(c) = points.col(corral(c));
       // Affine minimum-norm point of the corral: x = p_0 + E beta with E = [p_k - p_0],
       // beta the least-squares solution of E beta = -p_0 (QR of E: conditioning of E, not
       // of E^T E, which matters for thin simplices), alpha = (1 - sum beta, beta).
-      Eigen::VectorXd alpha(k);
+      Weights alpha(k);
       if (k == 1) {
         alpha(0) = 1.0;
       } else {
-        const Eigen::MatrixXd edges =
-            corral_points.rightCols(k - 1).colwise() - corral_points.col(0);
-        const Eigen::VectorXd beta =
-            edges.colPivHouseholderQr().solve(Eigen::VectorXd(-corral_points.col(0)));
+        const Corral edges = corral_points.rightCols(k - 1).colwise() - corral_points.col(0);
+        const Vector minus_first = -corral_points.col(0);
+        const Weights beta = edges.colPivHouseholderQr().solve(minus_first);
         if (!beta.allFinite()) return x;
         alpha(0) = 1.0 - beta.sum();
         alpha.tail(k - 1) = beta;
       }
       if (alpha.minCoeff() > 1e-12) {
-        for (Eigen::Index c = 0; c < k; ++c) weights[c] = alpha(c);
-        x = corral_points * alpha;
+        weights = alpha;
+        x.noalias() = corral_points * alpha;
         break;
       }
       // Move from the current weights towards alpha until the first weight hits zero.
       double theta = 1.0;
       for (Eigen::Index c = 0; c < k; ++c)
-        if (alpha(c) <= 1e-12) theta = std::min(theta, weights[c] / (weights[c] - alpha(c)));
-      std::vector<Eigen::Index> kept;
-      std::vector<double> kept_weights;
+        if (alpha(c) <= 1e-12) theta = std::min(theta, weights(c) / (weights(c) - alpha(c)));
+      const Weights moved = (1.0 - theta) * weights + theta * alpha;
       Eigen::Index lightest = 0;
-      double lightest_weight = std::numeric_limits<double>::infinity();
-      for (Eigen::Index c = 0; c < k; ++c) {
-        const double w = (1.0 - theta) * weights[c] + theta * alpha(c);
-        if (w < lightest_weight) lightest_weight = w, lightest = c;
-      }
-      for (Eigen::Index c = 0; c < k; ++c) {
-        const double w = (1.0 - theta) * weights[c] + theta * alpha(c);
-        // Every minor cycle drops at least the lightest point (rounding can leave all of them
-        // above the threshold, which would cycle for ever), so it ends within |corral| cycles.
-        if (w > 1e-14 && c != lightest) {
-          kept.push_back(corral[c]);
-          kept_weights.push_back(w);
+      moved.minCoeff(&lightest);
+      // Every minor cycle drops at least the lightest point (rounding can leave all of them
+      // above the threshold, which would cycle for ever), so it ends within |corral| cycles.
+      Eigen::Index kept = 0;
+      for (Eigen::Index c = 0; c < k; ++c)
+        if (moved(c) > 1e-14 && c != lightest) {
+          corral(kept) = corral(c);
+          weights(kept) = moved(c);
+          ++kept;
         }
-      }
-      if (kept.empty()) return x;
-      const double kept_total = std::accumulate(kept_weights.begin(), kept_weights.end(), 0.0);
-      corral = kept;
-      weights = kept_weights;
+      if (kept == 0) return x;
+      corral.conservativeResize(kept);
+      weights.conservativeResize(kept);
+      weights /= weights.sum();
       x.setZero();
-      for (std::size_t c = 0; c < corral.size(); ++c) {
-        weights[c] /= kept_total;
-        x += weights[c] * points.col(corral[c]);
-      }
+      for (Eigen::Index c = 0; c < kept; ++c) x += weights(c) * points.col(corral(c));
     }
   }
   return x;
+}
+
+Eigen::VectorXd min_norm_point(const Eigen::MatrixXd& points) {
+  if (points.cols() == 0) throw usage_error("min_norm_point: empty point set");
+  if (!points.allFinite()) throw usage_error("min_norm_point: non-finite point");
+  return points.rows() <= 6 ? min_norm_point_bounded<6>(points) : min_norm_point_bounded<Eigen::Dynamic>(points);
 }
 
 // Where Qhull writes its messages: never stdout/stderr.

@@ -114,14 +114,39 @@ double normal_quantile(double p) {
     throw usage_error("normal_quantile: probability must lie in [0, 1]");
   if (p == 0.0) return -kInf;
   if (p == 1.0) return kInf;
-  // Acklam's approximation, then one Halley step on Phi(x) - p, which brings it
-  // to full double precision.
-  double x = normal_quantile_approx(p);
-  // Halley refinement; for x > 0 use the upper tail to keep relative accuracy.
-  const double e = x > 0.0 ? (1.0 - p) - normal_cdf(-x) : normal_cdf(x) - p;
-  const double u = e * kSqrt2Pi * std::exp(0.5 * x * x);
-  x = x - u / (1.0 + 0.5 * x * u);
-  return x;
+  // Wichura's AS 241 (PPND16, Applied Statistics 37(3), 1988): rational approximations in
+  // three ranges, relative error about 1e-16, no erfc or exp (a log in the tails).
+  const double q = p - 0.5;
+  if (std::abs(q) <= 0.425) {
+    const double r = 0.180625 - q * q;
+    return q *
+           (((((((2.5090809287301226727e+03 * r + 3.3430575583588128105e+04) * r + 6.7265770927008700853e+04) * r +
+                4.5921953931549871457e+04) * r + 1.3731693765509461125e+04) * r + 1.9715909503065514427e+03) * r +
+             1.3314166789178437745e+02) * r + 3.3871328727963666080e+00) /
+           (((((((5.2264952788528545610e+03 * r + 2.8729085735721942674e+04) * r + 3.9307895800092710610e+04) * r +
+                2.1213794301586595867e+04) * r + 5.3941960214247511077e+03) * r + 6.8718700749205790830e+02) * r +
+             4.2313330701600911252e+01) * r + 1.0);
+  }
+  double r = std::sqrt(-std::log(q < 0.0 ? p : 1.0 - p));
+  double x;
+  if (r <= 5.0) {
+    r -= 1.6;
+    x = (((((((7.74545014278341407640e-04 * r + 2.27238449892691845833e-02) * r + 2.41780725177450611770e-01) * r +
+             1.27045825245236838258e+00) * r + 3.64784832476320460504e+00) * r + 5.76949722146069140550e+00) * r +
+          4.63033784615654529590e+00) * r + 1.42343711074968357734e+00) /
+        (((((((1.05075007164441684324e-09 * r + 5.47593808499534494600e-04) * r + 1.51986665636164571966e-02) * r +
+             1.48103976427480074590e-01) * r + 6.89767334985100004550e-01) * r + 1.67638483018380384940e+00) * r +
+          2.05319162663775882187e+00) * r + 1.0);
+  } else {
+    r -= 5.0;
+    x = (((((((2.01033439929228813265e-07 * r + 2.71155556874348757815e-05) * r + 1.24266094738807843860e-03) * r +
+             2.65321895265761230930e-02) * r + 2.96560571828504891230e-01) * r + 1.78482653991729133580e+00) * r +
+          5.46378491116411436990e+00) * r + 6.65790464350110377720e+00) /
+        (((((((2.04426310338993978564e-15 * r + 1.42151175831644588870e-07) * r + 1.84631831751005468180e-05) * r +
+             7.86869131145613259100e-04) * r + 1.48753612908506148525e-02) * r + 1.36929880922735805310e-01) * r +
+          5.99832206555887937690e-01) * r + 1.0);
+  }
+  return q < 0.0 ? -x : x;
 }
 
 SemidefiniteCholesky semidefinite_cholesky(const Eigen::MatrixXd& cov, double rel_tol) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include "gpis/error.h"
 #include "gpis/grasp/mvn_cdf.h"
@@ -21,36 +22,45 @@ const double kGlX[4] = {-0.8611363115940526, -0.3399810435848563, 0.339981043584
 const double kGlW[4] = {0.3478548451374538, 0.6521451548625461, 0.6521451548625461,
                         0.3478548451374538};
 
-// Precomputed projected-normal density for one Gaussian.
+// Precomputed projected-normal density for one Gaussian (2 or 3 dimensions), evaluated on
+// raw unit vectors without allocation: the quadrature's inner loop.
 struct PnDensity {
   int dim;
-  Eigen::MatrixXd Sinv;
-  Eigen::VectorXd Sinv_m;
-  double C, log_front;
+  double Sinv[3][3] = {};
+  double Sinv_m[3] = {};
+  double C, front, e1;  // m' S^-1 m, (2 pi)^(-d/2) |S|^(-1/2), exp(-C/2)
   PnDensity(const Eigen::VectorXd& m, const Eigen::MatrixXd& S) : dim(static_cast<int>(m.size())) {
     Eigen::LLT<Eigen::MatrixXd> llt(S);
     if (llt.info() != Eigen::Success)
       throw numerical_error("projected normal: covariance is not positive definite");
-    Sinv = llt.solve(Eigen::MatrixXd::Identity(dim, dim));
-    Sinv_m = Sinv * m;
-    C = m.dot(Sinv_m);
+    const Eigen::MatrixXd inv = llt.solve(Eigen::MatrixXd::Identity(dim, dim));
+    const Eigen::VectorXd im = inv * m;
+    for (int i = 0; i < dim; ++i) {
+      Sinv_m[i] = im(i);
+      for (int j = 0; j < dim; ++j) Sinv[i][j] = inv(i, j);
+    }
+    C = m.dot(im);
     const double half_logdet = Eigen::MatrixXd(llt.matrixL()).diagonal().array().log().sum();
-    log_front = -0.5 * dim * std::log(2.0 * kPi) - half_logdet;
+    front = std::exp(-0.5 * dim * std::log(2.0 * kPi) - half_logdet);
+    e1 = std::exp(-0.5 * C);
   }
-  double operator()(const Eigen::VectorXd& u) const {
-    const double A = u.dot(Sinv * u);
-    const double B = u.dot(Sinv_m);
+  // The density at the unit vector (x, y) in 2-D, (x, y, z) in 3-D (z ignored in 2-D).
+  double operator()(double x, double y, double z) const {
+    double A, B;
+    if (dim == 2) {
+      A = Sinv[0][0] * x * x + 2.0 * Sinv[0][1] * x * y + Sinv[1][1] * y * y;
+      B = x * Sinv_m[0] + y * Sinv_m[1];
+    } else {
+      A = Sinv[0][0] * x * x + Sinv[1][1] * y * y + Sinv[2][2] * z * z +
+          2.0 * (Sinv[0][1] * x * y + Sinv[0][2] * x * z + Sinv[1][2] * y * z);
+      B = x * Sinv_m[0] + y * Sinv_m[1] + z * Sinv_m[2];
+    }
     const double D = B / std::sqrt(A);
-    const double e1 = std::exp(-0.5 * C);
     const double e2 = std::exp(-0.5 * std::max(0.0, C - D * D));
     const double phi = normal_cdf(D);
-    double bracket;
-    if (dim == 2) {
-      bracket = (e1 + D * kSqrt2Pi * phi * e2) / A;
-    } else {
-      bracket = (D * e1 + (1.0 + D * D) * kSqrt2Pi * phi * e2) / (A * std::sqrt(A));
-    }
-    return std::max(0.0, std::exp(log_front) * bracket);
+    const double bracket = dim == 2 ? (e1 + D * kSqrt2Pi * phi * e2) / A
+                                    : (D * e1 + (1.0 + D * D) * kSqrt2Pi * phi * e2) / (A * std::sqrt(A));
+    return std::max(0.0, front * bracket);
   }
 };
 
@@ -101,7 +111,8 @@ double projected_normal_density(const Eigen::VectorXd& mean, const Eigen::Matrix
     throw usage_error("projected normal: sizes disagree");
   const double norm = u.norm();
   if (!(norm > 0.0)) throw usage_error("projected normal: u is zero");
-  return PnDensity(mean, cov)(u / norm);
+  const Eigen::VectorXd unit = u / norm;
+  return PnDensity(mean, cov)(unit(0), unit(1), unit.size() == 3 ? unit(2) : 0.0);
 }
 
 void DirectionBins::validate() const {
@@ -209,43 +220,72 @@ NormalDistribution inward_normal_distribution(const GaussianVector& gradient,
   const int fine = std::clamp(static_cast<int>(std::ceil(3.0 * bin_size / spread)), 2, 4096);
   // Bins within reach of the mode get the fine rule, the rest a coarse one.
   const double reach = 12.0 * spread + 2.0 * bin_size;
+  const double cos_reach = reach < kPi ? std::cos(reach) : -2.0;  // angle <= reach <=> cos >= cos_reach
+  // The nodes' offsets within a subinterval of width h / nsub, as (cos, sin) pairs: a node's
+  // direction is its subinterval's start rotated by them (one sincos per subinterval).
+  auto offsets = [](double width, double* c, double* s) {
+    for (int q = 0; q < 4; ++q) {
+      const double d = width * 0.5 * (kGlX[q] + 1.0);
+      c[q] = std::cos(d);
+      s[q] = std::sin(d);
+    }
+  };
   double total = 0.0;
+  std::vector<double> azimuth_cos, azimuth_sin;  // 3-D: one bin's azimuth nodes
   for (Eigen::Index b = 0; b < nb; ++b) {
-    const double dist = std::acos(std::clamp(bins.centre(b).dot(mdir), -1.0, 1.0));
-    const int nsub = (dist <= reach || spread > 0.5) ? fine : 2;
+    const Eigen::VectorXd centre = bins.centre(b);
+    const bool near = centre.dot(mdir) >= cos_reach || spread > 0.5;
+    const int nsub = near ? fine : 2;
     double mass = 0.0;
-    Eigen::VectorXd first = Eigen::VectorXd::Zero(dim);
+    double first[3] = {0.0, 0.0, 0.0};
     if (dim == 2) {
       const double h = 2.0 * kPi / bins.n_angle, lo = -kPi + static_cast<double>(b) * h;
       const double hs = h / nsub;
-      for (int s = 0; s < nsub; ++s)
+      double oc[4], os[4];
+      offsets(hs, oc, os);
+      for (int s = 0; s < nsub; ++s) {
+        const double start = lo + hs * s, cs = std::cos(start), sn = std::sin(start);
         for (int q = 0; q < 4; ++q) {
-          const double theta = lo + hs * (s + 0.5 * (kGlX[q] + 1.0));
-          const Eigen::VectorXd u = circle_point(theta);
-          const double w = 0.5 * hs * kGlW[q] * density(u);
+          const double u[2] = {cs * oc[q] - sn * os[q], sn * oc[q] + cs * os[q]};
+          const double w = 0.5 * hs * kGlW[q] * density(u[0], u[1], 0.0);
           mass += w;
-          first += w * u;
+          first[0] += w * u[0];
+          first[1] += w * u[1];
         }
+      }
     } else {
       const Eigen::Index i = b / bins.n_azimuth, j = b % bins.n_azimuth;
       const double hz = 2.0 / bins.n_polar, hp = 2.0 * kPi / bins.n_azimuth;
       const double z0 = -1.0 + static_cast<double>(i) * hz, p0 = -kPi + static_cast<double>(j) * hp;
       const int nsub3 = std::min(nsub, 48);
       const double hzs = hz / nsub3, hps = hp / nsub3;
+      double oc[4], os[4];
+      offsets(hps, oc, os);
+      azimuth_cos.resize(static_cast<std::size_t>(4 * nsub3));
+      azimuth_sin.resize(static_cast<std::size_t>(4 * nsub3));
+      for (int r = 0; r < nsub3; ++r) {
+        const double start = p0 + hps * r, cs = std::cos(start), sn = std::sin(start);
+        for (int p = 0; p < 4; ++p) {
+          azimuth_cos[static_cast<std::size_t>(4 * r + p)] = cs * oc[p] - sn * os[p];
+          azimuth_sin[static_cast<std::size_t>(4 * r + p)] = sn * oc[p] + cs * os[p];
+        }
+      }
       for (int s = 0; s < nsub3; ++s)
-        for (int r = 0; r < nsub3; ++r)
-          for (int q = 0; q < 4; ++q)
+        for (int q = 0; q < 4; ++q) {
+          const double z = z0 + hzs * (s + 0.5 * (kGlX[q] + 1.0));
+          const double rho = std::sqrt(std::max(0.0, 1.0 - z * z));
+          for (int r = 0; r < nsub3; ++r)
             for (int p = 0; p < 4; ++p) {
-              const double z = z0 + hzs * (s + 0.5 * (kGlX[q] + 1.0));
-              const double ph = p0 + hps * (r + 0.5 * (kGlX[p] + 1.0));
-              const Eigen::VectorXd u = sphere_point(z, ph);
-              const double w = 0.25 * hzs * hps * kGlW[q] * kGlW[p] * density(u);  // dA = dz dphi
+              const auto node = static_cast<std::size_t>(4 * r + p);
+              const double u[3] = {rho * azimuth_cos[node], rho * azimuth_sin[node], z};
+              const double w = 0.25 * hzs * hps * kGlW[q] * kGlW[p] * density(u[0], u[1], u[2]);  // dA = dz dphi
               mass += w;
-              first += w * u;
+              for (int c = 0; c < 3; ++c) first[c] += w * u[c];
             }
+        }
     }
     out.probability(b) = mass;
-    out.bin_mean.col(b) = first;
+    for (int c = 0; c < dim; ++c) out.bin_mean(c, b) = first[c];
     total += mass;
   }
   if (!(total > 0.0) || !std::isfinite(total))

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "gpis/error.h"
 #include "grasp/grasp_fixtures.h"
@@ -32,6 +33,26 @@ TEST_CASE("normal quantile inverts the normal cdf in both tails", "[mvn]") {
   CHECK(normal_quantile(0.975) == Approx(1.959963984540054).epsilon(1e-13));
   CHECK(std::isinf(normal_quantile(0.0)));
   CHECK_THROWS_AS(normal_quantile(1.5), gpis::Error);
+}
+
+TEST_CASE("normal quantile is at full precision: a Halley step on erfc does not move it", "[mvn]") {
+  // An independent route: one Halley step on Phi(x) - p (tail-safe form) from the returned x;
+  // the step is the quantile's own error to second order.
+  double worst = 0.0;
+  std::vector<double> ps;
+  for (double p = 1e-300; p < 0.5; p *= p < 1e-3 ? 3.7 : 1.013) ps.push_back(p);
+  for (double q = 0.5; q > 1e-12; q /= 1.013) ps.push_back(1.0 - q);  // the upper half
+  for (const double p : ps) {
+    const double x = normal_quantile(p);
+    const double e = x > 0.0 ? (1.0 - p) - normal_cdf(-x) : normal_cdf(x) - p;
+    const double u = e * std::sqrt(2.0 * kPi) * std::exp(0.5 * x * x);
+    const double step = u / (1.0 + 0.5 * x * u);
+    // 1 - p is exact for p >= 0.5, so the upper half is judged on the same terms.
+    worst = std::max(worst, std::abs(step) / std::max(std::abs(x), 1e-3));
+  }
+  CHECK(worst <= 4e-15);
+  CHECK(normal_quantile(0.5) == 0.0);
+  CHECK(normal_quantile(1e-300) == Approx(-37.0470962993612).epsilon(1e-13));  // scipy ndtri
 }
 
 TEST_CASE("bivariate orthant probability matches 1/4 + asin(rho)/(2 pi)", "[mvn]") {

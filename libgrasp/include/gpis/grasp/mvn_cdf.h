@@ -30,10 +30,10 @@ namespace gpis::grasp {
 // Standard normal helpers (accurate in both tails).
 double normal_pdf(double x);
 double normal_cdf(double x);       // Phi(x), via erfc
-double normal_quantile(double p);  // Phi^{-1}(p); -inf at 0, +inf at 1; throws Usage outside [0, 1]
+double normal_quantile(double p);  // Phi^{-1}(p), AS 241; -inf at 0, +inf at 1; throws Usage outside [0, 1]
 // Acklam's rational approximation to Phi^{-1}(p) alone (relative error <= 1.15e-9, no
 // refinement, no checks: p must lie in (0, 1)). For mapping lattice points to normals,
-// where that error only perturbs the integration rule, at a third of the cost.
+// where that error only perturbs the integration rule (the cost of normal_quantile, no checks).
 double normal_quantile_approx(double p);
 
 // P(Z > x) by cubic Hermite interpolation of Q and Q' = -phi tabulated at spacing
