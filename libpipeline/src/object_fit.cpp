@@ -217,16 +217,64 @@ ObjectData load_object(const ObjectSource& source, const FitSettings& settings) 
   return fo;
 }
 
+OneSidedView complete_one_sided_view(const gp::TrainingData& data) {
+  OneSidedView out;
+  const Eigen::Index n = data.num_values();
+  std::vector<Eigen::Index> surface, interior;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    if (data.y[k] == 0.0) surface.push_back(k);
+    else if (data.y[k] < 0.0) interior.push_back(k);
+  }
+  const auto ns = static_cast<Eigen::Index>(surface.size());
+  out.points.resize(data.dim, ns);
+  for (Eigen::Index j = 0; j < ns; ++j) out.points.col(j) = data.X.col(surface[static_cast<std::size_t>(j)]);
+  if (ns == 0 || interior.empty()) return out;
+  // Up to 256 interior samples, evenly spaced in the data's order; the nearest surface point by
+  // brute force; the unit direction away from it (into the object).
+  const auto ni = static_cast<Eigen::Index>(interior.size());
+  const Eigen::Index samples = std::min<Eigen::Index>(256, ni);
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(data.dim);
+  int used = 0;
+  for (Eigen::Index s = 0; s < samples; ++s) {
+    const Eigen::VectorXd x = data.X.col(interior[static_cast<std::size_t>(s * ni / samples)]);
+    Eigen::Index nearest = 0;
+    (out.points.colwise() - x).colwise().squaredNorm().minCoeff(&nearest);
+    const Eigen::VectorXd d = x - out.points.col(nearest);
+    const double len = d.norm();
+    if (!(len > 0.0)) continue;
+    sum += d / len;
+    ++used;
+  }
+  if (used == 0) return out;
+  const Eigen::VectorXd mean = sum / used;
+  out.agreement = mean.norm();
+  if (!(out.agreement > 0.0)) return out;
+  out.direction = mean / out.agreement;
+  out.one_sided = out.agreement >= kOneSidedAgreement;
+  if (!out.one_sided) return out;
+  std::vector<double> along(static_cast<std::size_t>(ns));
+  for (Eigen::Index j = 0; j < ns; ++j) along[static_cast<std::size_t>(j)] = out.points.col(j).dot(out.direction);
+  const auto at = static_cast<std::ptrdiff_t>(std::floor(0.99 * static_cast<double>(ns - 1)));
+  std::nth_element(along.begin(), along.begin() + at, along.end());
+  out.plane = along[static_cast<std::size_t>(at)];
+  Eigen::MatrixXd both(data.dim, 2 * ns);
+  both.leftCols(ns) = out.points;
+  for (Eigen::Index j = 0; j < ns; ++j)
+    both.col(ns + j) = out.points.col(j) + 2.0 * (out.plane - out.points.col(j).dot(out.direction)) * out.direction;
+  out.points = std::move(both);
+  return out;
+}
+
 gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string& prior_mean, std::string& reason) {
   const Eigen::Index n = data.num_values();
-  std::vector<Eigen::Index> surface;
+  Eigen::Index surface = 0;
   for (Eigen::Index k = 0; k < n; ++k)
-    if (data.y[k] == 0.0) surface.push_back(k);
-  const double fraction = n > 0 ? static_cast<double>(surface.size()) / static_cast<double>(n) : 0.0;
+    if (data.y[k] == 0.0) ++surface;
+  const double fraction = n > 0 ? static_cast<double>(surface) / static_cast<double>(n) : 0.0;
   std::string kind = prior_mean;
   if (kind == "auto") {
-    kind = fraction >= kSurfaceSampleFraction && static_cast<int>(surface.size()) > data.dim ? "ellipsoid" : "max";
-    reason = "auto: " + std::to_string(surface.size()) + " of " + std::to_string(n) + " values are 0 (" +
+    kind = fraction >= kSurfaceSampleFraction && surface > data.dim ? "ellipsoid" : "max";
+    reason = "auto: " + std::to_string(surface) + " of " + std::to_string(n) + " values are 0 (" +
              (kind == "ellipsoid" ? "surface samples, no interior seen: a closed shape where nothing was observed"
                                   : "a TSDF: unobserved space is outside") +
              ")";
@@ -240,16 +288,22 @@ gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string&
       throw usage_error("--prior-mean: expected auto, max, ellipsoid, zero or a finite number (got '" + kind + "')");
     }
   }
-  if (static_cast<int>(surface.size()) <= data.dim)
+  if (surface <= data.dim)
     throw usage_error("--prior-mean ellipsoid: needs at least " + std::to_string(data.dim + 1) +
-                      " surface points (f = 0) to fit, the data have " + std::to_string(surface.size()));
-  Eigen::MatrixXd P(data.dim, static_cast<Eigen::Index>(surface.size()));
-  for (std::size_t j = 0; j < surface.size(); ++j) P.col(static_cast<Eigen::Index>(j)) = data.X.col(surface[j]);
-  gp::PriorMean m = gp::PriorMean::FitEllipsoid(P);
+                      " surface points (f = 0) to fit, the data have " + std::to_string(surface));
+  const OneSidedView view = complete_one_sided_view(data);
+  gp::PriorMean m = gp::PriorMean::FitEllipsoid(view.points);
   std::ostringstream text;
   text.precision(4);
-  text << "; ellipsoid of the " << surface.size() << " surface points: centre (" << m.center.transpose()
-       << "), radii (" << m.radii.transpose() << ")";
+  text << "; ellipsoid of the " << surface << " surface points";
+  if (view.one_sided)
+    text << " and their mirror images (seen from one side: the rays into the object agree to " << view.agreement
+         << " >= " << kOneSidedAgreement << "; mirrored about x . (" << view.direction.transpose() << ") = " << view.plane
+         << ", the silhouette)";
+  else if (view.direction.size() > 0)
+    text << " (the rays into the object agree to " << view.agreement << " < " << kOneSidedAgreement
+         << ": seen from around, nothing mirrored)";
+  text << ": centre (" << m.center.transpose() << "), radii (" << m.radii.transpose() << ")";
   reason += text.str();
   return m;
 }

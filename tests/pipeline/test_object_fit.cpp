@@ -9,6 +9,7 @@
 #include <fstream>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include "gpis/error.h"
 #include "gpis/grasp/grasp_evaluation.h"
@@ -319,6 +320,107 @@ TEST_CASE("choose_prior_mean: auto picks the ellipsoid for surface samples and m
   CHECK_THROWS_WITH(load_object({"", circle_csv(s.dir).string()}, fs), Catch::Contains("--views applies to bundled objects"));
   fs.views = 65;
   CHECK_THROWS_WITH(load_object({"sphere", ""}, fs), Catch::Contains("--views: expected 0"));
+}
+
+namespace {
+
+// A sphere (centre c, radius r) seen along +y by parallel rays on a grid over its disc: the hit
+// (f = 0), a free-space sample 2 cm before it (f = 0.02) and, with band, an interior sample 1 cm
+// behind it (f = -0.01).
+gpis::gp::TrainingData hemisphere_view(const Eigen::Vector3d& c, double r, bool band) {
+  std::vector<Eigen::Vector3d> X;
+  std::vector<double> y;
+  for (double dx = -r; dx <= r; dx += r / 20)
+    for (double dz = -r; dz <= r; dz += r / 20) {
+      const double h2 = r * r - dx * dx - dz * dz;
+      if (h2 <= 0.0) continue;
+      const Eigen::Vector3d hit(c.x() + dx, c.y() - std::sqrt(h2), c.z() + dz);
+      X.push_back(hit);
+      y.push_back(0.0);
+      X.push_back(hit - 0.02 * Eigen::Vector3d::UnitY());
+      y.push_back(0.02);
+      if (band) {
+        X.push_back(hit + 0.01 * Eigen::Vector3d::UnitY());
+        y.push_back(-0.01);
+      }
+    }
+  gpis::gp::TrainingData d;
+  d.dim = 3;
+  d.X.resize(3, static_cast<Eigen::Index>(X.size()));
+  d.y.resize(static_cast<Eigen::Index>(X.size()));
+  for (std::size_t i = 0; i < X.size(); ++i) {
+    d.X.col(static_cast<Eigen::Index>(i)) = X[i];
+    d.y[static_cast<Eigen::Index>(i)] = y[i];
+  }
+  d.noise_var = Eigen::VectorXd::Constant(d.y.size(), 1e-6);
+  return d;
+}
+
+}  // namespace
+
+TEST_CASE("choose_prior_mean: a view from one side is completed by symmetry before the ellipsoid fit",
+          "[pipeline][object_fit]") {
+  const Eigen::Vector3d c(0.5, 0.5, 0.5);
+  const double r = 0.2;
+  std::string why;
+  // One side, with the interior band: the rays' direction is found and the half is mirrored.
+  const gpis::gp::TrainingData view = hemisphere_view(c, r, true);
+  const OneSidedView seen = complete_one_sided_view(view);
+  REQUIRE(seen.one_sided);
+  CHECK(seen.agreement > 0.99);
+  CHECK(seen.direction.dot(Eigen::Vector3d::UnitY()) > 0.999);
+  CHECK(seen.plane == Approx(c.y()).margin(0.1 * r));  // the silhouette: the rim at y = c_y
+  const gpis::gp::PriorMean m = choose_prior_mean(view, "auto", why);
+  REQUIRE(m.kind == gpis::gp::PriorMean::Kind::Ellipsoid);
+  CHECK_THAT(why, Catch::Contains("their mirror images (seen from one side"));
+  INFO(why);
+  // The mirror plane is the farthest seen ring, a little in front of the rim on this grid of
+  // r / 20 (0.087 r here): the centre within 0.1 r, the radii within 10 %.
+  CHECK((m.center - c).norm() < 0.1 * r);
+  for (int k = 0; k < 3; ++k) CHECK(m.radii[k] == Approx(r).epsilon(0.1));
+  // Without the completion (no interior band: nothing says which side was seen) the fit is the
+  // flat shell in front of the centre that the completion repairs.
+  const gpis::gp::TrainingData no_band = hemisphere_view(c, r, false);
+  CHECK_FALSE(complete_one_sided_view(no_band).one_sided);
+  const gpis::gp::PriorMean shell = choose_prior_mean(no_band, "auto", why);
+  CHECK_THAT(why, !Catch::Contains("mirror"));
+  CHECK((shell.center - c).norm() > 0.3 * r);
+  // Seen from all around (the band behind every point of the whole sphere): not one-sided.
+  gpis::gp::TrainingData around;
+  around.dim = 3;
+  const int n = 400;
+  around.X.resize(3, 2 * n);
+  around.y.resize(2 * n);
+  for (int i = 0; i < n; ++i) {  // a Fibonacci sphere
+    const double z = 1.0 - 2.0 * (i + 0.5) / n, rho = std::sqrt(1.0 - z * z), a = 2.399963229728653 * i;
+    const Eigen::Vector3d u(rho * std::cos(a), rho * std::sin(a), z);
+    around.X.col(i) = c + r * u;
+    around.X.col(n + i) = c + (r - 0.01) * u;
+    around.y[i] = 0.0;
+    around.y[n + i] = -0.01;
+  }
+  around.noise_var = Eigen::VectorXd::Constant(2 * n, 1e-6);
+  const OneSidedView all = complete_one_sided_view(around);
+  CHECK_FALSE(all.one_sided);
+  CHECK(all.agreement < 0.1);
+  CHECK(all.points.cols() == n);
+}
+
+TEST_CASE("fit_object: the sphere seen by one depth camera is hit by the default jaw", "[pipeline][object_fit][heavy]") {
+  // The seen half alone gave an ellipsoid prior in front of the centre, and both lines missed
+  // (P(miss) 0.9966); completed by symmetry, they hit.
+  FitSettings fs;
+  fs.views = 1;
+  fs.threads = 1;
+  const FittedObject fo = fit_object({"sphere", ""}, fs);
+  CHECK_THAT(fo.prior_mean, Catch::Contains("their mirror images"));
+  const auto spec = default_grasp(fo, 0.5);
+  gpis::grasp::EvaluationOptions eo;
+  const Eigen::Index T = gpis::grasp::points_per_line(spec, eo);
+  for (const auto& line : spec.lines) {
+    const auto e = gpis::grasp::evaluate_line(*fo.gp, spec.workspace, line, T, eo, true);
+    CHECK(e.contact.p_miss < 1e-6);
+  }
 }
 
 namespace {

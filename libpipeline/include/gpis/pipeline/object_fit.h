@@ -119,7 +119,30 @@ int default_resolution(int dim);
 // at least kSurfaceSampleFraction of the values are exactly 0 (surface samples: depth views and point
 // clouds, which see no interior beyond a thin band), the largest observed value otherwise (a TSDF grid).
 inline constexpr double kSurfaceSampleFraction = 0.1;
+// The ellipsoid is fitted to the surface points, completed by symmetry when they were seen from
+// one side (complete_one_sided_view).
 gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string& prior_mean, std::string& reason);
+
+// A view from one side sees the near half of the object, and an ellipsoid fitted to that half is
+// a flat shell in front of the true centre (a line through the centre can miss it). One side is
+// recognised from the data alone: the unit direction from each interior sample (f < 0) away from
+// its nearest surface sample (f = 0) is the ray's, and their mean has length >= kOneSidedAgreement
+// (one camera with an interior band: 0.91-0.95 on the bundled objects; 2 to 4 cameras around them
+// at one elevation: 0.35-0.51, about the elevation's share). Then the surface points are mirrored
+// about the plane normal to the mean direction through the farthest seen point along it (its 99th
+// percentile: the silhouette), the symmetric completion of Bohg et al. ("Mind the gap", ICRA 2011).
+// Without interior samples nothing is mirrored: free-space samples were tried as the signal, but
+// their nearest surface point is off the ray near the silhouette (15 degrees off on the mug's
+// view), and the completion made three of five such views worse (docs/benchmarks.md, session 14).
+inline constexpr double kOneSidedAgreement = 0.7;
+struct OneSidedView {
+  bool one_sided = false;
+  double agreement = 0.0;      // the mean unit direction's length (0 without interior samples)
+  Eigen::VectorXd direction;   // into the object (unit; empty without interior samples)
+  double plane = 0.0;          // the mirror plane: x . direction = plane
+  Eigen::MatrixXd points;      // the surface points, and when one_sided their mirror images too
+};
+OneSidedView complete_one_sided_view(const gp::TrainingData& data);
 
 // Reads or renders (settings.seed, resolution and views); the checks and errors of fit_object.
 ObjectData load_object(const ObjectSource& source, const FitSettings& settings);
