@@ -4,12 +4,18 @@ object and on a simulated depth view, end to end through the CLI, medians of --r
 
     scripts/bench_grasp_3d.py [--gpis BUILD/apps/gpis] [--reps 3] [--samples 0,1000] [--views 0]
                               [--depth-rays 200] [--depth-object mug] [--depth-min-rows 0]
-                              [--depth-samples 0] [--depth-reps 3] [--out FILE.json]
+                              [--depth-samples 0] [--depth-reps 3] [--depth-interior-samples 0]
+                              [--python-path DIR] [--out FILE.json]
 
 --views 0,4 runs each bundled object as the occluded TSDF grid (0) and seen by 4 depth cameras.
 --depth-object sphere,box,... renders one depth view of each (`gpis render --source depth`), its
 image widened by 10 rays at a time until it has --depth-min-rows rows (the issue's 2e4), and runs
-`gpis grasp --data` on it with each of --depth-samples.
+`gpis grasp --data` on it with each of --depth-samples (--depth-interior-samples 1: with the 1 cm
+interior band behind each hit, as `gpis grasp --views N` renders).
+
+The c̄ error of each line is |c̄ - c| to the exact first contact c on the object's SDF along the
+line actually used (the jaw in the report: a --data workspace is the data's bounding box, so its
+lines do not pass through the object's centre), from the gpis Python module beside --gpis.
 
 Per run: wall seconds and peak RSS (from wait4), and from the report the fit, analytic and Monte
 Carlo seconds, the fit's back end, and per line P(miss), c̄, E|c - c̄|, the points and the fine
@@ -24,10 +30,36 @@ import tempfile
 import time
 
 OBJECTS = ["sphere", "box", "cylinder", "mug", "dumbbell"]
-# x of the exact first contacts of the default jaw (along x through (0.5, 0.5, 0.5), from both
-# sides), from `gpis objects` closed forms; the mug's handle side (0.715) by bisection on its SDF.
-TRUE_CONTACT_X = {"sphere": (0.3, 0.7), "box": (0.3, 0.7), "cylinder": (0.38, 0.62), "dumbbell": (0.16, 0.84),
-                  "mug": (0.38, 0.715)}
+def exact_contacts(name, jaw):
+    """The exact first contacts of a jaw's two lines (closing along the axis from both ends of its
+    opening) on a bundled object's SDF (the Python module's signed_distance): a march at 0.1 mm,
+    then bisection. The line through the jaw's centre, not (0.5, 0.5, 0.5): a --data workspace is
+    the data's bounding box, whose centre is elsewhere."""
+    if gpis_module is None:
+        return None
+    import numpy as np
+    c, u, w = np.array(jaw["center"]), np.array(jaw["axis"]), jaw["width"]
+    u = u / np.linalg.norm(u)
+    out = []
+    for a, d in ((c - 0.5 * w * u, u), (c + 0.5 * w * u, -u)):
+        t = np.arange(0.0, w, 1e-4)
+        f = gpis_module.signed_distance(name, a + t[:, None] * d)
+        inside = np.nonzero(f <= 0.0)[0]
+        if len(inside) == 0 or inside[0] == 0:
+            out.append(None)
+            continue
+        lo, hi = t[inside[0] - 1], t[inside[0]]
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if gpis_module.signed_distance(name, (a + mid * d)[None, :])[0] > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        out.append([float(x) for x in a + 0.5 * (lo + hi) * d])
+    return out
+
+
+gpis_module = None
 
 
 def run(cmd):
@@ -69,14 +101,15 @@ def grasp_row(gpis, source, samples, reps, tmp, truth_of=None):
            "observed_as": j["fit"].get("observed_as"), "prior_mean": j["fit"].get("prior_mean"),
            "status": j["status"], "expected_quality": j["expected_quality"],
            "force_closure": j.get("force_closure"), "lines": lines}
-    truth = TRUE_CONTACT_X.get(truth_of or (source[1] if source[0] == "--object" else None))
+    name = truth_of or (source[1] if source[0] == "--object" else None)
+    truth = exact_contacts(name, j["grasp"]["jaw"]) if name and "jaw" in j.get("grasp", {}) else None
     if truth:
-        for l, x in zip(lines, truth):
-            if x is None:
+        for l, c in zip(lines, truth):
+            if c is None:
                 continue
-            l["true_contact_x"] = x
+            l["true_contact"] = c
             if l["expected_contact"] is not None:
-                l["error_mm"] = 1000.0 * abs(l["expected_contact"][0] - x)
+                l["error_mm"] = 1000.0 * sum((a - b) ** 2 for a, b in zip(l["expected_contact"], c)) ** 0.5
     if "monte_carlo" in j:
         row["p_force_closure"] = j["monte_carlo"]["p_force_closure"]
     return row
@@ -94,8 +127,17 @@ def main():
     ap.add_argument("--depth-min-rows", type=int, default=0)
     ap.add_argument("--depth-samples", default="0")
     ap.add_argument("--depth-reps", type=int, default=3)
+    ap.add_argument("--depth-interior-samples", type=int, default=0,
+                    help="gpis render --interior-samples of the depth views (0: none, the render's default)")
+    ap.add_argument("--python-path", help="where the gpis Python module is (default: BUILD/python beside --gpis)")
     ap.add_argument("--out")
     a = ap.parse_args()
+    global gpis_module
+    sys.path.insert(0, a.python_path or os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(a.gpis))), "python"))
+    try:
+        import gpis as gpis_module
+    except ImportError as e:
+        print(f"bench_grasp_3d: no gpis Python module ({e}): no exact contacts, no c-bar errors", file=sys.stderr)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in a.objects.split(","):
@@ -110,7 +152,8 @@ def main():
                 rays = a.depth_rays
                 while True:
                     subprocess.run([a.gpis, "render", "--object", name, "--source", "depth", "--rays", str(rays),
-                                    "--out", csv], check=True, stdout=subprocess.DEVNULL)
+                                    "--interior-samples", str(a.depth_interior_samples), "--out", csv],
+                                   check=True, stdout=subprocess.DEVNULL)
                     with open(csv) as f:
                         rows_in = sum(1 for line in f if line[:1] not in "#x")
                     if rows_in >= a.depth_min_rows:
@@ -118,7 +161,8 @@ def main():
                     rays += 10
                 for s in (int(x) for x in a.depth_samples.split(",")):
                     rows.append(grasp_row(a.gpis, ["--data", csv], s, a.depth_reps, tmp, truth_of=name))
-                    rows[-1]["source"] = f"depth view of {name}, --rays {rays} ({rows_in} rows)"
+                    band = f", --interior-samples {a.depth_interior_samples}" if a.depth_interior_samples else ""
+                    rows[-1]["source"] = f"depth view of {name}, --rays {rays}{band} ({rows_in} rows)"
                     print(f"depth view of {name} samples {s}: {rows[-1]['wall_seconds']:.2f} s", file=sys.stderr)
     out = {"command": " ".join(sys.argv), "gpis": a.gpis, "nproc": os.cpu_count(),
            "load_average_at_end": os.getloadavg(), "rows": rows}
