@@ -179,12 +179,9 @@ class Scheduler {
     std::unique_ptr<FittedObject> fitted;
     std::string error;
     try {
-      FitSettings fs;
+      FitSettings fs = manifest_.settings.fit;
       fs.seed = manifest_.settings.job.seed;
-      fs.restarts = manifest_.settings.restarts;
       fs.threads = 1;
-      fs.solver = manifest_.settings.solver;
-      fs.kernel = manifest_.settings.kernel;
       fitted = std::make_unique<FittedObject>(fit_object(entry.source, fs));
     } catch (const Error& e) {
       error = e.what();

@@ -168,22 +168,55 @@ solvers::SolverOptions parse_solver(const Context& c, const json& j) {
 BatchSettings parse_settings(const Context& c, const json& j) {
   BatchSettings s;
   if (!j.is_object()) c.fail("settings", "expected an object");
-  check_keys(c, "settings", j, {"samples", "seed", "restarts", "friction", "miss_quality", "confidence", "solver", "kernel"});
-  if (j.contains("solver")) s.solver = parse_solver(c, j["solver"]);
+  check_keys(c, "settings", j,
+             {"samples", "seed", "restarts", "friction", "miss_quality", "confidence", "solver", "kernel", "resolution",
+              "views", "prior_mean", "bin"});
+  FitSettings& fit = s.fit;
+  if (j.contains("solver")) fit.solver = parse_solver(c, j["solver"]);
   if (j.contains("kernel")) {
     auto kernels = gp::Kernel::Names();
     kernels.insert(kernels.begin(), "auto");
-    s.kernel = choice_of(c, "settings: kernel", j["kernel"], kernels);
+    fit.kernel = choice_of(c, "settings: kernel", j["kernel"], kernels);
   }
   try {
-    check_fit_names(s.solver.type, s.kernel);
+    check_fit_names(fit.solver.type, fit.kernel);
   } catch (const Error& e) {
     c.fail("settings", e.what());
+  }
+  if (j.contains("resolution")) {
+    fit.resolution = static_cast<int>(integer_of(c, "settings: resolution", j["resolution"], 0, 4096));
+    if (fit.resolution == 1) c.fail("settings: resolution", "expected 0 (the default) or at least 2 nodes per axis");
+  }
+  if (j.contains("views")) fit.views = static_cast<int>(integer_of(c, "settings: views", j["views"], 0, 64));
+  if (j.contains("prior_mean")) {
+    const json& v = j["prior_mean"];
+    if (!v.is_string() && !v.is_number()) c.fail("settings: prior_mean", "expected auto, max, ellipsoid, zero or a number");
+    fit.prior_mean = v.is_string() ? v.get<std::string>() : v.dump();
+    try {
+      FitSettings::check_prior_mean(fit.prior_mean, "settings: prior_mean");
+    } catch (const Error& e) {
+      throw input_error(c.source + ": " + e.what());  // "<manifest>: settings: prior_mean: expected ..."
+    }
+  }
+  if (j.contains("bin")) {
+    const json& v = j["bin"];
+    if (v.is_number()) {
+      fit.bin = number_of(c, "settings: bin", v);
+      if (!(fit.bin > 0.0)) c.fail("settings: bin", "expected \"auto\", \"off\" or a cell side > 0");
+    } else if (v.is_string()) {
+      try {
+        fit.bin = FitSettings::parse_bin(v.get<std::string>(), "settings: bin");
+      } catch (const Error&) {
+        c.fail("settings: bin", "expected \"auto\", \"off\" or a cell side > 0");
+      }
+    } else {
+      c.fail("settings: bin", "expected \"auto\", \"off\" or a cell side > 0");
+    }
   }
   if (j.contains("samples")) s.job.samples = static_cast<long>(integer_of(c, "settings: samples", j["samples"], 0, 100000000));
   if (j.contains("seed"))
     s.job.seed = static_cast<std::uint64_t>(integer_of(c, "settings: seed", j["seed"], 0, std::numeric_limits<int>::max()));
-  if (j.contains("restarts")) s.restarts = static_cast<int>(integer_of(c, "settings: restarts", j["restarts"], 0, 1000));
+  if (j.contains("restarts")) fit.restarts = static_cast<int>(integer_of(c, "settings: restarts", j["restarts"], 0, 1000));
   if (j.contains("friction")) {
     s.friction = number_of(c, "settings: friction", j["friction"]);
     if (!(s.friction > 0)) c.fail("settings: friction", "expected tau > 0");

@@ -281,13 +281,8 @@ gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string&
   } else {
     reason = "--prior-mean " + kind + " as asked";
   }
-  if (kind != "ellipsoid") {
-    try {
-      return gp::PriorMean::Parse(kind);
-    } catch (const Error&) {
-      throw usage_error("--prior-mean: expected auto, max, ellipsoid, zero or a finite number (got '" + kind + "')");
-    }
-  }
+  FitSettings::check_prior_mean(kind, "--prior-mean");
+  if (kind != "ellipsoid") return gp::PriorMean::Parse(kind);
   if (surface <= data.dim)
     throw usage_error("--prior-mean ellipsoid: needs at least " + std::to_string(data.dim + 1) +
                       " surface points (f = 0) to fit, the data have " + std::to_string(surface));
@@ -508,6 +503,15 @@ double FitSettings::parse_bin(const std::string& text, const std::string& who) {
   } catch (const std::exception&) {
   }
   throw usage_error(who + ": '" + text + "' is not auto, off or a cell side > 0");
+}
+
+void FitSettings::check_prior_mean(const std::string& text, const std::string& who) {
+  if (text == "auto" || text == "ellipsoid") return;
+  try {
+    gp::PriorMean::Parse(text);
+  } catch (const Error&) {
+    throw usage_error(who + ": expected auto, max, ellipsoid, zero or a finite number (got '" + text + "')");
+  }
 }
 
 double default_patch_radius(const grasp::Workspace& workspace) {

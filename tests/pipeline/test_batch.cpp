@@ -188,3 +188,17 @@ TEST_CASE("batch: the progress line counts items and failures and estimates the 
   progress.add(false);
   CHECK(progress.line().find("left") == std::string::npos);  // done
 }
+
+TEST_CASE("batch: the settings' resolution and prior mean and bins reach every object's fit", "[batch]") {
+  const auto m = parse_manifest(R"({"settings": {"samples": 0, "restarts": 0, "resolution": 16, "prior_mean": "zero",
+      "bin": "off"}, "objects": ["circle"]})", "m.json");
+  ManifestSource source(m, nullptr);
+  const auto r = run(m, source, 1);
+  REQUIRE(r.size() == 1);
+  const json& j = r.begin()->second;
+  INFO(j.dump().substr(0, 600));
+  REQUIRE(j["outcome"] == "done");
+  CHECK(j["fit"]["observed_as"].get<std::string>().find("16 nodes per axis") != std::string::npos);
+  CHECK(j["fit"]["prior_mean"].get<std::string>().find("--prior-mean zero as asked") == 0);
+  CHECK(j["fit"]["binning"] == "none (--bin 0)");
+}

@@ -17,7 +17,7 @@ TEST_CASE("manifest: objects x grasps give items in object order with unique key
                                 "/data/batches/m.json");
   CHECK(m.settings.job.samples == 7);
   CHECK(m.settings.job.seed == 3);
-  CHECK(m.settings.restarts == 2);
+  CHECK(m.settings.fit.restarts == 2);
   CHECK(m.settings.friction == 0.4);
   CHECK(m.settings.job.miss_quality == -2);
   CHECK(m.settings.job.confidence == 0.9);
@@ -104,20 +104,52 @@ TEST_CASE("manifest: generated jaw candidates take a jaw width and a patch radiu
 }
 
 TEST_CASE("manifest: the training back end is a setting, by name or with its options", "[manifest]") {
-  CHECK(parse_manifest(R"({"objects": ["circle"]})", "m.json").settings.solver.type == "auto");
-  CHECK(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": "cg"}})", "m.json").settings.solver.type == "cg");
-  CHECK(parse_manifest(R"({"objects": ["circle"], "settings": {"kernel": "wendland4"}})", "m.json").settings.kernel ==
+  CHECK(parse_manifest(R"({"objects": ["circle"]})", "m.json").settings.fit.solver.type == "auto");
+  CHECK(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": "cg"}})", "m.json").settings.fit.solver.type == "cg");
+  CHECK(parse_manifest(R"({"objects": ["circle"], "settings": {"kernel": "wendland4"}})", "m.json").settings.fit.kernel ==
         "wendland4");
   CHECK_THROWS_WITH(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": "sparse", "kernel": "se"}})", "m.json"),
                     Catch::Contains("--kernel se cannot be used with --solver sparse"));
   const auto m = parse_manifest(R"({"objects": ["circle"], "settings": {"solver": {"type": "sor", "inducing": 50,
       "selection": "greedy", "variance": "fitc"}}})", "m.json");
-  CHECK(m.settings.solver.type == "sor");
-  CHECK(m.settings.solver.inducing == 50);
-  CHECK(m.settings.solver.selection == "greedy");
-  CHECK(m.settings.solver.variance == "fitc");
+  CHECK(m.settings.fit.solver.type == "sor");
+  CHECK(m.settings.fit.solver.inducing == 50);
+  CHECK(m.settings.fit.solver.selection == "greedy");
+  CHECK(m.settings.fit.solver.variance == "fitc");
   CHECK_THROWS_WITH(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": "qr"}})", "m.json"),
                     Catch::StartsWith("m.json: settings: solver: 'qr' is not one of auto, dense"));
   CHECK_THROWS_WITH(parse_manifest(R"({"objects": ["circle"], "settings": {"solver": {"inducing": 5}}})", "m.json"),
                     "m.json: settings: solver: missing \"type\"");
+}
+
+TEST_CASE("manifest: the fit's resolution and views and prior mean and bins are settings checked at parse", "[manifest]") {
+  const auto m = parse_manifest(
+      R"({"objects": ["sphere"], "settings": {"resolution": 16, "views": 4, "prior_mean": "ellipsoid", "bin": 0.004}})",
+      "m.json");
+  CHECK(m.settings.fit.resolution == 16);
+  CHECK(m.settings.fit.views == 4);
+  CHECK(m.settings.fit.prior_mean == "ellipsoid");
+  CHECK(m.settings.fit.bin == 0.004);
+  const auto d = parse_manifest(R"({"objects": ["sphere"]})", "m.json").settings.fit;  // gpis grasp's defaults
+  CHECK(d.resolution == 0);
+  CHECK(d.views == 0);
+  CHECK(d.prior_mean == "auto");
+  CHECK(d.bin < 0.0);
+  CHECK(parse_manifest(R"({"objects": ["sphere"], "settings": {"bin": "off"}})", "m.json").settings.fit.bin == 0.0);
+  CHECK(parse_manifest(R"({"objects": ["sphere"], "settings": {"prior_mean": 0.5}})", "m.json").settings.fit.prior_mean ==
+        "0.5");
+  const auto fails = [](const char* settings) {
+    try {
+      parse_manifest(std::string(R"({"objects": ["sphere"], "settings": )") + settings + "}", "m.json");
+    } catch (const gpis::Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  CHECK(fails(R"({"views": 65})").find("m.json: settings: views:") == 0);
+  CHECK(fails(R"({"resolution": 1})") == "m.json: settings: resolution: expected 0 (the default) or at least 2 nodes per axis");
+  CHECK(fails(R"({"prior_mean": "sphere"})") ==
+        "m.json: settings: prior_mean: expected auto, max, ellipsoid, zero or a finite number (got 'sphere')");
+  CHECK(fails(R"({"bin": -1})") == "m.json: settings: bin: expected \"auto\", \"off\" or a cell side > 0");
+  CHECK(fails(R"({"bin": "wide"})") == "m.json: settings: bin: expected \"auto\", \"off\" or a cell side > 0");
 }

@@ -38,10 +38,10 @@ namespace gpis::pipeline {
 
 struct BatchSettings {
   GraspJobOptions job;  // samples, seed, miss_quality, confidence
-  int restarts = 1;
   double friction = 0.5;  // of "default" and generated grasps
-  solvers::SolverOptions solver = FitSettings::auto_solver();  // the training back end of every object's fit
-  std::string kernel = "auto";  // the kernel of every object's fit (see FitSettings)
+  // Every object's fit: restarts, solver, kernel, resolution, views, prior_mean and bin (the seed is
+  // job.seed; the batch fits on one thread per worker).
+  FitSettings fit;
 };
 
 struct GraspEntry {

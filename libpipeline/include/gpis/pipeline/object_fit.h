@@ -43,6 +43,9 @@ struct FitSettings {
   double bin = -1.0;
   // "auto", "off" or a cell side > 0 as `bin`; Usage error "<who>: '<text>' is not ..." otherwise.
   static double parse_bin(const std::string& text, const std::string& who);
+  // `prior_mean` is auto, max, ellipsoid, zero or a finite number; Usage error "<who>: expected ..."
+  // otherwise.
+  static void check_prior_mean(const std::string& text, const std::string& who);
   // The hyperparameters to start from, as the kernel's log parameters (Kernel::log_params; the
   // size is checked); empty: the defaults (see fit_object). With optimize = false they are the
   // model's, unfitted (`gpis contact`'s default, the setting of the paper's Table I).
