@@ -312,13 +312,21 @@ The model is not fitted until fit() or optimize().
   }, "Posterior at the points Q (q, d) (eqs. 3-4): (mean, variance), and with gradient=True also the\n"
      "mean gradient (q, d) and its covariance (q, d, d).", py::arg("Q"), py::arg("gradient") = false);
 
-  cls.def("joint", [](Model& s, const py::object& Q, bool gradient) {
+  cls.def("joint", [](Model& s, const py::object& Q, bool gradient, const py::object& gradients_from) {
     const Eigen::MatrixXd P = points_in(Q, "Q", s.gp().data().dim);
+    if (!gradients_from.is_none()) {
+      if (!gradient) throw usage_error("joint: gradients_from needs gradient=True");
+      const auto g0 = gradients_from.cast<Eigen::Index>();
+      auto j = without_gil(&s, [&] { return s.gp().predict_joint(P, g0); });
+      return py::make_tuple(vector_out(std::move(j.mean)), matrix_out(std::move(j.cov)));
+    }
     auto j = without_gil(&s, [&] { return s.gp().predict_joint(P, gradient); });
     return py::make_tuple(vector_out(std::move(j.mean)), matrix_out(std::move(j.cov)));
   }, "The joint posterior of f (and grad f) over the points Q (T, d) (eq. 9): (mean, cov). Order:\n"
-     "f(q_0..q_{T-1}) first, then grad f(q_t) for t = 0..T-1: index of d_i f(q_t) = T + t*d + i.",
-     py::arg("Q"), py::arg("gradient") = true);
+     "f(q_0..q_{T-1}) first, then grad f(q_t) for t = 0..T-1: index of d_i f(q_t) = T + t*d + i.\n"
+     "gradients_from=g: the gradients at q_g..q_{T-1} only (index of d_i f(q_t) = T + (t-g)*d + i), as\n"
+     "for a centre-of-mass grid's values (the first g points) with a line's gradients.",
+     py::arg("Q"), py::arg("gradient") = true, py::arg("gradients_from") = py::none());
 
   cls.def("add_observations", [](Model& s, const py::object& X, const py::object& y, const py::object& noise) {
     const Eigen::MatrixXd P = points_in(X, "X", s.gp().data().dim);

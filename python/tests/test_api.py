@@ -56,6 +56,21 @@ def test_predict_gradient_and_joint_agree(toy_gp):
         np.testing.assert_allclose(g[:, i], fd, rtol=1e-5, atol=1e-7)
 
 
+def test_joint_gradients_from_is_the_full_joints_sub_block(toy_gp):
+    Q = np.array([[0.3, -0.2], [1.5, 0.1], [-0.7, 0.9], [0.2, 0.4]])
+    T, d, g0 = len(Q), 2, 2
+    fm, fc = toy_gp.joint(Q)
+    keep = list(range(T)) + [T + t * d + i for t in range(g0, T) for i in range(d)]
+    jm, jc = toy_gp.joint(Q, gradients_from=g0)
+    assert jm.shape == (T + (T - g0) * d,) and jc.shape == (len(keep), len(keep))
+    np.testing.assert_allclose(jm, fm[keep], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(jc, fc[np.ix_(keep, keep)], rtol=1e-9, atol=1e-13)
+    with pytest.raises(gpis.UsageError, match="gradients_from"):
+        toy_gp.joint(Q, gradients_from=T + 1)
+    with pytest.raises(gpis.UsageError, match="gradients_from needs gradient=True"):
+        toy_gp.joint(Q, gradient=False, gradients_from=0)
+
+
 def test_optimize_report_and_threads_do_not_matter():
     X, y = toy_data(n=40, seed=1)
     runs = []
