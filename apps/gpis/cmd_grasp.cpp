@@ -166,6 +166,7 @@ int run_grasp(const GraspArgs& a) {
     if (!l.missed && !l.normal_undefined)
       std::cout << ", n̄ (" << l.normal_parameters.mean_direction.transpose() << "), E|n-n̄| " << l.normal_parameters.expected_deviation;
     std::cout << "; " << l.line.size() << " points";
+    if (!l.missed && l.normal_points < l.line.size()) std::cout << " (normals from the " << l.normal_points << " with contact mass)";
     if (l.refinement.refined && !l.refinement.windows.empty())
       std::cout << ", step " << l.refinement.fine_step << " where the contact can be";
     std::cout << "\n";

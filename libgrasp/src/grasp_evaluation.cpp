@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <random>
 
 #include "gpis/cancelled.h"
@@ -140,20 +141,40 @@ bool refines_lines(const GraspSpec& spec, const EvaluationOptions& options) {
   return spec.dim() == 3 && spec.points_per_line == 0 && options.points_per_line == 0;
 }
 
+std::vector<Eigen::Index> normal_support(const Eigen::VectorXd& weights, double left_out, double* dropped) {
+  if (!(left_out >= 0.0 && left_out < 1.0)) throw usage_error("normal support: left_out must be in [0, 1)");
+  std::vector<Eigen::Index> order(static_cast<std::size_t>(weights.size()));
+  std::iota(order.begin(), order.end(), Eigen::Index{0});
+  std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return weights[a] < weights[b]; });
+  const double budget = left_out * weights.sum();
+  double sum = 0.0;
+  std::size_t first_kept = 0;
+  while (first_kept < order.size() && sum + weights[order[first_kept]] <= budget) sum += weights[order[first_kept++]];
+  std::vector<Eigen::Index> kept(order.begin() + static_cast<std::ptrdiff_t>(first_kept), order.end());
+  std::sort(kept.begin(), kept.end());
+  if (dropped) *dropped = sum;
+  return kept;
+}
+
 LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
                              Eigen::Index points, const EvaluationOptions& options, bool refine) {
   LineEvaluation e;
   e.line = refine ? refined_line(gp, workspace, line, points, options.refinement, &e.refinement)
                   : discretise_by_count(workspace, line, points);
-  const auto joint = gp.predict_joint(e.line.points, true);
-  e.contact = first_contact_distribution(joint, options.contact);
+  // Eq. 9 over f only: the contact distribution needs no gradients.
+  e.contact = first_contact_distribution(gp.predict_joint(e.line.points, false), options.contact);
   const double total = e.contact.probability.sum();
   e.missed = !(total > 1e-12);
   if (e.missed) return e;
   e.contact_parameters = contact_parameters(e.line.points, e.contact.probability, e.contact.p_miss);
   DirectionBins bins = options.bins;
   bins.dim = workspace.dim();  // the bin counts come from the options, the sphere from the data
-  e.normals = marginal_normal_distribution(joint, e.contact.probability, bins);
+  // Eq. 13 needs (f, grad f) point by point, weighted by the contact mass: predicted jointly at
+  // the points that carry it (a refined line's tail past the object carries ~0).
+  const auto support = normal_support(e.contact.probability, kNormalWeightLeftOut, &e.normal_weight_left_out);
+  e.normal_points = static_cast<Eigen::Index>(support.size());
+  const auto joint = gp.predict_joint(e.line.points(Eigen::all, support), true);
+  e.normals = marginal_normal_distribution(joint, e.contact.probability(support), bins);
   try {
     e.normal_parameters = normal_parameters(e.normals);
   } catch (const Error&) {

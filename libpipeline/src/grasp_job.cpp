@@ -107,6 +107,8 @@ json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, cons
         lj["normal_deviation"] = l.normal_parameters.expected_deviation;
         lj["mean_resultant_length"] = l.normal_parameters.mean_resultant_length;
       }
+      lj["normal_points"] = l.normal_points;
+      lj["normal_weight_left_out"] = l.normal_weight_left_out;
     }
     j["lines"].push_back(lj);
   }

@@ -493,3 +493,37 @@ TEST_CASE("b_loc in 3-D: a parallel jaw on an uncertain sphere, Monte Carlo viol
   CHECK(violations <= 0.01 + 3 * std::sqrt(0.01 * 0.99 / static_cast<double>(contacts)));
   CHECK(ev.local.bound <= ev.lipschitz.bound);
 }
+
+TEST_CASE("normal support: the smallest weights go while they hold at most the stated share", "[grasp_evaluation]") {
+  Eigen::VectorXd w(6);
+  w << 0.5, 0.0, 1e-14, 0.3, 2e-13, 0.2;  // sum 1 + 2.1e-13
+  double dropped = -1.0;
+  const auto kept = normal_support(w, 1e-12, &dropped);
+  CHECK(kept == std::vector<Eigen::Index>{0, 3, 5});
+  CHECK(dropped == Approx(2.1e-13).epsilon(1e-12));
+  CHECK(normal_support(w, 0.0, &dropped) == std::vector<Eigen::Index>{0, 2, 3, 4, 5});  // only the exact 0
+  CHECK(dropped == 0.0);
+  CHECK_THROWS_AS(normal_support(w, 1.0), Error);
+}
+
+TEST_CASE("line evaluation: normals from the points with contact mass equal the full joint's", "[grasp_evaluation][jaw]") {
+  // A refined 3-D line (the default) on the uncertain sphere: the points past the object carry no
+  // contact mass, so eq. 13 from their gradients' joint is eq. 13 from the whole line's.
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  const Workspace w = solidgp::cube();
+  const LineOfAction line{Eigen::Vector3d(w.lower.x(), 0.1, 0.0), Eigen::Vector3d::UnitX()};
+  EvaluationOptions eo;
+  const auto e = evaluate_line(g, w, line, 60, eo, true);
+  REQUIRE_FALSE(e.missed);
+  INFO(e.line.size() << " points, normals from " << e.normal_points);
+  CHECK(e.normal_points < e.line.size());
+  CHECK(e.normal_weight_left_out <= kNormalWeightLeftOut * e.contact.probability.sum());
+  DirectionBins bins = eo.bins;
+  bins.dim = 3;
+  const auto full = marginal_normal_distribution(g.predict_joint(e.line.points, true), e.contact.probability, bins);
+  REQUIRE(full.probability.size() == e.normals.probability.size());
+  CHECK((full.probability - e.normals.probability).cwiseAbs().maxCoeff() <= 1e-12);
+  const auto p = normal_parameters(full);
+  CHECK((p.mean_direction - e.normal_parameters.mean_direction).norm() <= 1e-12);
+  CHECK(std::abs(p.expected_deviation - e.normal_parameters.expected_deviation) <= 1e-12);
+}

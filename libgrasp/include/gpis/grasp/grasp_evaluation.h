@@ -86,6 +86,10 @@ struct LineEvaluation {
   bool missed = false;           // P(miss) = 1: no contact, no normal
   ContactParameters contact_parameters;  // c̄, E|c − c̄| (conditioned on contact)
   NormalDistribution normals;            // eq. 13, OnZeroValue conditioning
+  // Eq. 13 weighs each point's gradient by its contact probability: the gradients are predicted
+  // only at the points that carry all but kNormalWeightLeftOut of that mass (normal_support).
+  Eigen::Index normal_points = 0;
+  double normal_weight_left_out = 0.0;  // the contact mass of the points left out (<= 1e-12 of it)
   NormalParameters normal_parameters;    // n̄, E|n − n̄|
   bool normal_undefined = false;         // E[n] = 0
 };
@@ -127,6 +131,13 @@ struct GraspEvaluation {
 // eq. 14 on a regular `resolution`^dim grid spanning the workspace.
 CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
                                      const EvaluationOptions& options = {});
+
+// The most contact mass that eq. 13's mixture may leave out, relative to the total.
+inline constexpr double kNormalWeightLeftOut = 1e-12;
+
+// The points (ascending) whose weights hold all but at most `left_out` x their sum: the smallest
+// weights are dropped while their running sum stays within it; `dropped` gets that sum.
+std::vector<Eigen::Index> normal_support(const Eigen::VectorXd& weights, double left_out, double* dropped = nullptr);
 
 // `points` is the even discretisation's T, refined when `refine` (see LineRefinementOptions).
 LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& workspace,
