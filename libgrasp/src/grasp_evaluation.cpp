@@ -171,10 +171,10 @@ LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& wor
   bins.dim = workspace.dim();  // the bin counts come from the options, the sphere from the data
   // Eq. 13 needs (f, grad f) point by point, weighted by the contact mass: predicted jointly at
   // the points that carry it (a refined line's tail past the object carries ~0).
-  const auto support = normal_support(e.contact.probability, kNormalWeightLeftOut, &e.normal_weight_left_out);
-  e.normal_points = static_cast<Eigen::Index>(support.size());
-  const auto joint = gp.predict_joint(e.line.points(Eigen::all, support), true);
-  e.normals = marginal_normal_distribution(joint, e.contact.probability(support), bins);
+  e.normal_support = normal_support(e.contact.probability, kNormalWeightLeftOut, &e.normal_weight_left_out);
+  e.normal_points = static_cast<Eigen::Index>(e.normal_support.size());
+  const auto joint = gp.predict_joint(e.line.points(Eigen::all, e.normal_support), true);
+  e.normals = marginal_normal_distribution(joint, e.contact.probability(e.normal_support), bins);
   try {
     e.normal_parameters = normal_parameters(e.normals);
   } catch (const Error&) {

@@ -6,6 +6,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <random>
 
 #include "gpis/cancelled.h"
@@ -49,23 +50,86 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   const Eigen::Index G = fixed_com ? 0 : grid.cols();
   if (!fixed_com && (grid.rows() != d || G < 1)) throw usage_error("Monte Carlo quality: the grid has the wrong dimension");
   const int m = static_cast<int>(lines.size());
-  std::vector<Eigen::Index> offset(lines.size() + 1, G);
-  for (int i = 0; i < m; ++i) offset[static_cast<std::size_t>(i + 1)] = offset[static_cast<std::size_t>(i)] + lines[static_cast<std::size_t>(i)].size();
-  const Eigen::Index P = offset.back(), Tl = P - G;
+  if (!options.gradient_points.empty() && options.gradient_points.size() != lines.size())
+    throw usage_error("Monte Carlo quality: gradient_points needs one list per line");
+  // Columns: the grid, then the line points without a gradient, then those with one (the joint's
+  // gradients are those of its last columns). column[i][k] is line i's point k; gradient_row of a
+  // point with a gradient is the first of its dim rows in the joint, else -1.
+  std::vector<std::vector<Eigen::Index>> column(lines.size()), gradient_row(lines.size());
+  std::vector<std::vector<char>> has_gradient(lines.size());
+  Eigen::Index P = G;
+  for (int i = 0; i < m; ++i) {
+    const auto ii = static_cast<std::size_t>(i);
+    const Eigen::Index T = lines[ii].size();
+    column[ii].assign(static_cast<std::size_t>(T), -1);
+    gradient_row[ii].assign(static_cast<std::size_t>(T), -1);
+    has_gradient[ii].assign(static_cast<std::size_t>(T), options.gradient_points.empty() ? 1 : 0);
+    if (!options.gradient_points.empty())
+      for (const Eigen::Index k : options.gradient_points[ii]) {
+        if (k < 0 || k >= T) throw usage_error("Monte Carlo quality: a gradient point is off its line");
+        has_gradient[ii][static_cast<std::size_t>(k)] = 1;
+      }
+    P += T;
+  }
+  Eigen::Index next = G;
+  for (int pass = 0; pass < 2; ++pass)
+    for (int i = 0; i < m; ++i)
+      for (Eigen::Index k = 0; k < lines[static_cast<std::size_t>(i)].size(); ++k)
+        if (has_gradient[static_cast<std::size_t>(i)][static_cast<std::size_t>(k)] == pass)
+          column[static_cast<std::size_t>(i)][static_cast<std::size_t>(k)] = next++;
+  Eigen::Index gradients_from = G;
+  for (int i = 0; i < m; ++i)
+    for (const char h : has_gradient[static_cast<std::size_t>(i)]) gradients_from += h ? 0 : 1;
   Eigen::MatrixXd points(d, P);
   if (G > 0) points.leftCols(G) = grid;
-  for (int i = 0; i < m; ++i) points.middleCols(offset[static_cast<std::size_t>(i)], lines[static_cast<std::size_t>(i)].size()) = lines[static_cast<std::size_t>(i)].points;
-  if (P * (d + 1) > 12000)
-    throw usage_error("Monte Carlo quality: the joint prediction would have " + std::to_string(P * (d + 1)) +
+  for (int i = 0; i < m; ++i) {
+    const auto ii = static_cast<std::size_t>(i);
+    for (Eigen::Index k = 0; k < lines[ii].size(); ++k) {
+      const Eigen::Index c = column[ii][static_cast<std::size_t>(k)];
+      points.col(c) = lines[ii].points.col(k);
+      if (c >= gradients_from) gradient_row[ii][static_cast<std::size_t>(k)] = P + (c - gradients_from) * d;
+    }
+  }
+  const Eigen::Index entries = P + (P - gradients_from) * d;
+  if (entries > 12000)
+    throw usage_error("Monte Carlo quality: the joint prediction would have " + std::to_string(entries) +
                       " entries (> 12000); use a coarser centre-of-mass grid or fewer line points");
-  // Joint over f at every point and grad f at the line points only (the grid's first G points).
-  const auto joint = gp.predict_joint(points, G);
+  // Joint over f at every point and grad f at the gradient points.
+  const auto joint = gp.predict_joint(points, gradients_from);
   const Eigen::VectorXd& mean = joint.mean;
   const Eigen::MatrixXd& cov = joint.cov;
   const Eigen::Index n = mean.size();
   QualityMonteCarlo mc;
   mc.joint_size = n;
   const Eigen::MatrixXd L = jittered_cholesky(cov, &mc.jitter_added);
+  // grad f at a line point outside the joint, given a draw x = mean + L z: with C = Cov(grad f, x),
+  // W = C L^{-T}, it is Gaussian with mean mu_g + W z and covariance C_gg - W W^T (cached per point).
+  struct Conditional {
+    Eigen::VectorXd mean;
+    Eigen::MatrixXd W, root;
+  };
+  std::map<std::pair<int, Eigen::Index>, Conditional> conditionals;
+  const auto conditional = [&](int i, Eigen::Index k) -> const Conditional& {
+    const auto key = std::make_pair(i, k);
+    if (const auto it = conditionals.find(key); it != conditionals.end()) return it->second;
+    Eigen::MatrixXd extended(d, P + 1);
+    extended.leftCols(P) = points;
+    extended.col(P) = lines[static_cast<std::size_t>(i)].points.col(k);
+    const auto ej = gp.predict_joint(extended, gradients_from);  // values 0..P, then gradients
+    const Eigen::Index g_new = P + 1 + (P - gradients_from) * d;
+    std::vector<Eigen::Index> x_rows(static_cast<std::size_t>(n));
+    for (Eigen::Index r = 0; r < n; ++r) x_rows[static_cast<std::size_t>(r)] = r < P ? r : r + 1;
+    std::vector<Eigen::Index> g_rows(static_cast<std::size_t>(d));
+    for (int a = 0; a < d; ++a) g_rows[static_cast<std::size_t>(a)] = g_new + a;
+    const Eigen::MatrixXd C = ej.cov(g_rows, x_rows);
+    Conditional c;
+    c.W = L.triangularView<Eigen::Lower>().solve(C.transpose()).transpose();
+    c.mean = ej.mean(g_rows);
+    const Eigen::MatrixXd S = ej.cov(g_rows, g_rows) - c.W * c.W.transpose();
+    c.root = jittered_cholesky(0.5 * (S + S.transpose()));
+    return conditionals.emplace(key, std::move(c)).first->second;
+  };
+  std::mt19937_64 conditional_rng(options.seed ^ 0xc2b2ae3d27d4eb4full);
   const Eigen::Index N = options.samples;
   mc.samples = N;
   mc.quality = Eigen::VectorXd::Constant(N, options.miss_quality);
@@ -96,7 +160,7 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
         const auto& line = lines[static_cast<std::size_t>(i)];
         Eigen::Index hit = -1;
         for (Eigen::Index k = 0; k < line.size(); ++k)
-          if (X(offset[static_cast<std::size_t>(i)] + k, j) <= 0.0) {
+          if (X(column[static_cast<std::size_t>(i)][static_cast<std::size_t>(k)], j) <= 0.0) {
             hit = k;
             break;
           }
@@ -104,8 +168,17 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
           outcome = SampleOutcome::Miss;
           break;
         }
-        const Eigen::Index row = P + (offset[static_cast<std::size_t>(i)] + hit - G) * d;
-        const Eigen::VectorXd grad = X.block(row, j, d, 1);
+        const Eigen::Index row = gradient_row[static_cast<std::size_t>(i)][static_cast<std::size_t>(hit)];
+        Eigen::VectorXd grad;
+        if (row >= 0) {
+          grad = X.block(row, j, d, 1);
+        } else {
+          const Conditional& cg = conditional(i, hit);
+          Eigen::VectorXd e(d);
+          for (int a = 0; a < d; ++a) e[a] = normal(conditional_rng);
+          grad = cg.mean + cg.W * Z.col(j) + cg.root.triangularView<Eigen::Lower>() * e;
+          ++mc.gradients_conditioned;
+        }
         if (!(grad.norm() > 0.0)) {
           outcome = SampleOutcome::Invalid;
           break;
@@ -150,7 +223,6 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
       if (outcome == SampleOutcome::Invalid) ++invalid;
     }
   }
-  (void)Tl;
   const double Nd = static_cast<double>(N);
   mc.mean = mc.quality.mean();
   mc.variance = N > 1 ? (mc.quality.array() - mc.mean).square().sum() / (Nd - 1) : 0.0;
@@ -204,6 +276,14 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const Grasp
   for (const auto& l : evaluation.lines) lines.push_back(l.line);
   QualityMonteCarloOptions o = options;
   o.torsion = evaluation.spec.torsion;
+  if (o.gradient_points.empty())
+    for (const auto& l : evaluation.lines) {
+      if (l.missed || l.normal_support.empty()) {  // no contact mass to go by: every point
+        o.gradient_points.clear();
+        break;
+      }
+      o.gradient_points.push_back(l.normal_support);
+    }
   return monte_carlo_quality(gp, lines, evaluation.com.grid, friction, o);
 }
 

@@ -364,20 +364,20 @@ TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate bru
     CHECK(one[i].index == two[i].index);
     CHECK(one[i].score == two[i].score);
   }
-  // Brute force: each candidate alone, straight from its discretised lines and the centre-of-mass
-  // grid (no analytic stage), on the shapes its seed gives (Monte Carlo seed + i, as
-  // rank_candidates documents), then sorted by P(FC), ties by index.
+  // Brute force: each candidate alone (its own evaluation, then its Monte Carlo with the lines'
+  // gradients at their normal supports), on the shapes its seeds give (evaluation and Monte Carlo
+  // seed + i, as rank_candidates documents), then sorted by P(FC), ties by index.
   const CenterOfMass com = expected_center_of_mass(g, cands.front().workspace, ro.evaluation);
   std::vector<std::pair<double, int>> alone;
   for (int i = 0; i < 20; ++i) {
     const auto& spec = cands[static_cast<std::size_t>(i)];
-    std::vector<DiscretisedLine> lines;
-    for (const auto& l : spec.lines) lines.push_back(discretise_by_count(spec.workspace, l, 13));
+    EvaluationOptions eo = ro.evaluation;
+    eo.seed += static_cast<std::uint64_t>(i);
+    const auto ev = evaluate_grasp(g, spec, eo, &com);
     QualityMonteCarloOptions mo = ro.monte_carlo;
     mo.seed += static_cast<std::uint64_t>(i);
-    mo.torsion = spec.torsion;
     mo.center_of_mass = com.mean;  // as rank_candidates by P(FC): the lines' joint alone
-    const auto mc = monte_carlo_quality(g, lines, com.grid, spec.friction, mo);
+    const auto mc = monte_carlo_quality(g, ev, spec.friction, mo);
     alone.emplace_back(mc.p_force_closure, i);
   }
   std::stable_sort(alone.begin(), alone.end(), [](const auto& a, const auto& b) {
@@ -526,4 +526,59 @@ TEST_CASE("line evaluation: normals from the points with contact mass equal the 
   const auto p = normal_parameters(full);
   CHECK((p.mean_direction - e.normal_parameters.mean_direction).norm() <= 1e-12);
   CHECK(std::abs(p.expected_deviation - e.normal_parameters.expected_deviation) <= 1e-12);
+}
+
+TEST_CASE("Monte Carlo quality: gradients at some points only and the rest from the conditional have the same law",
+          "[grasp_evaluation][jaw]") {
+  // The uncertain sphere and one jaw: P(FC) and the mean contact normal over 4000 shapes with the
+  // gradients at every line point, at the normal supports (the default of the evaluation overload),
+  // and at the single most likely point per line (most contacts then take the conditional
+  // gradient). The three agree to within 4 combined standard errors.
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  ParallelJaw jaw;
+  jaw.center = Eigen::Vector3d(0.0, 0.3, 0.0);
+  jaw.axis = Eigen::Vector3d::UnitX();
+  jaw.width = 4.0;
+  const GraspSpec spec = parallel_jaw_grasp(solidgp::cube(), jaw, 0.5, 0.02);
+  EvaluationOptions eo;
+  eo.com_resolution = 5;
+  eo.points_per_line = 25;
+  const auto ev = evaluate_grasp(g, spec, eo);
+  REQUIRE(ev.expected_valid);
+  QualityMonteCarloOptions mo;
+  mo.samples = 4000;
+  mo.seed = 3;
+  mo.torsion = spec.torsion;
+  mo.center_of_mass = ev.com.mean;
+  std::vector<DiscretisedLine> lines;
+  std::vector<std::vector<Eigen::Index>> top;
+  for (const auto& l : ev.lines) {
+    lines.push_back(l.line);
+    Eigen::Index k = 0;
+    l.contact.probability.maxCoeff(&k);
+    top.push_back({k});
+    CHECK(l.normal_points < l.line.size());
+  }
+  const auto all = monte_carlo_quality(g, lines, ev.com.grid, spec.friction, mo);
+  const auto support = monte_carlo_quality(g, ev, spec.friction, mo);
+  mo.gradient_points = top;
+  const auto single = monte_carlo_quality(g, lines, ev.com.grid, spec.friction, mo);
+  CHECK(all.gradients_conditioned == 0);
+  CHECK(support.gradients_conditioned == 0);  // the supports hold all but 1e-12 of the mass
+  CHECK(single.gradients_conditioned > 1000);
+  CHECK(support.joint_size < all.joint_size);
+  const auto mean_normal = [](const QualityMonteCarlo& mc, int line) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (std::size_t s = 0; s < mc.normals.size(); ++s)
+      if (mc.outcome[s] == SampleOutcome::Contact) sum += mc.normals[s].col(line);
+    return Eigen::Vector3d(sum / static_cast<double>(mc.normals.size()));
+  };
+  for (const auto* other : {&support, &single}) {
+    const double p = all.p_force_closure, q = other->p_force_closure;
+    const double se = std::sqrt(p * (1 - p) / 4000.0 + q * (1 - q) / 4000.0);
+    INFO("P(FC) all " << p << ", other " << q << ", conditioned " << other->gradients_conditioned);
+    CHECK(std::abs(p - q) <= 4 * se + 1e-12);
+    for (int line = 0; line < 2; ++line)  // each normal's coordinate has variance <= 1 per draw
+      CHECK((mean_normal(all, line) - mean_normal(*other, line)).cwiseAbs().maxCoeff() <= 4 * std::sqrt(2.0 / 4000.0));
+  }
 }

@@ -88,6 +88,7 @@ struct LineEvaluation {
   NormalDistribution normals;            // eq. 13, OnZeroValue conditioning
   // Eq. 13 weighs each point's gradient by its contact probability: the gradients are predicted
   // only at the points that carry all but kNormalWeightLeftOut of that mass (normal_support).
+  std::vector<Eigen::Index> normal_support;  // those points' indices, ascending
   Eigen::Index normal_points = 0;
   double normal_weight_left_out = 0.0;  // the contact mass of the points left out (<= 1e-12 of it)
   NormalParameters normal_parameters;    // n̄, E|n − n̄|

@@ -13,7 +13,7 @@
 // E[Q], var Q and the histogram are over ALL draws (the misses count as no grasp), and also
 // reported over the Contact draws only. P(force closure) is over all draws.
 //
-// The joint covariance (G + T_total f-entries, dim·T_total gradient entries) is factorised by
+// The joint covariance (G + T_total f-entries, dim x the gradient points' entries) is factorised by
 // Cholesky with controlled jitter: none, then 1e-12, 1e-11, ... 1e-4 times the mean variance
 // until Eigen's LLT succeeds (reported); Numerical error beyond that.
 #include <cstdint>
@@ -45,6 +45,12 @@ struct QualityMonteCarloOptions {
   // P(force closure) keeps its meaning; Q and E[Q] are then at this fixed point, and no draw is
   // NoObject. Empty (the default): the centre of mass of each draw, from the grid.
   Eigen::VectorXd center_of_mass{};
+  // Per line, the points (ascending indices) whose gradients enter the sampled joint; empty: all
+  // of them. A draw whose first contact falls elsewhere gets its gradient there from the
+  // conditional given the draw (an extra joint prediction, exact; counted in
+  // gradients_conditioned). The GraspEvaluation overload passes each line's normal support,
+  // which holds all but 1e-12 of the contact mass.
+  std::vector<std::vector<Eigen::Index>> gradient_points{};
   // Polled before every chunk of draws: true stops the run with gpis::Cancelled. Empty: never.
   std::function<bool()> cancelled{};
 };
@@ -62,6 +68,7 @@ struct QualityMonteCarlo {
   std::vector<long> histogram_counts;   // bins, over all draws
   double jitter_added = 0.0;
   Eigen::Index joint_size = 0;          // dimension of the sampled Gaussian
+  long gradients_conditioned = 0;       // contacts outside gradient_points (see the options)
 };
 
 // grid: dim x G points for the centre of mass (e.g. CenterOfMass::grid); lines in contact order.
