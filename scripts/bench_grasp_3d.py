@@ -5,7 +5,7 @@ object and on a simulated depth view, end to end through the CLI, medians of --r
     scripts/bench_grasp_3d.py [--gpis BUILD/apps/gpis] [--reps 3] [--samples 0,1000] [--views 0]
                               [--depth-rays 200] [--depth-object mug] [--depth-min-rows 0]
                               [--depth-samples 0] [--depth-reps 3] [--depth-interior-samples 0]
-                              [--python-path DIR] [--out FILE.json]
+                              [--grasp-args "--bin 0.005"] [--python-path DIR] [--out FILE.json]
 
 --views 0,4 runs each bundled object as the occluded TSDF grid (0) and seen by 4 depth cameras.
 --depth-object sphere,box,... renders one depth view of each (`gpis render --source depth`), its
@@ -75,11 +75,11 @@ def run(cmd):
     return wall, usage.ru_maxrss / 1024.0
 
 
-def grasp_row(gpis, source, samples, reps, tmp, truth_of=None):
+def grasp_row(gpis, source, samples, reps, tmp, truth_of=None, extra=()):
     runs = []
     for r in range(reps):
         report = os.path.join(tmp, f"report_{r}.json")
-        wall, rss = run([gpis, "grasp", *source, "--samples", str(samples), "--out", report])
+        wall, rss = run([gpis, "grasp", *source, *extra, "--samples", str(samples), "--out", report])
         with open(report) as f:
             j = json.load(f)
         runs.append((wall, rss, j))
@@ -129,6 +129,7 @@ def main():
     ap.add_argument("--depth-reps", type=int, default=3)
     ap.add_argument("--depth-interior-samples", type=int, default=0,
                     help="gpis render --interior-samples of the depth views (0: none, the render's default)")
+    ap.add_argument("--grasp-args", default="", help="more options for every `gpis grasp` (one string, split on spaces)")
     ap.add_argument("--python-path", help="where the gpis Python module is (default: BUILD/python beside --gpis)")
     ap.add_argument("--out")
     a = ap.parse_args()
@@ -144,7 +145,7 @@ def main():
             for v in (int(x) for x in a.views.split(",")):
                 for s in (int(x) for x in a.samples.split(",")):
                     source = ["--object", name] + (["--views", str(v)] if v > 0 else [])
-                    rows.append(grasp_row(a.gpis, source, s, a.reps, tmp))
+                    rows.append(grasp_row(a.gpis, source, s, a.reps, tmp, extra=a.grasp_args.split()))
                     print(f"{name} views {v} samples {s}: {rows[-1]['wall_seconds']:.2f} s", file=sys.stderr)
         if a.depth_rays > 0:
             for name in a.depth_object.split(","):
@@ -160,7 +161,8 @@ def main():
                         break
                     rays += 10
                 for s in (int(x) for x in a.depth_samples.split(",")):
-                    rows.append(grasp_row(a.gpis, ["--data", csv], s, a.depth_reps, tmp, truth_of=name))
+                    rows.append(grasp_row(a.gpis, ["--data", csv], s, a.depth_reps, tmp, truth_of=name,
+                                          extra=a.grasp_args.split()))
                     band = f", --interior-samples {a.depth_interior_samples}" if a.depth_interior_samples else ""
                     rows[-1]["source"] = f"depth view of {name}, --rays {rays}{band} ({rows_in} rows)"
                     print(f"depth view of {name} samples {s}: {rows[-1]['wall_seconds']:.2f} s", file=sys.stderr)
