@@ -54,7 +54,7 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = fa
     sub.add_option("--bin", f.bin,
                    "merge the observations per cubic cell after the hyperparameters are fitted (inverse-variance "
                    "weights; the model kept): auto (when a compact kernel's support holds >= 400 observations per "
-                   "row, cells of min(support / 8, the median nearest-neighbour spacing)), off, or a cell side "
+                   "row, cells of min(support / 8, 1.5 x the median nearest-neighbour spacing)), off, or a cell side "
                    "(default auto)")->type_name("auto|off|SIDE");
   } else {
     sub.add_option("--solver", o.type, "training back end: " + names + " (default dense)")->type_name("NAME");

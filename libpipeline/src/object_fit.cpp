@@ -360,13 +360,14 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
         fo.binning = why.str();
         return data;
       }
-      side = std::min(r / kBinCellsPerSupport, nb.spacing);
+      side = std::min(r / kBinCellsPerSupport, kBinSpacings * nb.spacing);
       if (!(side > 0.0)) {
         fo.binning = "none (no two sampled observations apart: no spacing)";
         return data;
       }
       why << "auto: " << std::lround(nb.per_row) << " observations per row in the support >= " << kBinNeighbours
-          << ", cells of " << side << " = min(support / " << kBinCellsPerSupport << ", median spacing " << nb.spacing << ")";
+          << ", cells of " << side << " = min(support / " << kBinCellsPerSupport << ", " << kBinSpacings
+          << " x the median spacing " << nb.spacing << ")";
     } else {
       why << "--bin " << side;
     }

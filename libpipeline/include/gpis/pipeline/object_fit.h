@@ -93,13 +93,16 @@ struct Neighbourhoods {
 Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius);
 // The bin rule (FitSettings::bin < 0): with a compact kernel whose support holds at least
 // kBinNeighbours observations per row, the observations are merged after the hyperparameters are
-// fitted, in cells of side min(support / kBinCellsPerSupport, the median nearest-neighbour
-// spacing); below, none. Cells no wider than the data's own spacing merge overlapping views and
-// near-duplicates, not the two sides of a thin part. The support (and its cap) is that of the
-// observations as given, so the bins change the data, not the model. Measured (docs/benchmarks.md,
-// session 13): cells of 1 cm (~1.5 spacings) moved the dumbbell's c̄ 1.2 mm seen by 4 cameras.
+// fitted, in cells of side min(support / kBinCellsPerSupport, kBinSpacings x the median
+// nearest-neighbour spacing); below, none. Cells of up to 1.5 spacings merge overlapping views,
+// near-duplicates and neighbours along a ray, not the two sides of a thin part. The support (and
+// its cap) is that of the observations as given, so the bins change the data, not the model.
+// Measured (docs/benchmarks.md, sessions 13 and 15): cells of 1.5 spacings (8 mm seen by 4
+// cameras, 4.9 mm in one view) moved c̄ by <= 0.14 mm; 1.8 spacings (1 cm) moved the dumbbell's
+// c̄ 1.2 mm seen by 4 cameras.
 inline constexpr double kBinNeighbours = 400.0;
 inline constexpr double kBinCellsPerSupport = 8.0;
+inline constexpr double kBinSpacings = 1.5;
 // The same check before any data are read (auto solver: nothing to check yet).
 void check_fit_names(const std::string& solver, const std::string& kernel);
 
