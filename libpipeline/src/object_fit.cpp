@@ -100,11 +100,11 @@ Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius
   Neighbourhoods out;
   const Eigen::Index n = data.num_values();
   if (n == 0) return out;
-  const Eigen::Index samples = std::min<Eigen::Index>(256, n), stride = n / samples;
+  const Eigen::Index samples = std::min<Eigen::Index>(256, n);  // rows s n / samples: spread over all n
   double within = 0;
   std::vector<double> nearest;
   for (Eigen::Index s = 0; s < samples; ++s) {
-    Eigen::VectorXd d2 = (data.X.colwise() - data.X.col(s * stride)).colwise().squaredNorm().transpose();
+    Eigen::VectorXd d2 = (data.X.colwise() - data.X.col(s * n / samples)).colwise().squaredNorm().transpose();
     within += static_cast<double>((d2.array() < radius * radius).count());
     d2 = (d2.array() > 0.0).select(d2, std::numeric_limits<double>::infinity());  // itself and coincident points
     if (std::isfinite(d2.minCoeff())) nearest.push_back(std::sqrt(d2.minCoeff()));

@@ -479,6 +479,22 @@ TEST_CASE("fit_object: the sphere and the box seen by 4 depth cameras give conta
   }
 }
 
+TEST_CASE("sample_neighbourhoods: the sample spreads over every row, not the first 256 x (n / 256)",
+          "[pipeline][object_fit]") {
+  // 400 rows on the x axis: the first 150 at 1 cm, the other 250 (from x = 10) at 10 cm. A sample
+  // of the first 256 rows would see 150 at 1 cm and put the median spacing there.
+  gpis::gp::TrainingData d;
+  d.X = Eigen::MatrixXd::Zero(3, 400);
+  d.y = Eigen::VectorXd::Zero(400);
+  d.noise_var = Eigen::VectorXd::Constant(400, 1e-4);
+  for (int i = 0; i < 400; ++i) d.X(0, i) = i < 150 ? 0.01 * i : 10.0 + 0.1 * (i - 150);
+  const auto nb = sample_neighbourhoods(d, 0.15);
+  CHECK(nb.spacing == Approx(0.1));
+  // Within 0.15 of a row: up to 29 rows at 1 cm spacing, up to 3 at 10 cm; 3/8 and 5/8 of the
+  // sample give a mean of about 12 (the first 256 rows: about 17).
+  CHECK(nb.per_row == Approx(12.2).margin(1.5));
+}
+
 TEST_CASE("fit_object: overlapping scans are binned after the fit by the rule, the model kept",
           "[pipeline][object_fit][bins]") {
   // A sphere of radius 0.3 scanned twice from the same pose: each scan has 1500 surface samples
