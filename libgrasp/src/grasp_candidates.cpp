@@ -119,6 +119,8 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
         const auto& spec = candidates[static_cast<std::size_t>(i)];
         EvaluationOptions eo = options.evaluation;
         eo.seed = options.evaluation.seed + static_cast<std::uint64_t>(i);  // per candidate, thread-independent
+        // By P(FC) the Monte Carlo's joint is the lines' alone: predicted once, for both stages.
+        if (options.criterion == RankCriterion::ForceClosure) eo.keep_lines_joint = true;
         const auto ev = evaluate_grasp(gp, spec, eo, &com);
         RankedCandidate r;
         r.index = static_cast<int>(i);

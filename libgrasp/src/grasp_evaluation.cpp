@@ -156,30 +156,63 @@ std::vector<Eigen::Index> normal_support(const Eigen::VectorXd& weights, double 
   return kept;
 }
 
-LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
-                             Eigen::Index points, const EvaluationOptions& options, bool refine) {
+namespace {
+
+// A line up to its normals: the discretisation, eq. 9 from f's joint alone (the contact
+// distribution needs no gradients), c̄, and the normal support.
+LineEvaluation line_contact(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
+                            Eigen::Index points, const EvaluationOptions& options, bool refine) {
   LineEvaluation e;
   e.line = refine ? refined_line(gp, workspace, line, points, options.refinement, &e.refinement)
                   : discretise_by_count(workspace, line, points);
-  // Eq. 9 over f only: the contact distribution needs no gradients.
   e.contact = first_contact_distribution(gp.predict_joint(e.line.points, false), options.contact);
   const double total = e.contact.probability.sum();
   e.missed = !(total > 1e-12);
   if (e.missed) return e;
   e.contact_parameters = contact_parameters(e.line.points, e.contact.probability, e.contact.p_miss);
-  DirectionBins bins = options.bins;
-  bins.dim = workspace.dim();  // the bin counts come from the options, the sphere from the data
-  // Eq. 13 needs (f, grad f) point by point, weighted by the contact mass: predicted jointly at
-  // the points that carry it (a refined line's tail past the object carries ~0).
   e.normal_support = normal_support(e.contact.probability, kNormalWeightLeftOut, &e.normal_weight_left_out);
   e.normal_points = static_cast<Eigen::Index>(e.normal_support.size());
-  const auto joint = gp.predict_joint(e.line.points(Eigen::all, e.normal_support), true);
+  return e;
+}
+
+// Eq. 13 from the (f, grad f) joint at the normal support's points (their order).
+void line_normals(LineEvaluation& e, const gp::JointPrediction& joint, const EvaluationOptions& options, int dim) {
+  DirectionBins bins = options.bins;
+  bins.dim = dim;  // the bin counts come from the options, the sphere from the data
   e.normals = marginal_normal_distribution(joint, e.contact.probability(e.normal_support), bins);
   try {
     e.normal_parameters = normal_parameters(e.normals);
   } catch (const Error&) {
     e.normal_undefined = true;
   }
+}
+
+// The rows of line i's support points in a lines_joint_layout joint, as a joint of their own.
+gp::JointPrediction support_joint(const gp::JointPrediction& joint, const LinesJointLayout& layout, std::size_t i,
+                                  const std::vector<Eigen::Index>& support, int dim) {
+  std::vector<Eigen::Index> rows;
+  for (const Eigen::Index k : support) rows.push_back(layout.column[i][static_cast<std::size_t>(k)]);
+  for (const Eigen::Index k : support)
+    for (int a = 0; a < dim; ++a) rows.push_back(layout.gradient_row[i][static_cast<std::size_t>(k)] + a);
+  gp::JointPrediction out;
+  out.dim = dim;
+  out.T = static_cast<Eigen::Index>(support.size());
+  out.with_gradient = true;
+  out.gradients_from = 0;
+  out.mean = joint.mean(rows);
+  out.cov = joint.cov(rows, rows);
+  return out;
+}
+
+}  // namespace
+
+LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
+                             Eigen::Index points, const EvaluationOptions& options, bool refine) {
+  LineEvaluation e = line_contact(gp, workspace, line, points, options, refine);
+  if (e.missed) return e;
+  // Eq. 13 needs (f, grad f) point by point, weighted by the contact mass: predicted jointly at
+  // the points that carry it (a refined line's tail past the object carries ~0).
+  line_normals(e, gp.predict_joint(e.line.points(Eigen::all, e.normal_support), true), options, workspace.dim());
   return e;
 }
 
@@ -476,7 +509,24 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
   const bool refine = refines_lines(spec, options);
   for (const auto& line : spec.lines) {
     poll();
-    ev.lines.push_back(evaluate_line(gp, spec.workspace, line, T, options, refine));
+    ev.lines.push_back(options.keep_lines_joint ? line_contact(gp, spec.workspace, line, T, options, refine)
+                                                : evaluate_line(gp, spec.workspace, line, T, options, refine));
+  }
+  if (options.keep_lines_joint &&
+      std::none_of(ev.lines.begin(), ev.lines.end(), [](const LineEvaluation& e) { return e.missed; })) {
+    poll();
+    std::vector<DiscretisedLine> lines;
+    std::vector<std::vector<Eigen::Index>> supports;
+    for (const auto& e : ev.lines) {
+      lines.push_back(e.line);
+      supports.push_back(e.normal_support);
+    }
+    const int d = spec.dim();
+    const LinesJointLayout layout = lines_joint_layout(lines, Eigen::MatrixXd(d, 0), supports);
+    auto joint = std::make_shared<gp::JointPrediction>(gp.predict_joint(layout.points, layout.gradients_from));
+    for (std::size_t i = 0; i < ev.lines.size(); ++i)
+      line_normals(ev.lines[i], support_joint(*joint, layout, i, ev.lines[i].normal_support, d), options, d);
+    ev.lines_joint = std::move(joint);
   }
   for (const auto& e : ev.lines) {
     ev.p_miss_max = std::max(ev.p_miss_max, e.contact.p_miss);

@@ -37,6 +37,47 @@ Eigen::MatrixXd jittered_cholesky(const Eigen::MatrixXd& cov, double* jitter_add
                         std::to_string(scale));
 }
 
+LinesJointLayout lines_joint_layout(const std::vector<DiscretisedLine>& lines, const Eigen::MatrixXd& grid,
+                                    const std::vector<std::vector<Eigen::Index>>& gradient_points) {
+  if (!gradient_points.empty() && gradient_points.size() != lines.size())
+    throw usage_error("Monte Carlo quality: gradient_points needs one list per line");
+  const Eigen::Index G = grid.cols(), d = grid.rows();
+  const std::size_t m = lines.size();
+  LinesJointLayout out;
+  out.column.resize(m);
+  out.gradient_row.resize(m);
+  std::vector<std::vector<char>> has_gradient(m);
+  Eigen::Index P = G;
+  for (std::size_t i = 0; i < m; ++i) {
+    const auto T = static_cast<std::size_t>(lines[i].size());
+    out.column[i].assign(T, -1);
+    out.gradient_row[i].assign(T, -1);
+    has_gradient[i].assign(T, gradient_points.empty() ? 1 : 0);
+    if (!gradient_points.empty())
+      for (const Eigen::Index k : gradient_points[i]) {
+        if (k < 0 || k >= lines[i].size()) throw usage_error("Monte Carlo quality: a gradient point is off its line");
+        has_gradient[i][static_cast<std::size_t>(k)] = 1;
+      }
+    P += lines[i].size();
+  }
+  Eigen::Index next = G;
+  for (char pass = 0; pass < 2; ++pass)
+    for (std::size_t i = 0; i < m; ++i)
+      for (std::size_t k = 0; k < has_gradient[i].size(); ++k)
+        if (has_gradient[i][k] == pass) out.column[i][k] = next++;
+  out.gradients_from = G;
+  for (const auto& h : has_gradient) out.gradients_from += static_cast<Eigen::Index>(std::count(h.begin(), h.end(), 0));
+  out.points.resize(d, P);
+  if (G > 0) out.points.leftCols(G) = grid;
+  for (std::size_t i = 0; i < m; ++i)
+    for (std::size_t k = 0; k < out.column[i].size(); ++k) {
+      const Eigen::Index c = out.column[i][k];
+      out.points.col(c) = lines[i].points.col(static_cast<Eigen::Index>(k));
+      if (c >= out.gradients_from) out.gradient_row[i][k] = P + (c - out.gradients_from) * d;
+    }
+  return out;
+}
+
 QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::vector<DiscretisedLine>& lines,
                                       const Eigen::MatrixXd& grid, double friction,
                                       const QualityMonteCarloOptions& options) {
@@ -50,52 +91,19 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   const Eigen::Index G = fixed_com ? 0 : grid.cols();
   if (!fixed_com && (grid.rows() != d || G < 1)) throw usage_error("Monte Carlo quality: the grid has the wrong dimension");
   const int m = static_cast<int>(lines.size());
-  if (!options.gradient_points.empty() && options.gradient_points.size() != lines.size())
-    throw usage_error("Monte Carlo quality: gradient_points needs one list per line");
-  // Columns: the grid, then the line points without a gradient, then those with one (the joint's
-  // gradients are those of its last columns). column[i][k] is line i's point k; gradient_row of a
-  // point with a gradient is the first of its dim rows in the joint, else -1.
-  std::vector<std::vector<Eigen::Index>> column(lines.size()), gradient_row(lines.size());
-  std::vector<std::vector<char>> has_gradient(lines.size());
-  Eigen::Index P = G;
-  for (int i = 0; i < m; ++i) {
-    const auto ii = static_cast<std::size_t>(i);
-    const Eigen::Index T = lines[ii].size();
-    column[ii].assign(static_cast<std::size_t>(T), -1);
-    gradient_row[ii].assign(static_cast<std::size_t>(T), -1);
-    has_gradient[ii].assign(static_cast<std::size_t>(T), options.gradient_points.empty() ? 1 : 0);
-    if (!options.gradient_points.empty())
-      for (const Eigen::Index k : options.gradient_points[ii]) {
-        if (k < 0 || k >= T) throw usage_error("Monte Carlo quality: a gradient point is off its line");
-        has_gradient[ii][static_cast<std::size_t>(k)] = 1;
-      }
-    P += T;
-  }
-  Eigen::Index next = G;
-  for (int pass = 0; pass < 2; ++pass)
-    for (int i = 0; i < m; ++i)
-      for (Eigen::Index k = 0; k < lines[static_cast<std::size_t>(i)].size(); ++k)
-        if (has_gradient[static_cast<std::size_t>(i)][static_cast<std::size_t>(k)] == pass)
-          column[static_cast<std::size_t>(i)][static_cast<std::size_t>(k)] = next++;
-  Eigen::Index gradients_from = G;
-  for (int i = 0; i < m; ++i)
-    for (const char h : has_gradient[static_cast<std::size_t>(i)]) gradients_from += h ? 0 : 1;
-  Eigen::MatrixXd points(d, P);
-  if (G > 0) points.leftCols(G) = grid;
-  for (int i = 0; i < m; ++i) {
-    const auto ii = static_cast<std::size_t>(i);
-    for (Eigen::Index k = 0; k < lines[ii].size(); ++k) {
-      const Eigen::Index c = column[ii][static_cast<std::size_t>(k)];
-      points.col(c) = lines[ii].points.col(k);
-      if (c >= gradients_from) gradient_row[ii][static_cast<std::size_t>(k)] = P + (c - gradients_from) * d;
-    }
-  }
-  const Eigen::Index entries = P + (P - gradients_from) * d;
-  if (entries > 12000)
-    throw usage_error("Monte Carlo quality: the joint prediction would have " + std::to_string(entries) +
+  const LinesJointLayout layout = lines_joint_layout(lines, fixed_com ? Eigen::MatrixXd(d, 0) : grid, options.gradient_points);
+  const Eigen::MatrixXd& points = layout.points;
+  const Eigen::Index P = points.cols(), gradients_from = layout.gradients_from;
+  const auto& column = layout.column;
+  const auto& gradient_row = layout.gradient_row;
+  if (layout.size() > 12000)
+    throw usage_error("Monte Carlo quality: the joint prediction would have " + std::to_string(layout.size()) +
                       " entries (> 12000); use a coarser centre-of-mass grid or fewer line points");
-  // Joint over f at every point and grad f at the gradient points.
-  const auto joint = gp.predict_joint(points, gradients_from);
+  // Joint over f at every point and grad f at the gradient points (or the one given).
+  const bool reuse = fixed_com && options.lines_joint && options.lines_joint->mean.size() == layout.size();
+  gp::JointPrediction predicted;
+  if (!reuse) predicted = gp.predict_joint(points, gradients_from);
+  const gp::JointPrediction& joint = reuse ? *options.lines_joint : predicted;
   const Eigen::VectorXd& mean = joint.mean;
   const Eigen::MatrixXd& cov = joint.cov;
   const Eigen::Index n = mean.size();
@@ -276,7 +284,7 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const Grasp
   for (const auto& l : evaluation.lines) lines.push_back(l.line);
   QualityMonteCarloOptions o = options;
   o.torsion = evaluation.spec.torsion;
-  if (o.gradient_points.empty())
+  if (o.gradient_points.empty()) {
     for (const auto& l : evaluation.lines) {
       if (l.missed || l.normal_support.empty()) {  // no contact mass to go by: every point
         o.gradient_points.clear();
@@ -284,6 +292,8 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const Grasp
       }
       o.gradient_points.push_back(l.normal_support);
     }
+    if (!o.lines_joint && !o.gradient_points.empty()) o.lines_joint = evaluation.lines_joint;  // same layout
+  }
   return monte_carlo_quality(gp, lines, evaluation.com.grid, friction, o);
 }
 

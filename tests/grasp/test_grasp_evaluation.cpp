@@ -373,6 +373,7 @@ TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate bru
     const auto& spec = cands[static_cast<std::size_t>(i)];
     EvaluationOptions eo = ro.evaluation;
     eo.seed += static_cast<std::uint64_t>(i);
+    eo.keep_lines_joint = true;  // as rank_candidates by P(FC)
     const auto ev = evaluate_grasp(g, spec, eo, &com);
     QualityMonteCarloOptions mo = ro.monte_carlo;
     mo.seed += static_cast<std::uint64_t>(i);
@@ -581,4 +582,47 @@ TEST_CASE("Monte Carlo quality: gradients at some points only and the rest from 
     for (int line = 0; line < 2; ++line)  // each normal's coordinate has variance <= 1 per draw
       CHECK((mean_normal(all, line) - mean_normal(*other, line)).cwiseAbs().maxCoeff() <= 4 * std::sqrt(2.0 / 4000.0));
   }
+}
+
+TEST_CASE("grasp evaluation: the kept lines' joint gives the normals and the Monte Carlo of a fresh prediction",
+          "[grasp_evaluation][jaw]") {
+  // keep_lines_joint predicts the lines' joint once (f everywhere, grad f at the normal supports):
+  // the normals from its blocks equal the per-line ones, and the Monte Carlo with a fixed centre
+  // of mass that reuses it draws the shapes a new prediction of the same joint gives.
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  ParallelJaw jaw;
+  jaw.center = Eigen::Vector3d(0.0, 0.3, 0.0);
+  jaw.axis = Eigen::Vector3d::UnitX();
+  jaw.width = 4.0;
+  const GraspSpec spec = parallel_jaw_grasp(solidgp::cube(), jaw, 0.5, 0.02);
+  EvaluationOptions eo;
+  eo.com_resolution = 5;
+  eo.points_per_line = 25;
+  const auto each = evaluate_grasp(g, spec, eo);
+  eo.keep_lines_joint = true;
+  const auto kept = evaluate_grasp(g, spec, eo);
+  REQUIRE(each.expected_valid);
+  REQUIRE(kept.expected_valid);
+  CHECK_FALSE(each.lines_joint);
+  REQUIRE(kept.lines_joint);
+  for (std::size_t i = 0; i < 2; ++i) {
+    CHECK((each.lines[i].normals.probability - kept.lines[i].normals.probability).cwiseAbs().maxCoeff() <= 1e-12);
+    CHECK((each.lines[i].normal_parameters.mean_direction - kept.lines[i].normal_parameters.mean_direction).norm() <= 1e-12);
+  }
+  CHECK(std::abs(each.expected_quality - kept.expected_quality) <= 1e-12);
+  QualityMonteCarloOptions mo;
+  mo.samples = 2000;
+  mo.seed = 5;
+  mo.center_of_mass = kept.com.mean;
+  const auto reused = monte_carlo_quality(g, kept, spec.friction, mo);
+  const auto fresh = monte_carlo_quality(g, each, spec.friction, mo);
+  CHECK(reused.joint_size == kept.lines_joint->mean.size());
+  CHECK(reused.joint_size == fresh.joint_size);
+  long same = 0;
+  for (std::size_t s = 0; s < reused.outcome.size(); ++s)
+    same += reused.outcome[s] == fresh.outcome[s] && (reused.normals[s] - fresh.normals[s]).cwiseAbs().maxCoeff() <= 1e-9;
+  CHECK(same == 2000);
+  CHECK(reused.p_force_closure == fresh.p_force_closure);
+  CHECK(reused.p_force_closure > 0.0);
+  CHECK(reused.p_force_closure < 1.0);
 }

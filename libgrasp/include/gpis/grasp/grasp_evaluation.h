@@ -33,6 +33,7 @@
 #include <cstdint>
 #include <string>
 #include <functional>
+#include <memory>
 #include <vector>
 
 #include "gpis/gp/gaussian_process.h"
@@ -74,6 +75,11 @@ struct EvaluationOptions {
   double confidence = 0.99;     // of the local bound
   int local_samples = 2000;     // random interior points of the local region
   std::uint64_t seed = 1;
+  // Predict the lines' joint once after their contact distributions (f at every point, grad f at
+  // the normal supports, in lines_joint_layout's order): the normals come from it and it is kept
+  // in GraspEvaluation::lines_joint, which the Monte Carlo with a fixed centre of mass reuses
+  // instead of solving for the same columns again (the ranking by P(force closure)).
+  bool keep_lines_joint = false;
   // Polled by evaluate_grasp before the centre of mass, before each line and before the bounds:
   // true stops it with gpis::Cancelled (gpis/cancelled.h). Empty: never cancelled.
   std::function<bool()> cancelled{};
@@ -127,6 +133,7 @@ struct GraspEvaluation {
   LocalBound local;
   double p_miss_max = 0.0;  // max_i P(miss_i) <= P(some line misses) <= min(1, Σ_i P(miss_i))
   double p_miss_union = 0.0;
+  std::shared_ptr<const gp::JointPrediction> lines_joint;  // with keep_lines_joint (and contact on every line)
 };
 
 // eq. 14 on a regular `resolution`^dim grid spanning the workspace.

@@ -18,6 +18,7 @@
 // until Eigen's LLT succeeds (reported); Numerical error beyond that.
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <vector>
 
 #include "gpis/gp/gaussian_process.h"
@@ -51,6 +52,10 @@ struct QualityMonteCarloOptions {
   // gradients_conditioned). The GraspEvaluation overload passes each line's normal support,
   // which holds all but 1e-12 of the contact mass.
   std::vector<std::vector<Eigen::Index>> gradient_points{};
+  // The joint of the lines alone (no grid), in lines_joint_layout's order for gradient_points,
+  // already predicted: used instead of a new prediction when center_of_mass is given. The
+  // GraspEvaluation overload passes evaluate_grasp's (EvaluationOptions::keep_lines_joint).
+  std::shared_ptr<const gp::JointPrediction> lines_joint{};
   // Polled before every chunk of draws: true stops the run with gpis::Cancelled. Empty: never.
   std::function<bool()> cancelled{};
 };
@@ -70,6 +75,19 @@ struct QualityMonteCarlo {
   Eigen::Index joint_size = 0;          // dimension of the sampled Gaussian
   long gradients_conditioned = 0;       // contacts outside gradient_points (see the options)
 };
+
+// The sampled joint's layout: the grid's G points, then the line points without a gradient, then
+// those with one (predict_joint(points, gradients_from) gives the gradients of the last columns).
+// column[i][k] is line i's point k; gradient_row[i][k] the first of its dim gradient rows, or -1.
+struct LinesJointLayout {
+  Eigen::MatrixXd points;
+  Eigen::Index gradients_from = 0;
+  std::vector<std::vector<Eigen::Index>> column, gradient_row;
+  Eigen::Index size() const { return points.cols() + (points.cols() - gradients_from) * points.rows(); }
+};
+// grid: dim x G (G may be 0); gradient_points as QualityMonteCarloOptions' (empty: every point).
+LinesJointLayout lines_joint_layout(const std::vector<DiscretisedLine>& lines, const Eigen::MatrixXd& grid,
+                                    const std::vector<std::vector<Eigen::Index>>& gradient_points);
 
 // grid: dim x G points for the centre of mass (e.g. CenterOfMass::grid); lines in contact order.
 QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::vector<DiscretisedLine>& lines,
