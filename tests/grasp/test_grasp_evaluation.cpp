@@ -529,6 +529,24 @@ TEST_CASE("line evaluation: normals from the points with contact mass equal the 
   CHECK(std::abs(p.expected_deviation - e.normal_parameters.expected_deviation) <= 1e-12);
 }
 
+namespace {
+// One soft-finger jaw along x, 0.3 off the uncertain sphere's centre (the contacts' normals spread),
+// and options of 25 points per line and a 5^3 centre-of-mass grid.
+GraspSpec off_centre_jaw() {
+  ParallelJaw jaw;
+  jaw.center = Eigen::Vector3d(0.0, 0.3, 0.0);
+  jaw.axis = Eigen::Vector3d::UnitX();
+  jaw.width = 4.0;
+  return parallel_jaw_grasp(solidgp::cube(), jaw, 0.5, 0.02);
+}
+EvaluationOptions coarse_jaw_options() {
+  EvaluationOptions eo;
+  eo.com_resolution = 5;
+  eo.points_per_line = 25;
+  return eo;
+}
+}  // namespace
+
 TEST_CASE("Monte Carlo quality: gradients at some points only and the rest from the conditional have the same law",
           "[grasp_evaluation][jaw]") {
   // The uncertain sphere and one jaw: P(FC) and the mean contact normal over 4000 shapes with the
@@ -536,14 +554,8 @@ TEST_CASE("Monte Carlo quality: gradients at some points only and the rest from 
   // and at the single most likely point per line (most contacts then take the conditional
   // gradient). The three agree to within 4 combined standard errors.
   const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
-  ParallelJaw jaw;
-  jaw.center = Eigen::Vector3d(0.0, 0.3, 0.0);
-  jaw.axis = Eigen::Vector3d::UnitX();
-  jaw.width = 4.0;
-  const GraspSpec spec = parallel_jaw_grasp(solidgp::cube(), jaw, 0.5, 0.02);
-  EvaluationOptions eo;
-  eo.com_resolution = 5;
-  eo.points_per_line = 25;
+  const GraspSpec spec = off_centre_jaw();
+  EvaluationOptions eo = coarse_jaw_options();
   const auto ev = evaluate_grasp(g, spec, eo);
   REQUIRE(ev.expected_valid);
   QualityMonteCarloOptions mo;
@@ -590,14 +602,8 @@ TEST_CASE("grasp evaluation: the kept lines' joint gives the normals and the Mon
   // the normals from its blocks equal the per-line ones, and the Monte Carlo with a fixed centre
   // of mass that reuses it draws the shapes a new prediction of the same joint gives.
   const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
-  ParallelJaw jaw;
-  jaw.center = Eigen::Vector3d(0.0, 0.3, 0.0);
-  jaw.axis = Eigen::Vector3d::UnitX();
-  jaw.width = 4.0;
-  const GraspSpec spec = parallel_jaw_grasp(solidgp::cube(), jaw, 0.5, 0.02);
-  EvaluationOptions eo;
-  eo.com_resolution = 5;
-  eo.points_per_line = 25;
+  const GraspSpec spec = off_centre_jaw();
+  EvaluationOptions eo = coarse_jaw_options();
   const auto each = evaluate_grasp(g, spec, eo);
   eo.keep_lines_joint = true;
   const auto kept = evaluate_grasp(g, spec, eo);
