@@ -2,6 +2,7 @@
 #include "gpis/grasp/grasp_evaluation.h"
 
 #include <algorithm>
+#include <exception>
 #include <cmath>
 #include <numeric>
 #include <random>
@@ -9,6 +10,8 @@
 #include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/grasp/center_of_mass.h"
+#include "gpis/solvers/blas_threads.h"
+#include "parallel_blocks.h"
 #include "gpis/grasp/mvn_cdf.h"
 #include "gpis/grasp/quality_monte_carlo.h"
 
@@ -507,11 +510,31 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
   ev.com = com ? *com : expected_center_of_mass(gp, spec.workspace, options);
   const Eigen::Index T = points_per_line(spec, options);
   const bool refine = refines_lines(spec, options);
-  for (const auto& line : spec.lines) {
-    poll();
-    ev.lines.push_back(options.keep_lines_joint ? line_contact(gp, spec.workspace, line, T, options, refine)
-                                                : evaluate_line(gp, spec.workspace, line, T, options, refine));
+  // The lines are independent (eqs. 9 and 13 per line): each on its own thread when there are
+  // threads to spare, BLAS on one thread each so that they do not multiply; each owns its result.
+  const auto n_lines = static_cast<Eigen::Index>(spec.lines.size());
+  const int threads = static_cast<int>(
+      std::min<Eigen::Index>(n_lines, detail::resolve_threads(options.threads, "grasp evaluation: threads")));
+  ev.lines.resize(spec.lines.size());
+  std::vector<std::exception_ptr> failed(spec.lines.size());
+  {
+    const solvers::BlasThreads serial_blas(threads > 1 ? 1 : 0);
+    detail::for_blocks(n_lines, 1, threads, [&](Eigen::Index, Eigen::Index i, Eigen::Index) {
+      const auto u = static_cast<std::size_t>(i);
+      const int omp_saved = omp_get_max_threads();
+      if (threads > 1) omp_set_num_threads(1);  // no OpenMP teams within the line threads
+      try {
+        poll();
+        ev.lines[u] = options.keep_lines_joint ? line_contact(gp, spec.workspace, spec.lines[u], T, options, refine)
+                                               : evaluate_line(gp, spec.workspace, spec.lines[u], T, options, refine);
+      } catch (...) {
+        failed[u] = std::current_exception();
+      }
+      omp_set_num_threads(omp_saved);
+    });
   }
+  for (const auto& f : failed)
+    if (f) std::rethrow_exception(f);
   if (options.keep_lines_joint &&
       std::none_of(ev.lines.begin(), ev.lines.end(), [](const LineEvaluation& e) { return e.missed; })) {
     poll();

@@ -237,6 +237,7 @@ ConjugateGradient::SolveReport ConjugateGradient::batched_cg(const MatrixXd& B, 
 void ConjugateGradient::record(const SolveReport& rep, const char* what) const {
   // The summary reports the latest solve; NO_CONVERGENCE stays until the next compute().
   // (Solver::summary() is the base class's member; a solve is logically const.)
+  const std::lock_guard<std::mutex> lock(record_mutex_);
   Summary& s = summary_;
   s.iterations = rep.iterations;
   s.residual = rep.max_relative_residual;
@@ -262,6 +263,7 @@ VectorXd ConjugateGradient::predictive_weights(const VectorXd& r) const {
   const auto t0 = std::chrono::steady_clock::now();
   const SolveReport rep = batched_cg(r, false);
   record(rep, "training solve");
+  const std::lock_guard<std::mutex> lock(record_mutex_);
   summary_.seconds += seconds_since(t0);
   return rep.X.col(0);
 }

@@ -529,6 +529,8 @@ Summary SparseCholmod::compute(const CovarianceSource& A) {
     if (status != CHOLMOD_NOT_POSDEF || eps > options_.jitter_max * (1 + 1e-12)) break;
   }
   stats_.factorise_seconds = seconds_since(t_factor);
+  // Built now, not on first use: the const prediction methods may then run on several threads.
+  if (status == CHOLMOD_OK && m.L->is_super && m.L->minor == static_cast<size_t>(N)) m.ensure_supernodal_tree();
   m.jitter = jitter;
   summary_.jitter = jitter;
   summary_.iterations = 1;
@@ -578,8 +580,22 @@ VectorXd inverse_sqrt_d(const cholmod_factor* L) {
 
 // V = D^{-1/2} L^{-1} P B (so B^T A^{-1} B = V^T V), for the columns of B in chunks.
 template <class Visit>
-void whitened_chunks(const cholmod_factor* Lc, cholmod_common* c, Index n_total, const MatrixXd& B, Visit visit) {
+void whitened_chunks(const cholmod_factor* Lc, Index n_total, const MatrixXd& B, Visit visit) {
   cholmod_factor* L = const_cast<cholmod_factor*>(Lc);  // CHOLMOD's solve does not modify L
+  // CHOLMOD's common holds a status and counters that each call writes: callers on several
+  // threads (the lines of a grasp, the ranking's workers) each get their own.
+  struct OwnCommon {
+    cholmod_common c{};
+    OwnCommon() {
+      cholmod_l_start(&c);
+      c.print = 0;
+      c.error_handler = nullptr;
+    }
+    ~OwnCommon() { cholmod_l_finish(&c); }
+    OwnCommon(const OwnCommon&) = delete;
+    OwnCommon& operator=(const OwnCommon&) = delete;
+  } own;
+  cholmod_common* c = &own.c;
   constexpr Index kChunk = 256;
   const VectorXd inv_sqrt_d = L->is_ll ? VectorXd() : inverse_sqrt_d(L);
   for (Index c0 = 0; c0 < B.cols(); c0 += kChunk) {
@@ -608,7 +624,7 @@ void SparseCholmod::Impl::whitened(const MatrixXd& B, Visit visit, bool quadrati
     whitened_sparse(B1, B.bottomRows(K), visit);
     return;
   }
-  whitened_chunks(L, &common, n_total, B.topRows(factor_size), [&](Index c0, const Eigen::Map<MatrixXd>& V1) {
+  whitened_chunks(L, n_total, B.topRows(factor_size), [&](Index c0, const Eigen::Map<MatrixXd>& V1) {
     MatrixXd V2 = B.block(factor_size, c0, K, V1.cols());
     if (K > 0) {
       V2.noalias() -= border_W.transpose() * V1(border_rows, Eigen::all);
@@ -779,6 +795,23 @@ MatrixXd SparseCholmod::predictive_covariance_sparse(const Sparse& C, const Matr
   if (C.rows() != size_) throw usage_error("sparse back end: cross covariance has the wrong number of rows");
   if (P.rows() != C.cols() || P.cols() != C.cols())
     throw usage_error("sparse back end: the prior covariance does not match the cross covariance");
+  // A query with no observation in the kernel's support has a zero column: its rows and columns
+  // of C^T A^{-1} C are zero, so only the other columns are solved (their prior blocks stay).
+  std::vector<Index> kept;
+  for (Index j = 0; j < C.cols(); ++j)
+    if (C.outerIndexPtr()[j + 1] > C.outerIndexPtr()[j]) kept.push_back(j);
+  if (static_cast<Index>(kept.size()) < C.cols()) {
+    MatrixXd out = P;
+    if (kept.empty()) return out;
+    std::vector<Eigen::Triplet<double>> entries;
+    entries.reserve(static_cast<size_t>(C.nonZeros()));
+    for (Index q = 0; q < static_cast<Index>(kept.size()); ++q)
+      for (Sparse::InnerIterator it(C, kept[static_cast<size_t>(q)]); it; ++it) entries.emplace_back(it.row(), q, it.value());
+    Sparse Ck(C.rows(), static_cast<Index>(kept.size()));
+    Ck.setFromTriplets(entries.begin(), entries.end());
+    out(kept, kept) = predictive_covariance_sparse(Ck, P(kept, kept));
+    return out;
+  }
   const Index nf = impl_->factor_size, K = impl_->border();
   // After row-adds (a simplicial factor), or where the reach is most of the factor (as
   // whitened() decides): the dense right-hand sides through CHOLMOD's supernodal solve.
@@ -1021,8 +1054,8 @@ Summary SparseCholmod::add_observations(const CovarianceSource& updated, Index n
   return summary_;
 }
 
-// The supernodal tree of forward_sparse (built once per factor; not thread-safe itself: called
-// before any parallel use).
+// The supernodal tree of forward_sparse (built once per factor, right after the factorisation;
+// not thread-safe itself).
 void SparseCholmod::Impl::ensure_supernodal_tree() {
   if (!super_of_col.empty()) return;
   const Long* super = static_cast<const Long*>(L->super);

@@ -1,10 +1,12 @@
 #pragma once
 // Small 3-D GP fits of exact signed distances for the grasp tests (fixed hyperparameters, no
-// optimiser: fast): observations on an n^3 grid over [-2, 2]^3, SE kernel, sigma_f = 1,
-// length 0.8, noise variance 1e-4 (or given); the sphere of radius 1 and a box at the origin.
+// optimiser: fast): observations on an n^3 grid over [-2, 2]^3, SE kernel (or given, with its
+// back end), sigma_f = 1, length (or support) 0.8, noise variance 1e-4 (or given); the sphere of
+// radius 1 and a box at the origin.
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <string>
 
 #include "gpis/gp/gaussian_process.h"
 #include "gpis/grasp/line_of_action.h"
@@ -12,7 +14,8 @@
 namespace solidgp {
 
 inline gpis::gp::GaussianProcess fit_sdf(const std::function<double(const Eigen::Vector3d&)>& sdf, int n,
-                                        double noise_var = 1e-4) {
+                                        double noise_var = 1e-4, const std::string& kernel = "se",
+                                        const std::string& solver = "dense") {
   gpis::gp::TrainingData d;
   d.dim = 3;
   d.X.resize(3, n * n * n);
@@ -26,7 +29,9 @@ inline gpis::gp::GaussianProcess fit_sdf(const std::function<double(const Eigen:
         d.y[k] = sdf(x);
       }
   d.noise_var = Eigen::VectorXd::Constant(d.X.cols(), noise_var);
-  gpis::gp::GaussianProcess g(gpis::gp::Kernel::Create("se", 3), d);
+  gpis::gp::GpOptions options;
+  options.solver.type = solver;
+  gpis::gp::GaussianProcess g(gpis::gp::Kernel::Create(kernel, 3), d, options);
   Eigen::VectorXd theta = g.log_params();
   theta[0] = std::log(1.0);
   for (int p = 1; p < theta.size(); ++p) theta[p] = std::log(0.8);

@@ -632,3 +632,36 @@ TEST_CASE("grasp evaluation: the kept lines' joint gives the normals and the Mon
   CHECK(reused.p_force_closure > 0.0);
   CHECK(reused.p_force_closure < 1.0);
 }
+
+TEST_CASE("grasp evaluation: the lines on one thread and on two give the same evaluation", "[grasp_evaluation][jaw]") {
+  // Each line is evaluated on its own thread when there are two (EvaluationOptions::threads): on
+  // the compact kernel with the sparse back end (its reach and supernodal solves run concurrently)
+  // the contact distributions, normals, bounds and the kept joint equal the serial ones exactly.
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 9, 0.01, "wendland4", "sparse");
+  const GraspSpec spec = off_centre_jaw();
+  EvaluationOptions eo;
+  eo.com_resolution = 6;
+  eo.threads = 1;
+  const auto serial = evaluate_grasp(g, spec, eo);
+  eo.threads = 2;
+  const auto both = evaluate_grasp(g, spec, eo);
+  REQUIRE(serial.expected_valid);
+  REQUIRE(both.expected_valid);
+  for (std::size_t i = 0; i < 2; ++i) {
+    CHECK(serial.lines[i].line.t == both.lines[i].line.t);
+    CHECK(serial.lines[i].contact.probability == both.lines[i].contact.probability);
+    CHECK(serial.lines[i].normals.probability == both.lines[i].normals.probability);
+    CHECK(serial.lines[i].line.size() > 25);  // refined: the default 3-D lines
+  }
+  CHECK(serial.expected_quality == both.expected_quality);
+  CHECK(serial.local.bound == both.local.bound);
+  eo.keep_lines_joint = true;
+  const auto kept = evaluate_grasp(g, spec, eo);
+  eo.threads = 1;
+  const auto kept_serial = evaluate_grasp(g, spec, eo);
+  REQUIRE(kept.lines_joint);
+  REQUIRE(kept_serial.lines_joint);
+  CHECK(kept.lines_joint->cov == kept_serial.lines_joint->cov);
+  eo.threads = -1;
+  CHECK_THROWS_WITH(evaluate_grasp(g, spec, eo), Catch::Contains("grasp evaluation: threads"));
+}

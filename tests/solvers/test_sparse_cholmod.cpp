@@ -328,3 +328,33 @@ TEST_CASE("sparse: a bordered update that is not positive definite keeps the old
   CHECK(solver.solve(r) == before);
   CHECK(solver.log_determinant() == logdet);
 }
+
+TEST_CASE("sparse: predictive covariance with zero columns keeps their prior and solves the rest",
+          "[solvers][sparse]") {
+  // Queries outside every observation's support have zero columns in C: their rows and columns of
+  // C^T A^{-1} C are zero. The sparse path leaves them out of the solve; the result equals the
+  // dense reference, with zero columns first, between and last, dense enough for both the reach
+  // path and CHOLMOD's dense solve, and all zero.
+  const CompactSource source(random_points(400, 2, 5), 400, theta_default(), radii_default(), 0.05);
+  const Eigen::LLT<MatrixXd> llt(source.dense());
+  SparseCholmod solver(SolverOptions{});
+  REQUIRE(solver.compute(source).ok());
+  for (const Index per_column : {Index{5}, Index{300}}) {
+    MatrixXd C = MatrixXd::Zero(400, 12);
+    for (Index c = 0; c < 12; ++c) {
+      if (c == 0 || c == 5 || c == 6 || c == 11) continue;  // zero columns
+      for (Index e = 0; e < per_column; ++e) C((37 * c + 13 * e) % 400, c) = std::cos(0.2 * static_cast<double>(c + e)) + 1.2;
+    }
+    MatrixXd P = MatrixXd::Identity(12, 12) * 3.0;
+    P(0, 5) = P(5, 0) = 0.5;  // a prior covariance between two zero columns stays
+    P(1, 11) = P(11, 1) = -0.25;
+    const MatrixXd ref = P - C.transpose() * llt.solve(C);
+    const MatrixXd got = solver.predictive_covariance_sparse(C.sparseView(), P);
+    CHECK((got - ref).cwiseAbs().maxCoeff() <= 1e-10 * ref.cwiseAbs().maxCoeff());
+    CHECK(got(0, 5) == 0.5);
+    CHECK(got(0, 0) == 3.0);
+    CHECK(got(11, 11) == 3.0);
+  }
+  const MatrixXd P = MatrixXd::Identity(3, 3);
+  CHECK(solver.predictive_covariance_sparse(Sparse(400, 3), P) == P);
+}

@@ -75,13 +75,18 @@ struct EvaluationOptions {
   double confidence = 0.99;     // of the local bound
   int local_samples = 2000;     // random interior points of the local region
   std::uint64_t seed = 1;
+  // Threads for the lines (each line's refinement, contact distribution and normals on its own
+  // thread; the result does not depend on the count). 0: OpenMP's budget, one per core, or 1
+  // inside a worker that set omp_set_num_threads(1), as the ranking's workers do.
+  int threads = 0;
   // Predict the lines' joint once after their contact distributions (f at every point, grad f at
   // the normal supports, in lines_joint_layout's order): the normals come from it and it is kept
   // in GraspEvaluation::lines_joint, which the Monte Carlo with a fixed centre of mass reuses
   // instead of solving for the same columns again (the ranking by P(force closure)).
   bool keep_lines_joint = false;
-  // Polled by evaluate_grasp before the centre of mass, before each line and before the bounds:
-  // true stops it with gpis::Cancelled (gpis/cancelled.h). Empty: never cancelled.
+  // Polled by evaluate_grasp before the centre of mass, before each line (from the line threads:
+  // it must be thread-safe) and before the bounds: true stops it with gpis::Cancelled
+  // (gpis/cancelled.h). Empty: never cancelled.
   std::function<bool()> cancelled{};
 };
 

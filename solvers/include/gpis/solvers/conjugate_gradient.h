@@ -21,6 +21,7 @@
 // Non-convergence within max_iterations sets NO_CONVERGENCE in the summary
 // (with iterations and residual in the message); results are then approximate.
 #include <memory>
+#include <mutex>
 #include <random>
 #include <vector>
 
@@ -65,6 +66,7 @@ class ConjugateGradient final : public Solver {
   Stochastic estimate_log_det(const Eigen::MatrixXd& extra_rhs, Eigen::MatrixXd* extra_solutions) const;
   Eigen::MatrixXd draw_probes() const;
   void record(const SolveReport& rep, const char* what) const;
+  mutable std::mutex record_mutex_;  // const solves may run on several threads (a grasp's lines)
   void require_ready(const char* what) const;
 
   SolverOptions options_;
