@@ -607,6 +607,20 @@ std::vector<Index> joint_order(Index q, int dim, bool grad) {
   return perm;
 }
 
+// A compact kernel's sparse cross covariance of the observations X with f at every column of Q
+// and grad f at the columns gradients_from.. (JointPrediction's order).
+Eigen::SparseMatrix<double> joint_cross_gram(const Kernel& kernel, const Points& X, const Points& Q, Index gradients_from) {
+  const Index T = Q.cols(), Tg = T - gradients_from;
+  Eigen::SparseMatrix<double> C = compact_cross_gram(kernel, X, Q);
+  if (Tg == 0) return C;
+  const int dim = static_cast<int>(Q.rows());
+  const Eigen::SparseMatrix<double> G = compact_cross_gram_joint(kernel, X, Q.rightCols(Tg));
+  Eigen::SparseMatrix<double> both(C.rows(), T + Tg * dim);
+  both.leftCols(T) = C;
+  both.rightCols(Tg * dim) = G.rightCols(Tg * dim);
+  return both;
+}
+
 void check_queries(const Points& Q, int dim) {
   if (Q.rows() != dim)
     throw usage_error("query points have " + std::to_string(Q.rows()) + " coordinates, the model is " +
@@ -769,14 +783,7 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_
   if (weighted_alpha_.size() == 0 && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius())) {
     // Compact kernel: the cross covariance is sparse (a radius search per query), and the back
     // end solves on the reach of its nonzeros.
-    Eigen::SparseMatrix<double> C = compact_cross_gram(*kernel_, data_.X, Q);
-    if (Tg > 0) {
-      const Eigen::SparseMatrix<double> G = compact_cross_gram_joint(*kernel_, data_.X, Q.rightCols(Tg));
-      Eigen::SparseMatrix<double> both(C.rows(), N);
-      both.leftCols(T) = C;
-      both.rightCols(Tg * dim) = G.rightCols(Tg * dim);
-      C = std::move(both);
-    }
+    const Eigen::SparseMatrix<double> C = joint_cross_gram(*kernel_, data_.X, Q, gradients_from);
     out.mean = C.transpose() * alpha_;
     out.mean += m;
     out.cov = solver_->predictive_covariance_sparse(C, prior);
@@ -788,6 +795,123 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_
     out.cov = solver_->predictive_covariance(C, prior);
   }
   out.cov = 0.5 * (out.cov + out.cov.transpose());
+  return out;
+}
+
+bool GaussianProcess::memo_applies() const {
+  Eigen::MatrixXd none;
+  return weighted_alpha_.size() == 0 && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius()) &&
+         solver_->whiten(Eigen::SparseMatrix<double>(data_.num_observations(), 0), none);
+}
+
+std::vector<const VectorXd*> GaussianProcess::memo_columns(const Points& Q, Index gradients_from, ColumnMemo& memo) const {
+  const int dim = data_.dim;
+  const Index T = Q.cols();
+  auto key = [&](Index t, int component) {
+    ColumnMemo::Key k{{0.0, 0.0, 0.0}, component};
+    for (int i = 0; i < dim; ++i) k.first[static_cast<std::size_t>(i)] = Q(i, t);
+    return k;
+  };
+  // The points whose f (or grad f) columns are missing, once each.
+  std::vector<Index> need_f, need_g;
+  std::map<ColumnMemo::Key, char> seen;
+  for (Index t = 0; t < T; ++t) {
+    const auto k = key(t, 0);
+    if (!memo.index_.count(k) && seen.emplace(k, 0).second) need_f.push_back(t);
+  }
+  for (Index t = gradients_from; t < T; ++t) {
+    const auto k = key(t, 1);
+    if (!memo.index_.count(k) && seen.emplace(k, 0).second) need_g.push_back(t);
+  }
+  const auto nf = static_cast<Index>(need_f.size()), ng = static_cast<Index>(need_g.size());
+  if (nf + ng > 0) {
+    const Points Qf = Q(Eigen::all, need_f), Qg = Q(Eigen::all, need_g);
+    Eigen::SparseMatrix<double> C(data_.num_observations(), nf + ng * dim);
+    if (nf > 0) C.leftCols(nf) = compact_cross_gram(*kernel_, data_.X, Qf);
+    if (ng > 0) C.rightCols(ng * dim) = joint_cross_gram(*kernel_, data_.X, Qg, 0).rightCols(ng * dim);
+    MatrixXd V;
+    if (!solver_->whiten(C, V)) throw numerical_error("prediction: the back end no longer whitens (internal error)");
+    auto keep = [&](const ColumnMemo::Key& k, Index column) {
+      memo.index_[k] = memo.v_.size();
+      if (Eigen::SparseMatrix<double>::InnerIterator(C, column)) {
+        memo.v_.emplace_back(V.col(column));
+        memo.bytes_ += static_cast<std::size_t>(V.rows()) * sizeof(double);
+      } else {
+        memo.v_.emplace_back();  // no observation in the support: a zero column
+      }
+    };
+    for (Index j = 0; j < nf; ++j) keep(key(need_f[static_cast<std::size_t>(j)], 0), j);
+    for (Index j = 0; j < ng; ++j)
+      for (int i = 0; i < dim; ++i) keep(key(need_g[static_cast<std::size_t>(j)], 1 + i), nf + j * dim + i);
+  }
+  std::vector<const VectorXd*> out;
+  out.reserve(static_cast<std::size_t>(T + (T - gradients_from) * dim));
+  for (Index t = 0; t < T; ++t) out.push_back(&memo.v_[memo.index_.at(key(t, 0))]);
+  for (Index t = gradients_from; t < T; ++t)
+    for (int i = 0; i < dim; ++i) out.push_back(&memo.v_[memo.index_.at(key(t, 1 + i))]);
+  return out;
+}
+
+JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_from, ColumnMemo& memo) const {
+  require_fitted("predict_joint");
+  if (!memo_applies()) return predict_joint(Q, gradients_from);
+  check_queries(Q, data_.dim);
+  const int dim = data_.dim;
+  const Index T = Q.cols();
+  if (gradients_from < 0 || gradients_from > T)
+    throw usage_error("predict_joint: gradients_from " + std::to_string(gradients_from) + " outside [0, " +
+                      std::to_string(T) + "]");
+  const Index Tg = T - gradients_from, N = T + Tg * dim;
+  JointPrediction out;
+  out.dim = dim;
+  out.T = T;
+  out.with_gradient = Tg > 0;
+  out.gradients_from = gradients_from;
+  const VectorXd m_all = prior_mean_at(Q, Tg > 0);
+  VectorXd m(N);
+  m.head(T) = m_all.head(T);
+  if (Tg > 0) m.tail(Tg * dim) = m_all.tail(Tg * dim);
+  out.mean = joint_cross_gram(*kernel_, data_.X, Q, gradients_from).transpose() * alpha_ + m;
+  // eq. 4 from the kept columns: k(a, b) - v_a^T v_b over the entries with a nonzero column.
+  const auto cols = memo_columns(Q, gradients_from, memo);
+  std::vector<Index> nz;
+  for (Index j = 0; j < N; ++j)
+    if (cols[static_cast<std::size_t>(j)]->size() > 0) nz.push_back(j);
+  out.cov = prior_joint(*kernel_, Q, gradients_from);
+  if (!nz.empty()) {
+    MatrixXd V(cols[static_cast<std::size_t>(nz.front())]->size(), static_cast<Index>(nz.size()));
+    for (std::size_t q = 0; q < nz.size(); ++q) V.col(static_cast<Index>(q)) = *cols[static_cast<std::size_t>(nz[q])];
+    MatrixXd G = MatrixXd::Zero(V.cols(), V.cols());
+    G.selfadjointView<Eigen::Lower>().rankUpdate(V.transpose());
+    G = G.selfadjointView<Eigen::Lower>();
+    out.cov(nz, nz) -= G;
+  }
+  out.cov = 0.5 * (out.cov + out.cov.transpose());
+  return out;
+}
+
+Prediction GaussianProcess::predict(const Points& Q, ColumnMemo& memo) const {
+  require_fitted("predict");
+  if (!memo_applies()) return predict(Q, false);
+  check_queries(Q, data_.dim);
+  const Index q = Q.cols();
+  Prediction out;
+  out.mean = compact_cross_gram(*kernel_, data_.X, Q).transpose() * alpha_;
+  out.variance.resize(q);
+  const auto cols = memo_columns(Q, q, memo);
+  MatrixXd B(data_.dim + 1, data_.dim + 1);
+  for (Index t = 0; t < q; ++t) {
+    const double* qt = Q.col(t).data();
+    out.mean[t] += prior_mean_at(qt, nullptr);
+    kernel_->block(qt, qt, B);
+    const VectorXd& v = *cols[static_cast<std::size_t>(t)];
+    double var = B(0, 0) - (v.size() > 0 ? v.squaredNorm() : 0.0);
+    if (!(var >= 0)) {
+      ++out.clamped_variances;
+      var = 0;
+    }
+    out.variance[t] = var;
+  }
   return out;
 }
 

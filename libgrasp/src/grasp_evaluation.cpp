@@ -164,11 +164,11 @@ namespace {
 // A line up to its normals: the discretisation, eq. 9 from f's joint alone (the contact
 // distribution needs no gradients), c̄, and the normal support.
 LineEvaluation line_contact(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
-                            Eigen::Index points, const EvaluationOptions& options, bool refine) {
+                            Eigen::Index points, const EvaluationOptions& options, bool refine, gp::ColumnMemo& memo) {
   LineEvaluation e;
-  e.line = refine ? refined_line(gp, workspace, line, points, options.refinement, &e.refinement)
+  e.line = refine ? refined_line(gp, workspace, line, points, options.refinement, &e.refinement, &memo)
                   : discretise_by_count(workspace, line, points);
-  e.contact = first_contact_distribution(gp.predict_joint(e.line.points, false), options.contact);
+  e.contact = first_contact_distribution(gp.predict_joint(e.line.points, e.line.size(), memo), options.contact);
   const double total = e.contact.probability.sum();
   e.missed = !(total > 1e-12);
   if (e.missed) return e;
@@ -211,11 +211,14 @@ gp::JointPrediction support_joint(const gp::JointPrediction& joint, const LinesJ
 
 LineEvaluation evaluate_line(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
                              Eigen::Index points, const EvaluationOptions& options, bool refine) {
-  LineEvaluation e = line_contact(gp, workspace, line, points, options, refine);
+  // The refinement passes, the joint of f and the normals' (f, grad f) share their whitened
+  // columns (gp::ColumnMemo): each point's f column is solved once.
+  gp::ColumnMemo memo;
+  LineEvaluation e = line_contact(gp, workspace, line, points, options, refine, memo);
   if (e.missed) return e;
   // Eq. 13 needs (f, grad f) point by point, weighted by the contact mass: predicted jointly at
   // the points that carry it (a refined line's tail past the object carries ~0).
-  line_normals(e, gp.predict_joint(e.line.points(Eigen::all, e.normal_support), true), options, workspace.dim());
+  line_normals(e, gp.predict_joint(e.line.points(Eigen::all, e.normal_support), 0, memo), options, workspace.dim());
   return e;
 }
 
@@ -517,6 +520,7 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
       std::min<Eigen::Index>(n_lines, detail::resolve_threads(options.threads, "grasp evaluation: threads")));
   ev.lines.resize(spec.lines.size());
   std::vector<std::exception_ptr> failed(spec.lines.size());
+  std::vector<gp::ColumnMemo> memos(options.keep_lines_joint ? spec.lines.size() : 0);
   {
     const solvers::BlasThreads serial_blas(threads > 1 ? 1 : 0);
     detail::for_blocks(n_lines, 1, threads, [&](Eigen::Index, Eigen::Index i, Eigen::Index) {
@@ -525,7 +529,7 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
       if (threads > 1) omp_set_num_threads(1);  // no OpenMP teams within the line threads
       try {
         poll();
-        ev.lines[u] = options.keep_lines_joint ? line_contact(gp, spec.workspace, spec.lines[u], T, options, refine)
+        ev.lines[u] = options.keep_lines_joint ? line_contact(gp, spec.workspace, spec.lines[u], T, options, refine, memos[u])
                                                : evaluate_line(gp, spec.workspace, spec.lines[u], T, options, refine);
       } catch (...) {
         failed[u] = std::current_exception();
@@ -546,7 +550,9 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
     }
     const int d = spec.dim();
     const LinesJointLayout layout = lines_joint_layout(lines, Eigen::MatrixXd(d, 0), supports);
-    auto joint = std::make_shared<gp::JointPrediction>(gp.predict_joint(layout.points, layout.gradients_from));
+    // The lines' f columns are the ones their contact distributions solved.
+    for (std::size_t i = 1; i < memos.size(); ++i) memos[0].merge(std::move(memos[i]));
+    auto joint = std::make_shared<gp::JointPrediction>(gp.predict_joint(layout.points, layout.gradients_from, memos[0]));
     for (std::size_t i = 0; i < ev.lines.size(); ++i)
       line_normals(ev.lines[i], support_joint(*joint, layout, i, ev.lines[i].normal_support, d), options, d);
     ev.lines_joint = std::move(joint);

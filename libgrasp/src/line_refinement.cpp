@@ -124,7 +124,8 @@ MassWindows mass_windows(const gp::Prediction& pred, const DiscretisedLine& line
 }  // namespace
 
 DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
-                             Eigen::Index points, const LineRefinementOptions& options, LineRefinement* info) {
+                             Eigen::Index points, const LineRefinementOptions& options, LineRefinement* info,
+                             gp::ColumnMemo* memo) {
   if (!(options.mass_tolerance >= 0.0 && options.mass_tolerance < 1.0))
     throw usage_error("line refinement: mass_tolerance must be in [0, 1), got " + std::to_string(options.mass_tolerance));
   if (!(options.fine_mass >= options.mass_tolerance && options.fine_mass < 1.0))
@@ -166,7 +167,8 @@ DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& wor
     DiscretisedLine current = on_line(scan, window_points(level.windows, scan.length, min_step,
                                                           options.points_per_window, options.max_points));
     for (int pass = 0; pass < kMaxPasses && smallest_step(current.t) > min_step * (1.0 + 1e-9); ++pass) {
-      auto next = mass_windows(gp.predict(current.points, false), current, options.fine_mass);
+      auto next = mass_windows(memo ? gp.predict(current.points, *memo) : gp.predict(current.points, false), current,
+                               options.fine_mass);
       if (next.windows.empty() || total_length(next.windows) > 0.9 * total_length(level.windows)) break;
       level = std::move(next);
       current = on_line(scan, window_points(level.windows, scan.length, min_step, options.points_per_window,

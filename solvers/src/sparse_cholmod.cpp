@@ -713,6 +713,31 @@ MatrixXd SparseCholmod::solve(const MatrixXd& B) const {
 }
 
 namespace {
+// The columns of C's blocks (consecutive groups of `block`) with a nonzero entry. A query with no
+// observation in a compact kernel's support has a zero block: its rows and columns of
+// C^T A^{-1} C are zero, so the prediction keeps its prior there and solves only the others.
+std::vector<Index> nonzero_blocks(const Sparse& C, int block) {
+  std::vector<Index> kept;
+  for (Index g = 0; g + block <= C.cols(); g += block) {
+    bool any = false;
+    for (Index j = g; j < g + block && !any; ++j) any = static_cast<bool>(Sparse::InnerIterator(C, j));
+    if (any)
+      for (Index j = g; j < g + block; ++j) kept.push_back(j);
+  }
+  return kept;
+}
+
+// The columns `cols` of C, in that order.
+Sparse select_columns(const Sparse& C, const std::vector<Index>& cols) {
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(static_cast<size_t>(C.nonZeros()));
+  for (size_t q = 0; q < cols.size(); ++q)
+    for (Sparse::InnerIterator it(C, cols[q]); it; ++it) entries.emplace_back(it.row(), static_cast<Index>(q), it.value());
+  Sparse out(C.rows(), static_cast<Index>(cols.size()));
+  out.setFromTriplets(entries.begin(), entries.end());
+  return out;
+}
+
 // Q = V^T V (lower triangle computed, then mirrored).
 // Q = V^T V by OpenBLAS's dsyrk (multi-threaded; its result does not depend on the thread count).
 MatrixXd gram_of_columns(const MatrixXd& V) {
@@ -795,21 +820,11 @@ MatrixXd SparseCholmod::predictive_covariance_sparse(const Sparse& C, const Matr
   if (C.rows() != size_) throw usage_error("sparse back end: cross covariance has the wrong number of rows");
   if (P.rows() != C.cols() || P.cols() != C.cols())
     throw usage_error("sparse back end: the prior covariance does not match the cross covariance");
-  // A query with no observation in the kernel's support has a zero column: its rows and columns
-  // of C^T A^{-1} C are zero, so only the other columns are solved (their prior blocks stay).
-  std::vector<Index> kept;
-  for (Index j = 0; j < C.cols(); ++j)
-    if (C.outerIndexPtr()[j + 1] > C.outerIndexPtr()[j]) kept.push_back(j);
+  // Queries with no observation in the kernel's support: their prior stays (see nonzero_blocks).
+  const std::vector<Index> kept = nonzero_blocks(C, 1);
   if (static_cast<Index>(kept.size()) < C.cols()) {
     MatrixXd out = P;
-    if (kept.empty()) return out;
-    std::vector<Eigen::Triplet<double>> entries;
-    entries.reserve(static_cast<size_t>(C.nonZeros()));
-    for (Index q = 0; q < static_cast<Index>(kept.size()); ++q)
-      for (Sparse::InnerIterator it(C, kept[static_cast<size_t>(q)]); it; ++it) entries.emplace_back(it.row(), q, it.value());
-    Sparse Ck(C.rows(), static_cast<Index>(kept.size()));
-    Ck.setFromTriplets(entries.begin(), entries.end());
-    out(kept, kept) = predictive_covariance_sparse(Ck, P(kept, kept));
+    if (!kept.empty()) out(kept, kept) = predictive_covariance_sparse(select_columns(C, kept), P(kept, kept));
     return out;
   }
   const Index nf = impl_->factor_size, K = impl_->border();
@@ -848,9 +863,19 @@ MatrixXd SparseCholmod::predictive_covariance_blocks_sparse(const Sparse& C, con
   if (C.rows() != size_) throw usage_error("sparse back end: cross covariance has the wrong number of rows");
   if (block <= 0 || C.cols() % block != 0 || P.rows() != block || P.cols() != C.cols())
     throw usage_error("sparse back end: columns are not a whole number of blocks");
-  if (!impl_->L->is_super) return Solver::predictive_covariance_blocks_sparse(C, P, block);  // after row-adds
+  // Queries with no observation in the kernel's support: their prior blocks stay (nonzero_blocks).
+  const std::vector<Index> kept = nonzero_blocks(C, block);
+  if (static_cast<Index>(kept.size()) < C.cols()) {
+    MatrixXd out = P;
+    if (!kept.empty()) out(Eigen::all, kept) = predictive_covariance_blocks_sparse(select_columns(C, kept), P(Eigen::all, kept), block);
+    return out;
+  }
+  // After row-adds (a simplicial factor), or where the reach is most of the factor: the dense
+  // right-hand sides through CHOLMOD's supernodal solve (BLAS 3, ~3x faster per column here).
   const Index nf = impl_->factor_size, K = impl_->border();
   const Sparse C1 = C.topRows(nf);
+  if (!impl_->L->is_super || !impl_->reach_pays(C1.nonZeros(), C.cols()))
+    return Solver::predictive_covariance_blocks_sparse(C, P, block);
   const MatrixXd C2 = C.bottomRows(K);
   MatrixXd out = P;
   // Whole blocks per reach chunk: solve block-aligned column ranges.
@@ -867,6 +892,29 @@ MatrixXd SparseCholmod::predictive_covariance_blocks_sparse(const Sparse& C, con
                            });
   }
   return out;
+}
+
+bool SparseCholmod::whiten(const Sparse& C, MatrixXd& V) const {
+  require_factor("whiten");
+  if (C.rows() != size_) throw usage_error("sparse back end: cross covariance has the wrong number of rows");
+  Impl& im = *impl_;
+  const Index nt = im.n_total, K = im.border();
+  V = MatrixXd::Zero(nt + K, C.cols());
+  const std::vector<Index> kept = nonzero_blocks(C, 1);  // zero columns stay zero
+  if (kept.empty()) return true;
+  const MatrixXd B = select_columns(C, kept);
+  im.whitened(B, [&](Index c0, const auto& V1, const MatrixXd& V2, const std::vector<Index>* rows) {
+    for (Index j = 0; j < V1.cols(); ++j) {
+      const Index col = kept[static_cast<size_t>(c0 + j)];
+      if (rows) {  // the reach path: V1 holds its rows only
+        for (size_t q = 0; q < rows->size(); ++q) V((*rows)[q], col) = V1(static_cast<Index>(q), j);
+      } else {
+        V.block(0, col, nt, 1) = V1.col(j);
+      }
+      V.block(nt, col, K, 1) = V2.col(j);
+    }
+  }, true);  // the reach path where it pays (its V1 rows are listed)
+  return true;
 }
 
 double SparseCholmod::log_determinant() const {

@@ -149,3 +149,60 @@ TEST_CASE("predict_joint with gradients from a column on equals that selection o
     CHECK_THROWS(gp.predict_joint(Q, T + 1));
   }
 }
+
+TEST_CASE("predictions with a column memo equal those without and solve each column once", "[gp][compact]") {
+  // A line's points (some beyond the data, where the columns are zero), then a joint over half of
+  // them, new points and a repeated one, with gradients from a column on: the memo's products
+  // give the same means and covariances, and it keeps one column per point and component. A back
+  // end that does not whiten (sor) ignores the memo.
+  TrainingData d;
+  d.dim = 3;
+  d.X = uniform_points(3, 1200, 5);
+  d.y = (d.X.colwise() - Eigen::Vector3d::Constant(0.5)).colwise().norm().transpose().array() - 0.3;
+  d.noise_var = VectorXd::Constant(1200, 1e-4);
+  MatrixXd line(3, 60);
+  for (Index t = 0; t < 60; ++t) line.col(t) << -0.4 + 1.8 * static_cast<double>(t) / 59.0, 0.5, 0.45;
+  MatrixXd Q(3, 40);
+  for (Index t = 0; t < 30; ++t) Q.col(t) = line.col(2 * t);
+  for (Index t = 30; t < 39; ++t) Q.col(t) << 0.5, 0.1 + 0.1 * static_cast<double>(t - 30), 0.5;
+  Q.col(39) = Q.col(34);  // a point twice
+  const Index gradients_from = 20;
+  for (const std::string solver : {"sparse", "dense", "sor"}) {
+    INFO(solver);
+    GpOptions o;
+    o.solver.type = solver;
+    o.solver.inducing = 200;
+    auto k = Kernel::Create("wendland2", 3);
+    VectorXd theta = k->log_params();
+    theta[1] = std::log(0.2);
+    k->set_log_params(theta);
+    GaussianProcess gp(std::move(k), d, o);
+    REQUIRE(gp.fit().ok());
+    ColumnMemo memo;
+    const Prediction plain = gp.predict(line, false), kept = gp.predict(line, memo);
+    CHECK((plain.mean - kept.mean).cwiseAbs().maxCoeff() <= 1e-12);
+    CHECK((plain.variance - kept.variance).cwiseAbs().maxCoeff() <= 1e-10 * plain.variance.maxCoeff());
+    if (solver != "sor") CHECK(plain.variance.maxCoeff() > 10.0 * plain.variance.minCoeff());  // beyond the data: the prior
+    const std::size_t after_line = memo.columns();
+    const JointPrediction a = gp.predict_joint(Q, gradients_from), b = gp.predict_joint(Q, gradients_from, memo);
+    CHECK((a.mean - b.mean).cwiseAbs().maxCoeff() <= 1e-12);
+    CHECK((a.cov - b.cov).cwiseAbs().maxCoeff() <= 1e-10 * a.cov.cwiseAbs().maxCoeff());
+    CHECK(b.gradients_from == gradients_from);
+    if (solver == "sor") {
+      CHECK(memo.columns() == 0);
+    } else {
+      CHECK(after_line == 60);
+      // 9 new points' f columns (the repeat once), and grad f at the 19 distinct points from 20 on.
+      CHECK(memo.columns() == 60 + 9 + 3 * 19);
+      CHECK(memo.bytes() > 0);
+      const std::size_t before = memo.columns();
+      (void)gp.predict_joint(Q, gradients_from, memo);
+      CHECK(memo.columns() == before);  // nothing solved again
+      ColumnMemo other;
+      (void)gp.predict(Q.leftCols(5), other);
+      memo.merge(std::move(other));
+      CHECK(memo.columns() == before);  // those points were held already
+      CHECK(other.columns() == 0);
+    }
+  }
+}

@@ -2,10 +2,13 @@
 // GP regression on signed-distance observations (paper Sec. III, eqs. 2-7),
 // with predictions of the value, its gradient and their joint covariance.
 #include <Eigen/Core>
+#include <array>
+#include <map>
 #include <cmath>
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "gpis/gp/kernel.h"
 #include "gpis/gp/training_data.h"
@@ -72,6 +75,32 @@ struct JointPrediction {
   Eigen::Index gradients_from = 0;
 };
 
+// Whitened cross-covariance columns kept by query point and component (f, or d_i f), from the
+// back end's Solver::whiten: predictions repeated at the same points (a refined line's passes,
+// then its joint, then its normals) solve each column once, and the posterior covariance of two
+// kept entries is k(a, b) - v_a^T v_b (eq. 4). The predictions that take one use it with a
+// compact kernel on a back end that whitens (sparse) and ignore it elsewhere. One per thread.
+class ColumnMemo {
+ public:
+  std::size_t columns() const { return index_.size(); }
+  std::size_t bytes() const { return bytes_; }
+  // Takes other's columns (the points both hold keep this one's).
+  void merge(ColumnMemo&& other) {
+    for (auto& [key, i] : other.index_)
+      if (index_.emplace(key, v_.size()).second) v_.push_back(std::move(other.v_[i]));
+    bytes_ = 0;
+    for (const auto& v : v_) bytes_ += static_cast<std::size_t>(v.size()) * sizeof(double);
+    other = ColumnMemo{};
+  }
+
+ private:
+  friend class GaussianProcess;
+  using Key = std::pair<std::array<double, 3>, int>;  // the point (zero-padded), 0 for f, 1 + i for d_i f
+  std::map<Key, std::size_t> index_;
+  std::vector<Eigen::VectorXd> v_;  // empty: a zero column (no observation in the support)
+  std::size_t bytes_ = 0;
+};
+
 class GaussianProcess {
  public:
   GaussianProcess(std::unique_ptr<Kernel> kernel, TrainingData data, GpOptions options = {});
@@ -134,6 +163,10 @@ class GaussianProcess {
   // f at every column of Q and grad f at the columns gradients_from.. only (JointPrediction's
   // ordering with gradients_from): a centre-of-mass grid's values with a line's gradients.
   JointPrediction predict_joint(const Points& Q, Eigen::Index gradients_from) const;
+  // The same, and predict's values-only (mean, variance), taking the columns `memo` holds and
+  // keeping the ones solved here (see ColumnMemo); equal to the calls without one.
+  JointPrediction predict_joint(const Points& Q, Eigen::Index gradients_from, ColumnMemo& memo) const;
+  Prediction predict(const Points& Q, ColumnMemo& memo) const;
   // Posterior mean only (cheap).
   Eigen::VectorXd predict_mean(const Points& Q) const;
 
@@ -150,6 +183,11 @@ class GaussianProcess {
   void require_fitted(const char* what) const;
   void keep_weighted_observations();
   void update_weights(const solvers::Summary& s);
+  // Whether predictions can keep whitened columns (a compact kernel, value observations, every
+  // weight used, a back end that whitens), and the columns of Q's entries (f at every point,
+  // grad f from gradients_from on, JointPrediction's order) from the memo, solving the missing.
+  bool memo_applies() const;
+  std::vector<const Eigen::VectorXd*> memo_columns(const Points& Q, Eigen::Index gradients_from, ColumnMemo& memo) const;
   std::unique_ptr<Kernel> kernel_;
   TrainingData data_;
   GpOptions options_;

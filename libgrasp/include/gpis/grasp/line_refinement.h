@@ -48,8 +48,11 @@ struct LineRefinement {
 };
 
 // The refined discretisation of `line` (see above); `points` is the scan's least T (the even
-// discretisation's). Throws the errors of discretise_by_count.
+// discretisation's). Throws the errors of discretise_by_count. With `memo`, the refinement
+// passes keep their whitened columns there (gp::ColumnMemo): the line's joint at the same points
+// then solves none of them again.
 DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& workspace, const LineOfAction& line,
-                             Eigen::Index points, const LineRefinementOptions& options, LineRefinement* info = nullptr);
+                             Eigen::Index points, const LineRefinementOptions& options, LineRefinement* info = nullptr,
+                             gp::ColumnMemo* memo = nullptr);
 
 }  // namespace gpis::grasp

@@ -23,6 +23,10 @@ class DenseCholesky final : public Solver {
 
   // L^{-1} B (whitening).
   Eigen::MatrixXd whiten(const Eigen::MatrixXd& B) const;
+  bool whiten(const Eigen::SparseMatrix<double>& C, Eigen::MatrixXd& V) const override {
+    V = whiten(Eigen::MatrixXd(C));
+    return true;
+  }
   // Lower Cholesky factor (upper part unspecified).
   const Eigen::MatrixXd& factor() const { return L_; }
 

@@ -209,6 +209,15 @@ class Solver {
                                                        const Eigen::MatrixXd& P) const {
     return predictive_covariance(Eigen::MatrixXd(C), P);
   }
+  // Whitened columns: V with C^T A^{-1} C = V^T V (one column of V per column of C), so that a
+  // caller that keeps them gets the covariances of any of its queries by products, without
+  // solving again. False (V untouched) where the back end has no such factor; the sparse back
+  // end whitens (V = D^{-1/2} L^{-1} P C with its border).
+  virtual bool whiten(const Eigen::SparseMatrix<double>& C, Eigen::MatrixXd& V) const {
+    (void)C;
+    (void)V;
+    return false;
+  }
 
  protected:
   // Throws gpis::Cancelled ("<stage>: cancelled") when the stop hook says so.

@@ -37,6 +37,7 @@ class SparseCholmod final : public Solver {
   Eigen::MatrixXd predictive_covariance_blocks_sparse(const Eigen::SparseMatrix<double>& C, const Eigen::MatrixXd& P,
                                                       int block) const override;
   Eigen::VectorXd lml_gradient(const CovarianceSource& A, const Eigen::VectorXd& alpha) const override;
+  bool whiten(const Eigen::SparseMatrix<double>& C, Eigen::MatrixXd& V) const override;
 
   void set_ordering(Ordering ordering) { ordering_ = ordering; }
 
