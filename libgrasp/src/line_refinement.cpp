@@ -36,11 +36,16 @@ double kernel_scale(const gp::Kernel& kernel, int dim) {
   return scale;
 }
 
-// The points k h of [t0, t1] (and the first beyond each end, up to `length`), h = max(min_step,
-// (t1 - t0) / steps): on the grid of the even discretisation with step h from the line's start,
-// so that a refined line is a subset of the uniformly fine one.
-void append_window(std::vector<double>& t, double t0, double t1, double length, double min_step, int steps) {
-  const double h = std::max(min_step, (t1 - t0) / steps);
+// The points k h of [t0, t1] (and the first beyond each end, up to `length`), h the largest
+// grid / 2^j within max(min_step, (t1 - t0) / steps): on the grid of the even discretisation with
+// step h from the line's start, so that a refined line is a subset of the uniformly fine one, and
+// the grids of the scan (step `grid`), the passes and the windows are nested: their points
+// coincide exactly, and a gp::ColumnMemo solves each once.
+void append_window(std::vector<double>& t, double t0, double t1, double length, double min_step, int steps,
+                   double grid) {
+  const double wanted = std::max(min_step, (t1 - t0) / steps);
+  double h = grid;
+  while (h > wanted * (1.0 + 1e-9)) h *= 0.5;
   const auto k0 = static_cast<Eigen::Index>(std::floor(t0 / h + 1e-9));
   const auto last = static_cast<Eigen::Index>(std::floor(length / h + 1e-9));
   const auto k1 = std::min(last, static_cast<Eigen::Index>(std::ceil(t1 / h - 1e-9)));
@@ -49,11 +54,12 @@ void append_window(std::vector<double>& t, double t0, double t1, double length, 
 
 // Every window's points, sorted, without repeats; the windows get fewer steps while the total
 // exceeds max_points.
-Eigen::VectorXd window_points(const Windows& windows, double length, double min_step, int steps, Eigen::Index max_points) {
+Eigen::VectorXd window_points(const Windows& windows, double length, double min_step, int steps, Eigen::Index max_points,
+                              double grid) {
   std::vector<double> t;
   for (;;) {
     t.clear();
-    for (const auto& [t0, t1] : windows) append_window(t, t0, t1, length, min_step, steps);
+    for (const auto& [t0, t1] : windows) append_window(t, t0, t1, length, min_step, steps, grid);
     std::sort(t.begin(), t.end());
     t.erase(std::unique(t.begin(), t.end(), [&](double x, double y) { return y - x <= 1e-12 * length; }), t.end());
     if (static_cast<Eigen::Index>(t.size()) <= max_points || steps == 1) break;
@@ -143,10 +149,13 @@ DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& wor
     const auto T = std::min<Eigen::Index>(kMaxScanPoints, static_cast<Eigen::Index>(std::ceil(scan.length / (0.25 * scale))) + 1);
     if (T > scan.size()) scan = discretise_by_count(workspace, line, T);
   }
+  // The scan's points k * step exactly: the grid every later point lies on (append_window).
+  scan = on_line(scan, Eigen::VectorXd::NullaryExpr(scan.size(), [&](Eigen::Index k) { return static_cast<double>(k) * scan.step; }));
+  const double grid = scan.step;
   r.scan_points = scan.size();
   r.scan_step = scan.step;
   // Kept at all (u_k > mass_tolerance), and refined (u_k > fine_mass): the fine windows lie in the kept ones.
-  const gp::Prediction scan_marginals = gp.predict(scan.points, false);  // one prediction for both
+  const gp::Prediction scan_marginals = memo ? gp.predict(scan.points, *memo) : gp.predict(scan.points, false);
   const auto kept = mass_windows(scan_marginals, scan, options.mass_tolerance);
   auto level = mass_windows(scan_marginals, scan, options.fine_mass);
   r.excluded_bound = kept.excluded;
@@ -165,14 +174,14 @@ DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& wor
   Eigen::VectorXd fine(0);
   if (!level.windows.empty()) {
     DiscretisedLine current = on_line(scan, window_points(level.windows, scan.length, min_step,
-                                                          options.points_per_window, options.max_points));
+                                                          options.points_per_window, options.max_points, grid));
     for (int pass = 0; pass < kMaxPasses && smallest_step(current.t) > min_step * (1.0 + 1e-9); ++pass) {
       auto next = mass_windows(memo ? gp.predict(current.points, *memo) : gp.predict(current.points, false), current,
                                options.fine_mass);
       if (next.windows.empty() || total_length(next.windows) > 0.9 * total_length(level.windows)) break;
       level = std::move(next);
       current = on_line(scan, window_points(level.windows, scan.length, min_step, options.points_per_window,
-                                            options.max_points));
+                                            options.max_points, grid));
     }
     fine = current.t;
     r.windows = level.windows;
@@ -185,7 +194,7 @@ DiscretisedLine refined_line(const gp::GaussianProcess& gp, const Workspace& wor
   r.kept_windows = kept.windows;
   r.coarse_step = coarse_step;
   std::vector<double> t(fine.data(), fine.data() + fine.size());
-  for (const auto& [t0, t1] : kept.windows) append_window(t, t0, t1, scan.length, coarse_step, 1 << 30);
+  for (const auto& [t0, t1] : kept.windows) append_window(t, t0, t1, scan.length, coarse_step, 1 << 30, grid);
   // Windows of different steps can put points a round-off or a sliver apart: keep one of any two
   // closer than a quarter of the finest step.
   std::sort(t.begin(), t.end());

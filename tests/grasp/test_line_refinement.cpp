@@ -143,7 +143,9 @@ TEST_CASE("points that can hold at most fine_mass stay on the line at the coarse
     const double m = line.t[k] / info.fine_step;
     CHECK(std::abs(m - std::round(m)) < 1e-6);
   }
-  CHECK(line.size() <= everywhere.size());
+  // Refined only where the mass can be: no larger than the uniformly fine line of its finest step
+  // (refining every kept point can be coarser there: its one long window gets a longer step).
+  CHECK(line.size() < discretise_by_step(w, along_x(0.3), info.fine_step).size());
   // The contact is where it was: c̄ within one fine step of the line refined everywhere.
   ContactOptions co;
   co.method = ContactMethod::LineOrder;
