@@ -760,7 +760,7 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, bool with_gradie
   return out;
 }
 
-JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_from) const {
+JointPrediction GaussianProcess::joint_frame(const Points& Q, Index gradients_from, VectorXd& m) const {
   require_fitted("predict_joint");
   check_queries(Q, data_.dim);
   const int dim = data_.dim;
@@ -776,9 +776,17 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_
   out.gradients_from = gradients_from;
   // The prior mean, the same selection: f at every point, grad f from gradients_from on.
   const VectorXd m_all = prior_mean_at(Q, Tg > 0);
-  VectorXd m(N);
+  m.resize(N);
   m.head(T) = m_all.head(T);
   if (Tg > 0) m.tail(Tg * dim) = m_all.tail(Tg * dim);
+  return out;
+}
+
+JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_from) const {
+  VectorXd m;
+  JointPrediction out = joint_frame(Q, gradients_from, m);
+  const int dim = data_.dim;
+  const Index T = Q.cols(), Tg = T - gradients_from, N = T + Tg * dim;
   const MatrixXd prior = prior_joint(*kernel_, Q, gradients_from);
   if (weighted_alpha_.size() == 0 && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius())) {
     // Compact kernel: the cross covariance is sparse (a radius search per query), and the back
@@ -855,22 +863,9 @@ std::vector<const VectorXd*> GaussianProcess::memo_columns(const Points& Q, Inde
 JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_from, ColumnMemo& memo) const {
   require_fitted("predict_joint");
   if (!memo_applies()) return predict_joint(Q, gradients_from);
-  check_queries(Q, data_.dim);
-  const int dim = data_.dim;
-  const Index T = Q.cols();
-  if (gradients_from < 0 || gradients_from > T)
-    throw usage_error("predict_joint: gradients_from " + std::to_string(gradients_from) + " outside [0, " +
-                      std::to_string(T) + "]");
-  const Index Tg = T - gradients_from, N = T + Tg * dim;
-  JointPrediction out;
-  out.dim = dim;
-  out.T = T;
-  out.with_gradient = Tg > 0;
-  out.gradients_from = gradients_from;
-  const VectorXd m_all = prior_mean_at(Q, Tg > 0);
-  VectorXd m(N);
-  m.head(T) = m_all.head(T);
-  if (Tg > 0) m.tail(Tg * dim) = m_all.tail(Tg * dim);
+  VectorXd m;
+  JointPrediction out = joint_frame(Q, gradients_from, m);
+  const Index N = m.size();
   out.mean = joint_cross_gram(*kernel_, data_.X, Q, gradients_from).transpose() * alpha_ + m;
   // eq. 4 from the kept columns: k(a, b) - v_a^T v_b over the entries with a nonzero column.
   const auto cols = memo_columns(Q, gradients_from, memo);

@@ -187,6 +187,8 @@ class GaussianProcess {
   // weight used, a back end that whitens), and the columns of Q's entries (f at every point,
   // grad f from gradients_from on, JointPrediction's order) from the memo, solving the missing.
   bool memo_applies() const;
+  // predict_joint's checks, its JointPrediction's sizes and the prior mean m of its entries.
+  JointPrediction joint_frame(const Points& Q, Eigen::Index gradients_from, Eigen::VectorXd& m) const;
   std::vector<const Eigen::VectorXd*> memo_columns(const Points& Q, Eigen::Index gradients_from, ColumnMemo& memo) const;
   std::unique_ptr<Kernel> kernel_;
   TrainingData data_;
