@@ -137,7 +137,7 @@ int run_grasp(const GraspArgs& a) {
   progress.note("fitting the GPIS ...");
   const FittedObject fo = pipeline::fit_object({a.object, a.data}, [&] {
     pipeline::FitSettings fs{a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean};
-    fs.bin = bin_setting(a.solver);
+    apply_bin_flags(a.solver, fs);
     return fs;
   }());
   const grasp::GraspSpec spec = file_spec ? *file_spec : pipeline::default_grasp(fo, a.friction, a.patch_radius_given ? a.patch_radius : -1.0);

@@ -157,7 +157,7 @@ int run_rank(const RankArgs& a) {
   note.note("fitting the GPIS ...");
   const auto fo = pipeline::fit_object({a.object, a.data}, [&] {
     pipeline::FitSettings fs{a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean};
-    fs.bin = bin_setting(a.solver);
+    apply_bin_flags(a.solver, fs);
     return fs;
   }());
   const bool solid = fo.workspace.dim() == 3;

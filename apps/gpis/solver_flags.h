@@ -15,6 +15,7 @@ struct SolverFlags {
   solvers::SolverOptions options;  // defaults: SolverOptions' (fit_object commands: type auto)
   std::string kernel = "auto";     // fit_object commands only (--kernel)
   std::string bin = "auto";        // fit_object commands only (--bin): auto, off or a cell side
+  long row_budget = pipeline::kRowBudget;  // fit_object commands only (--row-budget; 0: none)
   bool fit_object = false;         // the command fits through pipeline::fit_object (auto allowed)
 };
 
@@ -54,8 +55,13 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = fa
     sub.add_option("--bin", f.bin,
                    "merge the observations per cubic cell after the hyperparameters are fitted (inverse-variance "
                    "weights; the model kept): auto (when a compact kernel's support holds >= 400 observations per "
-                   "row, cells of min(support / 8, 1.5 x the median nearest-neighbour spacing)), off, or a cell side "
+                   "row, cells of min(support / 8, 1.5 x the median nearest-neighbour spacing); above --row-budget "
+                   "values, before the fit), off, or a cell side "
                    "(default auto)")->type_name("auto|off|SIDE");
+    sub.add_option("--row-budget", f.row_budget,
+                   "with --bin auto: more value observations than N are merged before the fit, in the smallest "
+                   "cells that leave at most N (0: no budget; default " + std::to_string(pipeline::kRowBudget) + ")")
+        ->check(non_negative)->type_name("N");
   } else {
     sub.add_option("--solver", o.type, "training back end: " + names + " (default dense)")->type_name("NAME");
   }
@@ -112,8 +118,11 @@ inline void add_fit_object_flags(CLI::App& sub, SolverFlags& f, int& resolution,
   sub.add_option("--restarts", restarts, "random optimiser starts besides the initial guess (default 1)");
 }
 
-// --bin as pipeline::FitSettings::bin (-1 auto, 0 off, else the side).
-inline double bin_setting(const SolverFlags& f) { return pipeline::FitSettings::parse_bin(f.bin, "--bin"); }
+// --bin and --row-budget into pipeline::FitSettings::bin (-1 auto, 0 off, else the side) and row_budget.
+inline void apply_bin_flags(const SolverFlags& f, pipeline::FitSettings& fs) {
+  fs.bin = pipeline::FitSettings::parse_bin(f.bin, "--bin");
+  fs.row_budget = f.row_budget;
+}
 
 // Usage error naming --solver for an unknown back end.
 inline const solvers::SolverOptions& checked(const SolverFlags& f) {

@@ -170,7 +170,7 @@ BatchSettings parse_settings(const Context& c, const json& j) {
   if (!j.is_object()) c.fail("settings", "expected an object");
   check_keys(c, "settings", j,
              {"samples", "seed", "restarts", "friction", "miss_quality", "confidence", "solver", "kernel", "resolution",
-              "views", "prior_mean", "bin"});
+              "views", "prior_mean", "bin", "row_budget"});
   FitSettings& fit = s.fit;
   if (j.contains("solver")) fit.solver = parse_solver(c, j["solver"]);
   if (j.contains("kernel")) {
@@ -188,6 +188,8 @@ BatchSettings parse_settings(const Context& c, const json& j) {
     if (fit.resolution == 1) c.fail("settings: resolution", "expected 0 (the default) or at least 2 nodes per axis");
   }
   if (j.contains("views")) fit.views = static_cast<int>(integer_of(c, "settings: views", j["views"], 0, 64));
+  if (j.contains("row_budget"))
+    fit.row_budget = static_cast<long>(integer_of(c, "settings: row_budget", j["row_budget"], 0, 1000000000));
   if (j.contains("prior_mean")) {
     const json& v = j["prior_mean"];
     if (!v.is_string() && !v.is_number()) c.fail("settings: prior_mean", "expected auto, max, ellipsoid, zero or a number");

@@ -117,6 +117,31 @@ Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius
   return out;
 }
 
+BudgetBins binning_to_budget(const gp::TrainingData& data, long budget) {
+  BudgetBins out;
+  const Eigen::Index n = data.num_values();
+  if (budget <= 0 || n <= budget) return out;
+  double spacing = sample_neighbourhoods(data, 0.0).spacing;
+  if (!(spacing > 0.0)) {  // no two sampled values apart: start from the data's extent
+    const double extent = (data.X.rowwise().maxCoeff() - data.X.rowwise().minCoeff()).norm();
+    spacing = extent > 0.0 ? extent * 1e-4 : 1.0;
+  }
+  std::ostringstream why;
+  why << std::setprecision(3);
+  for (int k = 0; k <= 160; ++k) {  // up to 2^20 spacings: every value in one cell per sign
+    const double side = spacing * std::exp2(k / 8.0);
+    auto b = gp::bin_observations(data, side);
+    if (b.data.num_values() > budget && k < 160) continue;
+    why << "row budget: " << n << " values > " << budget << ", merged before the fit in cells of " << side << " ("
+        << std::exp2(k / 8.0) << " x the median nearest-neighbour spacing " << spacing << "): " << n << " values -> "
+        << b.data.num_values() << " (at most " << b.largest << " merged, inverse-variance weights)";
+    out.data = std::move(b.data);
+    out.reason = why.str();
+    break;
+  }
+  return out;
+}
+
 std::string choose_ordering(const gp::TrainingData& data, const gp::Kernel& kernel, std::string& reason) {
   const double r = kernel.support_radius();
   const Eigen::Index n = data.num_values();
@@ -320,12 +345,21 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   fo.center = std::move(object.center);
   fo.spacing = object.spacing;
   fo.observed_as = std::move(object.observed_as);
-  const gp::TrainingData& data = object.data;
+  fo.observations_given = static_cast<long>(object.data.num_observations());
+  // Above the row budget, the observations are merged before anything is fitted (the rule's part,
+  // binning_to_budget); the prior mean is that of the observations as given.
+  BudgetBins budgeted;
+  if (settings.bin < 0.0) budgeted = binning_to_budget(object.data, settings.row_budget);
+  const bool within_budget = budgeted.reason.empty();
+  const gp::TrainingData& data = within_budget ? object.data : budgeted.data;
   const long n = static_cast<long>(data.num_observations());
-  fo.observations_given = n;
   fo.choice = choose_fit(n, data.dim, settings.solver.type, settings.kernel);
   gp::GpOptions options;
-  options.mean = choose_prior_mean(data, settings.prior_mean, fo.prior_mean);
+  options.mean = choose_prior_mean(object.data, settings.prior_mean, fo.prior_mean);
+  if (!within_budget && options.mean.kind == gp::PriorMean::Kind::MaxObserved) {  // the largest value given
+    options.mean.kind = gp::PriorMean::Kind::Constant;
+    options.mean.value = object.data.y.maxCoeff();
+  }
   options.solver = settings.solver;
   options.solver.type = fo.choice.solver;
   const bool order_by_rule = options.solver.ordering.empty();
@@ -343,6 +377,10 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   auto bin_for = [&](const gp::Kernel& k) -> const gp::TrainingData& {
     if (settings.bin == 0.0) {
       fo.binning = "none (--bin 0)";
+      return data;
+    }
+    if (!within_budget) {  // merged already, before the fit
+      fo.binning = budgeted.reason;
       return data;
     }
     double side = settings.bin;

@@ -404,7 +404,7 @@ The model is not fitted until fit() or optimize().
   const pipeline::FitSettings fs{};
   m.def("fit_object", [](const py::object& object, const py::object& data, std::uint64_t seed, int restarts, int threads,
                          const std::string& solver, const std::string& kernel, int resolution, int views,
-                         const std::string& prior_mean, const py::object& bin) {
+                         const std::string& prior_mean, const py::object& bin, long row_budget) {
     pipeline::ObjectSource src;
     if (!object.is_none()) src.bundled = object.cast<std::string>();
     if (!data.is_none()) src.csv = data.cast<std::string>();
@@ -427,6 +427,8 @@ The model is not fitted until fit() or optimize().
       if (!(std::isfinite(side) && side > 0.0)) throw usage_error("bin: " + std::to_string(side) + " is not a cell side > 0");
       settings.bin = side;
     }
+    if (row_budget < 0) throw usage_error("row_budget: " + std::to_string(row_budget) + " is not >= 0");
+    settings.row_budget = row_budget;
     auto out = std::make_unique<Model>();
     out->fo = interruptible<pipeline::FittedObject>(nullptr, [&](const std::function<bool()>& cancelled) {
       settings.cancelled = cancelled;
@@ -442,12 +444,13 @@ The model is not fitted until fit() or optimize().
      "instead of the TSDF grid, as `--views`; prior_mean: 'auto' (an ellipsoid fitted to the surface\n"
      "points when at least 10% of the values are 0), 'max', 'ellipsoid', 'zero' or a number; bin: 'auto',\n"
      "'off' or a cell side, as `--bin`: the observations merged per cell after the hyperparameters are\n"
-     "fitted, the model kept; `binning` says what was done). Ctrl-C stops the hyperparameter search with\n"
+     "fitted, the model kept; above row_budget values (0: none) merged before the fit instead, in the smallest\n"
+     "cells that leave at most that many; `binning` says what was done). Ctrl-C stops the hyperparameter search with\n"
      "KeyboardInterrupt. Returns a fitted GaussianProcess.",
      py::arg("object") = py::none(), py::kw_only(), py::arg("data") = py::none(), py::arg("seed") = fs.seed,
      py::arg("restarts") = fs.restarts, py::arg("threads") = fs.threads, py::arg("solver") = fs.solver.type,
      py::arg("kernel") = fs.kernel, py::arg("resolution") = fs.resolution, py::arg("views") = fs.views,
-     py::arg("prior_mean") = fs.prior_mean, py::arg("bin") = "auto");
+     py::arg("prior_mean") = fs.prior_mean, py::arg("bin") = "auto", py::arg("row_budget") = fs.row_budget);
 
   m.attr("SOLVERS") = solvers::SolverNames();
   m.attr("KERNELS") = gp::Kernel::Names();

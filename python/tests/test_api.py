@@ -265,3 +265,20 @@ def test_fit_object_bins_coincident_observations(tmp_path):
         gpis.fit_object(data=str(path), bin="coarse")
     with pytest.raises(gpis.UsageError, match="is not a cell side > 0"):
         gpis.fit_object(data=str(path), bin=-1.0)
+
+
+def test_fit_object_row_budget(tmp_path):
+    """row_budget= (as `--row-budget`): with bin='auto', more values than the budget are merged
+    before the fit; 0 is no budget, a negative budget is a UsageError."""
+    g = np.linspace(-1.5, 1.5, 13)
+    X = np.array([(x, y) for x in g for y in g])
+    f = np.hypot(X[:, 0], X[:, 1]) - 1.0
+    path = tmp_path / "twice.csv"
+    rows = [f"{x},{y},{v},{nv}" for nv in (1e-4, 4e-4) for (x, y), v in zip(X, f)]
+    path.write_text("x,y,f,noise\n" + "\n".join(rows) + "\n")
+    budgeted = gpis.fit_object(data=str(path), row_budget=200, restarts=0)
+    assert budgeted.binning.startswith(f"row budget: {2 * len(X)} values > 200")
+    assert budgeted.n <= 200
+    assert "row budget" not in gpis.fit_object(data=str(path), row_budget=0, restarts=0).binning
+    with pytest.raises(gpis.UsageError, match="row_budget: -1 is not >= 0"):
+        gpis.fit_object(data=str(path), row_budget=-1)

@@ -152,4 +152,7 @@ TEST_CASE("manifest: the fit's resolution and views and prior mean and bins are 
         "m.json: settings: prior_mean: expected auto, max, ellipsoid, zero or a finite number (got 'sphere')");
   CHECK(fails(R"({"bin": -1})") == "m.json: settings: bin: expected \"auto\", \"off\" or a cell side > 0");
   CHECK(fails(R"({"bin": "wide"})") == "m.json: settings: bin: expected \"auto\", \"off\" or a cell side > 0");
+  CHECK(d.row_budget == gpis::pipeline::kRowBudget);
+  CHECK(parse_manifest(R"({"objects": ["sphere"], "settings": {"row_budget": 0}})", "m.json").settings.fit.row_budget == 0);
+  CHECK(fails(R"({"row_budget": -5})") == "m.json: settings: row_budget: expected an integer in [0, 1000000000], got -5");
 }

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "gpis/error.h"
+#include "gpis/gp/observation_bins.h"
 #include "gpis/grasp/grasp_evaluation.h"
 #include "gpis/inputs/objects.h"
 #include "gpis/pipeline/grasp_job.h"
@@ -82,6 +83,34 @@ json report(const ObjectSource& source, const std::string& solver, const std::st
   jo.samples = 0;
   const auto job = run_grasp_job(fo, spec, jo, "", {});
   return grasp_report(fo, spec, job, jo);
+}
+
+// A sphere of radius 0.3 about (0.5, 0.5, 0.5) scanned twice from the same pose: each scan has
+// m surface samples (f = 0) and m at 1 cm inside (f = -0.01 + 1e-4 per scan), noise sd 1 mm and 2 mm.
+ObjectData twice_scanned_sphere(int m) {
+  ObjectData od;
+  od.name = "twice-scanned sphere";
+  od.data.dim = 3;
+  od.data.X.resize(3, 4 * m);
+  od.data.y.resize(4 * m);
+  od.data.noise_var = Eigen::VectorXd::Constant(4 * m, 1e-6);
+  const Eigen::Vector3d c(0.5, 0.5, 0.5);
+  for (int scan = 0; scan < 2; ++scan)
+    for (int i = 0; i < m; ++i) {  // a Fibonacci sphere, turned by 0.5 mm / 0.3 for the second scan
+      const double z = 1.0 - (2.0 * i + 1.0) / m, r = std::sqrt(1.0 - z * z), phi = 2.399963229728653 * i;
+      const Eigen::Vector3d u(r * std::cos(phi), r * std::sin(phi), z);
+      const int k = 2 * scan * m + i;
+      od.data.X.col(k) = c + 0.3 * u;
+      od.data.y[k] = 0.0;
+      od.data.X.col(k + m) = c + 0.29 * u;
+      od.data.y[k + m] = -0.01 + 1e-4 * scan;
+      od.data.noise_var[k] = od.data.noise_var[k + m] = scan == 0 ? 1e-6 : 4e-6;
+    }
+  od.workspace.lower = Eigen::Vector3d::Constant(0.1);
+  od.workspace.upper = Eigen::Vector3d::Constant(0.9);
+  od.center = c;
+  od.spacing = 0.05;
+  return od;
 }
 
 }  // namespace
@@ -229,6 +258,7 @@ TEST_CASE("fit_object: a dense fit larger than the machine's memory is refused w
   }
   FitSettings fs;
   fs.solver.type = "dense";
+  fs.bin = 0.0;  // every observation (the row budget would merge them first)
   try {
     (void)fit_object({"", p.string()}, fs);
     FAIL("not refused");
@@ -497,32 +527,11 @@ TEST_CASE("sample_neighbourhoods: the sample spreads over every row, not the fir
 
 TEST_CASE("fit_object: overlapping scans are binned after the fit by the rule, the model kept",
           "[pipeline][object_fit][bins]") {
-  // A sphere of radius 0.3 scanned twice from the same pose: each scan has 1500 surface samples
-  // (f = 0) and 1500 at 1 cm inside (f = -0.01 + 1e-4 per scan), noise sd 1 mm and 2 mm. Wendland
-  // C2 with support 0.2 fixed (~700 observations per row).
-  ObjectData od;
-  od.name = "twice-scanned sphere";
-  od.data.dim = 3;
+  // The twice-scanned sphere (1500 points per scan and band). Wendland C2 with support 0.2 fixed
+  // (~700 observations per row).
   const int m = 1500;
-  od.data.X.resize(3, 4 * m);
-  od.data.y.resize(4 * m);
-  od.data.noise_var = Eigen::VectorXd::Constant(4 * m, 1e-6);
+  ObjectData od = twice_scanned_sphere(m);
   const Eigen::Vector3d c(0.5, 0.5, 0.5);
-  for (int scan = 0; scan < 2; ++scan)
-    for (int i = 0; i < m; ++i) {  // a Fibonacci sphere, turned by 0.5 mm / 0.3 for the second scan
-      const double z = 1.0 - (2.0 * i + 1.0) / m, r = std::sqrt(1.0 - z * z), phi = 2.399963229728653 * i;
-      const Eigen::Vector3d u(r * std::cos(phi), r * std::sin(phi), z);
-      const int k = 2 * scan * m + i;
-      od.data.X.col(k) = c + 0.3 * u;
-      od.data.y[k] = 0.0;
-      od.data.X.col(k + m) = c + 0.29 * u;
-      od.data.y[k + m] = -0.01 + 1e-4 * scan;
-      od.data.noise_var[k] = od.data.noise_var[k + m] = scan == 0 ? 1e-6 : 4e-6;
-    }
-  od.workspace.lower = Eigen::Vector3d::Constant(0.1);
-  od.workspace.upper = Eigen::Vector3d::Constant(0.9);
-  od.center = c;
-  od.spacing = 0.05;
   FitSettings fs;
   fs.optimize = false;
   fs.solver.type = "sparse";
@@ -567,4 +576,47 @@ TEST_CASE("fit_object: overlapping scans are binned after the fit by the rule, t
   const FittedObject sparse_enough = fit_object(od, fs);
   CHECK_THAT(sparse_enough.binning, Catch::Contains("observations per row in the support < 400"));
   CHECK(sparse_enough.gp->data().num_values() == 4 * m);
+}
+
+TEST_CASE("fit_object: above the row budget the rule merges before the fit, in the smallest cells that meet it",
+          "[pipeline][object_fit][bins]") {
+  const int m = 1500;  // 6000 values
+  const ObjectData od = twice_scanned_sphere(m);
+  const long budget = 2500;
+  const BudgetBins bins = binning_to_budget(od.data, budget);
+  INFO(bins.reason);
+  CHECK_THAT(bins.reason, Catch::Contains("row budget: 6000 values > 2500") && Catch::Contains("median nearest-neighbour spacing"));
+  REQUIRE(bins.data.num_values() > 0);
+  CHECK(bins.data.num_values() <= budget);
+  // The smallest side of the ladder spacing x 2^(k/8): one step finer leaves more than the budget.
+  const double spacing = sample_neighbourhoods(od.data, 0.0).spacing;
+  REQUIRE(spacing > 0.0);
+  double side = spacing;
+  while (gpis::gp::bin_observations(od.data, side).data.num_values() > budget) side *= std::exp2(1.0 / 8.0);
+  CHECK(gpis::gp::bin_observations(od.data, side).data.num_values() == bins.data.num_values());
+  // Within the budget, or none: nothing merged.
+  CHECK(binning_to_budget(od.data, 6000).reason.empty());
+  CHECK(binning_to_budget(od.data, 0).reason.empty());
+
+  FitSettings fs;
+  fs.optimize = false;
+  fs.solver.type = "sparse";
+  fs.kernel = "wendland2";
+  fs.prior_mean = "max";
+  fs.row_budget = budget;
+  const FittedObject fo = fit_object(od, fs);
+  INFO(fo.binning);
+  CHECK(fo.binning == bins.reason);  // the support rule is not applied again
+  CHECK(fo.observations_given == 4 * m);
+  CHECK(fo.gp->data().num_values() == bins.data.num_values());
+  CHECK(fit_report(fo)["fitted_observations"] == bins.data.num_values());
+  // "max" becomes the constant largest value given, not the merged data's.
+  CHECK(fo.gp->options().mean.kind == gpis::gp::PriorMean::Kind::Constant);
+  CHECK(fo.gp->options().mean.value == od.data.y.maxCoeff());
+  // --bin off, or a cell side given: no budget.
+  fs.bin = 0.0;
+  CHECK(fit_object(od, fs).gp->data().num_values() == 4 * m);
+  fs.bin = -1.0;
+  fs.row_budget = 0;
+  CHECK(fit_object(od, fs).binning.find("row budget") == std::string::npos);
 }

@@ -18,6 +18,13 @@ struct ObjectSource {
   const std::string& label() const { return csv.empty() ? bundled : csv; }
 };
 
+// Value observations the bin rule fits at most (FitSettings::row_budget). Measured
+// (docs/benchmarks.md, issue 16 session 17), the mug and the dumbbell seen by 4 cameras at 230 rays
+// (~1e5 rows, no interior band): unbinned 76 and 61 s end to end, |c̄ - c| up to 15 and 48 mm (the
+// support cap shrinks with n); budget 5e4: 25 and 24 s, up to 7 and 33 mm; 3e4: 12 and 11 s, up to
+// 3.3 and 22 mm. The one-view benchmark sets (2.0-2.6e4 rows) are within it.
+inline constexpr long kRowBudget = 30000;
+
 struct FitSettings {
   std::uint64_t seed = 1;  // the rendering and the optimiser's random starts
   int restarts = 1;        // random starts besides the initial guess
@@ -41,6 +48,9 @@ struct FitSettings {
   // Observation bins (gp/observation_bins.h) after the hyperparameters are fitted, the model kept:
   // < 0 the rule (kBinNeighbours), 0 none, > 0 cells of this side.
   double bin = -1.0;
+  // The rule's row budget (bin < 0; 0: none): more value observations than this are merged
+  // before the fit (binning_to_budget), so the support cap and the factor see at most this many.
+  long row_budget = kRowBudget;
   // "auto", "off" or a cell side > 0 as `bin`; Usage error "<who>: '<text>' is not ..." otherwise.
   static double parse_bin(const std::string& text, const std::string& who);
   // `prior_mean` is auto, max, ellipsoid, zero or a finite number; Usage error "<who>: expected ..."
@@ -100,6 +110,15 @@ Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius
 // Measured (docs/benchmarks.md, sessions 13 and 15): cells of 1.5 spacings (8 mm seen by 4
 // cameras, 4.9 mm in one view) moved c̄ by <= 0.14 mm; 1.8 spacings (1 cm) moved the dumbbell's
 // c̄ 1.2 mm seen by 4 cameras.
+// Above the row budget (FitSettings::row_budget, bin < 0) the rule merges before the fit instead:
+// cells of the smallest side spacing x 2^(k/8), k = 0, 1, ..., that leaves at most the budget
+// (spacing: the median nearest-neighbour spacing), and the support rule is not applied again.
+// The hyperparameters, the support cap and the factor are then those of the merged data.
+struct BudgetBins {
+  gp::TrainingData data;  // empty (no values) when the data are within the budget
+  std::string reason;     // what was done and why
+};
+BudgetBins binning_to_budget(const gp::TrainingData& data, long budget);
 inline constexpr double kBinNeighbours = 400.0;
 inline constexpr double kBinCellsPerSupport = 8.0;
 inline constexpr double kBinSpacings = 1.5;
