@@ -368,7 +368,7 @@ const gpis::app::CommandRegistration contact_registration{
       auto* signal_std = sub.add_option("--signal-std", a->signal_std,
                                         "SE signal standard deviation (default 1 grid cell)")->type_name("S");
       add_solver_flags(sub, a->solver);
-      add_views_flag(sub, a->views);
+      add_views_flag(sub, a->views, true);  // the grid: the SE kernel's Table I setting, dense
       add_prior_mean_flag(sub, a->prior_mean);
       sub.add_option("--restarts", a->restarts, "optimise the hyperparameters with this many random starts (default: fixed)")->type_name("N");
       auto* com = sub.add_option("--com-resolution", a->com_resolution,

@@ -26,7 +26,7 @@ struct GraspArgs {
   std::uint64_t seed = 1;
   int restarts = 1;
   int resolution = 0;  // 0: the object's default
-  int views = 0;       // 0: the TSDF grid
+  int views = pipeline::kDefaultViews;  // 0: the TSDF grid; default: pipeline::default_views
   std::string prior_mean = "auto";
   double friction = 0.5;
   double patch_radius = 0.0;  // unless given, pipeline::default_patch_radius

@@ -36,7 +36,7 @@ struct RankArgs {
   double patch_radius = 0.0;   // 3-D: unless given, pipeline::default_patch_radius
   bool jaw_width_given = false, patch_radius_given = false;
   int resolution = 0;  // 0: the object's default
-  int views = 0;       // 0: the TSDF grid
+  int views = pipeline::kDefaultViews;  // 0: the TSDF grid; default: pipeline::default_views
   std::string prior_mean = "auto";
   SolverFlags solver;
 };

@@ -88,12 +88,14 @@ inline void add_solver_flags(CLI::App& sub, SolverFlags& f, bool fit_object = fa
       ->check(CLI::IsMember({"amd", "metis", "auto"}))->type_name("NAME");
 }
 
-// --views N: a bundled object seen by N simulated depth cameras around it (pipeline::FitSettings::views).
-inline void add_views_flag(CLI::App& sub, int& views) {
+// --views N: a bundled object seen by N simulated depth cameras around it (pipeline::FitSettings::views);
+// grid_default: 0 (the grid) unless given, else pipeline::default_views.
+inline void add_views_flag(CLI::App& sub, int& views, bool grid_default = false) {
   sub.add_option("--views", views,
-                 "see a bundled object with N simulated depth cameras around it (the default camera turned "
-                 "about the vertical, 1 cm interior band behind each hit) instead of the occluded TSDF grid "
-                 "(default 0: the grid)")
+                 std::string("see a bundled object with N simulated depth cameras around it (the default camera turned "
+                             "about the vertical, 1 cm interior band behind each hit) instead of the occluded TSDF grid "
+                             "(0: the grid; default ") +
+                     (grid_default ? "0)" : "4 for a 3-D object unless --resolution is given, else 0)"))
       ->type_name("N");
 }
 

@@ -162,13 +162,15 @@ std::string choose_ordering(const gp::TrainingData& data, const gp::Kernel& kern
 // observations, and the dense fit of `gpis grasp --object sphere` had not finished in 6 min.
 int default_resolution(int dim) { return dim == 3 ? 12 : 25; }
 
+int default_views(int dim, int resolution) { return dim == 3 && resolution == 0 ? kDefaultViews3d : 0; }
+
 ObjectData load_object(const ObjectSource& source, const FitSettings& settings) {
   ObjectData fo;
   gp::TrainingData& data = fo.data;
   if (!source.csv.empty()) {
     if (!source.bundled.empty()) throw usage_error("give --object or --data, not both");
     if (settings.resolution != 0) throw usage_error("--resolution applies to bundled objects, not to --data");
-    if (settings.views != 0) throw usage_error("--views applies to bundled objects, not to --data");
+    if (settings.views > 0) throw usage_error("--views applies to bundled objects, not to --data");
     data = gp::read_training_csv(source.csv);
     fo.name = source.csv;
     const Eigen::MatrixXd& X = data.X;
@@ -216,18 +218,19 @@ ObjectData load_object(const ObjectSource& source, const FitSettings& settings) 
       throw usage_error("--resolution: expected 0 (the default) or at least 2 nodes per axis, got " +
                         std::to_string(settings.resolution));
     if (settings.resolution > 0) tsdf.resolution = settings.resolution;
-    if (settings.views < 0 || settings.views > 64)
+    if ((settings.views < 0 && settings.views != kDefaultViews) || settings.views > 64)
       throw usage_error("--views: expected 0 (the TSDF grid) or 1..64 depth cameras, got " +
                         std::to_string(settings.views));
+    const int views = settings.views == kDefaultViews ? default_views(info.dim, settings.resolution) : settings.views;
     fo.name = name;
     fo.workspace.lower = info.workspace_lower;
     fo.workspace.upper = info.workspace_upper;
     fo.center = info.center;
-    if (settings.views > 0) {
-      const inputs::DepthSensorOptions o = inputs::fused_depth_views(settings.views, settings.seed);
+    if (views > 0) {
+      const inputs::DepthSensorOptions o = inputs::fused_depth_views(views, settings.seed);
       data = inputs::simulate_depth_view(name, o).data;
       fo.spacing = (info.workspace_upper - info.workspace_lower).maxCoeff() / (tsdf.resolution - 1);
-      fo.observed_as = std::to_string(settings.views) + " depth view" + (settings.views > 1 ? "s" : "") +
+      fo.observed_as = std::to_string(views) + " depth view" + (views > 1 ? "s" : "") +
                        " (" + (info.dim == 2 ? std::to_string(o.num_rays) + " rays"
                                               : std::to_string(o.image_width) + "x" + std::to_string(o.image_height) +
                                                     " pixels") +

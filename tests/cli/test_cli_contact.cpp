@@ -168,7 +168,7 @@ TEST_CASE("gpis contact: one fit path with gpis grasp (rendering, resolution, wo
                              "--no-paper --out " + quoted(c));
   INFO("contact: " << rc.err);
   REQUIRE(rc.code == 0);
-  const Result rg = run_gpis("grasp --object sphere --samples 0 --restarts 0 --out " + quoted(g));
+  const Result rg = run_gpis("grasp --object sphere --views 0 --samples 0 --restarts 0 --out " + quoted(g));  // contact's grid
   INFO("grasp: " << rg.err);
   REQUIRE(rg.code == 0);
   const json jc = json::parse(slurp(c)), jg = json::parse(slurp(g));

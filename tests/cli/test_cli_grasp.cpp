@@ -13,6 +13,7 @@
 #include <string>
 
 #include "cli_runner.h"
+#include "gpis/inputs/objects.h"
 
 namespace fs = std::filesystem;
 using namespace gpis::cli_test;
@@ -46,9 +47,9 @@ TEST_CASE("gpis grasp: a good run writes a finite report", "[cli_grasp]") {
 }
 
 TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force closure", "[cli_grasp]") {
-  // Sphere of radius 0.2 at (0.5, 0.5, 0.5); the 3-D default grasp is one parallel jaw along x
-  // through the centre with soft fingers (patch radius 1% of the 1 m workspace: gamma =
-  // (2/3) 0.5 0.01). Two point contacts could not reach force closure.
+  // Sphere of radius 0.2 at (0.5, 0.5, 0.5), seen by the default 4 depth cameras; the 3-D default
+  // grasp is one parallel jaw along x through the centre with soft fingers (patch radius 1% of the
+  // 1 m workspace: gamma = (2/3) 0.5 0.01). Two point contacts could not reach force closure.
   const fs::path report = scratch_root() / "sphere.json";
   const auto r = run_gpis("grasp --object sphere --samples 100 --restarts 0 --out '" + report.string() + "'");
   INFO(r.err);
@@ -57,6 +58,7 @@ TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force clos
   CHECK(text.find("null") == std::string::npos);  // nothing NaN
   const auto j = nlohmann::json::parse(text);
   CHECK(j["contact_model"] == "soft_finger");
+  CHECK_THAT(j["fit"]["observed_as"].get<std::string>(), Catch::StartsWith("4 depth views"));
   CHECK(j["torsion"].get<double>() == Approx(2.0 / 3.0 * 0.5 * 0.01).epsilon(1e-12));
   REQUIRE(j["grasp"].contains("jaw"));
   CHECK(j["grasp"]["jaw"]["width"].get<double>() == Approx(1.0));
@@ -71,11 +73,10 @@ TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force clos
     REQUIRE(line["refinement"]["refined"] == true);
     const double step = line["refinement"]["fine_step"].get<double>();
     CHECK(step <= std::max(1e-3 * (1.0 + 1e-9), line["contact_deviation"].get<double>()));
-    // c̄ lies within a quarter of the rendering's cell (12 nodes on 1 m: 1/11) of the true surface:
-    // what the fit of that TSDF resolves (the even line's half-cell step bounded it before).
+    // c̄ lies within 2 mm of the exact surface (issue 16's bound for objects seen in depth views).
     const double surface = from_below ? 0.3 : 0.7;
     const double contact = line["expected_contact"][axis].get<double>();
-    CHECK(std::abs(contact - surface) <= 0.25 / 11.0);
+    CHECK(std::abs(contact - surface) <= 2e-3);
     // The inward normal points along the line's direction of travel.
     double norm2 = 0.0;
     for (int c = 0; c < 3; ++c) norm2 += std::pow(line["mean_normal"][c].get<double>(), 2);
@@ -89,7 +90,7 @@ TEST_CASE("gpis grasp: the bundled 3-D sphere's default grasp reaches force clos
   SECTION("point contacts (--patch-radius 0): the same jaw is never in force closure") {
     const fs::path point = scratch_root() / "sphere_point.json";
     // (The Monte Carlo side, P(FC) = 0 for point contacts, is in tests/grasp: ranking in 3-D.)
-    const auto p = run_gpis("grasp --object sphere --samples 0 --restarts 0 --patch-radius 0 --out '" + point.string() + "'");
+    const auto p = run_gpis("grasp --object sphere --views 0 --samples 0 --restarts 0 --patch-radius 0 --out '" + point.string() + "'");
     REQUIRE(p.code == 0);
     const auto k = nlohmann::json::parse(slurp(point));
     CHECK(k["contact_model"] == "point");
@@ -146,7 +147,7 @@ TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "
 TEST_CASE("gpis rank in 3-D: a jaw narrower than the object everywhere is no candidates, exit 0", "[cli_grasp]") {
   const fs::path out = scratch_root() / "rank3_none.json";
   // The sphere is 0.4 wide along every line through it: a 0.1 jaw holds it nowhere.
-  const auto none = run_gpis("rank --object sphere --restarts 0 --candidates 5 --jaw-width 0.1 --out '" + out.string() + "'");
+  const auto none = run_gpis("rank --object sphere --views 0 --restarts 0 --candidates 5 --jaw-width 0.1 --out '" + out.string() + "'");
   INFO(none.err);
   REQUIRE(none.code == 0);
   CHECK(lines_of(none.out) == 1);
@@ -164,7 +165,7 @@ TEST_CASE("gpis rank in 3-D: a jaw narrower than the object everywhere is no can
 TEST_CASE("gpis rank in 3-D: parallel-jaw candidates on the sphere with the best one's full report",
           "[cli_grasp][slow]") {
   const fs::path out = scratch_root() / "rank3.json";
-  const auto r = run_gpis("rank --object sphere --restarts 0 --candidates 3 --by pfc --samples 40 --reports 1 --out '" +
+  const auto r = run_gpis("rank --object sphere --views 0 --restarts 0 --candidates 3 --by pfc --samples 40 --reports 1 --out '" +
                       out.string() + "'");
   INFO(r.err);
   REQUIRE(r.code == 0);
@@ -208,4 +209,50 @@ TEST_CASE("gpis grasp and plot in 3-D: the grasp on the mean surface, and a PLY 
   const std::string mesh = slurp(ply);
   const auto header = mesh.substr(0, mesh.find("end_header"));
   CHECK(header.find("property float quality") != std::string::npos);
+}
+
+TEST_CASE("gpis grasp: no bundled 3-D object misses on its default grasp, and c̄ is within 2 mm of the exact surface",
+          "[cli_grasp][heavy]") {
+  // The default: 4 depth cameras (the 12-node TSDF grid missed the mug on both lines). The exact
+  // first contact of each jaw line from the object's signed distance: a march at 0.1 mm, then bisection.
+  for (const std::string object : {"sphere", "box", "cylinder", "mug", "dumbbell"}) {
+    INFO(object);
+    const fs::path report = scratch_root() / (object + "_default.json");
+    const auto r = run_gpis("grasp --object " + object + " --samples 0 --out '" + report.string() + "'");
+    INFO(r.err);
+    REQUIRE(r.code == 0);
+    const auto j = nlohmann::json::parse(slurp(report));
+    CHECK_THAT(j["fit"]["observed_as"].get<std::string>(), Catch::StartsWith("4 depth views"));
+    const auto& jaw = j["grasp"]["jaw"];
+    Eigen::Vector3d centre, axis;
+    for (int a = 0; a < 3; ++a) {
+      centre[a] = jaw["center"][a].get<double>();
+      axis[a] = jaw["axis"][a].get<double>();
+    }
+    axis.normalize();
+    const double width = jaw["width"].get<double>();
+    REQUIRE(j["lines"].size() == 2);
+    for (int i = 0; i < 2; ++i) {
+      INFO("line " << i);
+      const Eigen::Vector3d start = centre + (i == 0 ? -0.5 : 0.5) * width * axis, dir = (i == 0 ? 1.0 : -1.0) * axis;
+      const auto sdf = [&](double t) {
+        return gpis::inputs::signed_distance(object, Eigen::MatrixXd(start + t * dir))[0];
+      };
+      double lo = 0.0, hi = 0.0;
+      for (double t = 1e-4; t < width; t += 1e-4)
+        if (sdf(t) <= 0.0) {
+          lo = t - 1e-4;
+          hi = t;
+          break;
+        }
+      REQUIRE(hi > 0.0);  // every default line crosses its object
+      for (int k = 0; k < 40; ++k) (sdf(0.5 * (lo + hi)) > 0.0 ? lo : hi) = 0.5 * (lo + hi);
+      const Eigen::Vector3d exact = start + 0.5 * (lo + hi) * dir;
+      const auto& line = j["lines"][i];
+      CHECK(line["p_miss"].get<double>() < 1e-6);
+      Eigen::Vector3d c;
+      for (int a = 0; a < 3; ++a) c[a] = line["expected_contact"][a].get<double>();
+      CHECK((c - exact).norm() <= 2e-3);
+    }
+  }
 }

@@ -118,7 +118,7 @@ TEST_CASE("batch: a missing file, a bad grasp and a fit that fails mark their it
 TEST_CASE("batch: a 3-D object gets generated parallel-jaw candidates, a too-narrow jaw gives no_candidate items",
           "[batch]") {
   // The bundled sphere (radius 0.2, so 0.4 wide through its centre): a 0.1 jaw holds it nowhere.
-  const auto m = parse_manifest(R"({"settings": {"samples": 20, "restarts": 0}, "objects": ["sphere"],
+  const auto m = parse_manifest(R"({"settings": {"samples": 20, "restarts": 0, "views": 0}, "objects": ["sphere"],
       "grasps": [{"candidates": 2, "points": 13}, {"candidates": 1, "jaw_width": 0.1, "id": "narrow"}]})", "m.json");
   REQUIRE(m.items.size() == 3);
   ManifestSource source(m, nullptr);

@@ -132,7 +132,7 @@ TEST_CASE("manifest: the fit's resolution and views and prior mean and bins are 
   CHECK(m.settings.fit.bin == 0.004);
   const auto d = parse_manifest(R"({"objects": ["sphere"]})", "m.json").settings.fit;  // gpis grasp's defaults
   CHECK(d.resolution == 0);
-  CHECK(d.views == 0);
+  CHECK(d.views == kDefaultViews);
   CHECK(d.prior_mean == "auto");
   CHECK(d.bin < 0.0);
   CHECK(parse_manifest(R"({"objects": ["sphere"], "settings": {"bin": "off"}})", "m.json").settings.fit.bin == 0.0);

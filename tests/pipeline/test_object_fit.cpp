@@ -214,6 +214,7 @@ TEST_CASE("fit_object: the sparse fit's ordering is the rule's unless asked, and
     FitSettings settings;
     settings.solver.type = "sparse";
     settings.optimize = false;
+    settings.views = 0;  // the grid: small
     const FittedObject by_rule = fit_object({object, ""}, settings);
     CHECK_THAT(by_rule.choice.reason, Catch::Contains("observations per row in the support"));
     settings.solver.ordering = "metis";

@@ -25,6 +25,15 @@ struct ObjectSource {
 // 3.3 and 22 mm. The one-view benchmark sets (2.0-2.6e4 rows) are within it.
 inline constexpr long kRowBudget = 30000;
 
+// FitSettings::views unless given: default_views(dim, resolution).
+inline constexpr int kDefaultViews = -1;
+// 4 depth cameras for a 3-D object, unless a TSDF resolution is given (then the grid, 0); 0 in 2-D.
+// Measured (docs/benchmarks.md, issue 16 session 17): the 12-node grid misses the mug on both jaw
+// lines (P(miss) = 1) and puts c̄ 7-14 mm off on the sphere and the dumbbell; 4 views find all five
+// objects' contacts within 1.4 mm, in 6-8 s end to end.
+inline constexpr int kDefaultViews3d = 4;
+int default_views(int dim, int resolution);
+
 struct FitSettings {
   std::uint64_t seed = 1;  // the rendering and the optimiser's random starts
   int restarts = 1;        // random starts besides the initial guess
@@ -34,8 +43,9 @@ struct FitSettings {
   int resolution = 0;  // TSDF nodes per axis of a bundled object (0: 25 in 2-D, 12 in 3-D)
   // A bundled object seen by this many simulated depth cameras around it (inputs::fused_depth_views:
   // the default camera turned about the vertical, an interior band behind every hit) instead of the
-  // occluded TSDF grid; 0: the grid. The grid spacing of `resolution` stays the length-scale unit.
-  int views = 0;
+  // occluded TSDF grid; 0: the grid; kDefaultViews: default_views(). The grid spacing of
+  // `resolution` stays the length-scale unit.
+  int views = kDefaultViews;
   // The GP's prior mean: "auto" (choose_prior_mean), "max" (the largest observed value, a TSDF's
   // truncation: unobserved space is outside), "ellipsoid" (gp::PriorMean::FitEllipsoid of the surface
   // points, y = 0: a closed shape where nothing was seen), "zero" or a number.
