@@ -114,7 +114,8 @@ inline void add_fit_object_flags(CLI::App& sub, SolverFlags& f, int& resolution,
                                  int& restarts) {
   add_solver_flags(sub, f, true);
   sub.add_option("--resolution", resolution,
-                 "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D)")->type_name("N");
+                 "TSDF nodes per axis of a bundled object's rendering (default 25 in 2-D, 12 in 3-D; in 3-D giving it "
+                 "renders the grid unless --views is given)")->type_name("N");
   add_views_flag(sub, views);
   add_prior_mean_flag(sub, prior_mean);
   sub.add_option("--restarts", restarts, "random optimiser starts besides the initial guess (default 1)");
