@@ -129,7 +129,7 @@ int run_fit(const FitArgs& a) {
   }
   const NoiseChoice noise = parse_noise(a.noise);
   GpOptions options;
-  options.mean = PriorMean::Parse(a.mean);
+  options.mean = PriorMean::Parse(a.mean, "--mean");
   options.learn_noise = noise.learn;
   options.solver = gpis::app::checked(a.solver);
   if (!a.jitter_max.empty()) {

@@ -29,7 +29,7 @@ Index query_chunk(Index observations, int width) {
 }  // namespace
 
 // ---------------------------------------------------------------- prior mean
-PriorMean PriorMean::Parse(const std::string& text) {
+PriorMean PriorMean::Parse(const std::string& text, const std::string& who) {
   PriorMean m;
   if (text == "zero") {
     m.kind = Kind::Zero;
@@ -39,7 +39,7 @@ PriorMean PriorMean::Parse(const std::string& text) {
     char* end = nullptr;
     const double v = std::strtod(text.c_str(), &end);
     if (text.empty() || end == nullptr || *end != '\0' || !std::isfinite(v))
-      throw usage_error("--mean: expected 'zero', 'max' or a finite number (got '" + text + "')");
+      throw usage_error(who + ": expected 'zero', 'max' or a finite number (got '" + text + "')");
     m.kind = Kind::Constant;
     m.value = v;
   }

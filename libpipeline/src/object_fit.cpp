@@ -310,7 +310,7 @@ gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string&
     reason = "--prior-mean " + kind + " as asked";
   }
   FitSettings::check_prior_mean(kind, "--prior-mean");
-  if (kind != "ellipsoid") return gp::PriorMean::Parse(kind);
+  if (kind != "ellipsoid") return gp::PriorMean::Parse(kind, "--prior-mean");
   if (surface <= data.dim)
     throw usage_error("--prior-mean ellipsoid: needs at least " + std::to_string(data.dim + 1) +
                       " surface points (f = 0) to fit, the data have " + std::to_string(surface));

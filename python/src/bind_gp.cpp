@@ -140,7 +140,7 @@ std::unique_ptr<Model> make_model(const py::object& X, const py::object& y, cons
   gp::GpOptions o;
   if (prior_mean.is_none()) {
   } else if (py::isinstance<py::str>(prior_mean)) {
-    o.mean = gp::PriorMean::Parse(prior_mean.cast<std::string>());
+    o.mean = gp::PriorMean::Parse(prior_mean.cast<std::string>(), "prior_mean");
   } else {
     const double v = prior_mean.cast<double>();
     if (!std::isfinite(v)) throw usage_error("prior_mean: not finite");

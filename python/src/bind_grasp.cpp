@@ -277,8 +277,9 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
   const grasp::GraspSpec gs{};
   m.def("default_grasp", [](Model& s, double friction) {
     return spec_out(without_gil(&s, [&] { return pipeline::default_grasp(s.fo, friction); }));
-  }, "The grasp `gpis grasp` evaluates without --grasp: antipodal lines through the object's centre\n"
-     "from outside (along x in 2-D; x and y in 3-D). A dict in the grasp file schema.",
+  }, "The grasp `gpis grasp` evaluates without --grasp: in 2-D two antipodal lines along x through the\n"
+     "object's centre from outside; in 3-D one parallel jaw along x through the centre with soft fingers\n"
+     "(torsion from a patch radius of 1% of the workspace). A dict in the grasp file schema.",
      py::arg("gp"), py::arg("friction") = gs.friction);
 
   const pipeline::GraspJobOptions jo{};

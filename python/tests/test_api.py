@@ -282,3 +282,10 @@ def test_fit_object_row_budget(tmp_path):
     assert "row budget" not in gpis.fit_object(data=str(path), row_budget=0, restarts=0).binning
     with pytest.raises(gpis.UsageError, match="row_budget: -1 is not >= 0"):
         gpis.fit_object(data=str(path), row_budget=-1)
+
+
+def test_prior_mean_error_names_the_argument():
+    """A bad prior_mean is a UsageError naming the Python argument, not a CLI flag."""
+    X = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(gpis.UsageError, match="^prior_mean: expected 'zero', 'max' or a finite number \\(got 'bogus'\\)"):
+        gpis.GaussianProcess(X, np.zeros(3), 1e-4, prior_mean="bogus")

@@ -105,6 +105,9 @@ TEST_CASE("1-D GP with one observation matches its closed form", "[gp]") {
   d.noise_var = VectorXd::Constant(1, 0.04);
   GpOptions o;
   o.mean = PriorMean::Parse("0.25");
+  // A bad text names who asked (a flag or an argument), "prior mean" by default.
+  CHECK_THROWS_WITH(PriorMean::Parse("high"), "prior mean: expected 'zero', 'max' or a finite number (got 'high')");
+  CHECK_THROWS_WITH(PriorMean::Parse("nan", "--mean"), "--mean: expected 'zero', 'max' or a finite number (got 'nan')");
   auto k = Kernel::Create("se", 1);
   VectorXd theta(2);
   theta << std::log(1.5), std::log(0.4);

@@ -33,7 +33,8 @@ struct PriorMean {
   double value = 0.0;  // used for Constant; resolved for MaxObserved by the GP
   Eigen::VectorXd center, radii;  // Ellipsoid (dim each, radii > 0)
   Eigen::MatrixXd axes;           // Ellipsoid: dim x dim, orthonormal columns
-  static PriorMean Parse(const std::string& text);  // "zero", "max", or a number; throws Usage
+  // "zero", "max", or a number; throws Usage "<who>: expected ..." (who: the flag or argument).
+  static PriorMean Parse(const std::string& text, const std::string& who = "prior mean");
   // The ellipsoid of a set of surface points (columns): the principal axes of their covariance,
   // the centre and half-widths of their extent along each axis, every radius at least half the
   // largest (a one-sided view's depth is not seen). Throws Usage for fewer than dim + 1 points
