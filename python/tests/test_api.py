@@ -243,15 +243,22 @@ def test_depth_views_and_the_ellipsoid_prior():
         gpis.fit_object("circle", prior_mean="sphere")
 
 
-def test_fit_object_bins_coincident_observations(tmp_path):
-    """bin= merges the observations per cell after the hyperparameters are fitted, as `--bin`:
-    two scans of the same points give the posterior of one scan with the merged noise."""
+def _twice_scanned_circle(tmp_path):
+    """The unit circle's signed distance on a 13 x 13 grid over [-1.5, 1.5]^2, written twice (noise
+    1e-4, then 4e-4) to a CSV: its points and the path."""
     g = np.linspace(-1.5, 1.5, 13)
     X = np.array([(x, y) for x in g for y in g])
     f = np.hypot(X[:, 0], X[:, 1]) - 1.0
     path = tmp_path / "twice.csv"
     rows = [f"{x},{y},{v},{nv}" for nv in (1e-4, 4e-4) for (x, y), v in zip(X, f)]
     path.write_text("x,y,f,noise\n" + "\n".join(rows) + "\n")
+    return X, path
+
+
+def test_fit_object_bins_coincident_observations(tmp_path):
+    """bin= merges the observations per cell after the hyperparameters are fitted, as `--bin`:
+    two scans of the same points give the posterior of one scan with the merged noise."""
+    X, path = _twice_scanned_circle(tmp_path)
     merged = gpis.fit_object(data=str(path), bin=0.05, restarts=0)
     kept = gpis.fit_object(data=str(path), bin="off", restarts=0)
     assert kept.n == 2 * len(X) and merged.n == len(X)
@@ -270,12 +277,7 @@ def test_fit_object_bins_coincident_observations(tmp_path):
 def test_fit_object_row_budget(tmp_path):
     """row_budget= (as `--row-budget`): with bin='auto', more values than the budget are merged
     before the fit; 0 is no budget, a negative budget is a UsageError."""
-    g = np.linspace(-1.5, 1.5, 13)
-    X = np.array([(x, y) for x in g for y in g])
-    f = np.hypot(X[:, 0], X[:, 1]) - 1.0
-    path = tmp_path / "twice.csv"
-    rows = [f"{x},{y},{v},{nv}" for nv in (1e-4, 4e-4) for (x, y), v in zip(X, f)]
-    path.write_text("x,y,f,noise\n" + "\n".join(rows) + "\n")
+    X, path = _twice_scanned_circle(tmp_path)
     budgeted = gpis.fit_object(data=str(path), row_budget=200, restarts=0)
     assert budgeted.binning.startswith(f"row budget: {2 * len(X)} values > 200")
     assert budgeted.n <= 200

@@ -4,7 +4,9 @@
 #include <omp.h>
 #include <Eigen/Dense>
 #include <cmath>
+#include <memory>
 #include <random>
+#include <string>
 
 #include "gpis/gp/compact_gram.h"
 #include "gpis/gp/gaussian_process.h"
@@ -23,6 +25,26 @@ MatrixXd uniform_points(int dim, Index n, std::uint64_t seed) {
   MatrixXd X(dim, n);
   for (Index i = 0; i < X.size(); ++i) X.data()[i] = u(rng);
   return X;
+}
+
+// The signed distance of the sphere of radius 0.3 about (0.5, 0.5, 0.5) at n uniform points in
+// the unit cube, noise variance 1e-4.
+TrainingData sphere_distances(Index n, std::uint64_t seed) {
+  TrainingData d;
+  d.dim = 3;
+  d.X = uniform_points(3, n, seed);
+  d.y = (d.X.colwise() - Eigen::Vector3d::Constant(0.5)).colwise().norm().transpose().array() - 0.3;
+  d.noise_var = VectorXd::Constant(n, 1e-4);
+  return d;
+}
+
+// A kernel of `name` in 3-D with its length-scale parameter at `length` (the others as created).
+std::unique_ptr<Kernel> kernel_with_length(const std::string& name, double length) {
+  auto k = Kernel::Create(name, 3);
+  VectorXd theta = k->log_params();
+  theta[1] = std::log(length);
+  k->set_log_params(theta);
+  return k;
 }
 
 }  // namespace
@@ -60,20 +82,12 @@ TEST_CASE("compact joint cross covariance equals the dense pairwise one", "[gp][
 
 TEST_CASE("compact predict_joint equals the dense formula on several reach chunks", "[gp][compact]") {
   // 3-D, 160 query points with gradients: 640 columns, five of the sparse back end's chunks.
-  TrainingData d;
-  d.dim = 3;
-  d.X = uniform_points(3, 1500, 3);
-  d.y = (d.X.colwise() - Eigen::Vector3d::Constant(0.5)).colwise().norm().transpose().array() - 0.3;
-  d.noise_var = VectorXd::Constant(1500, 1e-4);
+  const TrainingData d = sphere_distances(1500, 3);
   for (const std::string solver : {"sparse", "dense"}) {
     INFO(solver);
     GpOptions o;
     o.solver.type = solver;
-    auto k = Kernel::Create("wendland2", 3);
-    VectorXd theta = k->log_params();
-    theta[1] = std::log(0.2);
-    k->set_log_params(theta);
-    GaussianProcess gp(std::move(k), d, o);
+    GaussianProcess gp(kernel_with_length("wendland2", 0.2), d, o);
     REQUIRE(gp.fit().ok());
     MatrixXd Q(3, 160);
     for (Index t = 0; t < 160; ++t) Q.col(t) << 0.05 + 0.9 * static_cast<double>(t) / 159.0, 0.5, 0.45;
@@ -116,20 +130,12 @@ TEST_CASE("compact predict_joint equals the dense formula on several reach chunk
 
 TEST_CASE("predict_joint with gradients from a column on equals that selection of the full joint",
           "[gp][compact]") {
-  TrainingData d;
-  d.dim = 3;
-  d.X = uniform_points(3, 800, 5);
-  d.y = (d.X.colwise() - Eigen::Vector3d::Constant(0.5)).colwise().norm().transpose().array() - 0.3;
-  d.noise_var = VectorXd::Constant(800, 1e-4);
+  const TrainingData d = sphere_distances(800, 5);
   for (const std::string kernel : {"wendland2", "se"}) {  // the sparse path and the dense one
     INFO(kernel);
     GpOptions o;
     o.solver.type = kernel == "se" ? "dense" : "sparse";
-    auto k = Kernel::Create(kernel, 3);
-    VectorXd theta = k->log_params();
-    theta[1] = std::log(kernel == "se" ? 0.1 : 0.25);
-    k->set_log_params(theta);
-    GaussianProcess gp(std::move(k), d, o);
+    GaussianProcess gp(kernel_with_length(kernel, kernel == "se" ? 0.1 : 0.25), d, o);
     REQUIRE(gp.fit().ok());
     const MatrixXd Q = uniform_points(3, 60, 6);
     const Index T = 60, g0 = 45;
@@ -155,11 +161,7 @@ TEST_CASE("predictions with a column memo equal those without and solve each col
   // them, new points and a repeated one, with gradients from a column on: the memo's products
   // give the same means and covariances, and it keeps one column per point and component. A back
   // end that does not whiten (sor) ignores the memo.
-  TrainingData d;
-  d.dim = 3;
-  d.X = uniform_points(3, 1200, 5);
-  d.y = (d.X.colwise() - Eigen::Vector3d::Constant(0.5)).colwise().norm().transpose().array() - 0.3;
-  d.noise_var = VectorXd::Constant(1200, 1e-4);
+  const TrainingData d = sphere_distances(1200, 5);
   MatrixXd line(3, 60);
   for (Index t = 0; t < 60; ++t) line.col(t) << -0.4 + 1.8 * static_cast<double>(t) / 59.0, 0.5, 0.45;
   MatrixXd Q(3, 40);
@@ -172,11 +174,7 @@ TEST_CASE("predictions with a column memo equal those without and solve each col
     GpOptions o;
     o.solver.type = solver;
     o.solver.inducing = 200;
-    auto k = Kernel::Create("wendland2", 3);
-    VectorXd theta = k->log_params();
-    theta[1] = std::log(0.2);
-    k->set_log_params(theta);
-    GaussianProcess gp(std::move(k), d, o);
+    GaussianProcess gp(kernel_with_length("wendland2", 0.2), d, o);
     REQUIRE(gp.fit().ok());
     ColumnMemo memo;
     const Prediction plain = gp.predict(line, false), kept = gp.predict(line, memo);
