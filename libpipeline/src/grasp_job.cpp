@@ -65,7 +65,7 @@ json fit_report(const FittedObject& object) {
   return {{"solver", object.choice.solver}, {"kernel", object.choice.kernel}, {"reason", object.choice.reason},
           {"hyperparameters", object.hyperparameter_method}, {"observations", object.observations_given},
           {"fitted_observations", object.gp->data().num_observations()}, {"binning", object.binning},
-          {"observed_as", object.observed_as}, {"prior_mean", object.prior_mean}};
+          {"support_cap", object.support_cap}, {"observed_as", object.observed_as}, {"prior_mean", object.prior_mean}};
 }
 
 json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobResult& result,

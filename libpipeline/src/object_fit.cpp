@@ -40,8 +40,6 @@ void check_kernel_name(const std::string& kernel) {
 constexpr long kSubsampleSize = 1000;
 // The refinement on all observations at scale stops at this relative LML change.
 constexpr double kRefineTolerance = 1e-6;
-// Observations within a compact kernel's largest support, at their mean density (see fit_object).
-constexpr double kCompactNeighbours = 100.0;
 
 }  // namespace
 
@@ -115,6 +113,43 @@ Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius
     out.spacing = nearest[nearest.size() / 2];
   }
   return out;
+}
+
+double radius_holding(const gp::TrainingData& data, double per_row) {
+  const Eigen::Index n = data.num_values();
+  if (n == 0) return 0.0;
+  const Eigen::Index samples = std::min<Eigen::Index>(256, n);  // sample_neighbourhoods' rows
+  std::vector<double> d2;
+  d2.reserve(static_cast<std::size_t>(samples * n));
+  for (Eigen::Index s = 0; s < samples; ++s) {
+    const Eigen::VectorXd row = (data.X.colwise() - data.X.col(s * n / samples)).colwise().squaredNorm().transpose();
+    d2.insert(d2.end(), row.data(), row.data() + n);
+  }
+  // per_row on average over the samples: the (per_row x samples)-th smallest of all their distances.
+  const double wanted = std::clamp(per_row * static_cast<double>(samples), 1.0, static_cast<double>(d2.size()));
+  const auto at = d2.begin() + static_cast<std::ptrdiff_t>(wanted) - 1;
+  std::nth_element(d2.begin(), at, d2.end());
+  return std::sqrt(*at);
+}
+
+SupportCap support_cap(const gp::TrainingData& data, const grasp::Workspace& workspace) {
+  SupportCap cap;
+  const auto n = static_cast<double>(data.num_values());
+  std::ostringstream why;
+  why << std::setprecision(3);
+  if (data.dim == 3) {
+    const double per_row = std::min(kSupportPairs / n, kSupportMaxNeighbours);
+    cap.radius = radius_holding(data, per_row);
+    why << "support capped at " << cap.radius << ", the radius holding " << std::lround(per_row) << " observations per row = min("
+        << kSupportPairs << " / " << data.num_values() << ", " << std::lround(kSupportMaxNeighbours) << ")";
+  } else {
+    const double volume = (workspace.upper - workspace.lower).prod();
+    cap.radius = std::sqrt(kCompactNeighbours * volume / (n * M_PI));
+    why << "support capped at " << cap.radius << ", the radius holding " << kCompactNeighbours
+        << " observations at their mean density in the workspace";
+  }
+  cap.reason = why.str();
+  return cap;
 }
 
 BudgetBins binning_to_budget(const gp::TrainingData& data, long budget) {
@@ -437,16 +472,13 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   // Length scales (a compact kernel's: its support) at 2 cells, 4 for compact support.
   for (int p = 1; p < theta.size(); ++p) theta[p] = std::log((compact ? 4.0 : 2.0) * fo.spacing);
   if (compact) {
-    // The support is capped at the radius that holds kCompactNeighbours observations at their
-    // mean density in the workspace box, r = (k V / (n w_d))^(1/d) (w_d: the unit ball's volume),
-    // so the factor stays sparse: uncapped, the LML of a smooth signed distance grows the support
-    // past the workspace (e^3.6 on a 3.2-wide box at n = 3000) and the sparse fit is dense.
-    const double volume = (fo.workspace.upper - fo.workspace.lower).prod();
-    const double ball = data.dim == 3 ? 4.0 * M_PI / 3.0 : M_PI;
-    const double cap = std::pow(kCompactNeighbours * volume / (static_cast<double>(n) * ball), 1.0 / data.dim);
+    // The support's cap (support_cap), so the factor stays sparse.
+    const SupportCap cap = support_cap(data, fo.workspace);
+    if (!(cap.radius > 0.0)) throw numerical_error("the support cap of " + fo.name + " is 0: all observations coincide");
+    fo.support_cap = cap.reason;
     Eigen::VectorXd lower = kernel->lower_bounds(), upper = kernel->upper_bounds();
     for (int p = 1; p < upper.size(); ++p) {
-      upper[p] = std::min(upper[p], std::log(cap));
+      upper[p] = std::min(upper[p], std::log(cap.radius));
       lower[p] = std::min(lower[p], upper[p] - std::log(100.0));
       theta[p] = std::min(theta[p], upper[p] - std::log(2.0));
     }

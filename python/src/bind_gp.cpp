@@ -217,6 +217,8 @@ The model is not fitted until fit() or optimize().
   cls.def_property_readonly("kernel", [](Model& s) { return s.gp().kernel().name(); });
   cls.def_property_readonly("binning", [](Model& s) { return s.fo.binning; },
                             "fit_object: whether the observations were merged per cell (bin=), how and why; '' otherwise.");
+  cls.def_property_readonly("support_cap", [](Model& s) { return s.fo.support_cap; },
+                            "fit_object: a compact kernel's cap on its support and why; '' otherwise.");
   cls.def_property_readonly("solver", [](Model& s) { return s.gp().solver().name(); }, "The back end's name.");
   cls.def_property_readonly("prior_mean", [](Model& s) { return s.gp().prior_mean(); }, "The prior mean's value.");
   cls.def_property_readonly("fitted", [](Model& s) { return without_gil(&s, [&] { return s.gp().fitted(); }); });

@@ -286,6 +286,26 @@ def test_fit_object_row_budget(tmp_path):
         gpis.fit_object(data=str(path), row_budget=-1)
 
 
+def test_fit_object_support_cap(tmp_path):
+    """support_cap says how a compact kernel's support was capped: in 3-D the radius that holds
+    min(2e7 / n, 2000) observations per row, whatever the workspace box; '' for a dense fit."""
+    m = 1200
+    z = 1.0 - (2.0 * np.arange(m) + 1.0) / m
+    phi = 2.399963229728653 * np.arange(m)
+    u = np.column_stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z])
+    X = np.vstack([0.5 + 0.3 * u, 0.5 + 0.29 * u])
+    f = np.concatenate([np.zeros(m), -0.01 * np.ones(m)])
+    path = tmp_path / "sphere.csv"
+    path.write_text("x,y,z,f,noise\n" + "\n".join(f"{a},{b},{c},{v},1e-6" for (a, b, c), v in zip(X, f)) + "\n")
+    fitted = gpis.fit_object(data=str(path), restarts=0)
+    assert fitted.solver == "sparse"
+    assert fitted.support_cap.startswith("support capped at ")
+    assert "observations per row = min(2e+07 / 2400, 2000)" in fitted.support_cap
+    cap = float(fitted.support_cap.split()[3].rstrip(","))
+    assert np.exp(fitted.log_params[-1]) <= cap * (1 + 1e-12)
+    assert gpis.fit_object("circle", restarts=0).support_cap == ""
+
+
 def test_prior_mean_error_names_the_argument():
     """A bad prior_mean is a UsageError naming the Python argument, not a CLI flag."""
     X = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])

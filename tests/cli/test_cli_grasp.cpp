@@ -213,46 +213,54 @@ TEST_CASE("gpis grasp and plot in 3-D: the grasp on the mean surface, and a PLY 
 
 TEST_CASE("gpis grasp: no bundled 3-D object misses on its default grasp, and c̄ is within 2 mm of the exact surface",
           "[cli_grasp][heavy]") {
-  // The default: 4 depth cameras (the 12-node TSDF grid missed the mug on both lines). The exact
+  // The default: 4 depth cameras (the 12-node TSDF grid missed the mug on both lines), and the same
+  // 4 views rendered to a CSV and given as --data (a robot's route: its workspace is the data's
+  // box, and the support's cap must not depend on it; it did, 11 mm off on the dumbbell). The exact
   // first contact of each jaw line from the object's signed distance: a march at 0.1 mm, then bisection.
-  for (const std::string object : {"sphere", "box", "cylinder", "mug", "dumbbell"}) {
-    INFO(object);
-    const fs::path report = scratch_root() / (object + "_default.json");
-    const auto r = run_gpis("grasp --object " + object + " --samples 0 --out '" + report.string() + "'");
-    INFO(r.err);
-    REQUIRE(r.code == 0);
-    const auto j = nlohmann::json::parse(slurp(report));
-    CHECK_THAT(j["fit"]["observed_as"].get<std::string>(), Catch::StartsWith("4 depth views"));
-    const auto& jaw = j["grasp"]["jaw"];
-    Eigen::Vector3d centre, axis;
-    for (int a = 0; a < 3; ++a) {
-      centre[a] = jaw["center"][a].get<double>();
-      axis[a] = jaw["axis"][a].get<double>();
+  for (const std::string object : {"sphere", "box", "cylinder", "mug", "dumbbell"})
+    for (const bool csv : {false, true}) {
+      INFO(object << (csv ? " through --data" : " through --object"));
+      const fs::path report = scratch_root() / (object + (csv ? "_csv.json" : "_default.json"));
+      const fs::path data = scratch_root() / (object + "_4views.csv");
+      if (csv)
+        REQUIRE(run_gpis("render --object " + object + " --source depth --views 4 --interior-samples 1 --out '" +
+                         data.string() + "'").code == 0);
+      const auto r = run_gpis("grasp " + (csv ? "--data '" + data.string() + "'" : "--object " + object) +
+                              " --samples 0 --out '" + report.string() + "'");
+      INFO(r.err);
+      REQUIRE(r.code == 0);
+      const auto j = nlohmann::json::parse(slurp(report));
+      CHECK_THAT(j["fit"]["observed_as"].get<std::string>(), Catch::StartsWith(csv ? "csv" : "4 depth views"));
+      const auto& jaw = j["grasp"]["jaw"];
+      Eigen::Vector3d centre, axis;
+      for (int a = 0; a < 3; ++a) {
+        centre[a] = jaw["center"][a].get<double>();
+        axis[a] = jaw["axis"][a].get<double>();
+      }
+      axis.normalize();
+      const double width = jaw["width"].get<double>();
+      REQUIRE(j["lines"].size() == 2);
+      for (int i = 0; i < 2; ++i) {
+        INFO("line " << i);
+        const Eigen::Vector3d start = centre + (i == 0 ? -0.5 : 0.5) * width * axis, dir = (i == 0 ? 1.0 : -1.0) * axis;
+        const auto sdf = [&](double t) {
+          return gpis::inputs::signed_distance(object, Eigen::MatrixXd(start + t * dir))[0];
+        };
+        double lo = 0.0, hi = 0.0;
+        for (double t = 1e-4; t < width; t += 1e-4)
+          if (sdf(t) <= 0.0) {
+            lo = t - 1e-4;
+            hi = t;
+            break;
+          }
+        REQUIRE(hi > 0.0);  // every default line crosses its object
+        for (int k = 0; k < 40; ++k) (sdf(0.5 * (lo + hi)) > 0.0 ? lo : hi) = 0.5 * (lo + hi);
+        const Eigen::Vector3d exact = start + 0.5 * (lo + hi) * dir;
+        const auto& line = j["lines"][i];
+        CHECK(line["p_miss"].get<double>() < 1e-6);
+        Eigen::Vector3d c;
+        for (int a = 0; a < 3; ++a) c[a] = line["expected_contact"][a].get<double>();
+        CHECK((c - exact).norm() <= 2e-3);
+      }
     }
-    axis.normalize();
-    const double width = jaw["width"].get<double>();
-    REQUIRE(j["lines"].size() == 2);
-    for (int i = 0; i < 2; ++i) {
-      INFO("line " << i);
-      const Eigen::Vector3d start = centre + (i == 0 ? -0.5 : 0.5) * width * axis, dir = (i == 0 ? 1.0 : -1.0) * axis;
-      const auto sdf = [&](double t) {
-        return gpis::inputs::signed_distance(object, Eigen::MatrixXd(start + t * dir))[0];
-      };
-      double lo = 0.0, hi = 0.0;
-      for (double t = 1e-4; t < width; t += 1e-4)
-        if (sdf(t) <= 0.0) {
-          lo = t - 1e-4;
-          hi = t;
-          break;
-        }
-      REQUIRE(hi > 0.0);  // every default line crosses its object
-      for (int k = 0; k < 40; ++k) (sdf(0.5 * (lo + hi)) > 0.0 ? lo : hi) = 0.5 * (lo + hi);
-      const Eigen::Vector3d exact = start + 0.5 * (lo + hi) * dir;
-      const auto& line = j["lines"][i];
-      CHECK(line["p_miss"].get<double>() < 1e-6);
-      Eigen::Vector3d c;
-      for (int a = 0; a < 3; ++a) c[a] = line["expected_contact"][a].get<double>();
-      CHECK((c - exact).norm() <= 2e-3);
-    }
-  }
 }

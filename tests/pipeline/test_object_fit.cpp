@@ -526,6 +526,63 @@ TEST_CASE("sample_neighbourhoods: the sample spreads over every row, not the fir
   CHECK(nb.per_row == Approx(12.2).margin(1.5));
 }
 
+TEST_CASE("radius_holding: the radius within which the sampled rows hold the asked number on average",
+          "[pipeline][object_fit][support]") {
+  const ObjectData od = twice_scanned_sphere(500);  // 2000 rows
+  for (const double per_row : {3.0, 37.0, 400.0, 2000.0}) {
+    INFO(per_row);
+    const double r = radius_holding(od.data, per_row);
+    // The count is of distances < r, so just below r there are fewer, just above at least as many.
+    CHECK(sample_neighbourhoods(od.data, r * (1.0 - 1e-9)).per_row < per_row);
+    CHECK(sample_neighbourhoods(od.data, r * (1.0 + 1e-9)).per_row >= per_row);
+  }
+  CHECK(radius_holding(od.data, 1e9) <= 0.6 + 1e-12);  // at most the sphere's diameter: every row
+  CHECK(radius_holding(gpis::gp::TrainingData{}, 10.0) == 0.0);
+}
+
+TEST_CASE("support_cap: in 3-D a measured number of observations per row whatever the workspace box, in 2-D the mean "
+          "density in the workspace",
+          "[pipeline][object_fit][support]") {
+  for (const int m : {1500, 5000}) {  // 6000 rows: the per-row maximum; 20000 rows: the pair budget
+    INFO(m);
+    const ObjectData od = twice_scanned_sphere(m);
+    const double n = 4.0 * m, per_row = std::min(kSupportPairs / n, kSupportMaxNeighbours);
+    CHECK(per_row == (m == 1500 ? kSupportMaxNeighbours : 1000.0));
+    gpis::grasp::Workspace cube{Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()}, tight = od.workspace;
+    const SupportCap a = support_cap(od.data, cube), b = support_cap(od.data, tight);
+    CHECK(a.radius == b.radius);
+    CHECK(a.radius == radius_holding(od.data, per_row));
+    CHECK(sample_neighbourhoods(od.data, a.radius * (1.0 - 1e-9)).per_row < per_row);
+    CHECK(sample_neighbourhoods(od.data, a.radius * (1.0 + 1e-9)).per_row >= per_row);
+    CHECK_THAT(a.reason, Catch::Contains("observations per row = min(2e+07 / " + std::to_string(4 * m)));
+  }
+  // 2-D: kCompactNeighbours observations at the mean density, r = sqrt(k V / (n pi)).
+  gpis::gp::TrainingData d;
+  d.dim = 2;
+  d.X = Eigen::MatrixXd::Random(2, 3000);
+  d.y = Eigen::VectorXd::Zero(3000);
+  d.noise_var = Eigen::VectorXd::Constant(3000, 1e-4);
+  gpis::grasp::Workspace ws{Eigen::Vector2d(-1.0, -1.0), Eigen::Vector2d(2.0, 1.0)};
+  CHECK(support_cap(d, ws).radius == Approx(std::sqrt(kCompactNeighbours * 6.0 / (3000.0 * M_PI))).epsilon(1e-14));
+}
+
+TEST_CASE("fit_object: in 3-D the support's cap does not depend on the workspace box", "[pipeline][object_fit][support]") {
+  // The same observations with a bundled object's unit cube and with a CSV's box (the earlier rule,
+  // the mean density in the workspace, gave a CSV a smaller support: c̄ 11 mm off on the dumbbell).
+  const ObjectData given = twice_scanned_sphere(600);  // 2400 rows: sparse
+  ObjectData cube = given, tight = given;
+  cube.workspace = {Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()};
+  FitSettings fs;
+  fs.optimize = false;
+  fs.threads = 1;
+  const FittedObject a = fit_object(std::move(cube), fs), b = fit_object(std::move(tight), fs);
+  REQUIRE(a.choice.solver == "sparse");
+  CHECK(a.support_cap == b.support_cap);
+  CHECK_THAT(a.support_cap, Catch::StartsWith("support capped at "));
+  CHECK(a.gp->kernel().upper_bounds() == b.gp->kernel().upper_bounds());
+  CHECK(a.gp->kernel().upper_bounds()[1] == Approx(std::log(radius_holding(given.data, kSupportMaxNeighbours))));
+}
+
 TEST_CASE("fit_object: overlapping scans are binned after the fit by the rule, the model kept",
           "[pipeline][object_fit][bins]") {
   // The twice-scanned sphere (1500 points per scan and band). Wendland C2 with support 0.2 fixed

@@ -111,6 +111,27 @@ struct Neighbourhoods {
   double per_row = 0.0, spacing = 0.0;
 };
 Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius);
+// The radius within which the same sampled observations hold `per_row` observations on average
+// (the inverse of sample_neighbourhoods' count; itself included). 0 for no data.
+double radius_holding(const gp::TrainingData& data, double per_row);
+// A compact kernel's support is capped (fit_object) so the factor stays sparse: uncapped, the LML
+// of a smooth signed distance grows the support past the workspace and the sparse fit is dense.
+// 3-D: the radius that holds min(kSupportPairs / n, kSupportMaxNeighbours) of the observations as
+// given per row, measured (radius_holding), so about kSupportPairs pairs lie within the support
+// whatever the workspace box is. Measured (docs/benchmarks.md, session 18): the same 4 depth views
+// of the dumbbell gave c̄ 10.6 / 11.4 mm off through --data (the earlier rule, 100 observations at
+// the mean density of the workspace box: a CSV's box is smaller than a bundled object's unit cube,
+// support 0.068) and 0.6 mm through --object (0.127); with this rule both are within 1.4 mm on
+// every 4-view set, and one depth view keeps its time (analytic <= 1.8 s). 2-D keeps the mean
+// density in the workspace (kCompactNeighbours observations), not measured against this rule.
+inline constexpr double kSupportPairs = 2e7;
+inline constexpr double kSupportMaxNeighbours = 2000.0;
+inline constexpr double kCompactNeighbours = 100.0;
+struct SupportCap {
+  double radius = 0.0;
+  std::string reason;
+};
+SupportCap support_cap(const gp::TrainingData& data, const grasp::Workspace& workspace);
 // The bin rule (FitSettings::bin < 0): with a compact kernel whose support holds at least
 // kBinNeighbours observations per row, the observations are merged after the hyperparameters are
 // fitted, in cells of side min(support / kBinCellsPerSupport, kBinSpacings x the median
@@ -194,6 +215,7 @@ struct FittedObject {
   std::string prior_mean;          // the prior mean used and why
   std::string hyperparameter_method;  // how the hyperparameters were fitted
   std::string binning;             // whether the observations were binned, how and why
+  std::string support_cap;         // a compact kernel's support cap and why (support_cap); '' otherwise
   Eigen::Index observations_given = 0;  // before the bins
 };
 
