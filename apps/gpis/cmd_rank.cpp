@@ -28,7 +28,7 @@ using json = nlohmann::json;
 
 struct RankArgs {
   std::string object, data, candidates_file, out, plot, ply, by = "ql";
-  int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 25, reports = 0, approaches = 1;
+  int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 0, reports = 0, approaches = 1;
   long samples = 200;
   std::uint64_t seed = 1;
   double friction = 0.5;
@@ -142,7 +142,7 @@ int run_rank(const RankArgs& a) {
   const auto criterion = grasp::parse_rank_criterion(a.by);
   if (a.threads < 1) throw usage_error("--threads must be >= 1");
   if (a.best < 1) throw usage_error("--best must be >= 1");
-  if (a.points < 2) throw usage_error("--points must be >= 2");
+  if (a.points < 0 || a.points == 1) throw usage_error("--points must be 0 (the default) or >= 2");
   if (a.reports < 0) throw usage_error("--reports must be >= 0");
   if (a.approaches < 1) throw usage_error("--approaches must be >= 1");
   if (a.jaw_width_given && !(std::isfinite(a.jaw_width) && a.jaw_width > 0.0))
@@ -197,8 +197,7 @@ int run_rank(const RankArgs& a) {
       return 0;
     }
   }
-  for (auto& c : candidates)
-    if (c.points_per_line == 0) c.points_per_line = a.points;
+  grasp::set_candidate_points(candidates, a.points);
 
   grasp::RankOptions ro;
   ro.criterion = criterion;
@@ -323,7 +322,9 @@ CommandRegistration rank_registration{
       sub.add_option("--candidates", a->candidates, "antipodal candidates to generate (default 1000)")->type_name("N");
       sub.add_option("--by", a->by, "ql (Q(ḡ) − b, default), qloc (Q(ḡ) − b_loc), eq (E[Q]), pfc (P(force closure))");
       sub.add_option("--samples", a->samples, "Monte Carlo shapes per candidate for eq/pfc (default 200)")->type_name("N");
-      sub.add_option("--points", a->points, "points per line of action for generated candidates (default 25)")->type_name("T");
+      sub.add_option("--points", a->points,
+                     "points per line of action of candidates that do not set it (default 0: 25 evenly in 2-D, refined lines in 3-D as gpis grasp)")
+          ->type_name("T");
       sub.add_option("--threads", a->threads, "worker threads (default 2)");
       sub.add_option("--best", a->best, "how many of the best to print and plot (default 5)");
       sub.add_option("--seed", a->seed, "seed (default 1)")->type_name("S");

@@ -78,6 +78,12 @@ void object_bounding_box(const gp::GaussianProcess& gp, const Workspace& workspa
   if (!any) throw numerical_error("ranking: the GPIS mean is positive everywhere on the grid (no object)");
 }
 
+void set_candidate_points(std::vector<GraspSpec>& candidates, int given) {
+  if (given < 0 || given == 1) throw usage_error("points per line: expected 0 (the default) or at least 2, got " + std::to_string(given));
+  for (auto& c : candidates)
+    if (c.points_per_line == 0) c.points_per_line = given > 0 ? given : (c.dim() == 3 ? 0 : kCandidatePoints2d);
+}
+
 EvaluationOptions ranking_evaluation_options(std::uint64_t seed) {
   EvaluationOptions o;
   o.seed = seed;

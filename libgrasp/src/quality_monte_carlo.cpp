@@ -4,8 +4,11 @@
 #include "gpis/grasp/grasp_evaluation.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
+#include <sstream>
 #include <map>
 #include <random>
 
@@ -35,6 +38,29 @@ Eigen::MatrixXd jittered_cholesky(const Eigen::MatrixXd& cov, double* jitter_add
   }
   throw numerical_error("jittered_cholesky: the joint covariance is not positive definite even with jitter 1e-4 x " +
                         std::to_string(scale));
+}
+
+Eigen::MatrixXd conditional_root(const Eigen::MatrixXd& S, double reference, const std::string& who, int* clipped) {
+  const Eigen::Index n = S.rows();
+  if (S.cols() != n) throw usage_error(who + ": the conditional covariance is not square");
+  if (!S.allFinite()) throw numerical_error(who + ": the conditional covariance is not finite");
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (S + S.transpose()));
+  Eigen::VectorXd lambda = es.eigenvalues();
+  const double floor = -kConditionalRoundOff * std::max(reference, 0.0);
+  int zeroed = 0;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    if (lambda[k] >= 0.0) continue;
+    if (lambda[k] < floor) {
+      std::ostringstream text;
+      text << std::setprecision(3) << who << ": the conditional covariance has an eigenvalue " << lambda[k] << " below -"
+           << kConditionalRoundOff << " x the variance " << reference << " (not round-off)";
+      throw numerical_error(text.str());
+    }
+    lambda[k] = 0.0;
+    ++zeroed;
+  }
+  if (clipped) *clipped = zeroed;
+  return es.eigenvectors() * lambda.cwiseSqrt().asDiagonal();
 }
 
 LinesJointLayout lines_joint_layout(const std::vector<DiscretisedLine>& lines, const Eigen::MatrixXd& grid,
@@ -133,8 +159,11 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
     Conditional c;
     c.W = L.triangularView<Eigen::Lower>().solve(C.transpose()).transpose();
     c.mean = ej.mean(g_rows);
-    const Eigen::MatrixXd S = ej.cov(g_rows, g_rows) - c.W * c.W.transpose();
-    c.root = jittered_cholesky(0.5 * (S + S.transpose()));
+    const Eigen::MatrixXd prior = ej.cov(g_rows, g_rows);
+    int clipped = 0;
+    c.root = conditional_root(prior - c.W * c.W.transpose(), prior.diagonal().maxCoeff(),
+                              "Monte Carlo quality: the gradient given a draw", &clipped);
+    mc.conditionals_clipped += clipped;
     return conditionals.emplace(key, std::move(c)).first->second;
   };
   std::mt19937_64 conditional_rng(options.seed ^ 0xc2b2ae3d27d4eb4full);
@@ -184,7 +213,7 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
           const Conditional& cg = conditional(i, hit);
           Eigen::VectorXd e(d);
           for (int a = 0; a < d; ++a) e[a] = normal(conditional_rng);
-          grad = cg.mean + cg.W * Z.col(j) + cg.root.triangularView<Eigen::Lower>() * e;
+          grad = cg.mean + cg.W * Z.col(j) + cg.root * e;
           ++mc.gradients_conditioned;
         }
         if (!(grad.norm() > 0.0)) {

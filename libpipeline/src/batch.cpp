@@ -55,8 +55,7 @@ void generate_candidates(const ObjectEntry& entry, double friction, ObjectState&
             friction, ge.patch_radius >= 0.0 ? ge.patch_radius : default_patch_radius(state.fitted->workspace));
         jo.sampler.seed = ge.seed;
         state.candidates[g] = jaw_candidates(*state.fitted, jo).result.candidates;
-        for (auto& c : state.candidates[g])
-          if (c.points_per_line == 0) c.points_per_line = ge.points;
+        grasp::set_candidate_points(state.candidates[g], ge.points);
         continue;
       }
       if (!have_box) {
@@ -64,8 +63,7 @@ void generate_candidates(const ObjectEntry& entry, double friction, ObjectState&
         have_box = true;
       }
       state.candidates[g] = grasp::antipodal_candidates(state.fitted->workspace, lo, hi, ge.count, friction, ge.seed);
-      for (auto& c : state.candidates[g])
-        if (c.points_per_line == 0) c.points_per_line = ge.points;
+      grasp::set_candidate_points(state.candidates[g], ge.points);
     } catch (const std::exception& e) {
       state.candidate_errors[g] = e.what();
     }

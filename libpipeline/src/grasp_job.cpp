@@ -145,7 +145,7 @@ json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, cons
            {"p_force_closure", mc.p_force_closure}, {"p_miss", mc.p_miss}, {"p_no_object", mc.p_no_object},
            {"p_invalid", mc.p_invalid}, {"histogram_edges", mc.histogram_edges},
            {"histogram_counts", mc.histogram_counts}, {"jitter", mc.jitter_added}, {"joint_size", mc.joint_size},
-           {"gradients_conditioned", mc.gradients_conditioned}};
+           {"gradients_conditioned", mc.gradients_conditioned}, {"conditionals_clipped", mc.conditionals_clipped}};
     if (ev.expected_valid) {
       m["fraction_exceeding_b"] = grasp::bound_violation_fraction(mc, ev.expected_quality, ev.lipschitz.bound);
       m["fraction_exceeding_b_paper"] = grasp::bound_violation_fraction(mc, ev.expected_quality, ev.lipschitz_paper.bound);

@@ -345,9 +345,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     }
     if (!points.is_none()) {
       const auto T = points.cast<Eigen::Index>();
-      if (T < 2) throw usage_error("points: must be >= 2");
-      for (auto& c : specs)
-        if (c.points_per_line == 0) c.points_per_line = T;
+      if (T < 2 || T > 100000) throw usage_error("points: must be in [2, 100000]");
+      grasp::set_candidate_points(specs, static_cast<int>(T));
     }
     grasp::RankOptions o;
     o.criterion = grasp::parse_rank_criterion(by);

@@ -4,6 +4,8 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 
+#include <Eigen/Eigenvalues>
+
 #include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/grasp/antipodal_sampler.h"
@@ -299,6 +301,32 @@ TEST_CASE("degenerate grasps: misses, parallel normals, a centre of mass outside
   }
 }
 
+TEST_CASE("set_candidate_points: 25 even points in 2-D and refined lines in 3-D unless given", "[grasp_evaluation]") {
+  auto flat = antipodal_candidates(box(), Eigen::Vector2d(-1.5, -1.5), Eigen::Vector2d(1.5, 1.5), 3, 0.5, 3);
+  const Workspace cube{Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()};
+  const ParallelJaw jaw{Eigen::Vector3d::Constant(0.5), Eigen::Vector3d::UnitX(), 0.5, 0.0};
+  std::vector<GraspSpec> solid{parallel_jaw_grasp(cube, jaw, 0.5, 0.01), parallel_jaw_grasp(cube, jaw, 0.5, 0.01)};
+  solid[1].points_per_line = 7;  // its own: kept
+  for (const auto& c : flat) REQUIRE(c.points_per_line == 0);
+  REQUIRE(solid[0].points_per_line == 0);
+  auto flat_given = flat;
+  auto solid_given = solid;
+  set_candidate_points(flat, 0);
+  set_candidate_points(solid, 0);
+  for (const auto& c : flat) CHECK(c.points_per_line == kCandidatePoints2d);
+  CHECK(solid[0].points_per_line == 0);
+  CHECK(refines_lines(solid[0], EvaluationOptions{}));  // as gpis grasp
+  CHECK(solid[1].points_per_line == 7);
+  set_candidate_points(flat_given, 11);
+  set_candidate_points(solid_given, 11);
+  for (const auto& c : flat_given) CHECK(c.points_per_line == 11);
+  CHECK(solid_given[0].points_per_line == 11);
+  CHECK_FALSE(refines_lines(solid_given[0], EvaluationOptions{}));
+  CHECK(solid_given[1].points_per_line == 7);
+  CHECK_THROWS_WITH(set_candidate_points(flat, 1), Catch::Contains("expected 0 (the default) or at least 2, got 1"));
+  CHECK_THROWS_AS(set_candidate_points(flat, -3), gpis::Error);
+}
+
 TEST_CASE("ranking: antipodal candidates, same order on 1 and 2 threads", "[grasp_evaluation]") {
   const auto g = fit_shape(false, true);
   const auto cands = antipodal_candidates(box(), Eigen::Vector2d(-1.5, -1.5), Eigen::Vector2d(1.5, 1.5), 12, 0.5, 3);
@@ -546,6 +574,40 @@ EvaluationOptions coarse_jaw_options() {
   return eo;
 }
 }  // namespace
+
+TEST_CASE("conditional_root: round-off below zero is clipped and counted, a real negative eigenvalue is an error",
+          "[grasp_evaluation]") {
+  Eigen::Matrix3d A;
+  A << 0.3, -0.1, 0.2, 0.05, 0.4, -0.3, 0.1, 0.2, 0.25;
+  const Eigen::Matrix3d pd = A * A.transpose() + 0.01 * Eigen::Matrix3d::Identity();
+  int clipped = -1;
+  Eigen::MatrixXd R = conditional_root(pd, pd.diagonal().maxCoeff(), "test", &clipped);
+  CHECK(clipped == 0);
+  CHECK((R * R.transpose() - pd).cwiseAbs().maxCoeff() <= 1e-15);
+  // Nearly determined: rank one, and round-off of 1e-12 below it (reference 1).
+  const Eigen::Vector3d v(0.6, -0.8, 0.2);
+  const Eigen::Matrix3d near = v * v.transpose() - 1e-12 * Eigen::Matrix3d::Identity();
+  REQUIRE(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(near).eigenvalues()[0] < 0.0);  // Cholesky would fail
+  R = conditional_root(near, 1.0, "test", &clipped);
+  CHECK(clipped == 2);
+  CHECK((R * R.transpose() - v * v.transpose()).cwiseAbs().maxCoeff() <= 2e-12);
+  // The gradient conditional that stopped `gpis grasp` (the box seen by 4 cameras, a tilted jaw):
+  // eigenvalues -3.2e-9, 1.1e-5, 1.1e-5 against a prior variance of 0.033.
+  Eigen::Matrix3d seen;
+  seen << 1.046638069748286e-05, 2.3180950559779142e-06, 2.5300239633543496e-07, 2.3180950559779142e-06,
+      6.4510882069601649e-07, -1.1548748964695715e-06, 2.5300239633543496e-07, -1.1548748964695715e-06,
+      1.0859278263436814e-05;
+  REQUIRE(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(seen).eigenvalues()[0] == Approx(-3.206e-9).epsilon(1e-3));
+  CHECK_THROWS(jittered_cholesky(seen));  // what the Monte Carlo did before
+  R = conditional_root(seen, 0.033008445419847432, "test", &clipped);
+  CHECK(clipped == 1);
+  CHECK((R * R.transpose() - seen).cwiseAbs().maxCoeff() <= 3.3e-9);
+  // An eigenvalue of -1e-5 against a variance of 1 is not round-off.
+  const Eigen::Matrix3d indefinite = v * v.transpose() - 1e-5 * Eigen::Matrix3d::Identity();
+  CHECK_THROWS_WITH(conditional_root(indefinite, 1.0, "the gradient given a draw"),
+                    Catch::StartsWith("the gradient given a draw: the conditional covariance has an eigenvalue"));
+  CHECK_THROWS_AS(conditional_root(Eigen::MatrixXd::Zero(2, 3), 1.0, "test"), gpis::Error);
+}
 
 TEST_CASE("Monte Carlo quality: gradients at some points only and the rest from the conditional have the same law",
           "[grasp_evaluation][jaw]") {

@@ -40,6 +40,16 @@ struct RankedCandidate {
   std::string status;
 };
 
+// Points per line of the candidates whose spec leaves it open (points_per_line = 0): `given` when
+// > 0, else kCandidatePoints2d evenly in 2-D (the paper's lines, Tables I and II) and refined lines
+// in 3-D (left 0, as `gpis grasp`: where the contact can be, steps of at most 1 mm). With 25 even
+// points on a 3-D jaw's lines the Monte Carlo's contact is the first point inside, up to a step
+// (2 cm) behind the surface, where the gradient is uncertain: on the box seen by 4 cameras
+// P(force closure) of a jaw along y through the centre was 0.1-0.4 that way, 0.965 refined
+// (docs/benchmarks.md, session 18).
+inline constexpr int kCandidatePoints2d = 25;
+void set_candidate_points(std::vector<GraspSpec>& candidates, int given);
+
 // The lighter evaluation settings `gpis rank` uses for many candidates: 2.5° normal bins,
 // 4 x 128 lattice points per line, 200 interior points for b_loc, 500 COM draws.
 EvaluationOptions ranking_evaluation_options(std::uint64_t seed);

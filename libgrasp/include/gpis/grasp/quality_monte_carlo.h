@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "gpis/gp/gaussian_process.h"
@@ -29,6 +30,18 @@ namespace gpis::grasp {
 
 // L with L L^T = cov + jitter I (see above). Throws Numerical if no jitter <= 1e-4·mean var works.
 Eigen::MatrixXd jittered_cholesky(const Eigen::MatrixXd& cov, double* jitter_added = nullptr);
+// A root R (R R^T = S) of a small conditional covariance S = C - W W^T (symmetrised), from its
+// eigenvalues. Where the conditioning nearly determines the variables, round-off in the
+// subtraction leaves S slightly indefinite, and a jitter relative to S's own (near-zero) diagonal
+// does not mend that: the box seen by 4 cameras (session 17's model), a jaw tilted 12.6 degrees,
+// gave a gradient conditional with eigenvalues -3.2e-9, 1.1e-5, 1.1e-5 against a prior variance
+// of 0.033, and `gpis grasp` stopped. Eigenvalues in [-kConditionalRoundOff x reference, 0) are
+// set to 0 and counted in *clipped (a gradient's standard deviation changes by at most
+// sqrt(1e-6 x reference), 1.8e-4 there, against |grad f| ~ 1); a more negative one is an error
+// (Numerical, naming `who`). reference: the largest variance of C.
+inline constexpr double kConditionalRoundOff = 1e-6;
+Eigen::MatrixXd conditional_root(const Eigen::MatrixXd& S, double reference, const std::string& who,
+                                 int* clipped = nullptr);
 
 enum class SampleOutcome : int { Contact = 0, Miss = 1, NoObject = 2, Invalid = 3 };
 
@@ -74,6 +87,7 @@ struct QualityMonteCarlo {
   double jitter_added = 0.0;
   Eigen::Index joint_size = 0;          // dimension of the sampled Gaussian
   long gradients_conditioned = 0;       // contacts outside gradient_points (see the options)
+  long conditionals_clipped = 0;        // eigenvalues of those conditionals set to 0 (conditional_root)
 };
 
 // The sampled joint's layout: the grid's G points, then the line points without a gradient, then

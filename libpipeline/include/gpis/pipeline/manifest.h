@@ -52,7 +52,7 @@ struct GraspEntry {
   std::string text;         // Inline: the grasp's JSON
   int count = 0;            // Candidates
   std::uint64_t seed = 1;   // Candidates
-  int points = 25;          // Candidates: points per line
+  int points = 0;           // Candidates: points per line (0: grasp::set_candidate_points' default)
   double jaw_width = 0.0;      // Candidates, 3-D: 0 = default
   double patch_radius = -1.0;  // Candidates, 3-D: < 0 = default
 };
