@@ -206,10 +206,14 @@ PointCloud parse_pcd_cloud(std::string_view bytes, const std::string& source) {
   }
   if (width < 0 && points < 0) throw input_error(located(source, data_line, "PCD header without WIDTH or POINTS"));
   if (height < 0) height = 1;
-  if (points < 0) points = width * height;
-  if (width >= 0 && width * height != points) {
+  decltype(width) area = 0;  // WIDTH x HEIGHT, when both are given
+  if (width >= 0 && __builtin_mul_overflow(width, height, &area))
+    throw input_error(located(source, data_line, "WIDTH " + std::to_string(width) + " x HEIGHT " + std::to_string(height) +
+                                                     " is too large"));
+  if (points < 0) points = area;
+  if (width >= 0 && area != points) {
     throw input_error(located(source, data_line, "POINTS " + std::to_string(points) + " but WIDTH x HEIGHT = " +
-                                                     std::to_string(width * height) + " (expected them equal)"));
+                                                     std::to_string(area) + " (expected them equal)"));
   }
   // Column (in values) and scalar type of each field's first component.
   std::vector<Scalar> scalar(nf);

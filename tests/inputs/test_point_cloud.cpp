@@ -171,6 +171,9 @@ TEST_CASE("malformed cloud files are rejected with the file and line or byte", "
        {"t.pcd: byte", "bytes after the last point"}},
       {"PCD WIDTH x HEIGHT disagrees with POINTS", [&] { return parse_pcd_cloud(replace(pcd_bin, "POINTS 10", "POINTS 9"), "t.pcd"); },
        {"t.pcd:11:", "POINTS 9 but WIDTH x HEIGHT = 10"}},
+      // The fuzzer's find (session 18): WIDTH x HEIGHT overflowed (signed overflow, a UBSan abort).
+      {"PCD WIDTH x HEIGHT too large", [&] { return parse_pcd_cloud(replace(pcd_bin, "HEIGHT 1", "HEIGHT 3555555555555555554"), "t.pcd"); },
+       {"t.pcd:11:", "WIDTH 10 x HEIGHT 3555555555555555554 is too large"}},
       {"PCD ascii ends early", [&] { return parse_pcd_cloud(replace(replace(pcd_ascii, "POINTS 10", "POINTS 11"), "WIDTH 10", "WIDTH 11"), "a.pcd"); },
        {"a.pcd:", "file ends after 10 points"}},
       {"PCD ascii NaN", [&] { return parse_pcd_cloud(replace(pcd_ascii, "DATA ascii\n", "DATA ascii\n1 nan 2 1 0 0\n").replace(pcd_ascii.find("POINTS 10"), 9, "POINTS 11").replace(pcd_ascii.find("WIDTH 10"), 8, "WIDTH 11"), "a.pcd"); },
