@@ -394,10 +394,13 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
   fo.choice = choose_fit(n, data.dim, settings.solver.type, settings.kernel);
   gp::GpOptions options;
   options.mean = choose_prior_mean(object.data, settings.prior_mean, fo.prior_mean);
-  if (!within_budget && options.mean.kind == gp::PriorMean::Kind::MaxObserved) {  // the largest value given
+  // Merged observations keep the model: "max" stays the largest value given, not the largest merged.
+  auto keep_given_max = [&] {
+    if (options.mean.kind != gp::PriorMean::Kind::MaxObserved) return;
     options.mean.kind = gp::PriorMean::Kind::Constant;
     options.mean.value = object.data.y.maxCoeff();
-  }
+  };
+  if (!within_budget) keep_given_max();
   options.solver = settings.solver;
   options.solver.type = fo.choice.solver;
   const bool order_by_rule = options.solver.ordering.empty();
@@ -452,11 +455,7 @@ FittedObject fit_object(ObjectData object, const FitSettings& settings) {
         << " merged, inverse-variance weights)";
     fo.binning = why.str();
     binned = std::move(b.data);
-    // The model kept: "max" stays the largest value given, not the largest merged one.
-    if (options.mean.kind == gp::PriorMean::Kind::MaxObserved) {
-      options.mean.kind = gp::PriorMean::Kind::Constant;
-      options.mean.value = data.y.maxCoeff();
-    }
+    keep_given_max();
     return binned;
   };
   // The estimate-first memory check of the back ends, before any work (the dense factor: 8 n^2
