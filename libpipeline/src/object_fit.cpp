@@ -94,19 +94,29 @@ FitChoice choose_fit(long n, int dim, const std::string& solver, const std::stri
   return c;
 }
 
+namespace {
+// The squared distances from each of up to 256 evenly spaced value observations (rows s n / samples,
+// spread over all n) to every observation, one row at a time: visit(s, d2). Returns the sample count.
+template <class Visit>
+Eigen::Index for_sampled_rows(const gp::TrainingData& data, Visit visit) {
+  const Eigen::Index n = data.num_values();
+  const Eigen::Index samples = std::min<Eigen::Index>(256, n);
+  for (Eigen::Index s = 0; s < samples; ++s)
+    visit(Eigen::VectorXd((data.X.colwise() - data.X.col(s * n / samples)).colwise().squaredNorm().transpose()));
+  return samples;
+}
+}  // namespace
+
 Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius) {
   Neighbourhoods out;
-  const Eigen::Index n = data.num_values();
-  if (n == 0) return out;
-  const Eigen::Index samples = std::min<Eigen::Index>(256, n);  // rows s n / samples: spread over all n
+  if (data.num_values() == 0) return out;
   double within = 0;
   std::vector<double> nearest;
-  for (Eigen::Index s = 0; s < samples; ++s) {
-    Eigen::VectorXd d2 = (data.X.colwise() - data.X.col(s * n / samples)).colwise().squaredNorm().transpose();
+  const Eigen::Index samples = for_sampled_rows(data, [&](Eigen::VectorXd d2) {
     within += static_cast<double>((d2.array() < radius * radius).count());
     d2 = (d2.array() > 0.0).select(d2, std::numeric_limits<double>::infinity());  // itself and coincident points
     if (std::isfinite(d2.minCoeff())) nearest.push_back(std::sqrt(d2.minCoeff()));
-  }
+  });
   out.per_row = within / static_cast<double>(samples);
   if (!nearest.empty()) {
     std::nth_element(nearest.begin(), nearest.begin() + static_cast<std::ptrdiff_t>(nearest.size() / 2), nearest.end());
@@ -116,15 +126,11 @@ Neighbourhoods sample_neighbourhoods(const gp::TrainingData& data, double radius
 }
 
 double radius_holding(const gp::TrainingData& data, double per_row) {
-  const Eigen::Index n = data.num_values();
-  if (n == 0) return 0.0;
-  const Eigen::Index samples = std::min<Eigen::Index>(256, n);  // sample_neighbourhoods' rows
+  if (data.num_values() == 0) return 0.0;
   std::vector<double> d2;
-  d2.reserve(static_cast<std::size_t>(samples * n));
-  for (Eigen::Index s = 0; s < samples; ++s) {
-    const Eigen::VectorXd row = (data.X.colwise() - data.X.col(s * n / samples)).colwise().squaredNorm().transpose();
-    d2.insert(d2.end(), row.data(), row.data() + n);
-  }
+  const Eigen::Index samples = for_sampled_rows(data, [&](const Eigen::VectorXd& row) {
+    d2.insert(d2.end(), row.data(), row.data() + row.size());
+  });
   // per_row on average over the samples: the (per_row x samples)-th smallest of all their distances.
   const double wanted = std::clamp(per_row * static_cast<double>(samples), 1.0, static_cast<double>(d2.size()));
   const auto at = d2.begin() + static_cast<std::ptrdiff_t>(wanted) - 1;
