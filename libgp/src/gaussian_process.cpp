@@ -10,6 +10,7 @@
 
 #include "gpis/error.h"
 #include "gpis/gp/compact_gram.h"
+#include "gpis/solvers/gram.h"
 #include "parallel_work.h"
 
 namespace gpis::gp {
@@ -876,10 +877,7 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_
   if (!nz.empty()) {
     MatrixXd V(cols[static_cast<std::size_t>(nz.front())]->size(), static_cast<Index>(nz.size()));
     for (std::size_t q = 0; q < nz.size(); ++q) V.col(static_cast<Index>(q)) = *cols[static_cast<std::size_t>(nz[q])];
-    MatrixXd G = MatrixXd::Zero(V.cols(), V.cols());
-    G.selfadjointView<Eigen::Lower>().rankUpdate(V.transpose());
-    G = G.selfadjointView<Eigen::Lower>();
-    out.cov(nz, nz) -= G;
+    out.cov(nz, nz) -= solvers::gram_of_columns(V);
   }
   out.cov = 0.5 * (out.cov + out.cov.transpose());
   return out;

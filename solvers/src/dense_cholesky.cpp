@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "gpis/error.h"
+#include "gpis/solvers/gram.h"
 #include "lapack.h"
 #include "solver_common.h"
 
@@ -164,13 +165,7 @@ MatrixXd DenseCholesky::whiten(const MatrixXd& B) const {
 }
 
 MatrixXd DenseCholesky::inverse_quadratic(const MatrixXd& B) const {
-  const MatrixXd V = whiten(B);
-  const int m = as_int(B.cols()), n = as_int(size_);
-  MatrixXd Q = MatrixXd::Zero(m, m);
-  const double one = 1.0, zero = 0.0;
-  if (m > 0) dsyrk_("L", "T", &m, &n, &one, V.data(), &n, &zero, Q.data(), &m);
-  Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
-  return Q;
+  return gram_of_columns(whiten(B));
 }
 
 MatrixXd DenseCholesky::inverse_quadratic_blocks(const MatrixXd& B, int block) const {

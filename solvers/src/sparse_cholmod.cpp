@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "gpis/error.h"
+#include "gpis/solvers/gram.h"
 #include "lapack.h"
 #include "solver_common.h"
 
@@ -189,11 +190,18 @@ struct SparseCholmod::Impl {
   static constexpr Index kReachChunk = 128;  // the reach of 128 compact-kernel columns: ~2e4 of 1e5 rows
   template <class Visit>
   void whitened_sparse(const Sparse& B1, const MatrixXd& B2, Visit visit);
-  // Whether the reach path pays for right-hand sides with these nonzeros on the covered rows:
-  // a supernodal factor and at most max(64, 1% of the rows) nonzeros per column (beyond, the
-  // reach is most of the factor and CHOLMOD's dense supernodal solve is faster).
-  bool reach_pays(Index nonzeros, Index cols) const {
-    return L->is_super && nonzeros <= cols * std::max<Index>(64, factor_size / 100);
+  // The factor's entries the reach path touches for B1's columns (covered rows), per column, over
+  // all of the factor's entries (what CHOLMOD's dense supernodal solve touches per column): the
+  // mean over the columns of the entries of the supernodes on each column's reach.
+  double reach_share(const Sparse& B1);
+  // Whether the reach path pays: a supernodal factor and a reach share of at most
+  // reach_share_max (SolverOptions). Beyond, the dense supernodal solve is faster: its BLAS 3
+  // runs at about twice the reach path's rate per entry (one depth view, share 0.38: the reach
+  // path 1.6x faster; four views, share 0.64: 1.6x slower; docs/benchmarks.md, session 19).
+  double reach_share_max = 0.5;
+  bool reach_pays(const Sparse& B1) {
+    return L->is_super && B1.cols() > 0 && reach_share_max > 0.0 &&
+           (reach_share_max >= 1.0 || reach_share(B1) <= reach_share_max);
   }
   // B^T A^{-1} B for B = [B1; B2] on the reach path (a supernodal factor).
   MatrixXd inverse_quadratic_sparse(const Sparse& B1, const MatrixXd& B2);
@@ -333,6 +341,9 @@ void SparseCholmod::Impl::selected_inverse(SelectedInverse& S) {
 // ------------------------------------------------------------------ solver
 SparseCholmod::SparseCholmod(const SolverOptions& options)
     : options_(options), capacity_(std::max(0, options.update_capacity)), impl_(std::make_unique<Impl>()) {
+  if (!(options.reach_share_max >= 0.0 && options.reach_share_max <= 1.0))
+    throw usage_error("sparse back end: reach_share_max must be in [0, 1], got " + std::to_string(options.reach_share_max));
+  impl_->reach_share_max = options.reach_share_max;
   const std::string& o = options.ordering;
   ordering_ = o == "metis" ? Ordering::METIS : o == "auto" ? Ordering::Automatic : Ordering::AMD;
 }
@@ -618,11 +629,12 @@ void whitened_chunks(const cholmod_factor* Lc, Index n_total, const MatrixXd& B,
 template <class Visit>
 void SparseCholmod::Impl::whitened(const MatrixXd& B, Visit visit, bool quadratic_only) {
   const Index K = border();
-  const Index nonzeros = (B.topRows(factor_size).array() != 0.0).count();
-  if (quadratic_only && reach_pays(nonzeros, B.cols())) {
+  if (quadratic_only && L->is_super) {
     const Sparse B1 = B.topRows(factor_size).sparseView();
-    whitened_sparse(B1, B.bottomRows(K), visit);
-    return;
+    if (reach_pays(B1)) {
+      whitened_sparse(B1, B.bottomRows(K), visit);
+      return;
+    }
   }
   whitened_chunks(L, n_total, B.topRows(factor_size), [&](Index c0, const Eigen::Map<MatrixXd>& V1) {
     MatrixXd V2 = B.block(factor_size, c0, K, V1.cols());
@@ -738,19 +750,6 @@ Sparse select_columns(const Sparse& C, const std::vector<Index>& cols) {
   return out;
 }
 
-// Q = V^T V (lower triangle computed, then mirrored).
-// Q = V^T V by OpenBLAS's dsyrk (multi-threaded; its result does not depend on the thread count).
-MatrixXd gram_of_columns(const MatrixXd& V) {
-  MatrixXd Q = MatrixXd::Zero(V.cols(), V.cols());
-  if (V.rows() == 0 || V.cols() == 0) return Q;  // no reach
-  if (V.rows() > std::numeric_limits<int>::max() || V.cols() > std::numeric_limits<int>::max())
-    throw usage_error("sparse back end: the quadratic form is too large for BLAS's 32-bit sizes");
-  const int m = static_cast<int>(V.cols()), k = static_cast<int>(V.rows());
-  const double one = 1.0, zero = 0.0;
-  dsyrk_("L", "T", &m, &k, &one, V.data(), &k, &zero, Q.data(), &m);
-  Q.triangularView<Eigen::StrictlyUpper>() = Q.transpose();
-  return Q;
-}
 }  // namespace
 
 MatrixXd SparseCholmod::Impl::inverse_quadratic_sparse(const Sparse& B1, const MatrixXd& B2) {
@@ -801,10 +800,9 @@ MatrixXd SparseCholmod::inverse_quadratic(const MatrixXd& B) const {
   if (B.rows() != size_) throw usage_error("sparse back end: right-hand side has the wrong number of rows");
   Impl& im = *impl_;
   const Index nf = im.factor_size, K = im.border(), nt = im.n_total;
-  const Index nonzeros = (B.topRows(nf).array() != 0.0).count();
-  if (im.reach_pays(nonzeros, B.cols())) {
+  if (im.L->is_super) {
     const Sparse B1 = B.topRows(nf).sparseView();
-    return im.inverse_quadratic_sparse(B1, B.bottomRows(K));
+    if (im.reach_pays(B1)) return im.inverse_quadratic_sparse(B1, B.bottomRows(K));
   }
   const Index m = B.cols();
   MatrixXd V = MatrixXd::Zero(nt + K, m);
@@ -831,7 +829,7 @@ MatrixXd SparseCholmod::predictive_covariance_sparse(const Sparse& C, const Matr
   // After row-adds (a simplicial factor), or where the reach is most of the factor (as
   // whitened() decides): the dense right-hand sides through CHOLMOD's supernodal solve.
   const Sparse C1 = C.topRows(nf);
-  if (!impl_->reach_pays(C1.nonZeros(), C.cols())) return Solver::predictive_covariance_sparse(C, P);
+  if (!impl_->reach_pays(C1)) return Solver::predictive_covariance_sparse(C, P);
   return P - impl_->inverse_quadratic_sparse(C1, MatrixXd(C.bottomRows(K)));
 }
 
@@ -874,7 +872,7 @@ MatrixXd SparseCholmod::predictive_covariance_blocks_sparse(const Sparse& C, con
   // right-hand sides through CHOLMOD's supernodal solve (BLAS 3, ~3x faster per column here).
   const Index nf = impl_->factor_size, K = impl_->border();
   const Sparse C1 = C.topRows(nf);
-  if (!impl_->L->is_super || !impl_->reach_pays(C1.nonZeros(), C.cols()))
+  if (!impl_->reach_pays(C1))
     return Solver::predictive_covariance_blocks_sparse(C, P, block);
   const MatrixXd C2 = C.bottomRows(K);
   MatrixXd out = P;
@@ -1118,6 +1116,26 @@ void SparseCholmod::Impl::ensure_supernodal_tree() {
     const Long ncols = super[t + 1] - super[t];
     if (pi[t + 1] - pi[t] > ncols) super_parent[static_cast<size_t>(t)] = super_of_col[static_cast<size_t>(ls[pi[t] + ncols])];
   }
+}
+
+double SparseCholmod::Impl::reach_share(const Sparse& B1) {
+  const Long* super = static_cast<const Long*>(L->super);
+  const Long* pi = static_cast<const Long*>(L->pi);
+  const Index ns = static_cast<Index>(L->nsuper);
+  ensure_supernodal_tree();
+  auto entries = [&](Index t) { return static_cast<double>(pi[t + 1] - pi[t]) * static_cast<double>(super[t + 1] - super[t]); };
+  double total = 0.0;
+  for (Index t = 0; t < ns; ++t) total += entries(t);
+  std::vector<Index> stamp(static_cast<size_t>(ns), -1);  // the last column whose reach holds t
+  double touched = 0.0;
+  for (Index j = 0; j < B1.cols(); ++j)
+    for (Sparse::InnerIterator it(B1, j); it; ++it)
+      for (Index t = super_of_col[static_cast<size_t>(pinv[static_cast<size_t>(it.row())])];
+           t >= 0 && stamp[static_cast<size_t>(t)] != j; t = super_parent[static_cast<size_t>(t)]) {
+        stamp[static_cast<size_t>(t)] = j;
+        touched += entries(t);
+      }
+  return total > 0.0 ? touched / (total * static_cast<double>(B1.cols())) : 1.0;
 }
 
 // W = L^{-1} P B restricted to where it can be nonzero: the columns of the supernodes

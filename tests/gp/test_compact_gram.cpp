@@ -7,6 +7,8 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "gpis/gp/compact_gram.h"
 #include "gpis/gp/gaussian_process.h"
@@ -83,10 +85,13 @@ TEST_CASE("compact joint cross covariance equals the dense pairwise one", "[gp][
 TEST_CASE("compact predict_joint equals the dense formula on several reach chunks", "[gp][compact]") {
   // 3-D, 160 query points with gradients: 640 columns, five of the sparse back end's chunks.
   const TrainingData d = sphere_distances(1500, 3);
-  for (const std::string solver : {"sparse", "dense"}) {
-    INFO(solver);
+  // The sparse back end on its reach path always (1), never (0) and by its rule (0.5).
+  for (const auto& [solver, share] : std::vector<std::pair<std::string, double>>{
+           {"sparse", 0.5}, {"sparse", 0.0}, {"sparse", 1.0}, {"dense", 0.5}}) {
+    INFO(solver << ", reach_share_max " << share);
     GpOptions o;
     o.solver.type = solver;
+    o.solver.reach_share_max = share;
     GaussianProcess gp(kernel_with_length("wendland2", 0.2), d, o);
     REQUIRE(gp.fit().ok());
     MatrixXd Q(3, 160);

@@ -124,8 +124,14 @@ TEST_CASE("sparse: solve, log det and quadratic forms agree with dense Cholesky"
   const CompactSource source(random_points(400, 2, 3), 400, theta_default(), radii_default(), 0.05);
   const MatrixXd A = source.dense();
   const Eigen::LLT<MatrixXd> llt(A);
+  // Every ordering, and the sparse columns below on both paths: their reach always (1), never
+  // (0: CHOLMOD's dense supernodal solve) and by the default rule.
+  const double share = GENERATE(0.0, 0.5, 1.0);
+  INFO("reach_share_max " << share);
   for (auto ordering : {SparseCholmod::Ordering::AMD, SparseCholmod::Ordering::METIS, SparseCholmod::Ordering::Automatic}) {
-    SparseCholmod solver(SolverOptions{});
+    SolverOptions options;
+    options.reach_share_max = share;
+    SparseCholmod solver(options);
     solver.set_ordering(ordering);
     const Summary s = solver.compute(source);
     INFO(s.message);
@@ -227,6 +233,14 @@ TEST_CASE("sparse: a covariance that is not positive definite is a FAILURE with 
   CHECK_THROWS_AS(solver.solve(MatrixXd::Zero(200, 1)), gpis::Error);
 }
 
+TEST_CASE("sparse: reach_share_max outside [0, 1] is a usage error naming it", "[solvers][sparse]") {
+  for (const double bad : {-0.1, 1.5, std::nan("")}) {
+    SolverOptions options;
+    options.reach_share_max = bad;
+    CHECK_THROWS_WITH(SparseCholmod(options), Catch::Contains("reach_share_max must be in [0, 1]"));
+  }
+}
+
 TEST_CASE("sparse: K diagonal or nearly dense is warned with its cost", "[solvers][sparse]") {
   const MatrixXd X = random_points(150, 2, 9);
   SparseCholmod solver(SolverOptions{});
@@ -248,7 +262,10 @@ TEST_CASE("sparse: bordered and row-add updates give the same solve, log det and
   const auto ordering = GENERATE(SparseCholmod::Ordering::AMD, SparseCholmod::Ordering::METIS);
   const auto method = GENERATE(SparseCholmod::UpdateMethod::Bordered, SparseCholmod::UpdateMethod::RowAdd);
   const bool bordered = method == SparseCholmod::UpdateMethod::Bordered;
-  SparseCholmod updated(SolverOptions{});
+  SolverOptions options;
+  options.reach_share_max = GENERATE(0.0, 1.0);  // the sparse columns below on both paths
+  INFO("reach_share_max " << options.reach_share_max);
+  SparseCholmod updated(options);
   updated.set_ordering(ordering);
   updated.set_update_capacity(m, method);
   REQUIRE(updated.compute(head).ok());
@@ -337,7 +354,10 @@ TEST_CASE("sparse: predictive covariance with zero columns keeps their prior and
   // path and CHOLMOD's dense solve, and all zero.
   const CompactSource source(random_points(400, 2, 5), 400, theta_default(), radii_default(), 0.05);
   const Eigen::LLT<MatrixXd> llt(source.dense());
-  SparseCholmod solver(SolverOptions{});
+  SolverOptions options;
+  options.reach_share_max = GENERATE(0.0, 0.5, 1.0);
+  INFO("reach_share_max " << options.reach_share_max);
+  SparseCholmod solver(options);
   REQUIRE(solver.compute(source).ok());
   for (const Index per_column : {Index{5}, Index{300}}) {
     MatrixXd C = MatrixXd::Zero(400, 12);

@@ -129,6 +129,11 @@ struct SolverOptions {
   // sparse: observations add_observations() may append to the factor as a border
   // before the next one refits (the border costs ~8 bytes x its rows x this at most).
   int update_capacity = 1000;
+  // sparse: right-hand sides whose forward solve on their reach (the supernodes on the paths
+  // from their nonzeros to the root) touches at most this share of the factor's entries per
+  // column are solved there; the others through CHOLMOD's dense supernodal solve (0: never the
+  // reach, 1: always). Results agree to round-off either way; 0.5 is where the two cost the same.
+  double reach_share_max = 0.5;
 };
 
 class Solver {
