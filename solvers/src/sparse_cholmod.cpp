@@ -195,10 +195,8 @@ struct SparseCholmod::Impl {
   // mean over the columns of the entries of the supernodes on each column's reach.
   double reach_share(const Sparse& B1);
   // Whether the reach path pays: a supernodal factor and a reach share of at most
-  // reach_share_max (SolverOptions). Beyond, the dense supernodal solve is faster: its BLAS 3
-  // runs at about twice the reach path's rate per entry (one depth view, share 0.38: the reach
-  // path 1.6x faster; four views, share 0.64: 1.6x slower; docs/benchmarks.md, session 19).
-  double reach_share_max = 0.5;
+  // reach_share_max (SolverOptions, which says why its default is 0.2).
+  double reach_share_max = 0.2;
   bool reach_pays(const Sparse& B1) {
     return L->is_super && B1.cols() > 0 && reach_share_max > 0.0 &&
            (reach_share_max >= 1.0 || reach_share(B1) <= reach_share_max);
@@ -1182,6 +1180,9 @@ void SparseCholmod::Impl::forward_sparse(const Sparse& B, std::vector<Index>& ro
     for (Index j = 0; j < k; ++j)
       if (!W.block(o, j, c, 1).isZero(0)) active.push_back(j);
     if (active.empty()) continue;
+    // Eigen's products, not OpenBLAS's: dgemm here gave different bits on 1 and 2 threads
+    // (inverse_quadratic_sparse runs chunks on OpenMP threads), and results must not depend on
+    // the thread count.
     const Eigen::Map<const MatrixXd> Lt(lx + px[t], nr, c);
     XJ = W(Eigen::seqN(o, c), active);
     Lt.topRows(c).triangularView<Eigen::Lower>().solveInPlace(XJ);

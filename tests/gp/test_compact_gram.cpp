@@ -85,9 +85,9 @@ TEST_CASE("compact joint cross covariance equals the dense pairwise one", "[gp][
 TEST_CASE("compact predict_joint equals the dense formula on several reach chunks", "[gp][compact]") {
   // 3-D, 160 query points with gradients: 640 columns, five of the sparse back end's chunks.
   const TrainingData d = sphere_distances(1500, 3);
-  // The sparse back end on its reach path always (1), never (0) and by its rule (0.5).
+  // The sparse back end on its reach path always (1), never (0) and by its rule (0.2).
   for (const auto& [solver, share] : std::vector<std::pair<std::string, double>>{
-           {"sparse", 0.5}, {"sparse", 0.0}, {"sparse", 1.0}, {"dense", 0.5}}) {
+           {"sparse", 0.2}, {"sparse", 0.0}, {"sparse", 1.0}, {"dense", 0.2}}) {
     INFO(solver << ", reach_share_max " << share);
     GpOptions o;
     o.solver.type = solver;

@@ -126,7 +126,7 @@ TEST_CASE("sparse: solve, log det and quadratic forms agree with dense Cholesky"
   const Eigen::LLT<MatrixXd> llt(A);
   // Every ordering, and the sparse columns below on both paths: their reach always (1), never
   // (0: CHOLMOD's dense supernodal solve) and by the default rule.
-  const double share = GENERATE(0.0, 0.5, 1.0);
+  const double share = GENERATE(0.0, 0.2, 1.0);
   INFO("reach_share_max " << share);
   for (auto ordering : {SparseCholmod::Ordering::AMD, SparseCholmod::Ordering::METIS, SparseCholmod::Ordering::Automatic}) {
     SolverOptions options;
@@ -355,7 +355,7 @@ TEST_CASE("sparse: predictive covariance with zero columns keeps their prior and
   const CompactSource source(random_points(400, 2, 5), 400, theta_default(), radii_default(), 0.05);
   const Eigen::LLT<MatrixXd> llt(source.dense());
   SolverOptions options;
-  options.reach_share_max = GENERATE(0.0, 0.5, 1.0);
+  options.reach_share_max = GENERATE(0.0, 0.2, 1.0);
   INFO("reach_share_max " << options.reach_share_max);
   SparseCholmod solver(options);
   REQUIRE(solver.compute(source).ok());

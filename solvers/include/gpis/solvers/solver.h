@@ -132,8 +132,11 @@ struct SolverOptions {
   // sparse: right-hand sides whose forward solve on their reach (the supernodes on the paths
   // from their nonzeros to the root) touches at most this share of the factor's entries per
   // column are solved there; the others through CHOLMOD's dense supernodal solve (0: never the
-  // reach, 1: always). Results agree to round-off either way; 0.5 is where the two cost the same.
-  double reach_share_max = 0.5;
+  // reach, 1: always). Results agree to round-off either way. The reach path reads the factor
+  // for few right-hand sides at a time and is bound by memory: at share 0.38 it was 1.5x faster
+  // than the dense solve on one thread and 1.3x slower with two ranking workers
+  // (docs/benchmarks.md, session 19), so the default stays below.
+  double reach_share_max = 0.2;
 };
 
 class Solver {
