@@ -343,11 +343,13 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
       for (const auto& c : candidates) specs.push_back(spec_in(c, "candidates[" + std::to_string(i++) + "]"));
       if (specs.empty()) throw usage_error("candidates: an empty list (expected grasps or a count)");
     }
+    int given = 0;  // None: as `gpis rank --points 0` (25 even points in 2-D, refined lines in 3-D)
     if (!points.is_none()) {
       const auto T = points.cast<Eigen::Index>();
       if (T < 2 || T > 100000) throw usage_error("points: must be in [2, 100000]");
-      grasp::set_candidate_points(specs, static_cast<int>(T));
+      given = static_cast<int>(T);
     }
+    grasp::set_candidate_points(specs, given);
     grasp::RankOptions o;
     o.criterion = grasp::parse_rank_criterion(by);
     o.threads = threads;
@@ -385,7 +387,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "`gpis rank` generates them, 2-D) by `by`: ql (Q(g_bar) - b), qloc (Q(g_bar) - b_loc), eq\n"
      "(E[Q], `samples` Monte Carlo shapes each) or pfc (P(force closure)), with `gpis rank`'s lighter\n"
      "evaluation settings, on `threads` threads (the order does not depend on it). points sets T for\n"
-     "candidates without one (None: the library's default). Best first: the entries of\n"
+     "candidates without one (None: as `gpis rank`, 25 even points in 2-D, refined lines in 3-D).\n"
+     "Best first: the entries of\n"
      "`gpis rank`'s JSON ranking. Ctrl-C stops it within one candidate (KeyboardInterrupt).",
      py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = criterion_name(ro.criterion),
      py::arg("threads") = ro.threads, py::arg("seed") = ro.evaluation.seed, py::arg("samples") = mco.samples,

@@ -83,6 +83,17 @@ def test_rank_equals_gpis_rank(cli, tmp_path):
     assert plain(ranked) == ref["ranking"]
 
 
+def test_rank_defaults_equal_gpis_rank_defaults(cli, tmp_path):
+    # points=None is `gpis rank`'s default too: 25 even points per 2-D line.
+    out = str(tmp_path / "r.json")
+    run(cli, "rank", "--object", "marker", "--candidates", "4", "--seed", "1", "--threads", "1", "--out", out)
+    with open(out) as f:
+        ref = json.load(f)
+    gp = gpis.fit_object("marker", seed=1)
+    ranked = gpis.rank(gp, 4, seed=1, threads=1)
+    assert plain(ranked) == ref["ranking"]
+
+
 def test_objects_equal_gpis_objects(cli):
     assert plain(gpis.objects()) == json.loads(run(cli, "objects", "--json"))
 
