@@ -95,8 +95,10 @@ struct SparseCholmod::Impl {
     border_W.resize(0, 0);
     border_L.resize(0, 0);
   }
-  // The supernodal tree, for sparse forward solves (built on first use per factor).
+  // The supernodal tree, for sparse forward solves (built on first use per factor), and the
+  // factor's entries over all supernodes (rows x columns of each block; reach_share's denominator).
   std::vector<Index> super_of_col, super_parent;
+  double super_entries = 0.0;
   // W = L^{-1} P B for the sparse B (covered rows) on the supernodal factor, on the rows
   // where it can be nonzero only; see the definition.
   void forward_sparse(const Sparse& B, std::vector<Index>& rows, MatrixXd& W);
@@ -119,6 +121,7 @@ struct SparseCholmod::Impl {
     L = nullptr;
     super_of_col.clear();
     super_parent.clear();
+    super_entries = 0.0;
   }
 
   // The pattern of A with the pending columns merged in.
@@ -1110,8 +1113,10 @@ void SparseCholmod::Impl::ensure_supernodal_tree() {
   super_parent.assign(static_cast<size_t>(ns), -1);
   for (Index t = 0; t < ns; ++t)
     for (Long c = super[t]; c < super[t + 1]; ++c) super_of_col[static_cast<size_t>(c)] = t;
+  super_entries = 0.0;
   for (Index t = 0; t < ns; ++t) {
     const Long ncols = super[t + 1] - super[t];
+    super_entries += static_cast<double>(pi[t + 1] - pi[t]) * static_cast<double>(ncols);
     if (pi[t + 1] - pi[t] > ncols) super_parent[static_cast<size_t>(t)] = super_of_col[static_cast<size_t>(ls[pi[t] + ncols])];
   }
 }
@@ -1122,8 +1127,6 @@ double SparseCholmod::Impl::reach_share(const Sparse& B1) {
   const Index ns = static_cast<Index>(L->nsuper);
   ensure_supernodal_tree();
   auto entries = [&](Index t) { return static_cast<double>(pi[t + 1] - pi[t]) * static_cast<double>(super[t + 1] - super[t]); };
-  double total = 0.0;
-  for (Index t = 0; t < ns; ++t) total += entries(t);
   std::vector<Index> stamp(static_cast<size_t>(ns), -1);  // the last column whose reach holds t
   double touched = 0.0;
   for (Index j = 0; j < B1.cols(); ++j)
@@ -1133,7 +1136,7 @@ double SparseCholmod::Impl::reach_share(const Sparse& B1) {
         stamp[static_cast<size_t>(t)] = j;
         touched += entries(t);
       }
-  return total > 0.0 ? touched / (total * static_cast<double>(B1.cols())) : 1.0;
+  return super_entries > 0.0 ? touched / (super_entries * static_cast<double>(B1.cols())) : 1.0;
 }
 
 // W = L^{-1} P B restricted to where it can be nonzero: the columns of the supernodes
