@@ -79,6 +79,68 @@ PriorMean PriorMean::FitEllipsoid(const Eigen::MatrixXd& P) {
   return m;
 }
 
+namespace {
+// At most `most` columns of P, evenly spaced in its order.
+MatrixXd evenly_spaced_columns(const MatrixXd& P, Index most) {
+  if (P.cols() <= most) return P;
+  MatrixXd out(P.rows(), most);
+  for (Index j = 0; j < most; ++j) out.col(j) = P.col(j * P.cols() / most);
+  return out;
+}
+
+double share_inside(const PriorMean& m, const MatrixXd& points) {
+  Index inside = 0;
+  for (Index j = 0; j < points.cols(); ++j) inside += m.ellipsoid_at(points.col(j).data(), nullptr) < 0.0;
+  return points.cols() > 0 ? static_cast<double>(inside) / static_cast<double>(points.cols()) : 0.0;
+}
+}  // namespace
+
+PriorMean PriorMean::FitEllipsoid(const MatrixXd& P, const MatrixXd& outside, EllipsoidPlacement* placement) {
+  PriorMean m = FitEllipsoid(P);
+  const Index dim = P.rows();
+  EllipsoidPlacement report;
+  report.shift = VectorXd::Zero(dim);
+  if (outside.cols() > 0) {
+    if (outside.rows() != dim)
+      throw usage_error("ellipsoid prior: the outside points must be " + std::to_string(dim) + "-D");
+    if (!outside.allFinite()) throw usage_error("ellipsoid prior: an outside point is not finite");
+    report.outside_inside_before = share_inside(m, outside);
+    const MatrixXd surface = evenly_spaced_columns(P, kFitPoints), free = evenly_spaced_columns(outside, kFitPoints);
+    const auto objective = [&](const PriorMean& shape) {
+      double s = 0.0, o = 0.0;
+      for (Index j = 0; j < surface.cols(); ++j) s += std::pow(shape.ellipsoid_at(surface.col(j).data(), nullptr), 2);
+      for (Index j = 0; j < free.cols(); ++j)
+        o += std::pow(std::min(0.0, shape.ellipsoid_at(free.col(j).data(), nullptr)), 2);
+      return s / static_cast<double>(surface.cols()) +
+             kOutsideWeight * kOutsideWeight * o / static_cast<double>(free.cols());
+    };
+    // The seen extent along each axis (as in the extent fit); a raised radius exceeds its half.
+    const MatrixXd local = m.axes.transpose() * (P.colwise() - m.center);
+    const VectorXd lo = local.rowwise().minCoeff(), hi = local.rowwise().maxCoeff();
+    for (Index i = 0; i < dim; ++i) {
+      const double slack = m.radii[i] - 0.5 * (hi[i] - lo[i]);  // how far the centre may move either way
+      if (!(slack > 1e-12 * m.radii[i])) continue;
+      const VectorXd start = m.center;
+      double best = std::numeric_limits<double>::infinity(), best_shift = 0.0;
+      PriorMean trial = m;
+      for (int k = 0; k < kShiftPositions; ++k) {
+        const double shift = slack * (2.0 * k / (kShiftPositions - 1) - 1.0);
+        trial.center = start + shift * m.axes.col(i);
+        const double value = objective(trial);
+        if (value < best) {
+          best = value;
+          best_shift = shift;
+        }
+      }
+      m.center = start + best_shift * m.axes.col(i);
+      report.shift[i] = best_shift;
+    }
+    report.outside_inside_after = share_inside(m, outside);
+  }
+  if (placement) *placement = report;
+  return m;
+}
+
 void PriorMean::validate(int dim) const {
   if (kind != Kind::Ellipsoid) return;
   if (center.size() != dim || radii.size() != dim || axes.rows() != dim || axes.cols() != dim)

@@ -356,7 +356,13 @@ gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string&
     throw usage_error("--prior-mean ellipsoid: needs at least " + std::to_string(data.dim + 1) +
                       " surface points (f = 0) to fit, the data have " + std::to_string(surface));
   const OneSidedView view = complete_one_sided_view(data);
-  gp::PriorMean m = gp::PriorMean::FitEllipsoid(view.points);
+  Eigen::Index outside = 0;
+  for (Eigen::Index k = 0; k < n; ++k) outside += data.y[k] > 0.0;
+  Eigen::MatrixXd outside_points(data.dim, outside);
+  for (Eigen::Index k = 0, j = 0; k < n; ++k)
+    if (data.y[k] > 0.0) outside_points.col(j++) = data.X.col(k);
+  gp::PriorMean::EllipsoidPlacement placed;
+  gp::PriorMean m = gp::PriorMean::FitEllipsoid(view.points, outside_points, &placed);
   std::ostringstream text;
   text.precision(4);
   text << "; ellipsoid of the " << surface << " surface points";
@@ -367,6 +373,14 @@ gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string&
   else if (view.direction.size() > 0)
     text << " (the rays into the object agree to " << view.agreement << " < " << kOneSidedAgreement
          << ": seen from around, nothing mirrored)";
+  if (outside > 0) {
+    text << ", placed by the " << outside << " observations outside (f > 0): ";
+    if (placed.shift.isZero(0.0))
+      text << "no radius raised, not moved";
+    else
+      text << "centre moved (" << placed.shift.transpose() << ") along its raised axes";
+    text << ", their share inside " << placed.outside_inside_before << " -> " << placed.outside_inside_after;
+  }
   text << ": centre (" << m.center.transpose() << "), radii (" << m.radii.transpose() << ")";
   reason += text.str();
   return m;

@@ -107,6 +107,55 @@ TEST_CASE("ellipsoid prior: the gradient equals central differences, and the dis
   CHECK(g.norm() == 0.0);
 }
 
+TEST_CASE("ellipsoid prior: a raised radius is placed behind the seen cap, away from the free space",
+          "[prior_mean]") {
+  // A cap of half-angle 60 degrees of a sphere (centre c, radius 0.2) seen along +y: 0.35 wide,
+  // 0.1 deep, so the depth radius is raised from 0.05 to 0.087 and the extent fit centres it on the
+  // cap, 0.037 in front of where the cap's own curvature would put it. Free space: 1 to 5 cm in
+  // front of every hit, along the ray.
+  const Eigen::Vector3d c(0.5, 0.5, 0.5), ray = Eigen::Vector3d::UnitY();
+  const double r = 0.2;
+  const Eigen::MatrixXd sphere = ellipsoid_points(c, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Constant(r), 4000);
+  std::vector<Eigen::Vector3d> cap, free;
+  for (int i = 0; i < sphere.cols(); ++i) {
+    const Eigen::Vector3d p = sphere.col(i);
+    if ((p - c).dot(-ray) < r * std::cos(kPi / 3)) continue;
+    cap.push_back(p);
+    for (double t : {0.01, 0.03, 0.05}) free.push_back(p - t * ray);
+  }
+  const auto columns = [](const std::vector<Eigen::Vector3d>& v) {
+    Eigen::MatrixXd M(3, static_cast<Eigen::Index>(v.size()));
+    for (std::size_t j = 0; j < v.size(); ++j) M.col(static_cast<Eigen::Index>(j)) = v[j];
+    return M;
+  };
+  const Eigen::MatrixXd S = columns(cap), F = columns(free);
+  const PriorMean extent = PriorMean::FitEllipsoid(S);
+  PriorMean::EllipsoidPlacement placed;
+  const PriorMean m = PriorMean::FitEllipsoid(S, F, &placed);
+  // The same axes and radii; one radius raised, the depth axis (along the ray).
+  CHECK(m.radii == extent.radii);
+  CHECK(m.axes == extent.axes);
+  Eigen::Index depth_axis = 0;
+  extent.axes.transpose().cwiseAbs().col(1).maxCoeff(&depth_axis);  // the axis closest to y
+  CHECK(extent.radii[depth_axis] == Approx(0.5 * extent.radii.maxCoeff()));
+  // The centre moved along that axis only, away from the camera, and the free space came out.
+  for (Eigen::Index i = 0; i < 3; ++i)
+    if (i != depth_axis) CHECK(placed.shift[i] == 0.0);
+  const Eigen::Vector3d moved = m.center - extent.center;
+  CHECK(moved.dot(ray) > 0.02);
+  CHECK((moved - moved.dot(ray) * ray).norm() < 1e-3);
+  CHECK(placed.outside_inside_before > 0.3);
+  CHECK(placed.outside_inside_after < 0.5 * placed.outside_inside_before);
+  CAPTURE(placed.outside_inside_before, placed.outside_inside_after, moved.transpose());
+  // The seen extent stays within the ellipsoid's along the axis; without free space nothing moves.
+  const Eigen::VectorXd along = (S.colwise() - m.center).transpose() * m.axes.col(depth_axis);
+  CHECK(along.cwiseAbs().maxCoeff() <= m.radii[depth_axis] * (1.0 + 1e-9));
+  const PriorMean unplaced = PriorMean::FitEllipsoid(S, Eigen::MatrixXd(3, 0), &placed);
+  CHECK(unplaced.center == extent.center);
+  CHECK(placed.shift.isZero(0.0));
+  CHECK_THROWS_WITH(PriorMean::FitEllipsoid(S, Eigen::MatrixXd::Zero(2, 4)), Catch::Contains("must be 3-D"));
+}
+
 TEST_CASE("ellipsoid prior: bad parameters are usage errors", "[prior_mean]") {
   CHECK_THROWS_AS(PriorMean::FitEllipsoid(Eigen::MatrixXd::Zero(3, 2)), gpis::Error);
   CHECK_THROWS_WITH(PriorMean::FitEllipsoid(Eigen::MatrixXd::Zero(3, 10)), Catch::Contains("do not span"));

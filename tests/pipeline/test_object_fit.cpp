@@ -333,6 +333,7 @@ TEST_CASE("choose_prior_mean: auto picks the ellipsoid for surface samples and m
   const gpis::gp::PriorMean m = choose_prior_mean(view, "auto", why);
   REQUIRE(m.kind == gpis::gp::PriorMean::Kind::Ellipsoid);
   CHECK_THAT(why, Catch::Contains("40 of 80 values are 0") && Catch::Contains("ellipsoid of the 40 surface points"));
+  CHECK_THAT(why, Catch::Contains("placed by the 40 observations outside (f > 0): no radius raised, not moved"));
   CHECK((m.center - Eigen::Vector2d(3.0, 1.0)).norm() < 1e-9);
   CHECK(m.radii[0] == Approx(0.5).epsilon(0.02));
   CHECK(m.radii[1] == Approx(0.5).epsilon(0.02));

@@ -40,6 +40,23 @@ struct PriorMean {
   // largest (a one-sided view's depth is not seen). Throws Usage for fewer than dim + 1 points
   // or a degenerate extent.
   static PriorMean FitEllipsoid(const Eigen::MatrixXd& surface_points);
+  // The same fit, placed by points observed outside (f > 0: a depth camera's free space). A
+  // raised radius is centred on the seen extent, so half of the unseen depth it adds lies on the
+  // camera's side, in space the camera saw through (one view of the box: 53 % of the free-space
+  // samples inside, a 6 cm slab above the seen top face). Along each raised axis the centre moves,
+  // keeping the seen extent inside, to the one of kShiftPositions evenly spaced positions that
+  // minimises mean(m(s)^2) over the surface points plus kOutsideWeight^2 mean(min(0, m(o))^2) over
+  // the outside points (at most kFitPoints evenly spaced of each). The radii and axes are kept.
+  // Without outside points or a raised radius: the extent fit.
+  struct EllipsoidPlacement {
+    Eigen::VectorXd shift;  // per axis: how far the centre moved along it (0 where not raised)
+    double outside_inside_before = 0.0, outside_inside_after = 0.0;  // share of outside points with m < 0
+  };
+  static constexpr double kOutsideWeight = 3.0;
+  static constexpr int kShiftPositions = 81;
+  static constexpr Eigen::Index kFitPoints = 4096;
+  static PriorMean FitEllipsoid(const Eigen::MatrixXd& surface_points, const Eigen::MatrixXd& outside_points,
+                                EllipsoidPlacement* placement = nullptr);
   std::string to_string() const;
   // Ellipsoid: m(x) and, when gradient is not null, grad m(x) (dim entries). Checks nothing.
   double ellipsoid_at(const double* x, double* gradient) const;

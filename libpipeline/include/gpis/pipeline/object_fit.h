@@ -176,7 +176,8 @@ int default_resolution(int dim);
 // clouds, which see no interior beyond a thin band), the largest observed value otherwise (a TSDF grid).
 inline constexpr double kSurfaceSampleFraction = 0.1;
 // The ellipsoid is fitted to the surface points, completed by symmetry when they were seen from
-// one side (complete_one_sided_view).
+// one side (complete_one_sided_view), and placed by the observations outside (f > 0): a raised
+// radius moves away from the free space (gp::PriorMean::FitEllipsoid with outside points).
 gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string& prior_mean, std::string& reason);
 
 // A view from one side sees the near half of the object, and an ellipsoid fitted to that half is
