@@ -8,7 +8,8 @@ contacts on an antipodal pair, in force closure (Dex-Net's antipodal test, on th
 the model).
 
     PYTHONPATH=BUILD/python python3 scripts/bench_rank_truth.py --gpis BUILD/apps/gpis \\
-        OBJECT=CSV [OBJECT=CSV ...] [--candidates 100] [--top 10] [--by pfc] [--out FILE.json]
+        OBJECT=CSV [OBJECT=CSV ...] [--candidates 100] [--top 10] [--by pfc]
+        [--rank-args "--jaw-width 0.24"] [--out FILE.json]
 
 Writes JSON (stdout, or --out): per CSV the top K with their score, P(force closure) on the model's
 shapes, whether each is antipodal on the truth and its two cone angles (degrees)."""
@@ -60,6 +61,7 @@ def main():
     ap.add_argument("--top", type=int, default=10)
     ap.add_argument("--by", default="pfc")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--rank-args", default="", help="more options for every `gpis rank` (one string, split on spaces)")
     ap.add_argument("--out")
     a = ap.parse_args()
     rows = []
@@ -70,7 +72,7 @@ def main():
                 sys.exit(f"bench_rank_truth: '{item}' is not OBJECT=CSV")
             out = os.path.join(tmp, "rank.json")
             subprocess.run([a.gpis, "rank", "--data", csv, "--candidates", str(a.candidates), "--by", a.by,
-                            "--seed", str(a.seed), "--out", out], check=True, stdout=subprocess.DEVNULL)
+                            "--seed", str(a.seed), "--out", out, *a.rank_args.split()], check=True, stdout=subprocess.DEVNULL)
             with open(out) as f:
                 ranking = json.load(f)
             top = []
