@@ -166,11 +166,15 @@ def main():
                     band = f", --interior-samples {a.depth_interior_samples}" if a.depth_interior_samples else ""
                     rows[-1]["source"] = f"depth view of {name}, --rays {rays}{band} ({rows_in} rows)"
                     print(f"depth view of {name} samples {s}: {rows[-1]['wall_seconds']:.2f} s", file=sys.stderr)
-    out = {"command": " ".join(sys.argv), "gpis": a.gpis, "nproc": os.cpu_count(),
-           "load_average_at_end": os.getloadavg(), "rows": rows}
-    text = json.dumps(out, indent=1)
-    if a.out:
-        with open(a.out, "w") as f:
+    write_json({"command": " ".join(sys.argv), "gpis": a.gpis, "nproc": os.cpu_count(),
+                "load_average_at_end": os.getloadavg(), "rows": rows}, a.out)
+
+
+def write_json(result, path):
+    """The benchmark's JSON to `path`, or to stdout when it is empty."""
+    text = json.dumps(result, indent=1)
+    if path:
+        with open(path, "w") as f:
             f.write(text + "\n")
     else:
         print(text)

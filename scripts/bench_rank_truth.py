@@ -86,13 +86,7 @@ def main():
                          "prior_mean": ranking["fit"].get("prior_mean"), "top": top,
                          "antipodal_on_truth": good})
             print(f"{name} {csv}: {good} of the top {len(top)} antipodal on the true object", file=sys.stderr)
-    result = {"command": " ".join(sys.argv), "gpis": a.gpis, "rows": rows}
-    text = json.dumps(result, indent=1)
-    if a.out:
-        with open(a.out, "w") as f:
-            f.write(text + "\n")
-    else:
-        print(text)
+    bench_grasp_3d.write_json({"command": " ".join(sys.argv), "gpis": a.gpis, "rows": rows}, a.out)
 
 
 if __name__ == "__main__":

@@ -120,6 +120,7 @@ PriorMean PriorMean::FitEllipsoid(const MatrixXd& P, const MatrixXd& outside, El
     for (Index i = 0; i < dim; ++i) {
       const double slack = m.radii[i] - 0.5 * (hi[i] - lo[i]);  // how far the centre may move either way
       if (!(slack > 1e-12 * m.radii[i])) continue;
+      ++report.raised;
       const VectorXd start = m.center;
       double best = std::numeric_limits<double>::infinity(), best_shift = 0.0;
       PriorMean trial = m;

@@ -375,10 +375,11 @@ gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string&
          << ": seen from around, nothing mirrored)";
   if (outside > 0) {
     text << ", placed by the " << outside << " observations outside (f > 0): ";
-    if (placed.shift.isZero(0.0))
+    if (placed.raised == 0)
       text << "no radius raised, not moved";
     else
-      text << "centre moved (" << placed.shift.transpose() << ") along its raised axes";
+      text << "centre moved (" << placed.shift.transpose() << ") along its " << placed.raised << " raised "
+           << (placed.raised == 1 ? "axis" : "axes");
     text << ", their share inside " << placed.outside_inside_before << " -> " << placed.outside_inside_after;
   }
   text << ": centre (" << m.center.transpose() << "), radii (" << m.radii.transpose() << ")";

@@ -138,6 +138,7 @@ TEST_CASE("ellipsoid prior: a raised radius is placed behind the seen cap, away 
   Eigen::Index depth_axis = 0;
   extent.axes.transpose().cwiseAbs().col(1).maxCoeff(&depth_axis);  // the axis closest to y
   CHECK(extent.radii[depth_axis] == Approx(0.5 * extent.radii.maxCoeff()));
+  CHECK(placed.raised == 1);
   // The centre moved along that axis only, away from the camera, and the free space came out.
   for (Eigen::Index i = 0; i < 3; ++i)
     if (i != depth_axis) CHECK(placed.shift[i] == 0.0);
@@ -153,6 +154,7 @@ TEST_CASE("ellipsoid prior: a raised radius is placed behind the seen cap, away 
   const PriorMean unplaced = PriorMean::FitEllipsoid(S, Eigen::MatrixXd(3, 0), &placed);
   CHECK(unplaced.center == extent.center);
   CHECK(placed.shift.isZero(0.0));
+  CHECK(placed.raised == 0);
   CHECK_THROWS_WITH(PriorMean::FitEllipsoid(S, Eigen::MatrixXd::Zero(2, 4)), Catch::Contains("must be 3-D"));
 }
 

@@ -50,6 +50,7 @@ struct PriorMean {
   // Without outside points or a raised radius: the extent fit.
   struct EllipsoidPlacement {
     Eigen::VectorXd shift;  // per axis: how far the centre moved along it (0 where not raised)
+    int raised = 0;         // how many radii were raised (the axes the centre may move along)
     double outside_inside_before = 0.0, outside_inside_after = 0.0;  // share of outside points with m < 0
   };
   static constexpr double kOutsideWeight = 3.0;
