@@ -220,7 +220,20 @@ The model is not fitted until fit() or optimize().
   cls.def_property_readonly("support_cap", [](Model& s) { return s.fo.support_cap; },
                             "fit_object: a compact kernel's cap on its support and why; '' otherwise.");
   cls.def_property_readonly("solver", [](Model& s) { return s.gp().solver().name(); }, "The back end's name.");
-  cls.def_property_readonly("prior_mean", [](Model& s) { return s.gp().prior_mean(); }, "The prior mean's value.");
+  cls.def_property_readonly("prior_mean", [](Model& s) -> py::object {
+    const gp::PriorMean& mean = s.gp().options().mean;
+    if (mean.kind != gp::PriorMean::Kind::Ellipsoid) return py::float_(s.gp().prior_mean());
+    py::dict out;
+    out["kind"] = "ellipsoid";
+    out["center"] = vector_out(mean.center);
+    out["radii"] = vector_out(mean.radii);
+    out["axes"] = matrix_out(mean.axes);
+    return out;
+  }, "The prior mean: its value when it is a constant ('zero', 'max', a number); for an ellipsoid\n"
+     "(fit_object on surface samples) a dict with 'kind', 'center' (d,), 'radii' (d,) and 'axes' (d, d),\n"
+     "the principal axes as columns.");
+  cls.def_property_readonly("prior_mean_reason", [](Model& s) { return s.fo.prior_mean; },
+                            "fit_object: the prior mean used and why (as `gpis grasp`'s fit.prior_mean); '' otherwise.");
   cls.def_property_readonly("fitted", [](Model& s) { return without_gil(&s, [&] { return s.gp().fitted(); }); });
   cls.def_property_readonly("X", [](Model& s) { return points_out(without_gil(&s, [&] { return s.gp().data().X; })); },
                             "The value observations' points (n, d) (a copy).");

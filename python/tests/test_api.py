@@ -1,4 +1,6 @@
 """The GaussianProcess API and the grasp stages on small problems (each test well under a second)."""
+import re
+
 import numpy as np
 import pytest
 
@@ -311,3 +313,31 @@ def test_prior_mean_error_names_the_argument():
     X = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     with pytest.raises(gpis.UsageError, match="^prior_mean: expected 'zero', 'max' or a finite number \\(got 'bogus'\\)"):
         gpis.GaussianProcess(X, np.zeros(3), 1e-4, prior_mean="bogus")
+
+
+def test_prior_mean_reports_the_ellipsoid(tmp_path):
+    """prior_mean is the constant for a constant prior and, for fit_object's ellipsoid (surface
+    samples), its centre, radii and axes; prior_mean_reason says which and why, with the same
+    centre and radii as the dict."""
+    assert gpis.GaussianProcess(*toy_data()[:2], 1e-4, prior_mean=0.25).prior_mean == 0.25
+    # The upper cap of a sphere (radius 0.3) seen from +z: surface points and free space above.
+    m = 1500
+    z = 1.0 - (2.0 * np.arange(m) + 1.0) / m
+    phi = 2.399963229728653 * np.arange(m)
+    u = np.column_stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z])[z > 0.5]
+    X = np.vstack([0.5 + 0.3 * u, 0.5 + 0.3 * u + [0.0, 0.0, 0.03]])
+    f = np.concatenate([np.zeros(len(u)), 0.02 * np.ones(len(u))])
+    path = tmp_path / "cap.csv"
+    path.write_text("x,y,z,f,noise\n" + "\n".join(f"{a},{b},{c},{v},1e-6" for (a, b, c), v in zip(X, f)) + "\n")
+    fitted = gpis.fit_object(data=str(path), restarts=0)
+    pm = fitted.prior_mean
+    assert pm["kind"] == "ellipsoid"
+    assert pm["center"].shape == (3,) and pm["radii"].shape == (3,) and pm["axes"].shape == (3, 3)
+    np.testing.assert_allclose(pm["axes"].T @ pm["axes"], np.eye(3), atol=1e-12)
+    reason = fitted.prior_mean_reason
+    assert "ellipsoid of the" in reason and "placed by the" in reason
+    centre = re.search(r"centre \(([^)]*)\), radii \(([^)]*)\)$", reason)
+    assert centre, reason
+    np.testing.assert_allclose([float(v) for v in centre.group(1).split()], pm["center"], rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose([float(v) for v in centre.group(2).split()], pm["radii"], rtol=1e-3)
+    assert gpis.fit_object("circle", restarts=0).prior_mean_reason.startswith("auto:")
