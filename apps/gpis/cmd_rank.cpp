@@ -2,6 +2,7 @@
 // Q_l = Q(ḡ) − b, Q(ḡ) − b_loc, E[Q] or P(force closure) (issue 6, item 7), multi-threaded.
 // 2-D: antipodal line pairs across the bounding box. 3-D: parallel-jaw candidates from the
 // antipodal sampler on the mean surface (issue 17; pipeline/jaw_candidates.h), soft fingers.
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -211,6 +212,9 @@ int run_rank(const RankArgs& a) {
   const auto t0 = std::chrono::steady_clock::now();
   const auto ranked = grasp::rank_candidates(*fo.gp, candidates, ro);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // Failed candidates (a numerical failure of their own) are ranked last: not reported, drawn or printed.
+  const auto failed = std::count_if(ranked.begin(), ranked.end(), [](const grasp::RankedCandidate& r) { return r.failed; });
+  const int ranked_ok = static_cast<int>(ranked.size() - static_cast<std::size_t>(failed));
 
   json j;
   j["object"] = fo.name;
@@ -221,11 +225,14 @@ int run_rank(const RankArgs& a) {
   j["fit_seconds"] = fo.fit_seconds;
   j["fit"] = pipeline::fit_report(fo);
   if (!generation.is_null()) j["generation"] = generation;
+  j["failed"] = failed;
   j["ranking"] = json::array();
   for (const auto& r : ranked) {
     json c{{"index", r.index}, {"score", r.score}, {"expected_quality", r.expected_quality},
            {"lower_quality", r.lower_quality}, {"local_lower_quality", r.local_lower_quality}, {"bound", r.bound},
-           {"local_bound", r.local_bound}, {"p_miss_max", r.p_miss_max}, {"status", r.status}, {"valid", r.valid}};
+           {"local_bound", r.local_bound}, {"p_miss_max", r.p_miss_max}, {"status", r.status}, {"valid", r.valid},
+           {"failed", r.failed}};
+    if (r.failed) c["error"] = r.error;
     if (criterion == grasp::RankCriterion::ExpectedQuality || criterion == grasp::RankCriterion::ForceClosure) {
       c["mc_mean"] = r.mc_mean;
       c["mc_p_force_closure"] = r.mc_p_force_closure;
@@ -239,7 +246,7 @@ int run_rank(const RankArgs& a) {
     gjo.samples = a.samples;
     gjo.seed = a.seed;
     j["reports"] = json::array();
-    for (int b = 0; b < std::min<int>(a.reports, static_cast<int>(ranked.size())); ++b) {
+    for (int b = 0; b < std::min<int>(a.reports, ranked_ok); ++b) {
       const auto& spec = candidates[static_cast<std::size_t>(ranked[static_cast<std::size_t>(b)].index)];
       const auto job = pipeline::run_grasp_job(fo, spec, gjo, "candidate " + std::to_string(ranked[static_cast<std::size_t>(b)].index));
       json report = pipeline::grasp_report(fo, spec, job, gjo);
@@ -250,7 +257,7 @@ int run_rank(const RankArgs& a) {
   }
   if ((!a.plot.empty() || !a.ply.empty()) && solid) {
     if (mesh.num_faces() == 0) mesh = pipeline::mean_surface_mesh(*fo.gp, fo.workspace, 30);
-    const int shown = std::min<int>(a.best, static_cast<int>(ranked.size()));
+    const int shown = std::min<int>(a.best, ranked_ok);
     std::vector<JawPicture> jaws;
     for (int b = 0; b < shown; ++b) {
       const auto& spec = candidates[static_cast<std::size_t>(ranked[static_cast<std::size_t>(b)].index)];
@@ -273,7 +280,7 @@ int run_rank(const RankArgs& a) {
     grasping::TempDir tmp;
     std::ostringstream s;
     s << grasping::contour_script(*fo.gp, fo.workspace, tmp.path);
-    const int shown = std::min<int>(a.best, static_cast<int>(ranked.size()));
+    const int shown = std::min<int>(a.best, ranked_ok);
     {
       std::ofstream lines(tmp.path / "best.dat");
       for (int b = 0; b < shown; ++b) {
@@ -298,7 +305,12 @@ int run_rank(const RankArgs& a) {
   if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
   std::cout << std::setprecision(4) << "gpis rank: " << candidates.size() << " candidates on " << fo.name << " by " << a.by
             << " in " << seconds << " s on " << a.threads << " threads (fit " << fo.fit_seconds << " s)\n";
-  for (int b = 0; b < std::min<int>(a.best, static_cast<int>(ranked.size())); ++b) {
+  if (failed > 0) {
+    const auto& first = *std::find_if(ranked.begin(), ranked.end(), [](const grasp::RankedCandidate& r) { return r.failed; });
+    std::cout << "  " << failed << " candidate(s) failed and are ranked last (the first, candidate " << first.index << ": "
+              << first.error << ")\n";
+  }
+  for (int b = 0; b < std::min<int>(a.best, ranked_ok); ++b) {
     const auto& r = ranked[static_cast<std::size_t>(b)];
     const auto& l0 = candidates[static_cast<std::size_t>(r.index)].lines[0];
     std::cout << "  #" << b + 1 << " candidate " << r.index << ": score " << r.score << ", Q(ḡ) " << r.expected_quality

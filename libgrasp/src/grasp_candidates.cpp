@@ -103,17 +103,82 @@ RankCriterion parse_rank_criterion(const std::string& text) {
   throw usage_error("--by: '" + text + "' is not one of ql (Q_l = Q(ḡ) − b), qloc (Q(ḡ) − b_loc), eq (E[Q]), pfc (P(force closure))");
 }
 
+namespace {
+bool by_monte_carlo(const RankOptions& options) {
+  return options.criterion == RankCriterion::ExpectedQuality || options.criterion == RankCriterion::ForceClosure;
+}
+void validate_rank_options(long n, const RankOptions& options) {
+  if (n < 1) throw usage_error("ranking: no candidates");
+  if (options.threads < 1) throw usage_error("ranking: --threads must be >= 1");
+  if (by_monte_carlo(options) && options.monte_carlo.samples < 1) throw usage_error("ranking: --samples must be >= 1");
+}
+}  // namespace
+
+RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& spec, int index, const RankOptions& options,
+                               const CenterOfMass& com) {
+  const bool mc = by_monte_carlo(options);
+  EvaluationOptions eo = options.evaluation;
+  eo.seed = options.evaluation.seed + static_cast<std::uint64_t>(index);  // per candidate, thread-independent
+  // By P(FC) the Monte Carlo's joint is the lines' alone: predicted once, for both stages.
+  if (options.criterion == RankCriterion::ForceClosure) eo.keep_lines_joint = true;
+  const auto ev = evaluate_grasp(gp, spec, eo, &com);
+  RankedCandidate r;
+  r.index = index;
+  r.status = ev.status;
+  r.valid = ev.expected_valid;
+  r.expected_quality = ev.expected_quality;
+  r.lower_quality = ev.lower_quality;
+  r.local_lower_quality = ev.local_lower_quality;
+  r.bound = ev.expected_valid ? ev.lipschitz.bound : 0.0;
+  r.local_bound = ev.local.available ? ev.local.bound : 0.0;
+  r.p_miss_max = ev.p_miss_max;
+  if (mc) {
+    auto mo = options.monte_carlo;
+    mo.seed = options.monte_carlo.seed + static_cast<std::uint64_t>(index);
+    // P(force closure) does not depend on the centre of mass: the lines' joint alone, with
+    // the expected one (quality_monte_carlo.h). E[Q] samples it with the shapes.
+    if (options.criterion == RankCriterion::ForceClosure) mo.center_of_mass = com.mean;
+    const auto q = monte_carlo_quality(gp, ev, spec.friction, mo);
+    r.mc_mean = q.mean;
+    r.mc_p_force_closure = q.p_force_closure;
+  }
+  switch (options.criterion) {
+    case RankCriterion::LowerQuality: r.score = r.lower_quality; break;
+    case RankCriterion::LocalLowerQuality: r.score = r.local_lower_quality; break;
+    case RankCriterion::ExpectedQuality: r.score = r.mc_mean; break;
+    case RankCriterion::ForceClosure: r.score = r.mc_p_force_closure; break;
+  }
+  return r;
+}
+
 std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
                                              const RankOptions& options) {
-  if (candidates.empty()) throw usage_error("ranking: no candidates");
-  if (options.threads < 1) throw usage_error("ranking: --threads must be >= 1");
+  validate_rank_options(static_cast<long>(candidates.size()), options);
   const CenterOfMass com = expected_center_of_mass(gp, candidates.front().workspace, options.evaluation);
-  const auto n = static_cast<long>(candidates.size());
+  return detail::rank_candidates_with(
+      static_cast<long>(candidates.size()), options,
+      [&](int i) { return rank_candidate(gp, candidates[static_cast<std::size_t>(i)], i, options, com); });
+}
+
+namespace detail {
+
+std::vector<RankedCandidate> rank_candidates_with(long n, const RankOptions& options,
+                                                  const std::function<RankedCandidate(int)>& evaluate) {
+  validate_rank_options(n, options);
   std::vector<RankedCandidate> ranked(static_cast<std::size_t>(n));
   std::atomic<long> next{0}, done{0};
-  std::exception_ptr failure;
+  std::exception_ptr failure;  // a non-numerical error (or one on every candidate) stops the ranking
+  long failure_index = n;
   std::mutex failure_mutex;
-  const bool mc = options.criterion == RankCriterion::ExpectedQuality || options.criterion == RankCriterion::ForceClosure;
+  const bool mc = by_monte_carlo(options);
+  auto stop_with = [&](long i, std::exception_ptr e) {
+    std::lock_guard<std::mutex> lock(failure_mutex);
+    if (i < failure_index) {  // the lowest index, whatever the thread count
+      failure = std::move(e);
+      failure_index = i;
+    }
+    next = n;
+  };
   auto work = [&]() {
     omp_set_num_threads(1);  // this thread's OpenMP regions (kernel assembly) stay serial
     for (long i = next++; i < n; i = next++) {
@@ -121,44 +186,23 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
         next = n;
         break;
       }
+      auto& r = ranked[static_cast<std::size_t>(i)];
       try {
-        const auto& spec = candidates[static_cast<std::size_t>(i)];
-        EvaluationOptions eo = options.evaluation;
-        eo.seed = options.evaluation.seed + static_cast<std::uint64_t>(i);  // per candidate, thread-independent
-        // By P(FC) the Monte Carlo's joint is the lines' alone: predicted once, for both stages.
-        if (options.criterion == RankCriterion::ForceClosure) eo.keep_lines_joint = true;
-        const auto ev = evaluate_grasp(gp, spec, eo, &com);
-        RankedCandidate r;
-        r.index = static_cast<int>(i);
-        r.status = ev.status;
-        r.valid = ev.expected_valid;
-        r.expected_quality = ev.expected_quality;
-        r.lower_quality = ev.lower_quality;
-        r.local_lower_quality = ev.local_lower_quality;
-        r.bound = ev.expected_valid ? ev.lipschitz.bound : 0.0;
-        r.local_bound = ev.local.available ? ev.local.bound : 0.0;
-        r.p_miss_max = ev.p_miss_max;
-        if (mc) {
-          auto mo = options.monte_carlo;
-          mo.seed = options.monte_carlo.seed + static_cast<std::uint64_t>(i);
-          // P(force closure) does not depend on the centre of mass: the lines' joint alone, with
-          // the expected one (quality_monte_carlo.h). E[Q] samples it with the shapes.
-          if (options.criterion == RankCriterion::ForceClosure) mo.center_of_mass = com.mean;
-          const auto q = monte_carlo_quality(gp, ev, spec.friction, mo);
-          r.mc_mean = q.mean;
-          r.mc_p_force_closure = q.p_force_closure;
+        r = evaluate(static_cast<int>(i));
+      } catch (const Error& e) {
+        if (e.category() != ErrorCategory::Numerical) {
+          stop_with(i, std::make_exception_ptr(Error(e.category(), "candidate " + std::to_string(i) + ": " + e.what())));
+        } else {  // this candidate's model is degenerate: recorded, ranked last, the others go on
+          r = RankedCandidate{};
+          r.index = static_cast<int>(i);
+          r.failed = true;
+          r.status = "failed";
+          r.error = e.what();
         }
-        switch (options.criterion) {
-          case RankCriterion::LowerQuality: r.score = r.lower_quality; break;
-          case RankCriterion::LocalLowerQuality: r.score = r.local_lower_quality; break;
-          case RankCriterion::ExpectedQuality: r.score = r.mc_mean; break;
-          case RankCriterion::ForceClosure: r.score = r.mc_p_force_closure; break;
-        }
-        ranked[static_cast<std::size_t>(i)] = r;
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(failure_mutex);
-        if (!failure) failure = std::current_exception();
-        next = n;
+      } catch (const Cancelled&) {
+        stop_with(i, std::current_exception());
+      } catch (const std::exception& e) {
+        stop_with(i, std::make_exception_ptr(std::runtime_error("candidate " + std::to_string(i) + ": " + e.what())));
       }
       ++done;
     }
@@ -168,10 +212,14 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
   const solvers::BlasThreads blas(1);
   std::vector<std::thread> pool;
   for (int t = 1; t < options.threads; ++t) pool.emplace_back(work);
+  const auto stopped = [&] {
+    std::lock_guard<std::mutex> lock(failure_mutex);
+    return static_cast<bool>(failure);
+  };
   if (options.progress) {
     // The calling thread reports progress and works too (progress between candidates).
     std::thread reporter_free_worker(work);
-    while (done.load() < n && !failure && !(options.cancelled && options.cancelled())) {
+    while (done.load() < n && !stopped() && !(options.cancelled && options.cancelled())) {
       options.progress(done.load(), n);
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
@@ -182,13 +230,18 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
   for (auto& t : pool) t.join();
   if (options.cancelled && options.cancelled()) throw Cancelled("ranking cancelled");
   if (failure) std::rethrow_exception(failure);
+  if (std::all_of(ranked.begin(), ranked.end(), [](const RankedCandidate& r) { return r.failed; }))
+    throw numerical_error("ranking: every candidate failed; candidate 0: " + ranked.front().error);
   if (options.progress) options.progress(n, n);
   const bool by_bound = !mc;
   std::stable_sort(ranked.begin(), ranked.end(), [by_bound](const RankedCandidate& a, const RankedCandidate& b) {
+    if (a.failed != b.failed) return b.failed;
     if (by_bound && a.valid != b.valid) return a.valid;
     return a.score > b.score || (a.score == b.score && a.index < b.index);
   });
   return ranked;
 }
+
+}  // namespace detail
 
 }  // namespace gpis::grasp

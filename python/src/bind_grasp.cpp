@@ -375,6 +375,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
       d["p_miss_max"] = r.p_miss_max;
       d["status"] = r.status;
       d["valid"] = r.valid;
+      d["failed"] = r.failed;
+      if (r.failed) d["error"] = r.error;
       if (mc) {
         d["mc_mean"] = r.mc_mean;
         d["mc_p_force_closure"] = r.mc_p_force_closure;
@@ -389,7 +391,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "evaluation settings, on `threads` threads (the order does not depend on it). points sets T for\n"
      "candidates without one (None: as `gpis rank`, 25 even points in 2-D, refined lines in 3-D).\n"
      "Best first: the entries of\n"
-     "`gpis rank`'s JSON ranking. Ctrl-C stops it within one candidate (KeyboardInterrupt).",
+     "`gpis rank`'s JSON ranking; a candidate whose own evaluation failed numerically has failed=True\n"
+     "and its error, and is ranked last. Ctrl-C stops it within one candidate (KeyboardInterrupt).",
      py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = criterion_name(ro.criterion),
      py::arg("threads") = ro.threads, py::arg("seed") = ro.evaluation.seed, py::arg("samples") = mco.samples,
      py::arg("points") = py::none(), py::arg("friction") = gs.friction);

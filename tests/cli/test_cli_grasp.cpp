@@ -173,7 +173,12 @@ TEST_CASE("gpis rank in 3-D: parallel-jaw candidates on the sphere with the best
   REQUIRE(j["ranking"].size() == 3);
   CHECK(j["generation"]["contact_model"] == "soft_finger");
   CHECK(j["fit"]["hyperparameters"] == j["reports"][0]["fit"]["hyperparameters"]);
-  for (const auto& c : j["ranking"]) CHECK(c["grasp"].contains("jaw"));
+  CHECK(j["failed"] == 0);
+  for (const auto& c : j["ranking"]) {
+    CHECK(c["grasp"].contains("jaw"));
+    CHECK(c["failed"] == false);
+    CHECK_FALSE(c.contains("error"));
+  }
   REQUIRE(j["reports"].size() == 1);
   CHECK(j["reports"][0]["contact_model"] == "soft_finger");
   CHECK(j["reports"][0]["index"] == j["ranking"][0]["index"]);

@@ -1,5 +1,6 @@
 // Grasp files, the grasp evaluation (eq. 14, Q(ḡ), b, b_loc), the joint Monte Carlo quality
 // and the ranking, on small GPIS fits with fixed hyperparameters (no optimiser: fast, exact).
+#include <array>
 #include <atomic>
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -359,6 +360,50 @@ TEST_CASE("ranking: antipodal candidates, same order on 1 and 2 threads", "[gras
   ro.cancelled = [] { return false; };
   const auto three = rank_candidates(g, cands, ro);
   for (std::size_t i = 0; i < one.size(); ++i) CHECK(three[i].score == one[i].score);
+}
+
+TEST_CASE("ranking: a candidate's numerical failure is recorded and ranked last, other errors stop it", "[grasp_evaluation]") {
+  // The evaluator stands in for rank_candidate: candidates 3 and 5 fail numerically (as the
+  // dumbbell jaw of docs/benchmarks.md session 20, whose gradient conditional was indefinite).
+  RankOptions ro;
+  ro.criterion = RankCriterion::ForceClosure;
+  const auto evaluate = [](int i) {
+    if (i == 3 || i == 5) throw numerical_error("the conditional covariance of candidate-like " + std::to_string(i));
+    RankedCandidate r;
+    r.index = i;
+    r.valid = true;
+    r.score = 0.01 * i;
+    return r;
+  };
+  for (const int threads : {1, 2}) {
+    ro.threads = threads;
+    const auto ranked = detail::rank_candidates_with(8, ro, evaluate);
+    REQUIRE(ranked.size() == 8);
+    const std::array<int, 8> order{7, 6, 4, 2, 1, 0, 3, 5};  // by score, then the failed ones by index
+    for (std::size_t k = 0; k < 8; ++k) CHECK(ranked[k].index == order[k]);
+    for (std::size_t k = 0; k < 6; ++k) CHECK_FALSE(ranked[k].failed);
+    for (std::size_t k = 6; k < 8; ++k) {
+      CHECK(ranked[k].failed);
+      CHECK(ranked[k].status == "failed");
+      CHECK_FALSE(ranked[k].valid);
+      CHECK(ranked[k].score == 0.0);
+      CHECK(ranked[k].error == "the conditional covariance of candidate-like " + std::to_string(ranked[k].index));
+    }
+    // A usage error (or any non-numerical one) stops the ranking and names the lowest failing candidate.
+    CHECK_THROWS_WITH(detail::rank_candidates_with(8, ro, [&](int i) {
+                        if (i >= 2) throw usage_error("bad thing " + std::to_string(i));
+                        return evaluate(i);
+                      }),
+                      "candidate 2: bad thing 2");
+    // Every candidate failing is an error (the first one's message).
+    try {
+      (void)detail::rank_candidates_with(3, ro, [](int) -> RankedCandidate { throw numerical_error("singular"); });
+      FAIL("expected an error");
+    } catch (const Error& e) {
+      CHECK(e.category() == ErrorCategory::Numerical);
+      CHECK(std::string(e.what()) == "ranking: every candidate failed; candidate 0: singular");
+    }
+  }
 }
 
 TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate brute force, threads",

@@ -37,7 +37,11 @@ struct RankedCandidate {
   double p_miss_max = 0.0;
   double mc_mean = 0.0, mc_p_force_closure = 0.0;  // only for the Monte Carlo criteria (pfc: E[Q] at the expected centre of mass)
   bool valid = false;         // an expected grasp exists (every line touches); invalid ones rank last
-  std::string status;
+  std::string status;         // the evaluation's status, or "failed"
+  // A numerical failure of this candidate's evaluation (its lines' joint too ill-conditioned, say):
+  // the message, the scores left 0, ranked after every other candidate.
+  bool failed = false;
+  std::string error;
 };
 
 // Points per line of the candidates whose spec leaves it open (points_per_line = 0): `given` when
@@ -65,8 +69,22 @@ struct RankOptions {
   std::function<bool()> cancelled;
 };
 
-// Best first: for ql/qloc the valid candidates first, then by score (ties by index). Deterministic for a seed, whatever the thread count.
+// Best first: for ql/qloc the valid candidates first, then by score (ties by index); failed
+// candidates last. Deterministic for a seed, whatever the thread count. A Numerical error in one
+// candidate's evaluation is recorded in it (RankedCandidate::failed) and the others go on; every
+// other error stops the ranking, its message prefixed "candidate i: " (the lowest such i); a
+// Numerical error if every candidate failed.
 std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
                                              const RankOptions& options);
+
+// One candidate as rank_candidates evaluates it (its seeds: the options' + index), sharing `com`.
+RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& spec, int index, const RankOptions& options,
+                               const CenterOfMass& com);
+
+namespace detail {
+// rank_candidates over candidates 0..n-1 evaluated by `evaluate` (rank_candidate, or a test's).
+std::vector<RankedCandidate> rank_candidates_with(long n, const RankOptions& options,
+                                                  const std::function<RankedCandidate(int)>& evaluate);
+}  // namespace detail
 
 }  // namespace gpis::grasp
