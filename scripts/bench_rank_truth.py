@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Are the top-ranked jaws good on the true object? `gpis rank --data CSV` on depth views of bundled
-3-D objects, and each of the top K jaws judged on the object's exact signed distance (the gpis
+3-D objects (or `gpis rank --object OBJECT`, its default views, for a bare OBJECT), and each of the top K jaws judged on the object's exact signed distance (the gpis
 Python module's signed_distance): both jaw lines reach the object from outside (the opening starts
 outside it), and the jaw axis lies inside both true friction cones (the angle between the closing
 direction and the inward normal at each exact first contact <= atan(friction)): two soft-finger
@@ -8,7 +8,7 @@ contacts on an antipodal pair, in force closure (Dex-Net's antipodal test, on th
 the model).
 
     PYTHONPATH=BUILD/python python3 scripts/bench_rank_truth.py --gpis BUILD/apps/gpis \\
-        OBJECT=CSV [OBJECT=CSV ...] [--candidates 100] [--top 10] [--by pfc]
+        OBJECT[=CSV] [OBJECT[=CSV] ...] [--candidates 100] [--top 10] [--by pfc]
         [--rank-args "--jaw-width 0.24"] [--out FILE.json]
 
 Writes JSON (stdout, or --out): per CSV the top K with their score, P(force closure) on the model's
@@ -55,7 +55,8 @@ def judge(name, jaw, friction):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("views", nargs="+", help="OBJECT=CSV: a bundled 3-D object and a CSV of its depth view")
+    ap.add_argument("views", nargs="+",
+                    help="OBJECT=CSV: a bundled 3-D object and a CSV of its depth view; OBJECT: the object as gpis rank --object sees it")
     ap.add_argument("--gpis", default="build/apps/gpis")
     ap.add_argument("--candidates", type=int, default=100)
     ap.add_argument("--top", type=int, default=10)
@@ -68,24 +69,23 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         for item in a.views:
             name, _, csv = item.partition("=")
-            if not csv:
-                sys.exit(f"bench_rank_truth: '{item}' is not OBJECT=CSV")
+            source = ["--data", csv] if csv else ["--object", name]
             out = os.path.join(tmp, "rank.json")
-            subprocess.run([a.gpis, "rank", "--data", csv, "--candidates", str(a.candidates), "--by", a.by,
+            subprocess.run([a.gpis, "rank", *source, "--candidates", str(a.candidates), "--by", a.by,
                             "--seed", str(a.seed), "--out", out, *a.rank_args.split()], check=True, stdout=subprocess.DEVNULL)
             with open(out) as f:
                 ranking = json.load(f)
             top = []
-            for entry in ranking["ranking"][:a.top]:
+            for entry in [e for e in ranking["ranking"] if not e.get("failed") and not e.get("screened_out")][:a.top]:
                 ok, angles = judge(name, entry["grasp"]["jaw"], entry["grasp"]["friction"])
                 top.append({"index": entry["index"], "score": entry["score"],
                             "mc_p_force_closure": entry.get("mc_p_force_closure"), "antipodal_on_truth": ok,
                             "cone_angles_deg": angles})
             good = sum(t["antipodal_on_truth"] for t in top)
-            rows.append({"object": name, "csv": csv, "candidates": len(ranking["ranking"]),
+            rows.append({"object": name, "csv": csv or None, "candidates": len(ranking["ranking"]),
                          "prior_mean": ranking["fit"].get("prior_mean"), "top": top,
                          "antipodal_on_truth": good})
-            print(f"{name} {csv}: {good} of the top {len(top)} antipodal on the true object", file=sys.stderr)
+            print(f"{name} {csv or '(bundled views)'}: {good} of the top {len(top)} antipodal on the true object", file=sys.stderr)
     bench_grasp_3d.write_json({"command": " ".join(sys.argv), "gpis": a.gpis, "rows": rows}, a.out)
 
 

@@ -30,6 +30,7 @@ using json = nlohmann::json;
 struct RankArgs {
   std::string object, data, candidates_file, out, plot, ply, by = "ql";
   int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 0, reports = 0, approaches = 1;
+  int screen = 0;  // --by pfc: evaluate only the best `screen` by the screen fully (0: all)
   long samples = 200;
   std::uint64_t seed = 1;
   double friction = 0.5;
@@ -146,6 +147,8 @@ int run_rank(const RankArgs& a) {
   if (a.points < 0 || a.points == 1) throw usage_error("--points must be 0 (the default) or >= 2");
   if (a.reports < 0) throw usage_error("--reports must be >= 0");
   if (a.approaches < 1) throw usage_error("--approaches must be >= 1");
+  if (a.screen < 0) throw usage_error("--screen must be >= 0, got " + std::to_string(a.screen));
+  if (a.screen > 0 && criterion != grasp::RankCriterion::ForceClosure) throw usage_error("--screen applies to --by pfc only");
   if (a.jaw_width_given && !(std::isfinite(a.jaw_width) && a.jaw_width > 0.0))
     throw usage_error("--jaw-width must be finite and > 0");
   if (a.patch_radius_given && !(std::isfinite(a.patch_radius) && a.patch_radius >= 0.0))
@@ -207,14 +210,18 @@ int run_rank(const RankArgs& a) {
   if (solid) ro.evaluation.com_resolution = 10;  // as `gpis grasp` in 3-D: the joint Monte Carlo stays small
   ro.monte_carlo.samples = a.samples;
   ro.monte_carlo.seed = a.seed;
-  grasping::Progress bar("candidates", static_cast<long>(candidates.size()));
+  ro.screen = a.screen;
+  const long screen_steps = a.screen > 0 ? std::min<long>(a.screen, static_cast<long>(candidates.size())) : 0;
+  grasping::Progress bar(a.screen > 0 ? "candidates (screen, then the best)" : "candidates",
+                         static_cast<long>(candidates.size()) + screen_steps);
   if (grasping::stderr_is_terminal()) ro.progress = [&bar](long done, long) { bar.update(done); };
   const auto t0 = std::chrono::steady_clock::now();
   const auto ranked = grasp::rank_candidates(*fo.gp, candidates, ro);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   // Failed candidates (a numerical failure of their own) are ranked last: not reported, drawn or printed.
   const auto failed = std::count_if(ranked.begin(), ranked.end(), [](const grasp::RankedCandidate& r) { return r.failed; });
-  const int ranked_ok = static_cast<int>(ranked.size() - static_cast<std::size_t>(failed));
+  const auto screened_out = std::count_if(ranked.begin(), ranked.end(), [](const grasp::RankedCandidate& r) { return r.screened_out; });
+  const int ranked_ok = static_cast<int>(ranked.size() - static_cast<std::size_t>(failed + screened_out));
 
   json j;
   j["object"] = fo.name;
@@ -226,6 +233,9 @@ int run_rank(const RankArgs& a) {
   j["fit"] = pipeline::fit_report(fo);
   if (!generation.is_null()) j["generation"] = generation;
   j["failed"] = failed;
+  if (a.screen > 0)
+    j["screen"] = {{"fully_evaluated", screen_steps},
+                   {"method", "P(force closure) with the contacts where the mean crosses 0, normals given f = 0 there, --samples draws"}};
   j["ranking"] = json::array();
   for (const auto& r : ranked) {
     json c{{"index", r.index}, {"score", r.score}, {"expected_quality", r.expected_quality},
@@ -233,6 +243,10 @@ int run_rank(const RankArgs& a) {
            {"local_bound", r.local_bound}, {"p_miss_max", r.p_miss_max}, {"status", r.status}, {"valid", r.valid},
            {"failed", r.failed}};
     if (r.failed) c["error"] = r.error;
+    if (a.screen > 0) {
+      c["screen_p_force_closure"] = r.screen_p_force_closure;
+      c["screened_out"] = r.screened_out;
+    }
     if (criterion == grasp::RankCriterion::ExpectedQuality || criterion == grasp::RankCriterion::ForceClosure) {
       c["mc_mean"] = r.mc_mean;
       c["mc_p_force_closure"] = r.mc_p_force_closure;
@@ -305,6 +319,8 @@ int run_rank(const RankArgs& a) {
   if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
   std::cout << std::setprecision(4) << "gpis rank: " << candidates.size() << " candidates on " << fo.name << " by " << a.by
             << " in " << seconds << " s on " << a.threads << " threads (fit " << fo.fit_seconds << " s)\n";
+  if (a.screen > 0)
+    std::cout << "  screened " << candidates.size() << " by the mean-surface P(force closure); fully evaluated the best " << screen_steps << "\n";
   if (failed > 0) {
     const auto& first = *std::find_if(ranked.begin(), ranked.end(), [](const grasp::RankedCandidate& r) { return r.failed; });
     std::cout << "  " << failed << " candidate(s) failed and are ranked last (the first, candidate " << first.index << ": "
@@ -347,6 +363,10 @@ CommandRegistration rank_registration{
       auto* patch_radius = sub.add_option("--patch-radius", a->patch_radius,
                      "3-D: soft-finger patch radius a, gamma = (2/3) tau a (default 1% of the workspace extent; 0: point contacts)")
           ->type_name("A");
+      sub.add_option("--screen", a->screen,
+                     "--by pfc: screen every candidate by a cheap P(force closure) (contacts where the mean crosses 0) and "
+                     "evaluate only the best M fully (default 0: all)")
+          ->type_name("M");
       sub.add_option("--approaches", a->approaches, "3-D: approach angles about the axis per antipodal pair (default 1)");
       sub.add_option("--reports", a->reports, "write the full `gpis grasp` reports of the best K into --out (default 0)")
           ->type_name("K");

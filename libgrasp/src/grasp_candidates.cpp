@@ -114,6 +114,73 @@ void validate_rank_options(long n, const RankOptions& options) {
 }
 }  // namespace
 
+ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const GraspSpec& spec, const Eigen::VectorXd& com,
+                                        int samples, std::uint64_t seed, int cast_points) {
+  spec.validate("screen");
+  const int d = gp.data().dim;
+  const auto m = static_cast<Eigen::Index>(spec.lines.size());
+  if (spec.dim() != d) throw usage_error("screen: the grasp is " + std::to_string(spec.dim()) + "-D, the GPIS " + std::to_string(d) + "-D");
+  if (samples < 1) throw usage_error("screen: samples must be >= 1");
+  if (cast_points < 2) throw usage_error("screen: cast points must be >= 2");
+  if (com.size() != d || !com.allFinite()) throw usage_error("screen: the centre of mass needs " + std::to_string(d) + " finite coordinates");
+  ForceClosureScreen out;
+  out.contacts.resize(d, m);
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const LineOfAction& line = spec.lines[static_cast<std::size_t>(i)];
+    const Eigen::VectorXd u = line.direction.normalized();
+    const double step = exit_distance(spec.workspace, line) / (cast_points - 1);
+    Eigen::MatrixXd points(d, cast_points);
+    for (int k = 0; k < cast_points; ++k) points.col(k) = line.start + (step * k) * u;
+    const Eigen::VectorXd mu = gp.predict_mean(points);
+    int k = 0;
+    while (k < cast_points && mu[k] > 0.0) ++k;
+    if (k == cast_points) return out;  // this line misses the mean surface
+    const double t = k == 0 ? 0.0 : step * (k - 1 + mu[k - 1] / (mu[k - 1] - mu[k]));
+    out.contacts.col(i) = line.start + t * u;
+  }
+  out.crossed = true;
+  // grad f at the contacts given f = 0 there: the joint [f (m), grad f (m d)] (JointPrediction order).
+  const gp::JointPrediction joint = gp.predict_joint(out.contacts, Eigen::Index{0});
+  const Eigen::Index g = m * d;
+  const Eigen::MatrixXd Lf = jittered_cholesky(joint.cov.topLeftCorner(m, m));
+  const Eigen::MatrixXd Sgf = joint.cov.block(m, 0, g, m);
+  // A = Sgf Sff^-1 (Sff = Lf Lf^T), by two triangular solves.
+  const Eigen::MatrixXd B = Lf.triangularView<Eigen::Lower>().solve(Sgf.transpose());
+  const Eigen::MatrixXd A = Lf.transpose().triangularView<Eigen::Upper>().solve(B).transpose();
+  const Eigen::VectorXd mean = joint.mean.tail(g) - A * joint.mean.head(m);
+  Eigen::MatrixXd cov = joint.cov.bottomRightCorner(g, g) - B.transpose() * B;
+  cov = 0.5 * (cov + cov.transpose());
+  const Eigen::MatrixXd L = jittered_cholesky(cov, &out.jitter_added);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> normal;
+  Grasp grasp;
+  grasp.dim = d;
+  grasp.friction = spec.friction;
+  grasp.torsion = spec.torsion;
+  grasp.center_of_mass = com;
+  for (Eigen::Index i = 0; i < m; ++i) grasp.contacts.push_back(out.contacts.col(i));
+  grasp.normals.assign(static_cast<std::size_t>(m), Eigen::VectorXd::Zero(d));
+  long closures = 0;
+  Eigen::VectorXd z(g);
+  for (int s = 0; s < samples; ++s) {
+    for (Eigen::Index r = 0; r < g; ++r) z[r] = normal(rng);
+    const Eigen::VectorXd grad = mean + L.triangularView<Eigen::Lower>() * z;
+    bool usable = true;
+    for (Eigen::Index i = 0; i < m; ++i) {
+      const double len = grad.segment(i * d, d).norm();
+      if (!(len > 0.0)) usable = false;
+      else grasp.normals[static_cast<std::size_t>(i)] = -grad.segment(i * d, d) / len;  // inward
+    }
+    if (!usable) continue;
+    try {
+      closures += ferrari_canny(grasp).force_closure;
+    } catch (const Error&) {  // coincident contacts: no grasp
+    }
+  }
+  out.p_force_closure = static_cast<double>(closures) / samples;
+  return out;
+}
+
 RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& spec, int index, const RankOptions& options,
                                const CenterOfMass& com) {
   const bool mc = by_monte_carlo(options);
@@ -153,17 +220,74 @@ RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& s
 
 std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
                                              const RankOptions& options) {
-  validate_rank_options(static_cast<long>(candidates.size()), options);
+  const auto n = static_cast<long>(candidates.size());
+  validate_rank_options(n, options);
+  if (options.screen < 0) throw usage_error("ranking: --screen must be >= 0, got " + std::to_string(options.screen));
+  if (options.screen > 0 && options.criterion != RankCriterion::ForceClosure)
+    throw usage_error("ranking: --screen applies to --by pfc only");
   const CenterOfMass com = expected_center_of_mass(gp, candidates.front().workspace, options.evaluation);
-  return detail::rank_candidates_with(
-      static_cast<long>(candidates.size()), options,
-      [&](int i) { return rank_candidate(gp, candidates[static_cast<std::size_t>(i)], i, options, com); });
+  std::vector<int> all(static_cast<std::size_t>(n));
+  for (long i = 0; i < n; ++i) all[static_cast<std::size_t>(i)] = static_cast<int>(i);
+  const auto full = [&](int i) { return rank_candidate(gp, candidates[static_cast<std::size_t>(i)], i, options, com); };
+  if (options.screen == 0) return detail::rank_candidates_with(all, options, full);
+
+  // Screen every candidate, then evaluate the best `screen` of them fully.
+  const long chosen_count = std::min<long>(options.screen, n);
+  RankOptions phase = options;
+  if (options.progress) phase.progress = [&](long done, long) { options.progress(done, n + chosen_count); };
+  const auto screened = detail::rank_candidates_with(all, phase, [&](int i) {
+    const auto sc = screen_force_closure(gp, candidates[static_cast<std::size_t>(i)], com.mean,
+                                         static_cast<int>(options.monte_carlo.samples),
+                                         (options.monte_carlo.seed + static_cast<std::uint64_t>(i)) ^ 0x5c4ee2b1f00dull);
+    RankedCandidate r;
+    r.index = i;
+    r.valid = sc.crossed;
+    r.score = sc.p_force_closure;
+    r.screen_p_force_closure = sc.p_force_closure;
+    r.status = sc.crossed ? "screened out" : "screened out: a line does not cross the mean surface";
+    r.screened_out = true;
+    return r;
+  });
+  std::vector<int> chosen;
+  std::vector<double> screen_score(static_cast<std::size_t>(n), -1.0);
+  for (const auto& r : screened) {
+    screen_score[static_cast<std::size_t>(r.index)] = r.screen_p_force_closure;
+    if (!r.failed && static_cast<long>(chosen.size()) < chosen_count) chosen.push_back(r.index);
+  }
+  if (options.progress) phase.progress = [&](long done, long) { options.progress(n + done, n + chosen_count); };
+  auto ranked = detail::rank_candidates_with(chosen, phase, [&](int i) {
+    auto r = full(i);
+    r.screen_p_force_closure = screen_score[static_cast<std::size_t>(i)];
+    return r;
+  });
+  // Fully evaluated (best first), then the screened-out ones by their screen score, then every
+  // failed one by index.
+  std::vector<RankedCandidate> failed;
+  std::vector<RankedCandidate> out;
+  for (auto& r : ranked) (r.failed ? failed : out).push_back(std::move(r));
+  std::vector<char> taken(static_cast<std::size_t>(n), 0);
+  for (const int i : chosen) taken[static_cast<std::size_t>(i)] = 1;
+  for (const auto& r : screened) {
+    if (taken[static_cast<std::size_t>(r.index)]) continue;
+    if (r.failed) {
+      failed.push_back(r);
+      continue;
+    }
+    RankedCandidate left = r;
+    left.score = 0.0;
+    left.valid = false;
+    out.push_back(left);
+  }
+  std::stable_sort(failed.begin(), failed.end(), [](const RankedCandidate& a, const RankedCandidate& b) { return a.index < b.index; });
+  out.insert(out.end(), failed.begin(), failed.end());
+  return out;
 }
 
 namespace detail {
 
-std::vector<RankedCandidate> rank_candidates_with(long n, const RankOptions& options,
+std::vector<RankedCandidate> rank_candidates_with(const std::vector<int>& indices, const RankOptions& options,
                                                   const std::function<RankedCandidate(int)>& evaluate) {
+  const auto n = static_cast<long>(indices.size());
   validate_rank_options(n, options);
   std::vector<RankedCandidate> ranked(static_cast<std::size_t>(n));
   std::atomic<long> next{0}, done{0};
@@ -187,14 +311,15 @@ std::vector<RankedCandidate> rank_candidates_with(long n, const RankOptions& opt
         break;
       }
       auto& r = ranked[static_cast<std::size_t>(i)];
+      const int index = indices[static_cast<std::size_t>(i)];
       try {
-        r = evaluate(static_cast<int>(i));
+        r = evaluate(index);
       } catch (const Error& e) {
         if (e.category() != ErrorCategory::Numerical) {
-          stop_with(i, std::make_exception_ptr(Error(e.category(), "candidate " + std::to_string(i) + ": " + e.what())));
+          stop_with(i, std::make_exception_ptr(Error(e.category(), "candidate " + std::to_string(index) + ": " + e.what())));
         } else {  // this candidate's model is degenerate: recorded, ranked last, the others go on
           r = RankedCandidate{};
-          r.index = static_cast<int>(i);
+          r.index = index;
           r.failed = true;
           r.status = "failed";
           r.error = e.what();
@@ -202,7 +327,7 @@ std::vector<RankedCandidate> rank_candidates_with(long n, const RankOptions& opt
       } catch (const Cancelled&) {
         stop_with(i, std::current_exception());
       } catch (const std::exception& e) {
-        stop_with(i, std::make_exception_ptr(std::runtime_error("candidate " + std::to_string(i) + ": " + e.what())));
+        stop_with(i, std::make_exception_ptr(std::runtime_error("candidate " + std::to_string(index) + ": " + e.what())));
       }
       ++done;
     }
@@ -231,7 +356,8 @@ std::vector<RankedCandidate> rank_candidates_with(long n, const RankOptions& opt
   if (options.cancelled && options.cancelled()) throw Cancelled("ranking cancelled");
   if (failure) std::rethrow_exception(failure);
   if (std::all_of(ranked.begin(), ranked.end(), [](const RankedCandidate& r) { return r.failed; }))
-    throw numerical_error("ranking: every candidate failed; candidate 0: " + ranked.front().error);
+    throw numerical_error("ranking: every candidate failed; candidate " + std::to_string(ranked.front().index) + ": " +
+                          ranked.front().error);
   if (options.progress) options.progress(n, n);
   const bool by_bound = !mc;
   std::stable_sort(ranked.begin(), ranked.end(), [by_bound](const RankedCandidate& a, const RankedCandidate& b) {

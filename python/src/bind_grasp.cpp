@@ -326,7 +326,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
   const grasp::RankOptions ro{};
   const grasp::QualityMonteCarloOptions mco{};
   m.def("rank", [](Model& s, const py::object& candidates, const std::string& by, int threads, std::uint64_t seed,
-                   long samples, const py::object& points, double friction) {
+                   long samples, const py::object& points, double friction, int screen) {
     std::vector<grasp::GraspSpec> specs;
     if (py::isinstance<py::int_>(candidates)) {
       // As `gpis rank` generates them (apps/gpis/cmd_rank.cpp).
@@ -356,6 +356,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     o.evaluation = grasp::ranking_evaluation_options(seed);
     o.monte_carlo.samples = samples;
     o.monte_carlo.seed = seed;
+    o.screen = screen;
     const auto ranked = interruptible<std::vector<grasp::RankedCandidate>>(
         &s, [&](const std::function<bool()>& cancelled) {
           o.cancelled = cancelled;
@@ -377,6 +378,10 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
       d["valid"] = r.valid;
       d["failed"] = r.failed;
       if (r.failed) d["error"] = r.error;
+      if (screen > 0) {
+        d["screen_p_force_closure"] = r.screen_p_force_closure;
+        d["screened_out"] = r.screened_out;
+      }
       if (mc) {
         d["mc_mean"] = r.mc_mean;
         d["mc_p_force_closure"] = r.mc_p_force_closure;
@@ -392,10 +397,12 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "candidates without one (None: as `gpis rank`, 25 even points in 2-D, refined lines in 3-D).\n"
      "Best first: the entries of\n"
      "`gpis rank`'s JSON ranking; a candidate whose own evaluation failed numerically has failed=True\n"
-     "and its error, and is ranked last. Ctrl-C stops it within one candidate (KeyboardInterrupt).",
+     "and its error, and is ranked last. screen=M (by='pfc' only) screens every candidate by a cheap\n"
+     "P(force closure) (contacts where the mean crosses 0, normals given f = 0 there) and evaluates\n"
+     "only the best M fully; the rest follow with screened_out=True (`gpis rank --screen`). Ctrl-C stops it within one candidate (KeyboardInterrupt).",
      py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = criterion_name(ro.criterion),
      py::arg("threads") = ro.threads, py::arg("seed") = ro.evaluation.seed, py::arg("samples") = mco.samples,
-     py::arg("points") = py::none(), py::arg("friction") = gs.friction);
+     py::arg("points") = py::none(), py::arg("friction") = gs.friction, py::arg("screen") = 0);
 
   // Times n Ferrari-Canny calls in C++ (the benchmark's reference for the per-call overhead).
   m.def("_ferrari_canny_seconds_in_cpp", [](const py::object& contacts, const py::object& normals, const py::object& com,

@@ -94,6 +94,20 @@ def test_rank_defaults_equal_gpis_rank_defaults(cli, tmp_path):
     assert plain(ranked) == ref["ranking"]
 
 
+def test_rank_with_a_screen_equals_gpis_rank(cli, tmp_path):
+    # By P(force closure), the best 3 of 6 by the screen evaluated fully, the rest screened out.
+    out = str(tmp_path / "r.json")
+    run(cli, "rank", "--object", "marker", "--candidates", "6", "--by", "pfc", "--screen", "3", "--samples", "50",
+        "--seed", "2", "--threads", "2", "--out", out)
+    with open(out) as f:
+        ref = json.load(f)
+    assert ref["screen"]["fully_evaluated"] == 3
+    assert [r["screened_out"] for r in ref["ranking"]] == [False] * 3 + [True] * 3
+    gp = gpis.fit_object("marker", seed=2)
+    ranked = gpis.rank(gp, 6, by="pfc", screen=3, samples=50, seed=2, threads=1)
+    assert plain(ranked) == ref["ranking"]
+
+
 def test_objects_equal_gpis_objects(cli):
     assert plain(gpis.objects()) == json.loads(run(cli, "objects", "--json"))
 

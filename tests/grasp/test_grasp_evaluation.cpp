@@ -375,9 +375,14 @@ TEST_CASE("ranking: a candidate's numerical failure is recorded and ranked last,
     r.score = 0.01 * i;
     return r;
   };
+  const auto first = [](int n) {
+    std::vector<int> out(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = i;
+    return out;
+  };
   for (const int threads : {1, 2}) {
     ro.threads = threads;
-    const auto ranked = detail::rank_candidates_with(8, ro, evaluate);
+    const auto ranked = detail::rank_candidates_with(first(8), ro, evaluate);
     REQUIRE(ranked.size() == 8);
     const std::array<int, 8> order{7, 6, 4, 2, 1, 0, 3, 5};  // by score, then the failed ones by index
     for (std::size_t k = 0; k < 8; ++k) CHECK(ranked[k].index == order[k]);
@@ -390,19 +395,28 @@ TEST_CASE("ranking: a candidate's numerical failure is recorded and ranked last,
       CHECK(ranked[k].error == "the conditional covariance of candidate-like " + std::to_string(ranked[k].index));
     }
     // A usage error (or any non-numerical one) stops the ranking and names the lowest failing candidate.
-    CHECK_THROWS_WITH(detail::rank_candidates_with(8, ro, [&](int i) {
+    CHECK_THROWS_WITH(detail::rank_candidates_with(first(8), ro, [&](int i) {
                         if (i >= 2) throw usage_error("bad thing " + std::to_string(i));
                         return evaluate(i);
                       }),
                       "candidate 2: bad thing 2");
     // Every candidate failing is an error (the first one's message).
     try {
-      (void)detail::rank_candidates_with(3, ro, [](int) -> RankedCandidate { throw numerical_error("singular"); });
+      (void)detail::rank_candidates_with(first(3), ro, [](int) -> RankedCandidate { throw numerical_error("singular"); });
       FAIL("expected an error");
     } catch (const Error& e) {
       CHECK(e.category() == ErrorCategory::Numerical);
       CHECK(std::string(e.what()) == "ranking: every candidate failed; candidate 0: singular");
     }
+    // The indices are the candidates' positions: a subset's errors and entries name them.
+    CHECK_THROWS_WITH(detail::rank_candidates_with({4, 9}, ro, [](int i) -> RankedCandidate { throw usage_error("no " + std::to_string(i)); }),
+                      "candidate 4: no 4");
+    const auto subset = detail::rank_candidates_with({5, 9, 2}, ro, evaluate);
+    REQUIRE(subset.size() == 3);
+    CHECK(subset[0].index == 9);
+    CHECK(subset[1].index == 2);
+    CHECK(subset[2].index == 5);
+    CHECK(subset[2].failed);
   }
 }
 
@@ -474,6 +488,129 @@ TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate bru
   QualityMonteCarloOptions point = ro.monte_carlo;
   point.torsion = 0.0;
   CHECK(monte_carlo_quality(g, lines, com.grid, best.friction, point).p_force_closure == 0.0);
+}
+
+TEST_CASE("screen: P(force closure) at the mean's crossings, against rejection sampling of the joint", "[grasp_evaluation][jaw]") {
+  // The uncertain sphere above; a jaw along x through (0, 0.2, 0): the mean crosses near x = -+0.98.
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  ParallelJaw jaw;
+  jaw.center = Eigen::Vector3d(0.0, 0.2, 0.0);
+  jaw.axis = Eigen::Vector3d(1.0, 0.0, 0.0);
+  jaw.width = 3.0;
+  const GraspSpec spec = parallel_jaw_grasp(solidgp::cube(), jaw, 0.5, 0.02);
+  const Eigen::VectorXd com = Eigen::Vector3d(0.0, 0.0, 0.0);
+  const auto sc = screen_force_closure(g, spec, com, 4000, 11);
+  REQUIRE(sc.crossed);
+  // The contacts are on their lines and on the mean surface (to the cast's interpolation).
+  const Eigen::VectorXd mu = g.predict_mean(sc.contacts);
+  for (int i = 0; i < 2; ++i) {
+    CHECK(std::abs(mu[i]) < 0.02);
+    const Eigen::Vector3d off = sc.contacts.col(i) - spec.lines[static_cast<std::size_t>(i)].start;
+    CHECK(off.normalized().dot(spec.lines[static_cast<std::size_t>(i)].direction.normalized()) > 1.0 - 1e-12);
+  }
+  CHECK(sc.p_force_closure > 0.05);
+  CHECK(sc.p_force_closure < 0.95);
+  // Independent route: draws of the UNconditional joint of (f, grad f) at the two contacts, kept
+  // where |f| < 0.03 at both (conditioning on f = 0 by rejection), the fraction in force closure.
+  const auto joint = g.predict_joint(sc.contacts, Eigen::Index{0});
+  const Eigen::MatrixXd L = jittered_cholesky(joint.cov);
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> normal;
+  long kept = 0, closed = 0;
+  Grasp grasp;
+  grasp.dim = 3;
+  grasp.friction = spec.friction;
+  grasp.torsion = spec.torsion;
+  grasp.center_of_mass = com;
+  grasp.contacts = {sc.contacts.col(0), sc.contacts.col(1)};
+  grasp.normals.resize(2);
+  Eigen::VectorXd z(8);
+  for (long s = 0; s < 3000000 && kept < 20000; ++s) {
+    for (int r = 0; r < 8; ++r) z[r] = normal(rng);
+    const Eigen::VectorXd x = joint.mean + L * z;
+    if (std::abs(x[0]) >= 0.03 || std::abs(x[1]) >= 0.03) continue;
+    ++kept;
+    for (int i = 0; i < 2; ++i) grasp.normals[static_cast<std::size_t>(i)] = -x.segment(2 + 3 * i, 3).normalized();
+    closed += ferrari_canny(grasp).force_closure;
+  }
+  REQUIRE(kept >= 5000);
+  const double brute = static_cast<double>(closed) / static_cast<double>(kept);
+  // Binomial standard errors of both estimates (4000 screen draws, `kept` rejection draws).
+  const double se = std::sqrt(brute * (1 - brute) / static_cast<double>(kept) + brute * (1 - brute) / 4000.0);
+  INFO("screen " << sc.p_force_closure << ", rejection " << brute << " of " << kept << ", se " << se);
+  CHECK(std::abs(sc.p_force_closure - brute) < 4.0 * se);
+  // Deterministic for a seed; a jaw whose lines miss the mean surface screens to 0.
+  CHECK(screen_force_closure(g, spec, com, 4000, 11).p_force_closure == sc.p_force_closure);
+  ParallelJaw far = jaw;
+  far.center = Eigen::Vector3d(0.0, 1.8, 1.8);
+  const auto missed = screen_force_closure(g, parallel_jaw_grasp(solidgp::cube(), far, 0.5, 0.02), com, 100, 1);
+  CHECK_FALSE(missed.crossed);
+  CHECK(missed.p_force_closure == 0.0);
+  CHECK_THROWS_AS(screen_force_closure(g, spec, com, 0, 1), Error);
+}
+
+TEST_CASE("ranking with a screen: the best M by the screen are evaluated fully, the rest follow", "[grasp_evaluation][jaw]") {
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  AntipodalOptions ao;
+  ao.count = 12;
+  ao.max_width = 3.0;
+  ao.friction = 0.5;
+  ao.torsion = 0.02;
+  ao.seed = 4;
+  const auto cands = antipodal_jaw_candidates(g, solidgp::cube(), solidgp::sphere_points(1.0, 300), ao).candidates;
+  REQUIRE(cands.size() == 12);
+  RankOptions ro;
+  ro.criterion = RankCriterion::ForceClosure;
+  ro.evaluation = ranking_evaluation_options(7);
+  ro.evaluation.com_resolution = 5;
+  ro.evaluation.points_per_line = 13;
+  ro.monte_carlo.samples = 50;
+  ro.monte_carlo.seed = 7;
+  ro.threads = 1;
+  const auto plain = rank_candidates(g, cands, ro);
+  ro.screen = 12;  // all of them: the same ranking, with the screen's scores
+  const auto all = rank_candidates(g, cands, ro);
+  REQUIRE(all.size() == 12);
+  for (std::size_t k = 0; k < 12; ++k) {
+    CHECK(all[k].index == plain[k].index);
+    CHECK(all[k].score == plain[k].score);
+    CHECK_FALSE(all[k].screened_out);
+    CHECK(all[k].screen_p_force_closure >= 0.0);
+    CHECK(plain[k].screen_p_force_closure == -1.0);
+  }
+  ro.screen = 4;
+  const auto four = rank_candidates(g, cands, ro);
+  ro.threads = 2;
+  const auto four2 = rank_candidates(g, cands, ro);
+  REQUIRE(four.size() == 12);
+  REQUIRE(four2.size() == 12);
+  // By the screen's score (ties by index), as `all` recorded them.
+  std::vector<std::pair<double, int>> by_screen;
+  for (const auto& r : all) by_screen.emplace_back(r.screen_p_force_closure, r.index);
+  std::stable_sort(by_screen.begin(), by_screen.end(), [](const auto& a, const auto& b) {
+    return a.first > b.first || (a.first == b.first && a.second < b.second);
+  });
+  std::vector<int> chosen;
+  for (int k = 0; k < 4; ++k) chosen.push_back(by_screen[static_cast<std::size_t>(k)].second);
+  for (std::size_t k = 0; k < 12; ++k) {
+    CHECK(four[k].index == four2[k].index);
+    CHECK(four[k].score == four2[k].score);
+    const bool full = k < 4;
+    CHECK(four[k].screened_out == !full);
+    if (full) {
+      CHECK(std::count(chosen.begin(), chosen.end(), four[k].index) == 1);
+      // Its score is the full evaluation's, as without a screen.
+      const auto same = std::find_if(plain.begin(), plain.end(), [&](const RankedCandidate& r) { return r.index == four[k].index; });
+      CHECK(four[k].score == same->score);
+      if (k > 0) CHECK(four[k - 1].score >= four[k].score);
+    } else {
+      CHECK(four[k].index == by_screen[k].second);
+      CHECK(four[k].status.rfind("screened out", 0) == 0);
+      CHECK(four[k].score == 0.0);
+    }
+  }
+  ro.criterion = RankCriterion::LowerQuality;
+  CHECK_THROWS_WITH(rank_candidates(g, cands, ro), Catch::Contains("--screen applies to --by pfc only"));
 }
 
 TEST_CASE("Monte Carlo quality: force closure does not depend on the centre of mass",

@@ -42,6 +42,10 @@ struct RankedCandidate {
   // the message, the scores left 0, ranked after every other candidate.
   bool failed = false;
   std::string error;
+  // With RankOptions::screen: the screen's P(force closure) (-1 when not screened), and whether
+  // the candidate was left out of the full evaluation (status "screened out", scores 0 but this).
+  double screen_p_force_closure = -1.0;
+  bool screened_out = false;
 };
 
 // Points per line of the candidates whose spec leaves it open (points_per_line = 0): `given` when
@@ -58,9 +62,31 @@ void set_candidate_points(std::vector<GraspSpec>& candidates, int given);
 // 4 x 128 lattice points per line, 200 interior points for b_loc, 500 COM draws.
 EvaluationOptions ranking_evaluation_options(std::uint64_t seed);
 
+// A cheap P(force closure) for screening many candidates before the full evaluation: each line's
+// contact is fixed where the posterior MEAN first crosses 0 (cast_points evenly along the line
+// from its start, linear interpolation), and the normals are drawn from the joint of grad f at
+// the contacts given f = 0 there (eqs. 3-4 conditioned on the contacts lying on the surface), as
+// often as `samples`; the fraction in force closure (Ferrari-Canny > 0 at `com`, the spec's
+// friction and torsion). It leaves out the contact's spread along the line and P(miss): the
+// full evaluation of the best screened candidates (RankOptions::screen) puts those back. 0 where
+// a line does not cross the mean surface. One joint of m (dim + 1) entries per candidate.
+struct ForceClosureScreen {
+  double p_force_closure = 0.0;
+  bool crossed = false;        // every line crosses the mean surface
+  Eigen::MatrixXd contacts;    // dim x m, where the mean crosses (if crossed)
+  double jitter_added = 0.0;   // to the conditional's covariance (jittered_cholesky)
+};
+inline constexpr int kScreenCastPoints = 64;
+ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const GraspSpec& spec, const Eigen::VectorXd& com,
+                                        int samples, std::uint64_t seed, int cast_points = kScreenCastPoints);
+
 struct RankOptions {
   RankCriterion criterion = RankCriterion::LowerQuality;
   int threads = 2;
+  // By P(force closure) only: 0 evaluates every candidate fully. M > 0 screens every candidate
+  // with screen_force_closure (monte_carlo.samples draws each) and evaluates the best M by the
+  // screen fully (ties by index); the others follow them in the ranking, by their screen score.
+  int screen = 0;
   EvaluationOptions evaluation;
   QualityMonteCarloOptions monte_carlo;  // for ExpectedQuality / ForceClosure
   std::function<void(long done, long total)> progress;  // called from the calling thread
@@ -82,8 +108,9 @@ RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& s
                                const CenterOfMass& com);
 
 namespace detail {
-// rank_candidates over candidates 0..n-1 evaluated by `evaluate` (rank_candidate, or a test's).
-std::vector<RankedCandidate> rank_candidates_with(long n, const RankOptions& options,
+// rank_candidates over the candidates `indices` (their positions in the candidate list), each
+// evaluated by `evaluate` (rank_candidate, the screen, or a test's); error messages name the index.
+std::vector<RankedCandidate> rank_candidates_with(const std::vector<int>& indices, const RankOptions& options,
                                                   const std::function<RankedCandidate(int)>& evaluate);
 }  // namespace detail
 
