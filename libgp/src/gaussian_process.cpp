@@ -57,7 +57,7 @@ std::string PriorMean::to_string() const {
   return "max";
 }
 
-PriorMean PriorMean::FitEllipsoid(const Eigen::MatrixXd& P) {
+PriorMean PriorMean::FitEllipsoid(const Eigen::MatrixXd& P, Extent extent) {
   const Index dim = P.rows();
   if (dim < 1 || P.cols() < dim + 1)
     throw usage_error("ellipsoid prior: needs at least " + std::to_string(dim + 1) + " surface points, got " +
@@ -75,7 +75,7 @@ PriorMean PriorMean::FitEllipsoid(const Eigen::MatrixXd& P) {
   m.radii = 0.5 * (hi - lo);
   const double largest = m.radii.maxCoeff();
   if (!(largest > 0.0)) throw usage_error("ellipsoid prior: the surface points do not span an extent");
-  m.radii = m.radii.cwiseMax(0.5 * largest);
+  m.radii = m.radii.cwiseMax((extent == Extent::RaiseUnseen ? 0.5 : 1e-3) * largest);
   return m;
 }
 
@@ -95,8 +95,8 @@ double share_inside(const PriorMean& m, const MatrixXd& points) {
 }
 }  // namespace
 
-PriorMean PriorMean::FitEllipsoid(const MatrixXd& P, const MatrixXd& outside, EllipsoidPlacement* placement) {
-  PriorMean m = FitEllipsoid(P);
+PriorMean PriorMean::FitEllipsoid(const MatrixXd& P, const MatrixXd& outside, EllipsoidPlacement* placement, Extent extent) {
+  PriorMean m = FitEllipsoid(P, extent);
   const Index dim = P.rows();
   EllipsoidPlacement report;
   report.shift = VectorXd::Zero(dim);

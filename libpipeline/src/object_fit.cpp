@@ -362,7 +362,10 @@ gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string&
   for (Eigen::Index k = 0, j = 0; k < n; ++k)
     if (data.y[k] > 0.0) outside_points.col(j++) = data.X.col(k);
   gp::PriorMean::EllipsoidPlacement placed;
-  gp::PriorMean m = gp::PriorMean::FitEllipsoid(view.points, outside_points, &placed);
+  // Seen from around (the rays into the object disagree), the extent is the object's: no radius raised.
+  const bool around = !view.one_sided && view.direction.size() > 0;
+  gp::PriorMean m = gp::PriorMean::FitEllipsoid(view.points, outside_points, &placed,
+                                                around ? gp::PriorMean::Extent::AsSeen : gp::PriorMean::Extent::RaiseUnseen);
   std::ostringstream text;
   text.precision(4);
   text << "; ellipsoid of the " << surface << " surface points";
@@ -372,7 +375,7 @@ gp::PriorMean choose_prior_mean(const gp::TrainingData& data, const std::string&
          << ", the silhouette)";
   else if (view.direction.size() > 0)
     text << " (the rays into the object agree to " << view.agreement << " < " << kOneSidedAgreement
-         << ": seen from around, nothing mirrored)";
+         << ": seen from around, nothing mirrored, no radius raised)";
   if (outside > 0) {
     text << ", placed by the " << outside << " observations outside (f > 0): ";
     if (placed.raised == 0)

@@ -50,6 +50,21 @@ TEST_CASE("ellipsoid prior: the fit recovers a full ellipsoid and the value is t
   const Eigen::Vector3d far = c + Eigen::Vector3d(1.0, 0.0, 0.0);
   CHECK(m.ellipsoid_at(far.data(), nullptr) > 0.5);
 
+  // An elongated one (radii 0.25, 0.1, 0.1: the dumbbell's extent): the one-view fit raises the
+  // thin radii to half the largest; seen from around (AsSeen) they stay as seen.
+  const Eigen::Vector3d thin(0.1, 0.1, 0.25);
+  const Eigen::MatrixXd rod = ellipsoid_points(c, rotation(), thin, 2000);
+  const PriorMean raised = PriorMean::FitEllipsoid(rod);
+  const PriorMean seen = PriorMean::FitEllipsoid(rod, PriorMean::Extent::AsSeen);
+  CHECK(raised.radii.minCoeff() == Approx(0.125).margin(2e-3));
+  CHECK(seen.radii.minCoeff() == Approx(0.1).margin(2e-3));
+  CHECK(seen.radii.maxCoeff() == Approx(0.25).margin(2e-3));
+  CHECK((seen.center - c).norm() < 2e-3);
+  PriorMean::EllipsoidPlacement placed;
+  const PriorMean seen_placed = PriorMean::FitEllipsoid(rod, Eigen::MatrixXd::Constant(3, 1, 5.0), &placed, PriorMean::Extent::AsSeen);
+  CHECK(placed.raised == 0);
+  CHECK(seen_placed.radii == seen.radii);
+
   // A sphere: m(x) = |x - c| - r exactly, with gradient (x - c) / |x - c|.
   PriorMean sphere;
   sphere.kind = PriorMean::Kind::Ellipsoid;

@@ -436,6 +436,17 @@ TEST_CASE("choose_prior_mean: a view from one side is completed by symmetry befo
   CHECK_FALSE(all.one_sided);
   CHECK(all.agreement < 0.1);
   CHECK(all.points.cols() == n);
+  // A rod seen from around (radii 0.25, 0.1, 0.1, as the dumbbell's extent): its thin radii are as
+  // seen, not raised to half the longest (which made the dumbbell's prior 1.6 times its balls).
+  gpis::gp::TrainingData rod = around;
+  const Eigen::Vector3d radii(0.25, 0.1, 0.1);
+  for (int i = 0; i < 2 * n; ++i) rod.X.col(i) = c + (around.X.col(i) - c).cwiseProduct(radii / r);
+  const gpis::gp::PriorMean seen_around = choose_prior_mean(rod, "auto", why);
+  INFO(why);
+  REQUIRE(seen_around.kind == gpis::gp::PriorMean::Kind::Ellipsoid);
+  CHECK_THAT(why, Catch::Contains("seen from around, nothing mirrored, no radius raised"));
+  CHECK(seen_around.radii.minCoeff() == Approx(0.1).epsilon(0.05));
+  CHECK(seen_around.radii.maxCoeff() == Approx(0.25).epsilon(0.05));
 }
 
 TEST_CASE("fit_object: the sphere seen by one depth camera is hit by the default jaw", "[pipeline][object_fit][heavy]") {

@@ -36,10 +36,13 @@ struct PriorMean {
   // "zero", "max", or a number; throws Usage "<who>: expected ..." (who: the flag or argument).
   static PriorMean Parse(const std::string& text, const std::string& who = "prior mean");
   // The ellipsoid of a set of surface points (columns): the principal axes of their covariance,
-  // the centre and half-widths of their extent along each axis, every radius at least half the
-  // largest (a one-sided view's depth is not seen). Throws Usage for fewer than dim + 1 points
-  // or a degenerate extent.
-  static PriorMean FitEllipsoid(const Eigen::MatrixXd& surface_points);
+  // the centre and half-widths of their extent along each axis. RaiseUnseen: every radius at
+  // least half the largest (a one-sided view's depth is not seen). AsSeen: the half-widths as
+  // they are (the points surround the object; at least 1e-3 of the largest), for an object seen
+  // from around, whose thin axes are as thin as seen (the dumbbell's raised radii were 1.6 times
+  // its balls'). Throws Usage for fewer than dim + 1 points or a degenerate extent.
+  enum class Extent { RaiseUnseen, AsSeen };
+  static PriorMean FitEllipsoid(const Eigen::MatrixXd& surface_points, Extent extent = Extent::RaiseUnseen);
   // The same fit, placed by points observed outside (f > 0: a depth camera's free space). A
   // raised radius is centred on the seen extent, so half of the unseen depth it adds lies on the
   // camera's side, in space the camera saw through (one view of the box: 53 % of the free-space
@@ -57,7 +60,7 @@ struct PriorMean {
   static constexpr int kShiftPositions = 81;
   static constexpr Eigen::Index kFitPoints = 4096;
   static PriorMean FitEllipsoid(const Eigen::MatrixXd& surface_points, const Eigen::MatrixXd& outside_points,
-                                EllipsoidPlacement* placement = nullptr);
+                                EllipsoidPlacement* placement = nullptr, Extent extent = Extent::RaiseUnseen);
   std::string to_string() const;
   // Ellipsoid: m(x) and, when gradient is not null, grad m(x) (dim entries). Checks nothing.
   double ellipsoid_at(const double* x, double* gradient) const;
