@@ -31,12 +31,17 @@ Eigen::MatrixXd jittered_cholesky(const Eigen::MatrixXd& cov, double* jitter_add
     Eigen::MatrixXd a = cov;
     a.diagonal().array() += jitter;
     Eigen::LLT<Eigen::MatrixXd> llt(a);
-    if (llt.info() == Eigen::Success) {
+    if (llt.info() != Eigen::Success) continue;
+    const Eigen::VectorXd d = llt.matrixLLT().diagonal();
+    if (d.minCoeff() > 0.0 && std::pow(d.maxCoeff() / d.minCoeff(), 2) <= kMaxJointCondition) {
       if (jitter_added) *jitter_added = jitter;
       return llt.matrixL();
     }
+    // Too ill-conditioned: skip to the first jitter that can bound it (max L_ii^2 / the cap).
+    const double needed = d.maxCoeff() * d.maxCoeff() / kMaxJointCondition;
+    while (e < -4 && scale * std::pow(10.0, e + 1) < needed) ++e;
   }
-  throw numerical_error("jittered_cholesky: the joint covariance is not positive definite even with jitter 1e-4 x " +
+  throw numerical_error("jittered_cholesky: the joint covariance is not positive definite (or its condition stays above 1e10) even with jitter 1e-4 x " +
                         std::to_string(scale));
 }
 
@@ -136,6 +141,8 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   QualityMonteCarlo mc;
   mc.joint_size = n;
   const Eigen::MatrixXd L = jittered_cholesky(cov, &mc.jitter_added);
+  // cond(L L^T) estimated from the factor's diagonal (a lower bound), for the conditionals' messages.
+  const double condition = n > 0 && L.diagonal().minCoeff() > 0.0 ? std::pow(L.diagonal().maxCoeff() / L.diagonal().minCoeff(), 2) : 0.0;
   // grad f at a line point outside the joint, given a draw x = mean + L z: with C = Cov(grad f, x),
   // W = C L^{-T}, it is Gaussian with mean mu_g + W z and covariance C_gg - W W^T (cached per point).
   struct Conditional {
@@ -161,8 +168,9 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
     c.mean = ej.mean(g_rows);
     const Eigen::MatrixXd prior = ej.cov(g_rows, g_rows);
     int clipped = 0;
-    c.root = conditional_root(prior - c.W * c.W.transpose(), prior.diagonal().maxCoeff(),
-                              "Monte Carlo quality: the gradient given a draw", &clipped);
+    std::ostringstream who;
+    who << std::setprecision(2) << "Monte Carlo quality: the gradient given a draw (the joint's condition number ~" << condition << ")";
+    c.root = conditional_root(prior - c.W * c.W.transpose(), prior.diagonal().maxCoeff(), who.str(), &clipped);
     mc.conditionals_clipped += clipped;
     return conditionals.emplace(key, std::move(c)).first->second;
   };

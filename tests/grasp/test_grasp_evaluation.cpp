@@ -791,6 +791,30 @@ TEST_CASE("conditional_root: round-off below zero is clipped and counted, a real
   CHECK_THROWS_AS(conditional_root(Eigen::MatrixXd::Zero(2, 3), 1.0, "test"), gpis::Error);
 }
 
+TEST_CASE("jittered_cholesky: a joint too ill-conditioned for the conditionals gets the jitter that bounds it",
+          "[grasp_evaluation]") {
+  // Positive definite but with eigenvalues 1, 0.5 and 1e-13 (condition 1e13): Cholesky succeeds
+  // without jitter, yet W = C L^-T from it loses every digit (the dumbbell jaw of session 21).
+  const Eigen::Matrix3d Q = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Eigen::Matrix3d cov = Q * Eigen::Vector3d(1.0, 0.5, 1e-13).asDiagonal() * Q.transpose();
+  REQUIRE(Eigen::LLT<Eigen::Matrix3d>(cov).info() == Eigen::Success);
+  double jitter = -1.0;
+  const Eigen::MatrixXd L = jittered_cholesky(cov, &jitter);
+  CHECK(jitter > 0.0);
+  CHECK((L * L.transpose() - cov - jitter * Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-14);
+  const Eigen::VectorXd d = L.diagonal();
+  CHECK(std::pow(d.maxCoeff() / d.minCoeff(), 2) <= kMaxJointCondition);
+  // The smallest step of the ladder (scale x 10^k) that does it: a tenth of it would not.
+  Eigen::Matrix3d less = cov;
+  less.diagonal().array() += jitter / 10.0;
+  const Eigen::VectorXd dl = Eigen::LLT<Eigen::Matrix3d>(less).matrixLLT().diagonal();
+  CHECK(std::pow(dl.maxCoeff() / dl.minCoeff(), 2) > kMaxJointCondition);
+  // A well-conditioned joint gets none.
+  const Eigen::Matrix3d fine = Q * Eigen::Vector3d(1.0, 0.5, 0.1).asDiagonal() * Q.transpose();
+  (void)jittered_cholesky(fine, &jitter);
+  CHECK(jitter == 0.0);
+}
+
 TEST_CASE("Monte Carlo quality: gradients at some points only and the rest from the conditional have the same law",
           "[grasp_evaluation][jaw]") {
   // The uncertain sphere and one jaw: P(FC) and the mean contact normal over 4000 shapes with the

@@ -15,7 +15,11 @@
 //
 // The joint covariance (G + T_total f-entries, dim x the gradient points' entries) is factorised by
 // Cholesky with controlled jitter: none, then 1e-12, 1e-11, ... 1e-4 times the mean variance
-// until Eigen's LLT succeeds (reported); Numerical error beyond that.
+// until Eigen's LLT succeeds with a condition number, estimated from the factor's diagonal as
+// (max L_ii / min L_ii)^2, of at most kMaxJointCondition (reported); Numerical error beyond that.
+// The cap keeps the conditionals given a draw (W = C L^-T) within round-off: a dumbbell jaw's
+// joint factorised without jitter at an estimated condition of 1.1e14, and its gradient
+// conditional C - W W^T had an eigenvalue of -8e-6 x its variance (docs/benchmarks.md, session 21).
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -29,6 +33,7 @@
 namespace gpis::grasp {
 
 // L with L L^T = cov + jitter I (see above). Throws Numerical if no jitter <= 1e-4·mean var works.
+inline constexpr double kMaxJointCondition = 1e10;
 Eigen::MatrixXd jittered_cholesky(const Eigen::MatrixXd& cov, double* jitter_added = nullptr);
 // A root R (R R^T = S) of a small conditional covariance S = C - W W^T (symmetrised), from its
 // eigenvalues. Where the conditioning nearly determines the variables, round-off in the
