@@ -30,7 +30,7 @@ using json = nlohmann::json;
 struct RankArgs {
   std::string object, data, candidates_file, out, plot, ply, by = "ql";
   int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 0, reports = 0, approaches = 1;
-  int screen = 0;  // --by pfc: evaluate only the best `screen` by the screen fully (0: all)
+  int screen = -1;  // --by pfc: evaluate only the best `screen` by the screen fully (0: all; -1: grasp::default_screen)
   long samples = 200;
   std::uint64_t seed = 1;
   double friction = 0.5;
@@ -147,8 +147,9 @@ int run_rank(const RankArgs& a) {
   if (a.points < 0 || a.points == 1) throw usage_error("--points must be 0 (the default) or >= 2");
   if (a.reports < 0) throw usage_error("--reports must be >= 0");
   if (a.approaches < 1) throw usage_error("--approaches must be >= 1");
-  if (a.screen < 0) throw usage_error("--screen must be >= 0, got " + std::to_string(a.screen));
-  if (a.screen > 0 && criterion != grasp::RankCriterion::ForceClosure) throw usage_error("--screen applies to --by pfc only");
+  if (a.screen < -1) throw usage_error("--screen must be >= 0, got " + std::to_string(a.screen));
+  const int screen = a.screen == -1 ? grasp::default_screen(criterion) : a.screen;
+  if (screen > 0 && criterion != grasp::RankCriterion::ForceClosure) throw usage_error("--screen applies to --by pfc only");
   if (a.jaw_width_given && !(std::isfinite(a.jaw_width) && a.jaw_width > 0.0))
     throw usage_error("--jaw-width must be finite and > 0");
   if (a.patch_radius_given && !(std::isfinite(a.patch_radius) && a.patch_radius >= 0.0))
@@ -210,9 +211,9 @@ int run_rank(const RankArgs& a) {
   if (solid) ro.evaluation.com_resolution = 10;  // as `gpis grasp` in 3-D: the joint Monte Carlo stays small
   ro.monte_carlo.samples = a.samples;
   ro.monte_carlo.seed = a.seed;
-  ro.screen = a.screen;
-  const long screen_steps = a.screen > 0 ? std::min<long>(a.screen, static_cast<long>(candidates.size())) : 0;
-  grasping::Progress bar(a.screen > 0 ? "candidates (screen, then the best)" : "candidates",
+  ro.screen = screen;
+  const long screen_steps = screen > 0 ? std::min<long>(screen, static_cast<long>(candidates.size())) : 0;
+  grasping::Progress bar(screen > 0 ? "candidates (screen, then the best)" : "candidates",
                          static_cast<long>(candidates.size()) + screen_steps);
   if (grasping::stderr_is_terminal()) ro.progress = [&bar](long done, long) { bar.update(done); };
   const auto t0 = std::chrono::steady_clock::now();
@@ -233,7 +234,7 @@ int run_rank(const RankArgs& a) {
   j["fit"] = pipeline::fit_report(fo);
   if (!generation.is_null()) j["generation"] = generation;
   j["failed"] = failed;
-  if (a.screen > 0)
+  if (screen > 0)
     j["screen"] = {{"fully_evaluated", screen_steps},
                    {"method", "P(force closure) with the contacts where the mean crosses 0, normals given f = 0 there, --samples draws"}};
   j["ranking"] = json::array();
@@ -243,7 +244,7 @@ int run_rank(const RankArgs& a) {
            {"local_bound", r.local_bound}, {"p_miss_max", r.p_miss_max}, {"status", r.status}, {"valid", r.valid},
            {"failed", r.failed}};
     if (r.failed) c["error"] = r.error;
-    if (a.screen > 0) {
+    if (screen > 0) {
       c["screen_p_force_closure"] = r.screen_p_force_closure;
       c["screened_out"] = r.screened_out;
     }
@@ -319,7 +320,7 @@ int run_rank(const RankArgs& a) {
   if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
   std::cout << std::setprecision(4) << "gpis rank: " << candidates.size() << " candidates on " << fo.name << " by " << a.by
             << " in " << seconds << " s on " << a.threads << " threads (fit " << fo.fit_seconds << " s)\n";
-  if (a.screen > 0)
+  if (screen > 0)
     std::cout << "  screened " << candidates.size() << " by the mean-surface P(force closure); fully evaluated the best " << screen_steps << "\n";
   if (failed > 0) {
     const auto& first = *std::find_if(ranked.begin(), ranked.end(), [](const grasp::RankedCandidate& r) { return r.failed; });
@@ -365,7 +366,7 @@ CommandRegistration rank_registration{
           ->type_name("A");
       sub.add_option("--screen", a->screen,
                      "--by pfc: screen every candidate by a cheap P(force closure) (contacts where the mean crosses 0) and "
-                     "evaluate only the best M fully (default 0: all)")
+                     "evaluate only the best M fully (default 50 by pfc; 0: evaluate all)")
           ->type_name("M");
       sub.add_option("--approaches", a->approaches, "3-D: approach angles about the axis per antipodal pair (default 1)");
       sub.add_option("--reports", a->reports, "write the full `gpis grasp` reports of the best K into --out (default 0)")

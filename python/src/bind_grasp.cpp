@@ -326,7 +326,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
   const grasp::RankOptions ro{};
   const grasp::QualityMonteCarloOptions mco{};
   m.def("rank", [](Model& s, const py::object& candidates, const std::string& by, int threads, std::uint64_t seed,
-                   long samples, const py::object& points, double friction, int screen) {
+                   long samples, const py::object& points, double friction, const py::object& screen_arg) {
     std::vector<grasp::GraspSpec> specs;
     if (py::isinstance<py::int_>(candidates)) {
       // As `gpis rank` generates them (apps/gpis/cmd_rank.cpp).
@@ -352,6 +352,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     grasp::set_candidate_points(specs, given);
     grasp::RankOptions o;
     o.criterion = grasp::parse_rank_criterion(by);
+    const int screen = screen_arg.is_none() ? grasp::default_screen(o.criterion) : screen_arg.cast<int>();
     o.threads = threads;
     o.evaluation = grasp::ranking_evaluation_options(seed);
     o.monte_carlo.samples = samples;
@@ -399,10 +400,11 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "`gpis rank`'s JSON ranking; a candidate whose own evaluation failed numerically has failed=True\n"
      "and its error, and is ranked last. screen=M (by='pfc' only) screens every candidate by a cheap\n"
      "P(force closure) (contacts where the mean crosses 0, normals given f = 0 there) and evaluates\n"
-     "only the best M fully; the rest follow with screened_out=True (`gpis rank --screen`). Ctrl-C stops it within one candidate (KeyboardInterrupt).",
+     "only the best M fully; the rest follow with screened_out=True (`gpis rank --screen`; None: 50\n"
+     "by 'pfc', as `gpis rank`, 0 otherwise; 0 evaluates all). Ctrl-C stops it within one candidate (KeyboardInterrupt).",
      py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = criterion_name(ro.criterion),
      py::arg("threads") = ro.threads, py::arg("seed") = ro.evaluation.seed, py::arg("samples") = mco.samples,
-     py::arg("points") = py::none(), py::arg("friction") = gs.friction, py::arg("screen") = 0);
+     py::arg("points") = py::none(), py::arg("friction") = gs.friction, py::arg("screen") = py::none());
 
   // Times n Ferrari-Canny calls in C++ (the benchmark's reference for the per-call overhead).
   m.def("_ferrari_canny_seconds_in_cpp", [](const py::object& contacts, const py::object& normals, const py::object& com,

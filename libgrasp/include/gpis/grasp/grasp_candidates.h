@@ -80,6 +80,13 @@ inline constexpr int kScreenCastPoints = 64;
 ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const GraspSpec& spec, const Eigen::VectorXd& com,
                                         int samples, std::uint64_t seed, int cast_points = kScreenCastPoints);
 
+// The screen `gpis rank` and Python's rank() use unless told: the best 50 by the screen evaluated
+// fully, by P(force closure) (no screen by the other criteria). Measured on 1000 candidates
+// (docs/benchmarks.md, session 21): the full ranking's best was the screen's 13th on the dumbbell
+// (4 views) and its 44th on one depth view of the box, and the ranking took 37 s instead of 440 s.
+inline constexpr int kDefaultScreen = 50;
+inline int default_screen(RankCriterion criterion) { return criterion == RankCriterion::ForceClosure ? kDefaultScreen : 0; }
+
 struct RankOptions {
   RankCriterion criterion = RankCriterion::LowerQuality;
   int threads = 2;
