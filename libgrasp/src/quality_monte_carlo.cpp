@@ -37,9 +37,10 @@ Eigen::MatrixXd jittered_cholesky(const Eigen::MatrixXd& cov, double* jitter_add
       if (jitter_added) *jitter_added = jitter;
       return llt.matrixL();
     }
-    // Too ill-conditioned: skip to the first jitter that can bound it (max L_ii^2 / the cap).
+    // Too ill-conditioned: skip to the first jitter that can bound it (max L_ii^2 / the cap); the
+    // last rung (1e-4) is always tried.
     const double needed = d.maxCoeff() * d.maxCoeff() / kMaxJointCondition;
-    while (e < -4 && scale * std::pow(10.0, e + 1) < needed) ++e;
+    while (e < -5 && scale * std::pow(10.0, e + 1) < needed) ++e;
   }
   throw numerical_error("jittered_cholesky: the joint covariance is not positive definite (or its condition stays above 1e10) even with jitter 1e-4 x " +
                         std::to_string(scale));

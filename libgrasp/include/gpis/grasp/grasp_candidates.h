@@ -102,7 +102,8 @@ struct RankOptions {
   std::function<bool()> cancelled;
 };
 
-// Best first: for ql/qloc the valid candidates first, then by score (ties by index); failed
+// Best first: for ql/qloc the valid candidates first, then by score (ties by index); with a
+// screen, the fully evaluated ones, then the screened-out ones by their screen score; failed
 // candidates last. Deterministic for a seed, whatever the thread count. A Numerical error in one
 // candidate's evaluation is recorded in it (RankedCandidate::failed) and the others go on; every
 // other error stops the ranking, its message prefixed "candidate i: " (the lowest such i); a
