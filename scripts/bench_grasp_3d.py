@@ -170,6 +170,13 @@ def main():
                 "load_average_at_end": os.getloadavg(), "rows": rows}, a.out)
 
 
+def rank_source(item):
+    """OBJECT=CSV -> (OBJECT, CSV, ["--data", CSV]); a bare OBJECT -> (OBJECT, "", ["--object", OBJECT])
+    (its default views): the scripts' way of naming what `gpis rank` sees."""
+    name, _, csv = item.partition("=")
+    return name, csv, (["--data", csv] if csv else ["--object", name])
+
+
 def write_json(result, path):
     """The benchmark's JSON to `path`, or to stdout when it is empty."""
     text = json.dumps(result, indent=1)

@@ -38,8 +38,7 @@ def main():
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for item in a.sources:
-            name, _, csv = item.partition("=")
-            source = ["--data", csv] if csv else ["--object", name]
+            source = bench_grasp_3d.rank_source(item)[2]
             out = os.path.join(tmp, "rank.json")
             runs = []
             for _ in range(a.reps):

@@ -68,8 +68,7 @@ def main():
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for item in a.views:
-            name, _, csv = item.partition("=")
-            source = ["--data", csv] if csv else ["--object", name]
+            name, csv, source = bench_grasp_3d.rank_source(item)
             out = os.path.join(tmp, "rank.json")
             subprocess.run([a.gpis, "rank", *source, "--candidates", str(a.candidates), "--by", a.by,
                             "--seed", str(a.seed), "--out", out, *a.rank_args.split()], check=True, stdout=subprocess.DEVNULL)

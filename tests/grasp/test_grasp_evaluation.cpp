@@ -420,20 +420,19 @@ TEST_CASE("ranking: a candidate's numerical failure is recorded and ranked last,
   }
 }
 
-TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate brute force, threads",
-          "[grasp_evaluation][jaw]") {
-  // A sphere of radius 1 on a 7^3 grid (length 0.8, noise variance 0.01: small and uncertain,
-  // for speed and for P(FC) < 1): candidates from the antipodal sampler, soft fingers (a pair
-  // of point contacts is never in force closure).
-  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+namespace {
+// `count` candidates from the antipodal sampler on an uncertain sphere (see the test below), soft
+// fingers, and the light ranking settings the 3-D ranking tests share (by P(FC), one thread).
+std::vector<GraspSpec> sphere_jaw_candidates(const gpis::gp::GaussianProcess& g, int count) {
   AntipodalOptions ao;
-  ao.count = 20;
+  ao.count = count;
   ao.max_width = 3.0;
   ao.friction = 0.5;
   ao.torsion = 0.02;
   ao.seed = 4;
-  const auto cands = antipodal_jaw_candidates(g, solidgp::cube(), solidgp::sphere_points(1.0, 300), ao).candidates;
-  REQUIRE(cands.size() == 20);
+  return antipodal_jaw_candidates(g, solidgp::cube(), solidgp::sphere_points(1.0, 300), ao).candidates;
+}
+RankOptions jaw_ranking_options() {
   RankOptions ro;
   ro.criterion = RankCriterion::ForceClosure;
   ro.evaluation = ranking_evaluation_options(7);
@@ -442,6 +441,19 @@ TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate bru
   ro.monte_carlo.samples = 50;
   ro.monte_carlo.seed = 7;
   ro.threads = 1;
+  return ro;
+}
+}  // namespace
+
+TEST_CASE("ranking in 3-D: jaw candidates by P(force closure), per-candidate brute force, threads",
+          "[grasp_evaluation][jaw]") {
+  // A sphere of radius 1 on a 7^3 grid (length 0.8, noise variance 0.01: small and uncertain,
+  // for speed and for P(FC) < 1): candidates from the antipodal sampler, soft fingers (a pair
+  // of point contacts is never in force closure).
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  const auto cands = sphere_jaw_candidates(g, 20);
+  REQUIRE(cands.size() == 20);
+  RankOptions ro = jaw_ranking_options();
   const auto one = rank_candidates(g, cands, ro);
   ro.threads = 2;
   const auto two = rank_candidates(g, cands, ro);
@@ -551,22 +563,9 @@ TEST_CASE("screen: P(force closure) at the mean's crossings, against rejection s
 
 TEST_CASE("ranking with a screen: the best M by the screen are evaluated fully, the rest follow", "[grasp_evaluation][jaw]") {
   const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
-  AntipodalOptions ao;
-  ao.count = 12;
-  ao.max_width = 3.0;
-  ao.friction = 0.5;
-  ao.torsion = 0.02;
-  ao.seed = 4;
-  const auto cands = antipodal_jaw_candidates(g, solidgp::cube(), solidgp::sphere_points(1.0, 300), ao).candidates;
+  const auto cands = sphere_jaw_candidates(g, 12);
   REQUIRE(cands.size() == 12);
-  RankOptions ro;
-  ro.criterion = RankCriterion::ForceClosure;
-  ro.evaluation = ranking_evaluation_options(7);
-  ro.evaluation.com_resolution = 5;
-  ro.evaluation.points_per_line = 13;
-  ro.monte_carlo.samples = 50;
-  ro.monte_carlo.seed = 7;
-  ro.threads = 1;
+  RankOptions ro = jaw_ranking_options();
   const auto plain = rank_candidates(g, cands, ro);
   ro.screen = 12;  // all of them: the same ranking, with the screen's scores
   const auto all = rank_candidates(g, cands, ro);
