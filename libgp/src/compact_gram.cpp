@@ -28,7 +28,17 @@ struct PointCloud {
   template <class BBox>
   bool kdtree_get_bbox(BBox&) const { return false; }
 };
-using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, PointCloud>, PointCloud, -1, size_t>;
+using KdTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, PointCloud>, PointCloud, -1, size_t>;
+
+}  // namespace
+
+struct PointIndex::Tree {
+  explicit Tree(const Points& X) : cloud{X}, kd(static_cast<size_t>(X.rows()), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16)) {}
+  PointCloud cloud;
+  KdTree kd;
+};
+
+namespace {
 
 double checked_radius(const Kernel& kernel, const Points& X) {
   const double r = kernel.support_radius();
@@ -46,14 +56,14 @@ struct Entry {
   double value;
 };
 
-// For each query column j = first.. of Q (in parallel over the queries), the rows of X within
-// the support, sorted: within(c, j, rows) with c = j - first.
+// For each query column j = first.. of Q (in parallel over the queries), the rows of the indexed
+// points within the support, sorted: within(c, j, rows) with c = j - first.
 template <class Within>
-void for_each_query_neighbours(const Kernel& kernel, const Points& X, const Points& Q, Index first, Within within) {
+void for_each_query_neighbours(const Kernel& kernel, const PointIndex& index, const Points& Q, Index first, Within within) {
+  const Points& X = index.points();
   const double radius = checked_radius(kernel, X);
   if (Q.rows() != X.rows()) throw usage_error("compact Gram: the queries and the points differ in dimension");
-  const PointCloud cloud{X};
-  const Tree tree(static_cast<size_t>(X.rows()), cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  const KdTree& tree = index.tree().kd;
   const Index cols = Q.cols() - first;
   const double r2 = radius * radius;
   const nanoflann::SearchParams params(32, 0.0f, false);
@@ -78,10 +88,11 @@ void for_each_query_neighbours(const Kernel& kernel, const Points& X, const Poin
 // row filter keep(row, j), as sorted (row, k) entries. When noise is given (Q is X),
 // the diagonal gets noise[row] where row == j.
 template <class Keep>
-std::vector<std::vector<Entry>> neighbour_columns(const Kernel& kernel, const Points& X, const Points& Q,
+std::vector<std::vector<Entry>> neighbour_columns(const Kernel& kernel, const PointIndex& index, const Points& Q,
                                                   Index first, const VectorXd* noise, Keep keep) {
+  const Points& X = index.points();
   std::vector<std::vector<Entry>> columns(static_cast<size_t>(Q.cols() - first));
-  for_each_query_neighbours(kernel, X, Q, first, [&](Index c, Index j, const std::vector<Index>& rows) {
+  for_each_query_neighbours(kernel, index, Q, first, [&](Index c, Index j, const std::vector<Index>& rows) {
     auto& column = columns[static_cast<size_t>(c)];
     column.reserve(rows.size());
     for (const Index row : rows) {
@@ -125,30 +136,46 @@ void check_noise(const Points& X, const VectorXd& noise) {
 
 }  // namespace
 
+PointIndex::PointIndex(Points X) : X_(std::move(X)) {
+  if (X_.cols() > std::numeric_limits<int>::max()) throw usage_error("too many points for the sparse assembly");
+  tree_ = std::make_unique<Tree>(X_);
+}
+
+PointIndex::~PointIndex() = default;
+
 Sparse compact_gram_lower(const Kernel& kernel, const Points& X, const VectorXd& noise) {
   check_noise(X, noise);
-  const auto columns = neighbour_columns(kernel, X, X, 0, &noise, [](Index row, Index j) { return row >= j; });
+  const auto columns = neighbour_columns(kernel, PointIndex(X), X, 0, &noise, [](Index row, Index j) { return row >= j; });
   return to_sparse(X.cols(), columns);
 }
 
 Sparse compact_gram_columns(const Kernel& kernel, const Points& X, const VectorXd& noise, Index first) {
   check_noise(X, noise);
   if (first < 0 || first > X.cols()) throw usage_error("compact Gram: first column out of range");
-  const auto columns = neighbour_columns(kernel, X, X, first, &noise, [](Index, Index) { return true; });
+  const auto columns = neighbour_columns(kernel, PointIndex(X), X, first, &noise, [](Index, Index) { return true; });
   return to_sparse(X.cols(), columns);
 }
 
 Sparse compact_cross_gram(const Kernel& kernel, const Points& X, const Points& Q) {
+  return compact_cross_gram(kernel, PointIndex(X), Q);
+}
+
+Sparse compact_cross_gram(const Kernel& kernel, const PointIndex& X, const Points& Q) {
   const auto columns = neighbour_columns(kernel, X, Q, 0, nullptr, [](Index, Index) { return true; });
-  return to_sparse(X.cols(), columns);
+  return to_sparse(X.points().cols(), columns);
 }
 
 Sparse compact_cross_gram_joint(const Kernel& kernel, const Points& X, const Points& Q) {
+  return compact_cross_gram_joint(kernel, PointIndex(X), Q);
+}
+
+Sparse compact_cross_gram_joint(const Kernel& kernel, const PointIndex& index, const Points& Q) {
+  const Points& X = index.points();
   // Per pair within the support, the kernel's block: row 0 is (k, dk/dq_1, ..., dk/dq_d).
   const Index q = Q.cols();
   const int dim = kernel.dim();
   std::vector<std::vector<Entry>> columns(static_cast<size_t>(q * (dim + 1)));
-  for_each_query_neighbours(kernel, X, Q, 0, [&](Index, Index t, const std::vector<Index>& rows) {
+  for_each_query_neighbours(kernel, index, Q, 0, [&](Index, Index t, const std::vector<Index>& rows) {
     MatrixXd B(dim + 1, dim + 1);
     for (const Index row : rows) {
       kernel.block(X.col(row).data(), Q.col(t).data(), B);

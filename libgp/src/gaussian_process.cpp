@@ -432,7 +432,17 @@ GaussianProcess::GaussianProcess(const GaussianProcess& other)
       mean_value_(other.mean_value_),
       noise_scale_(other.noise_scale_),
       solver_(solvers::Solver::Create(other.options_.solver)) {
+  {
+    const std::lock_guard<std::mutex> lock(other.index_mutex_);
+    index_ = other.index_;
+  }
   if (other.fitted_) fit();
+}
+
+std::shared_ptr<const PointIndex> GaussianProcess::observation_index() const {
+  const std::lock_guard<std::mutex> lock(index_mutex_);
+  if (!index_ || index_->points().cols() != data_.X.cols()) index_ = std::make_shared<const PointIndex>(data_.X);
+  return index_;
 }
 
 GaussianProcess::~GaussianProcess() = default;
@@ -527,6 +537,10 @@ const solvers::Summary& GaussianProcess::add_observations(const Points& X, const
                       std::to_string(y.size()) + " and " + std::to_string(noise_var.size()));
   const TrainingData before = data_;
   const bool was_fitted = fitted_;
+  {
+    const std::lock_guard<std::mutex> lock(index_mutex_);
+    index_.reset();  // the observations change
+  }
   const Index n = data_.num_values(), k = X.cols();
   data_.X.conservativeResize(Eigen::NoChange, n + k);
   data_.X.rightCols(k) = X;
@@ -549,6 +563,10 @@ const solvers::Summary& GaussianProcess::add_observations(const Points& X, const
     // Back to the model before the call (a failed bordered update keeps the old factor;
     // a failed refit has none, so refit the old data).
     data_ = before;
+    {
+      const std::lock_guard<std::mutex> lock(index_mutex_);
+      index_.reset();
+    }
     if (was_fitted) {
       if (solver_->size() != data_.num_observations() || !solver_->summary().ok()) fit();
       else update_weights(solver_->summary());
@@ -673,7 +691,7 @@ std::vector<Index> joint_order(Index q, int dim, bool grad) {
 
 // A compact kernel's sparse cross covariance of the observations X with f at every column of Q
 // and grad f at the columns gradients_from.. (JointPrediction's order).
-Eigen::SparseMatrix<double> joint_cross_gram(const Kernel& kernel, const Points& X, const Points& Q, Index gradients_from) {
+Eigen::SparseMatrix<double> joint_cross_gram(const Kernel& kernel, const PointIndex& X, const Points& Q, Index gradients_from) {
   const Index T = Q.cols(), Tg = T - gradients_from;
   Eigen::SparseMatrix<double> C = compact_cross_gram(kernel, X, Q);
   if (Tg == 0) return C;
@@ -713,7 +731,7 @@ VectorXd GaussianProcess::predict_mean(const Points& Q) const {
   const bool subset = weighted_alpha_.size() > 0;
   if (!subset && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius())) {
     // Compact kernel: the cross covariance is sparse (a radius search per query).
-    const Eigen::SparseMatrix<double> C = compact_cross_gram(*kernel_, data_.X, Q);
+    const Eigen::SparseMatrix<double> C = compact_cross_gram(*kernel_, *observation_index(), Q);
     VectorXd mean = C.transpose() * alpha_;
     for (Index t = 0; t < Q.cols(); ++t) mean[t] += prior_mean_at(Q.col(t).data(), nullptr);
     return mean;
@@ -750,7 +768,7 @@ Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
     constexpr Index kChunk = 1024;
     for (Index c0 = 0; c0 < q; c0 += kChunk) {
       const Index len = std::min(kChunk, q - c0);
-      const Eigen::SparseMatrix<double> C = compact_cross_gram(*kernel_, data_.X, Q.middleCols(c0, len));
+      const Eigen::SparseMatrix<double> C = compact_cross_gram(*kernel_, *observation_index(), Q.middleCols(c0, len));
       MatrixXd prior(1, len);
       for (Index t = 0; t < len; ++t) {
         const double* qt = Q.col(c0 + t).data();
@@ -855,7 +873,7 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_
   if (weighted_alpha_.size() == 0 && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius())) {
     // Compact kernel: the cross covariance is sparse (a radius search per query), and the back
     // end solves on the reach of its nonzeros.
-    const Eigen::SparseMatrix<double> C = joint_cross_gram(*kernel_, data_.X, Q, gradients_from);
+    const Eigen::SparseMatrix<double> C = joint_cross_gram(*kernel_, *observation_index(), Q, gradients_from);
     out.mean = C.transpose() * alpha_;
     out.mean += m;
     out.cov = solver_->predictive_covariance_sparse(C, prior);
@@ -899,8 +917,8 @@ std::vector<const VectorXd*> GaussianProcess::memo_columns(const Points& Q, Inde
   if (nf + ng > 0) {
     const Points Qf = Q(Eigen::all, need_f), Qg = Q(Eigen::all, need_g);
     Eigen::SparseMatrix<double> C(data_.num_observations(), nf + ng * dim);
-    if (nf > 0) C.leftCols(nf) = compact_cross_gram(*kernel_, data_.X, Qf);
-    if (ng > 0) C.rightCols(ng * dim) = joint_cross_gram(*kernel_, data_.X, Qg, 0).rightCols(ng * dim);
+    if (nf > 0) C.leftCols(nf) = compact_cross_gram(*kernel_, *observation_index(), Qf);
+    if (ng > 0) C.rightCols(ng * dim) = joint_cross_gram(*kernel_, *observation_index(), Qg, 0).rightCols(ng * dim);
     MatrixXd V;
     if (!solver_->whiten(C, V)) throw numerical_error("prediction: the back end no longer whitens (internal error)");
     auto keep = [&](const ColumnMemo::Key& k, Index column) {
@@ -930,7 +948,7 @@ JointPrediction GaussianProcess::predict_joint(const Points& Q, Index gradients_
   VectorXd m;
   JointPrediction out = joint_frame(Q, gradients_from, m);
   const Index N = m.size();
-  out.mean = joint_cross_gram(*kernel_, data_.X, Q, gradients_from).transpose() * alpha_ + m;
+  out.mean = joint_cross_gram(*kernel_, *observation_index(), Q, gradients_from).transpose() * alpha_ + m;
   // eq. 4 from the kept columns: k(a, b) - v_a^T v_b over the entries with a nonzero column.
   const auto cols = memo_columns(Q, gradients_from, memo);
   std::vector<Index> nz;
@@ -952,7 +970,7 @@ Prediction GaussianProcess::predict(const Points& Q, ColumnMemo& memo) const {
   check_queries(Q, data_.dim);
   const Index q = Q.cols();
   Prediction out;
-  out.mean = compact_cross_gram(*kernel_, data_.X, Q).transpose() * alpha_;
+  out.mean = compact_cross_gram(*kernel_, *observation_index(), Q).transpose() * alpha_;
   out.variance.resize(q);
   const auto cols = memo_columns(Q, q, memo);
   MatrixXd B(data_.dim + 1, data_.dim + 1);

@@ -300,6 +300,9 @@ TEST_CASE("add_observations gives the posterior of a refit on every back end", "
     GaussianProcess updated(kernel(), first(n), o), refit(kernel(), first(n + 2 * k), o);
     REQUIRE(updated.fit().ok());
     REQUIRE(refit.fit().ok());
+    // A prediction first: the model's k-d tree of the first n observations must not outlive them.
+    const VectorXd early = updated.predict_mean(Q);
+    CHECK(early.allFinite());
     for (int batch = 0; batch < 2; ++batch) {
       const Index at = n + batch * k;
       const auto s = updated.add_observations(all.X.middleCols(at, k), all.y.segment(at, k), all.noise_var.segment(at, k));

@@ -6,10 +6,30 @@
 // (OpenMP) with per-column results combined in order, so they are deterministic.
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
+#include <memory>
 
 #include "gpis/gp/kernel.h"
 
 namespace gpis::gp {
+
+// A k-d tree over the columns of a dim x n matrix (nanoflann), built once for many radius
+// searches: a model's predictions search its observations with one index instead of building a
+// tree per call (a tree over 22,542 observations cost 6-9 % of a one-view ranking's time,
+// docs/benchmarks.md, session 22). It keeps its own copy of the points.
+class PointIndex {
+ public:
+  explicit PointIndex(Points X);
+  ~PointIndex();
+  PointIndex(const PointIndex&) = delete;
+  PointIndex& operator=(const PointIndex&) = delete;
+  const Points& points() const { return X_; }
+  struct Tree;
+  const Tree& tree() const { return *tree_; }
+
+ private:
+  Points X_;
+  std::unique_ptr<Tree> tree_;
+};
 
 // Lower triangle (rows i >= j, rows sorted) of K(X, X) + diag(noise); exact zeros
 // off the diagonal are not stored. Throws gpis::Error (Usage) when the kernel has
@@ -23,10 +43,12 @@ Eigen::SparseMatrix<double> compact_gram_columns(const Kernel& kernel, const Poi
 
 // K(X, Q): n x q, the pairs within the support (rows sorted).
 Eigen::SparseMatrix<double> compact_cross_gram(const Kernel& kernel, const Points& X, const Points& Q);
+Eigen::SparseMatrix<double> compact_cross_gram(const Kernel& kernel, const PointIndex& X, const Points& Q);
 
 // The joint cross covariance of values and gradients at Q, n x (q + d q) in JointPrediction's
 // column order: column t is k(x_i, q_t), column q + t d + b is dk(x_i, q_t)/dq_b.
 Eigen::SparseMatrix<double> compact_cross_gram_joint(const Kernel& kernel, const Points& X, const Points& Q);
+Eigen::SparseMatrix<double> compact_cross_gram_joint(const Kernel& kernel, const PointIndex& X, const Points& Q);
 
 // g_p = sum over the stored entries (i >= j) of the lower-triangular W of
 // W_ij dk(x_i, x_j)/dtheta_p, off-diagonal entries twice: tr(W dK/dtheta_p) for the

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,8 @@
 #include "gpis/solvers/solver.h"
 
 namespace gpis::gp {
+
+class PointIndex;  // compact_gram.h
 
 // Prior mean m(x). A zero mean reverts to f = 0 far from the data, which is
 // "surface everywhere"; the default is therefore a constant equal to the largest
@@ -226,6 +229,11 @@ class GaussianProcess {
   TrainingData weighted_data_;
   Eigen::VectorXd weighted_alpha_;
   bool fitted_ = false;
+  // The value observations' k-d tree for a compact kernel's cross covariances: built on first
+  // use (thread-safe), dropped when the observations change; copies share it (it owns its points).
+  std::shared_ptr<const PointIndex> observation_index() const;
+  mutable std::mutex index_mutex_;
+  mutable std::shared_ptr<const PointIndex> index_;
 };
 
 }  // namespace gpis::gp
