@@ -749,6 +749,86 @@ VectorXd GaussianProcess::predict_mean(const Points& Q) const {
   return mean;
 }
 
+std::vector<JointPrediction> GaussianProcess::predict_joint_groups(const Points& Q, Index group) const {
+  require_fitted("predict_joint");
+  check_queries(Q, data_.dim);
+  if (group < 1 || Q.cols() % group != 0)
+    throw usage_error("predict_joint_groups: " + std::to_string(Q.cols()) + " points are not whole groups of " + std::to_string(group));
+  const int dim = data_.dim;
+  const Index groups = Q.cols() / group, block = group * (dim + 1);
+  const bool compact = weighted_alpha_.size() == 0 && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius());
+  std::vector<JointPrediction> out(static_cast<std::size_t>(groups));
+  const Index per = std::max<Index>(1, 1024 / block);  // groups per batch
+  for (Index g0 = 0; g0 < groups; g0 += per) {
+    const Index len = std::min(per, groups - g0), q = len * group;
+    const Points Qc = Q.middleCols(g0 * group, q);
+    // Group-major columns: group g's JointPrediction order within the batch's (values, then gradients).
+    std::vector<Index> order;
+    order.reserve(static_cast<std::size_t>(len * block));
+    for (Index g = 0; g < len; ++g) {
+      for (Index l = 0; l < group; ++l) order.push_back(g * group + l);
+      for (Index l = 0; l < group; ++l)
+        for (int i = 0; i < dim; ++i) order.push_back(q + (g * group + l) * dim + i);
+    }
+    MatrixXd prior(block, len * block);
+    VectorXd m(len * block);
+    for (Index g = 0; g < len; ++g) {
+      const Points Qg = Qc.middleCols(g * group, group);
+      prior.middleCols(g * block, block) = prior_joint(*kernel_, Qg, 0);
+      m.segment(g * block, block) = prior_mean_at(Qg, true);
+    }
+    VectorXd mean;
+    MatrixXd post;
+    if (compact) {
+      const Eigen::SparseMatrix<double> C = solvers::select_columns(joint_cross_gram(*kernel_, *observation_index(), Qc, 0), order);
+      mean = C.transpose() * alpha_;
+      post = solver_->predictive_covariance_blocks_sparse(C, prior, static_cast<int>(block));
+    } else {
+      const MatrixXd C = cross_covariance(Qc, true)(Eigen::all, order);
+      mean = C.transpose() * alpha_;
+      post = solver_->predictive_covariance_blocks(C, prior, static_cast<int>(block));
+    }
+    for (Index g = 0; g < len; ++g) {
+      JointPrediction& j = out[static_cast<std::size_t>(g0 + g)];
+      j.dim = dim;
+      j.T = group;
+      j.with_gradient = true;
+      j.gradients_from = 0;
+      j.mean = mean.segment(g * block, block) + m.segment(g * block, block);
+      const MatrixXd c = post.middleCols(g * block, block);
+      j.cov = 0.5 * (c + c.transpose());
+    }
+  }
+  return out;
+}
+
+VectorXd GaussianProcess::predict_mean(const Points& Q, bool with_gradient) const {
+  if (!with_gradient) return predict_mean(Q);
+  require_fitted("predict");
+  check_queries(Q, data_.dim);
+  const bool subset = weighted_alpha_.size() > 0;
+  VectorXd mean;
+  if (!subset && data_.num_gradients() == 0 && std::isfinite(kernel_->support_radius())) {
+    mean = joint_cross_gram(*kernel_, *observation_index(), Q, 0).transpose() * alpha_;
+  } else {
+    const TrainingData& data = subset ? weighted_data_ : data_;
+    const VectorXd& weights = subset ? weighted_alpha_ : alpha_;
+    const int dim = data_.dim;
+    const Index q = Q.cols();
+    mean.resize(q * (dim + 1));
+    const Index chunk = query_chunk(data.num_observations(), dim + 1);
+    for (Index c0 = 0; c0 < q; c0 += chunk) {
+      const Index len = std::min(chunk, q - c0);
+      const VectorXd v = cross_point_major(*kernel_, data, Q.middleCols(c0, len), true).transpose() * weights;
+      for (Index t = 0; t < len; ++t) {  // point-major (f, grad f) per point to JointPrediction's order
+        mean[c0 + t] = v[t * (dim + 1)];
+        for (int i = 0; i < dim; ++i) mean[q + (c0 + t) * dim + i] = v[t * (dim + 1) + 1 + i];
+      }
+    }
+  }
+  return mean + prior_mean_at(Q, true);
+}
+
 Prediction GaussianProcess::predict(const Points& Q, bool with_gradient) const {
   require_fitted("predict");
   check_queries(Q, data_.dim);

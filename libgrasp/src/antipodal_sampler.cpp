@@ -23,17 +23,9 @@ void mean_and_gradient(const gp::GaussianProcess& gp, const Eigen::MatrixXd& Q, 
                        Eigen::MatrixXd& gradient) {
   const int d = gp.data().dim;
   const Eigen::Index q = Q.cols();
-  mean.resize(q);
-  gradient.resize(d, q);
-  const Eigen::Index chunk = 128;
-  for (Eigen::Index c0 = 0; c0 < q; c0 += chunk) {
-    const Eigen::Index len = std::min(chunk, q - c0);
-    const Eigen::VectorXd v = gp.cross_covariance(Q.middleCols(c0, len), true).transpose() * gp.alpha() +
-                              gp.prior_mean_at(Q.middleCols(c0, len), true);
-    // JointPrediction ordering: f(q_0..q_{len-1}), then grad f(q_t) at len + t d + i.
-    mean.segment(c0, len) = v.head(len);
-    gradient.middleCols(c0, len) = Eigen::Map<const Eigen::MatrixXd>(v.data() + len, d, len);
-  }
+  const Eigen::VectorXd v = gp.predict_mean(Q, true);  // f(q_0..q_{q-1}), then grad f(q_t) at q + t d + i
+  mean = v.head(q);
+  gradient = Eigen::Map<const Eigen::MatrixXd>(v.data() + q, d, q);
 }
 
 AntipodalResult antipodal_jaw_candidates(const gp::GaussianProcess& gp, const Workspace& workspace,

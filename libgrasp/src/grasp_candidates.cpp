@@ -16,6 +16,7 @@
 #include "gpis/error.h"
 #include "gpis/grasp/quality_monte_carlo.h"
 #include "gpis/solvers/blas_threads.h"
+#include "parallel_blocks.h"
 
 namespace gpis::grasp {
 
@@ -114,15 +115,21 @@ void validate_rank_options(long n, const RankOptions& options) {
 }
 }  // namespace
 
-ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const GraspSpec& spec, const Eigen::VectorXd& com,
-                                        int samples, std::uint64_t seed, int cast_points) {
+namespace {
+
+void check_screen(const gp::GaussianProcess& gp, const GraspSpec& spec, const Eigen::VectorXd& com, int samples, int cast_points) {
   spec.validate("screen");
   const int d = gp.data().dim;
-  const auto m = static_cast<Eigen::Index>(spec.lines.size());
   if (spec.dim() != d) throw usage_error("screen: the grasp is " + std::to_string(spec.dim()) + "-D, the GPIS " + std::to_string(d) + "-D");
   if (samples < 1) throw usage_error("screen: samples must be >= 1");
   if (cast_points < 2) throw usage_error("screen: cast points must be >= 2");
   if (com.size() != d || !com.allFinite()) throw usage_error("screen: the centre of mass needs " + std::to_string(d) + " finite coordinates");
+}
+
+// The screen's first stage: each line's contact where the posterior mean first crosses 0.
+ForceClosureScreen screen_contacts(const gp::GaussianProcess& gp, const GraspSpec& spec, int cast_points) {
+  const int d = gp.data().dim;
+  const auto m = static_cast<Eigen::Index>(spec.lines.size());
   ForceClosureScreen out;
   out.contacts.resize(d, m);
   for (Eigen::Index i = 0; i < m; ++i) {
@@ -139,8 +146,15 @@ ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const Gra
     out.contacts.col(i) = line.start + t * u;
   }
   out.crossed = true;
-  // grad f at the contacts given f = 0 there: the joint [f (m), grad f (m d)] (JointPrediction order).
-  const gp::JointPrediction joint = gp.predict_joint(out.contacts, Eigen::Index{0});
+  return out;
+}
+
+// The second: P(force closure) from the joint of [f (m), grad f (m d)] at the contacts
+// (JointPrediction order), the normals drawn given f = 0 there.
+void screen_from_joint(const GraspSpec& spec, const Eigen::VectorXd& com, int samples, std::uint64_t seed,
+                       const gp::JointPrediction& joint, ForceClosureScreen& out) {
+  const auto d = static_cast<Eigen::Index>(com.size());
+  const Eigen::Index m = out.contacts.cols();
   const Eigen::Index g = m * d;
   const Eigen::MatrixXd Lf = jittered_cholesky(joint.cov.topLeftCorner(m, m));
   const Eigen::MatrixXd Sgf = joint.cov.block(m, 0, g, m);
@@ -178,8 +192,41 @@ ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const Gra
     }
   }
   out.p_force_closure = static_cast<double>(closures) / samples;
+}
+
+}  // namespace
+
+ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const GraspSpec& spec, const Eigen::VectorXd& com,
+                                        int samples, std::uint64_t seed, int cast_points) {
+  check_screen(gp, spec, com, samples, cast_points);
+  ForceClosureScreen out = screen_contacts(gp, spec, cast_points);
+  if (out.crossed) screen_from_joint(spec, com, samples, seed, gp.predict_joint(out.contacts, Eigen::Index{0}), out);
   return out;
 }
+
+std::vector<ForceClosureScreen> screen_force_closure(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& specs,
+                                                     const Eigen::VectorXd& com, int samples,
+                                                     const std::vector<std::uint64_t>& seeds, int cast_points) {
+  if (seeds.size() != specs.size()) throw usage_error("screen: one seed per grasp is needed");
+  for (const auto& spec : specs) check_screen(gp, spec, com, samples, cast_points);
+  std::vector<ForceClosureScreen> out;
+  out.reserve(specs.size());
+  for (const auto& spec : specs) out.push_back(screen_contacts(gp, spec, cast_points));
+  // The crossed grasps' contacts, grouped by their line count, in one batched prediction each.
+  std::map<Eigen::Index, std::vector<std::size_t>> by_lines;
+  for (std::size_t k = 0; k < specs.size(); ++k)
+    if (out[k].crossed) by_lines[out[k].contacts.cols()].push_back(k);
+  for (const auto& [m, members] : by_lines) {
+    Eigen::MatrixXd points(gp.data().dim, m * static_cast<Eigen::Index>(members.size()));
+    for (std::size_t q = 0; q < members.size(); ++q) points.middleCols(static_cast<Eigen::Index>(q) * m, m) = out[members[q]].contacts;
+    const auto joints = gp.predict_joint_groups(points, m);
+    for (std::size_t q = 0; q < members.size(); ++q)
+      screen_from_joint(specs[members[q]], com, samples, seeds[members[q]], joints[q], out[members[q]]);
+  }
+  return out;
+}
+
+
 
 RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& spec, int index, const RankOptions& options,
                                const CenterOfMass& com) {
@@ -235,10 +282,62 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
   const long chosen_count = std::min<long>(options.screen, n);
   RankOptions phase = options;
   if (options.progress) phase.progress = [&](long done, long) { options.progress(done, n + chosen_count); };
+  // The screen's contacts and their joints first, kScreenBatch candidates at a time (one batched
+  // prediction each, on the ranking's threads); a candidate whose contacts or joint fail keeps
+  // its error, rethrown where the ranking records or reports it, as without the batches.
+  const int samples = static_cast<int>(options.monte_carlo.samples);
+  struct Prepared {
+    ForceClosureScreen screen;
+    gp::JointPrediction joint;
+    std::exception_ptr error;
+  };
+  std::vector<Prepared> prep(static_cast<std::size_t>(n));
+  {
+    const solvers::BlasThreads blas(1);
+    detail::for_blocks(n, kScreenBatch, options.threads, [&](Eigen::Index, Eigen::Index first, Eigen::Index count) {
+      omp_set_num_threads(1);  // this thread's OpenMP regions stay serial, as the ranking's workers
+      if (options.cancelled && options.cancelled()) return;
+      std::vector<std::size_t> crossed;
+      for (Eigen::Index k = first; k < first + count; ++k) {
+        auto& p = prep[static_cast<std::size_t>(k)];
+        try {
+          check_screen(gp, candidates[static_cast<std::size_t>(k)], com.mean, samples, kScreenCastPoints);
+          p.screen = screen_contacts(gp, candidates[static_cast<std::size_t>(k)], kScreenCastPoints);
+          if (p.screen.crossed) crossed.push_back(static_cast<std::size_t>(k));
+        } catch (...) {
+          p.error = std::current_exception();
+        }
+      }
+      // Batched where every crossed candidate has the same number of lines (jaws, 2-D pairs).
+      const auto lines = crossed.empty() ? Eigen::Index{0} : prep[crossed.front()].screen.contacts.cols();
+      bool batched = !crossed.empty() && std::all_of(crossed.begin(), crossed.end(), [&](std::size_t k) {
+        return prep[k].screen.contacts.cols() == lines;
+      });
+      if (batched) try {
+          Eigen::MatrixXd points(gp.data().dim, lines * static_cast<Eigen::Index>(crossed.size()));
+          for (std::size_t q = 0; q < crossed.size(); ++q)
+            points.middleCols(static_cast<Eigen::Index>(q) * lines, lines) = prep[crossed[q]].screen.contacts;
+          auto joints = gp.predict_joint_groups(points, lines);
+          for (std::size_t q = 0; q < crossed.size(); ++q) prep[crossed[q]].joint = std::move(joints[q]);
+        } catch (const Error&) {
+          batched = false;  // one at a time below, each keeping its own error
+        }
+      if (!batched)
+        for (const std::size_t k : crossed) try {
+            prep[k].joint = gp.predict_joint(prep[k].screen.contacts, Eigen::Index{0});
+          } catch (...) {
+            prep[k].error = std::current_exception();
+          }
+    });
+  }
+  if (options.cancelled && options.cancelled()) throw Cancelled("ranking cancelled");
   const auto screened = detail::rank_candidates_with(all, phase, [&](int i) {
-    const auto sc = screen_force_closure(gp, candidates[static_cast<std::size_t>(i)], com.mean,
-                                         static_cast<int>(options.monte_carlo.samples),
-                                         (options.monte_carlo.seed + static_cast<std::uint64_t>(i)) ^ 0x5c4ee2b1f00dull);
+    Prepared& p = prep[static_cast<std::size_t>(i)];
+    if (p.error) std::rethrow_exception(p.error);
+    ForceClosureScreen sc = p.screen;
+    if (sc.crossed)
+      screen_from_joint(candidates[static_cast<std::size_t>(i)], com.mean, samples,
+                        (options.monte_carlo.seed + static_cast<std::uint64_t>(i)) ^ 0x5c4ee2b1f00dull, p.joint, sc);
     RankedCandidate r;
     r.index = i;
     r.valid = sc.crossed;

@@ -20,4 +20,17 @@ Eigen::MatrixXd gram_of_columns(const Eigen::MatrixXd& V) {
   return Q;
 }
 
+Eigen::SparseMatrix<double> select_columns(const Eigen::SparseMatrix<double>& C, const std::vector<Eigen::Index>& cols) {
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(static_cast<std::size_t>(C.nonZeros()));
+  for (std::size_t q = 0; q < cols.size(); ++q) {
+    if (cols[q] < 0 || cols[q] >= C.cols()) throw usage_error("select_columns: a column is out of range");
+    for (Eigen::SparseMatrix<double>::InnerIterator it(C, cols[q]); it; ++it)
+      entries.emplace_back(it.row(), static_cast<Eigen::Index>(q), it.value());
+  }
+  Eigen::SparseMatrix<double> out(C.rows(), static_cast<Eigen::Index>(cols.size()));
+  out.setFromTriplets(entries.begin(), entries.end());
+  return out;
+}
+
 }  // namespace gpis::solvers

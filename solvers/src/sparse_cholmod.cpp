@@ -740,17 +740,6 @@ std::vector<Index> nonzero_blocks(const Sparse& C, int block) {
   return kept;
 }
 
-// The columns `cols` of C, in that order.
-Sparse select_columns(const Sparse& C, const std::vector<Index>& cols) {
-  std::vector<Eigen::Triplet<double>> entries;
-  entries.reserve(static_cast<size_t>(C.nonZeros()));
-  for (size_t q = 0; q < cols.size(); ++q)
-    for (Sparse::InnerIterator it(C, cols[q]); it; ++it) entries.emplace_back(it.row(), static_cast<Index>(q), it.value());
-  Sparse out(C.rows(), static_cast<Index>(cols.size()));
-  out.setFromTriplets(entries.begin(), entries.end());
-  return out;
-}
-
 }  // namespace
 
 MatrixXd SparseCholmod::Impl::inverse_quadratic_sparse(const Sparse& B1, const MatrixXd& B2) {

@@ -199,6 +199,85 @@ TEST_CASE("predicted gradient matches finite differences of the predicted mean",
   }
 }
 
+TEST_CASE("predict_mean with gradients equals predict's mean and gradient on every path", "[gp]") {
+  // The compact sparse path, the dense one, a subset back end's weights, gradient observations,
+  // and an ellipsoid prior mean; the gradient also against central differences of the mean.
+  std::mt19937_64 rng(12);
+  struct Case {
+    std::string kernel, solver;
+    int grads;
+    bool ellipsoid;
+  };
+  for (const Case& c : {Case{"wendland4", "sparse", 0, false}, Case{"wendland4", "sparse", 0, true},
+                        Case{"se", "dense", 0, false}, Case{"se", "dense", 6, false}, Case{"se", "sor", 0, false}}) {
+    INFO(c.kernel << " on " << c.solver << ", " << c.grads << " gradient observations");
+    const TrainingData d = circle_data(150, c.grads, rng, 3);
+    auto k = Kernel::Create(c.kernel, 3);
+    if (c.kernel == "wendland4") k->set_log_params((VectorXd(2) << 0.0, std::log(1.5)).finished());
+    GpOptions o;
+    o.solver.type = c.solver;
+    o.solver.inducing = 60;
+    if (c.ellipsoid) {
+      o.mean.kind = PriorMean::Kind::Ellipsoid;
+      o.mean.center = Eigen::Vector3d(0.1, 0.0, -0.1);
+      o.mean.radii = Eigen::Vector3d(1.0, 0.8, 1.2);
+      o.mean.axes = Eigen::Matrix3d::Identity();
+    }
+    GaussianProcess gp(std::move(k), d, o);
+    REQUIRE(gp.fit().ok());
+    const MatrixXd Q = MatrixXd::Random(3, 9);
+    const Prediction p = gp.predict(Q, true);
+    const VectorXd m = gp.predict_mean(Q, true);
+    REQUIRE(m.size() == 36);
+    const double scale = 1 + p.gradient.cwiseAbs().maxCoeff();
+    CHECK((m.head(9) - p.mean).cwiseAbs().maxCoeff() <= 1e-12 * scale);
+    CHECK((m.tail(27) - Eigen::Map<const VectorXd>(p.gradient.data(), 27)).cwiseAbs().maxCoeff() <= 1e-12 * scale);
+    CHECK(gp.predict_mean(Q, false) == gp.predict_mean(Q));
+    const double h = 1e-5;
+    for (int i = 0; i < 3; ++i) {
+      MatrixXd Qp = Q.col(4), Qm = Q.col(4);
+      Qp(i, 0) += h;
+      Qm(i, 0) -= h;
+      CHECK(m[9 + 4 * 3 + i] == Approx((gp.predict_mean(Qp)[0] - gp.predict_mean(Qm)[0]) / (2 * h)).epsilon(1e-6).margin(1e-7));
+    }
+  }
+}
+
+TEST_CASE("predict_joint_groups equals predict_joint on each group", "[gp]") {
+  // Groups of 2 points (8 entries in 3-D), more groups than one batch holds (1024 columns).
+  std::mt19937_64 rng(13);
+  struct Case {
+    std::string kernel, solver;
+    int grads;
+  };
+  for (const Case& c : {Case{"wendland4", "sparse", 0}, Case{"se", "dense", 0}, Case{"se", "dense", 5}, Case{"se", "sor", 0}}) {
+    INFO(c.kernel << " on " << c.solver << ", " << c.grads << " gradient observations");
+    const TrainingData d = circle_data(200, c.grads, rng, 3);
+    auto k = Kernel::Create(c.kernel, 3);
+    if (c.kernel == "wendland4") k->set_log_params((VectorXd(2) << 0.0, std::log(1.5)).finished());
+    GpOptions o;
+    o.solver.type = c.solver;
+    o.solver.inducing = 60;
+    GaussianProcess gp(std::move(k), d, o);
+    REQUIRE(gp.fit().ok());
+    MatrixXd Q = MatrixXd::Random(3, 2 * 150);
+    Q.col(7).setConstant(9.0);  // beyond every observation's support (compact): its prior
+    const auto groups = gp.predict_joint_groups(Q, 2);
+    REQUIRE(groups.size() == 150);
+    for (Eigen::Index g : {0, 3, 127, 128, 149}) {
+      const JointPrediction one = gp.predict_joint(Q.middleCols(2 * g, 2), true);
+      const JointPrediction& j = groups[static_cast<std::size_t>(g)];
+      REQUIRE(j.mean.size() == 8);
+      CHECK(j.T == 2);
+      CHECK((j.mean - one.mean).cwiseAbs().maxCoeff() <= 1e-11 * (1 + one.mean.cwiseAbs().maxCoeff()));
+      CHECK((j.cov - one.cov).cwiseAbs().maxCoeff() <= 1e-10 * one.cov.cwiseAbs().maxCoeff());
+    }
+  }
+  GaussianProcess gp(Kernel::Create("se", 3), circle_data(20, 0, rng, 3));
+  REQUIRE(gp.fit().ok());
+  CHECK_THROWS_AS(gp.predict_joint_groups(MatrixXd::Zero(3, 5), 2), gpis::Error);
+}
+
 TEST_CASE("LML gradient matches finite differences", "[gp][lml]") {
   std::mt19937_64 rng(9);
   for (const std::string name : {"se", "matern32", "wendland2", "thinplate"}) {

@@ -559,6 +559,27 @@ TEST_CASE("screen: P(force closure) at the mean's crossings, against rejection s
   CHECK_FALSE(missed.crossed);
   CHECK(missed.p_force_closure == 0.0);
   CHECK_THROWS_AS(screen_force_closure(g, spec, com, 0, 1), Error);
+  // Batched: the same contacts and scores as one call each (the missing jaw among them).
+  std::vector<GraspSpec> specs;
+  std::vector<std::uint64_t> seeds;
+  for (int k = 0; k < 6; ++k) {
+    ParallelJaw j = k == 3 ? far : jaw;
+    j.center.y() += 0.05 * (k % 3);
+    j.axis = Eigen::Vector3d(1.0, 0.1 * k, 0.0).normalized();
+    specs.push_back(parallel_jaw_grasp(solidgp::cube(), j, 0.5, 0.02));
+    seeds.push_back(20 + static_cast<std::uint64_t>(k));
+  }
+  const auto batch = screen_force_closure(g, specs, com, 2000, seeds);
+  REQUIRE(batch.size() == specs.size());
+  for (std::size_t k = 0; k < specs.size(); ++k) {
+    INFO("grasp " << k);
+    const auto one = screen_force_closure(g, specs[k], com, 2000, seeds[k]);
+    CHECK(batch[k].crossed == one.crossed);
+    CHECK(batch[k].crossed == (k != 3));
+    CHECK(batch[k].p_force_closure == one.p_force_closure);
+    if (one.crossed) CHECK(batch[k].contacts == one.contacts);
+  }
+  CHECK_THROWS_AS(screen_force_closure(g, specs, com, 2000, std::vector<std::uint64_t>{1}), Error);
 }
 
 TEST_CASE("ranking with a screen: the best M by the screen are evaluated fully, the rest follow", "[grasp_evaluation][jaw]") {

@@ -188,12 +188,21 @@ class GaussianProcess {
   // f at every column of Q and grad f at the columns gradients_from.. only (JointPrediction's
   // ordering with gradients_from): a centre-of-mass grid's values with a line's gradients.
   JointPrediction predict_joint(const Points& Q, Eigen::Index gradients_from) const;
+  // The joint of f and grad f over each consecutive group of `group` columns of Q (a
+  // JointPrediction per group, its own order), without the covariances between groups: the
+  // groups' solves batched (the sparse back end reads its factor once per 256 columns instead of
+  // once per group). Equal to predict_joint on each group.
+  std::vector<JointPrediction> predict_joint_groups(const Points& Q, Eigen::Index group) const;
   // The same, and predict's values-only (mean, variance), taking the columns `memo` holds and
   // keeping the ones solved here (see ColumnMemo); equal to the calls without one.
   JointPrediction predict_joint(const Points& Q, Eigen::Index gradients_from, ColumnMemo& memo) const;
   Prediction predict(const Points& Q, ColumnMemo& memo) const;
   // Posterior mean only (cheap).
   Eigen::VectorXd predict_mean(const Points& Q) const;
+  // The posterior mean and, with_gradient, its gradient (eq. 3 and its derivative), in
+  // JointPrediction's order (the q values, then point t's gradient at q + t dim + i); no
+  // covariances. A compact kernel's cross covariance is sparse (a radius search per query).
+  Eigen::VectorXd predict_mean(const Points& Q, bool with_gradient) const;
 
   // Prior covariance between the training observations and (f, grad f) at Q:
   // n_obs x (q*(dim+1)) in JointPrediction ordering (or n_obs x q without gradients).

@@ -77,8 +77,16 @@ struct ForceClosureScreen {
   double jitter_added = 0.0;   // to the conditional's covariance (jittered_cholesky)
 };
 inline constexpr int kScreenCastPoints = 64;
+inline constexpr long kScreenBatch = 128;  // candidates per batched prediction in rank_candidates
 ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const GraspSpec& spec, const Eigen::VectorXd& com,
                                         int samples, std::uint64_t seed, int cast_points = kScreenCastPoints);
+// The same for many grasps (seeds[k] for grasp k), their contacts' joints predicted in one
+// batched call (GaussianProcess::predict_joint_groups): the same contacts and scores as one call
+// each, to round-off in the joints, at a fraction of the cost (the sparse back end reads its
+// factor once per 128 grasps instead of once per grasp). Throws on the first grasp that fails.
+std::vector<ForceClosureScreen> screen_force_closure(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& specs,
+                                                     const Eigen::VectorXd& com, int samples,
+                                                     const std::vector<std::uint64_t>& seeds, int cast_points = kScreenCastPoints);
 
 // The screen `gpis rank` and Python's rank() use unless told: the best 50 by the screen evaluated
 // fully, by P(force closure) (no screen by the other criteria). Measured on 1000 candidates
