@@ -204,29 +204,68 @@ ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const Gra
   return out;
 }
 
+namespace {
+
+struct PreparedScreen {
+  ForceClosureScreen screen;
+  gp::JointPrediction joint;
+  std::exception_ptr error;
+};
+
+// The screens' first stage for grasps first.. first + count - 1 into out[k]: the contacts, then
+// their joints, batched where the crossed grasps have the same line count (one at a time
+// otherwise, or when the batch fails); each grasp's error kept in its own entry.
+void prepare_screens(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& specs, Eigen::Index first, Eigen::Index count,
+                     const Eigen::VectorXd& com, int samples, int cast_points, std::vector<PreparedScreen>& out) {
+  std::vector<std::size_t> crossed;
+  for (Eigen::Index k = first; k < first + count; ++k) {
+    auto& p = out[static_cast<std::size_t>(k)];
+    try {
+      check_screen(gp, specs[static_cast<std::size_t>(k)], com, samples, cast_points);
+      p.screen = screen_contacts(gp, specs[static_cast<std::size_t>(k)], cast_points);
+      if (p.screen.crossed) crossed.push_back(static_cast<std::size_t>(k));
+    } catch (...) {
+      p.error = std::current_exception();
+    }
+  }
+  const auto lines = crossed.empty() ? Eigen::Index{0} : out[crossed.front()].screen.contacts.cols();
+  bool batched = !crossed.empty() && std::all_of(crossed.begin(), crossed.end(), [&](std::size_t k) {
+    return out[k].screen.contacts.cols() == lines;
+  });
+  if (batched) try {
+      Eigen::MatrixXd points(gp.data().dim, lines * static_cast<Eigen::Index>(crossed.size()));
+      for (std::size_t q = 0; q < crossed.size(); ++q)
+        points.middleCols(static_cast<Eigen::Index>(q) * lines, lines) = out[crossed[q]].screen.contacts;
+      auto joints = gp.predict_joint_groups(points, lines);
+      for (std::size_t q = 0; q < crossed.size(); ++q) out[crossed[q]].joint = std::move(joints[q]);
+    } catch (const Error&) {
+      batched = false;
+    }
+  if (!batched)
+    for (const std::size_t k : crossed) try {
+        out[k].joint = gp.predict_joint(out[k].screen.contacts, Eigen::Index{0});
+      } catch (...) {
+        out[k].error = std::current_exception();
+      }
+}
+
+}  // namespace
+
 std::vector<ForceClosureScreen> screen_force_closure(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& specs,
                                                      const Eigen::VectorXd& com, int samples,
                                                      const std::vector<std::uint64_t>& seeds, int cast_points) {
   if (seeds.size() != specs.size()) throw usage_error("screen: one seed per grasp is needed");
-  for (const auto& spec : specs) check_screen(gp, spec, com, samples, cast_points);
+  std::vector<PreparedScreen> prep(specs.size());
+  prepare_screens(gp, specs, 0, static_cast<Eigen::Index>(specs.size()), com, samples, cast_points, prep);
   std::vector<ForceClosureScreen> out;
   out.reserve(specs.size());
-  for (const auto& spec : specs) out.push_back(screen_contacts(gp, spec, cast_points));
-  // The crossed grasps' contacts, grouped by their line count, in one batched prediction each.
-  std::map<Eigen::Index, std::vector<std::size_t>> by_lines;
-  for (std::size_t k = 0; k < specs.size(); ++k)
-    if (out[k].crossed) by_lines[out[k].contacts.cols()].push_back(k);
-  for (const auto& [m, members] : by_lines) {
-    Eigen::MatrixXd points(gp.data().dim, m * static_cast<Eigen::Index>(members.size()));
-    for (std::size_t q = 0; q < members.size(); ++q) points.middleCols(static_cast<Eigen::Index>(q) * m, m) = out[members[q]].contacts;
-    const auto joints = gp.predict_joint_groups(points, m);
-    for (std::size_t q = 0; q < members.size(); ++q)
-      screen_from_joint(specs[members[q]], com, samples, seeds[members[q]], joints[q], out[members[q]]);
+  for (std::size_t k = 0; k < specs.size(); ++k) {
+    if (prep[k].error) std::rethrow_exception(prep[k].error);
+    out.push_back(prep[k].screen);
+    if (out.back().crossed) screen_from_joint(specs[k], com, samples, seeds[k], prep[k].joint, out.back());
   }
   return out;
 }
-
-
 
 RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& spec, int index, const RankOptions& options,
                                const CenterOfMass& com) {
@@ -286,53 +325,18 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
   // prediction each, on the ranking's threads); a candidate whose contacts or joint fail keeps
   // its error, rethrown where the ranking records or reports it, as without the batches.
   const int samples = static_cast<int>(options.monte_carlo.samples);
-  struct Prepared {
-    ForceClosureScreen screen;
-    gp::JointPrediction joint;
-    std::exception_ptr error;
-  };
-  std::vector<Prepared> prep(static_cast<std::size_t>(n));
+  std::vector<PreparedScreen> prep(static_cast<std::size_t>(n));
   {
     const solvers::BlasThreads blas(1);
     detail::for_blocks(n, kScreenBatch, options.threads, [&](Eigen::Index, Eigen::Index first, Eigen::Index count) {
       omp_set_num_threads(1);  // this thread's OpenMP regions stay serial, as the ranking's workers
       if (options.cancelled && options.cancelled()) return;
-      std::vector<std::size_t> crossed;
-      for (Eigen::Index k = first; k < first + count; ++k) {
-        auto& p = prep[static_cast<std::size_t>(k)];
-        try {
-          check_screen(gp, candidates[static_cast<std::size_t>(k)], com.mean, samples, kScreenCastPoints);
-          p.screen = screen_contacts(gp, candidates[static_cast<std::size_t>(k)], kScreenCastPoints);
-          if (p.screen.crossed) crossed.push_back(static_cast<std::size_t>(k));
-        } catch (...) {
-          p.error = std::current_exception();
-        }
-      }
-      // Batched where every crossed candidate has the same number of lines (jaws, 2-D pairs).
-      const auto lines = crossed.empty() ? Eigen::Index{0} : prep[crossed.front()].screen.contacts.cols();
-      bool batched = !crossed.empty() && std::all_of(crossed.begin(), crossed.end(), [&](std::size_t k) {
-        return prep[k].screen.contacts.cols() == lines;
-      });
-      if (batched) try {
-          Eigen::MatrixXd points(gp.data().dim, lines * static_cast<Eigen::Index>(crossed.size()));
-          for (std::size_t q = 0; q < crossed.size(); ++q)
-            points.middleCols(static_cast<Eigen::Index>(q) * lines, lines) = prep[crossed[q]].screen.contacts;
-          auto joints = gp.predict_joint_groups(points, lines);
-          for (std::size_t q = 0; q < crossed.size(); ++q) prep[crossed[q]].joint = std::move(joints[q]);
-        } catch (const Error&) {
-          batched = false;  // one at a time below, each keeping its own error
-        }
-      if (!batched)
-        for (const std::size_t k : crossed) try {
-            prep[k].joint = gp.predict_joint(prep[k].screen.contacts, Eigen::Index{0});
-          } catch (...) {
-            prep[k].error = std::current_exception();
-          }
+      prepare_screens(gp, candidates, first, count, com.mean, samples, kScreenCastPoints, prep);
     });
   }
   if (options.cancelled && options.cancelled()) throw Cancelled("ranking cancelled");
   const auto screened = detail::rank_candidates_with(all, phase, [&](int i) {
-    Prepared& p = prep[static_cast<std::size_t>(i)];
+    PreparedScreen& p = prep[static_cast<std::size_t>(i)];
     if (p.error) std::rethrow_exception(p.error);
     ForceClosureScreen sc = p.screen;
     if (sc.crossed)

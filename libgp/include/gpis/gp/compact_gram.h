@@ -14,7 +14,7 @@ namespace gpis::gp {
 
 // A k-d tree over the columns of a dim x n matrix (nanoflann), built once for many radius
 // searches: a model's predictions search its observations with one index instead of building a
-// tree per call (a tree over 22,542 observations cost 6-9 % of a one-view ranking's time,
+// tree per call (the trees of 24,110 observations took 6-9 % of a one-view ranking's time,
 // docs/benchmarks.md, session 22). It keeps its own copy of the points.
 class PointIndex {
  public:

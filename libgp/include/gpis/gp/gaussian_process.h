@@ -190,8 +190,8 @@ class GaussianProcess {
   JointPrediction predict_joint(const Points& Q, Eigen::Index gradients_from) const;
   // The joint of f and grad f over each consecutive group of `group` columns of Q (a
   // JointPrediction per group, its own order), without the covariances between groups: the
-  // groups' solves batched (the sparse back end reads its factor once per 256 columns instead of
-  // once per group). Equal to predict_joint on each group.
+  // groups' solves batched (the sparse back end reads its factor once per chunk of 128-256
+  // columns instead of once per group). Equal to predict_joint on each group.
   std::vector<JointPrediction> predict_joint_groups(const Points& Q, Eigen::Index group) const;
   // The same, and predict's values-only (mean, variance), taking the columns `memo` holds and
   // keeping the ones solved here (see ColumnMemo); equal to the calls without one.

@@ -83,7 +83,7 @@ ForceClosureScreen screen_force_closure(const gp::GaussianProcess& gp, const Gra
 // The same for many grasps (seeds[k] for grasp k), their contacts' joints predicted in one
 // batched call (GaussianProcess::predict_joint_groups): the same contacts and scores as one call
 // each, to round-off in the joints, at a fraction of the cost (the sparse back end reads its
-// factor once per 128 grasps instead of once per grasp). Throws on the first grasp that fails.
+// factor once per chunk of 32-128 jaws instead of once per jaw). Throws on the first grasp that fails.
 std::vector<ForceClosureScreen> screen_force_closure(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& specs,
                                                      const Eigen::VectorXd& com, int samples,
                                                      const std::vector<std::uint64_t>& seeds, int cast_points = kScreenCastPoints);
