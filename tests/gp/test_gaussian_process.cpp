@@ -45,6 +45,20 @@ TrainingData circle_data(int n, int m_grad, std::mt19937_64& rng, int dim = 2) {
   return d;
 }
 
+// The prediction-path tests' 3-D kernel (wendland4 with a support of 1.5, se as created) and
+// their back end's options (sor with 60 inducing points).
+std::unique_ptr<Kernel> path_kernel_3d(const std::string& name) {
+  auto k = Kernel::Create(name, 3);
+  if (name == "wendland4") k->set_log_params((VectorXd(2) << 0.0, std::log(1.5)).finished());
+  return k;
+}
+GpOptions path_options(const std::string& solver) {
+  GpOptions o;
+  o.solver.type = solver;
+  o.solver.inducing = 60;
+  return o;
+}
+
 // Covariance between observation types (type 0 value, 1+i derivative) by the kernel's block.
 double cov(const Kernel& k, const VectorXd& x, int tx, const VectorXd& y, int ty) {
   MatrixXd B(k.dim() + 1, k.dim() + 1);
@@ -212,11 +226,8 @@ TEST_CASE("predict_mean with gradients equals predict's mean and gradient on eve
                         Case{"se", "dense", 0, false}, Case{"se", "dense", 6, false}, Case{"se", "sor", 0, false}}) {
     INFO(c.kernel << " on " << c.solver << ", " << c.grads << " gradient observations");
     const TrainingData d = circle_data(150, c.grads, rng, 3);
-    auto k = Kernel::Create(c.kernel, 3);
-    if (c.kernel == "wendland4") k->set_log_params((VectorXd(2) << 0.0, std::log(1.5)).finished());
-    GpOptions o;
-    o.solver.type = c.solver;
-    o.solver.inducing = 60;
+    auto k = path_kernel_3d(c.kernel);
+    GpOptions o = path_options(c.solver);
     if (c.ellipsoid) {
       o.mean.kind = PriorMean::Kind::Ellipsoid;
       o.mean.center = Eigen::Vector3d(0.1, 0.0, -0.1);
@@ -253,11 +264,8 @@ TEST_CASE("predict_joint_groups equals predict_joint on each group", "[gp]") {
   for (const Case& c : {Case{"wendland4", "sparse", 0}, Case{"se", "dense", 0}, Case{"se", "dense", 5}, Case{"se", "sor", 0}}) {
     INFO(c.kernel << " on " << c.solver << ", " << c.grads << " gradient observations");
     const TrainingData d = circle_data(200, c.grads, rng, 3);
-    auto k = Kernel::Create(c.kernel, 3);
-    if (c.kernel == "wendland4") k->set_log_params((VectorXd(2) << 0.0, std::log(1.5)).finished());
-    GpOptions o;
-    o.solver.type = c.solver;
-    o.solver.inducing = 60;
+    auto k = path_kernel_3d(c.kernel);
+    GpOptions o = path_options(c.solver);
     GaussianProcess gp(std::move(k), d, o);
     REQUIRE(gp.fit().ok());
     MatrixXd Q = MatrixXd::Random(3, 2 * 150);
