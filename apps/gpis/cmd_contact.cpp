@@ -42,7 +42,7 @@ namespace {
 
 struct ContactArgs {
   std::string object, data, start, direction, out, plot;
-  std::string method = "line";  // 3b estimator: line | conditional
+  std::string method = "conditional";  // 3b estimator: conditional | line
   SolverFlags solver;
   int points = 100;
   int resolution = 0;  // --object: TSDF nodes per axis (pipeline::default_resolution unless given)
@@ -59,7 +59,7 @@ struct ContactArgs {
   int com_resolution = 100;  // 3-D: 20 unless given
   bool com_resolution_given = false;
   bool paper = true;
-  int threads = 1;  // --method conditional: threads for its random shifts (0: one per core)
+  int threads = 0;  // --method conditional: threads for its random shifts (0: one per core)
 };
 
 grasp::ContactMethod parse_method(const std::string& text) {
@@ -224,7 +224,7 @@ int run_contact(const ContactArgs& a) {
   o.T = a.points;
   o.contact.seed = a.seed;
   o.contact.method = method;
-  o.contact.points_per_shift = 2048;
+  // 3b: the library's adaptive default (ContactOptions); the normals: LineDistributionOptions'.
   if (a.threads < 0) throw usage_error("--threads must be >= 0 (0: one per core)");
   o.contact.threads = a.threads;
   o.paper_formula = a.paper;
@@ -251,6 +251,8 @@ int run_contact(const ContactArgs& a) {
                                              ? "line-order separation of variables (Genz-Bretz, randomised QMC)"
                                              : "conditional Monte Carlo on the low-rank factor (randomised QMC)"},
                   {"shifts", d.contact.shifts}, {"points_per_shift", d.contact.points_per_shift},
+                  {"tv_tolerance", o.contact.tv_tolerance}, {"tolerance_met", d.contact.tolerance_met},
+                  {"unreached_bins", d.contact.unreached_bins}, {"unreached_mass", d.contact.unreached_mass},
                   {"threads", a.threads},
                   {"exact_3b", to_std(d.contact.probability)}, {"exact_3b_std_error", to_std(d.contact.std_error)},
                   {"p_miss", d.contact.p_miss}, {"p_miss_std_error", d.contact.p_miss_std_error},
@@ -264,7 +266,7 @@ int run_contact(const ContactArgs& a) {
   if (d.has_paper)
     j["contact"]["paper_3a"] = {{"probability", to_std(d.paper.probability)},
                                 {"probability_with_miss", to_std(d.paper.probability_with_miss)},
-                                {"normaliser", d.paper.normaliser}, {"all_converged", d.paper.all_converged}};
+                                {"normaliser", d.paper.normaliser}, {"all_converged", d.paper.all_converged}, {"mvn_work", d.paper.work}};
   j["normals"] = {{"sign_convention", "inward, n = -grad f / |grad f|"},
                   {"model", method == grasp::ContactMethod::Conditional
                                 ? "exact bin probabilities given each lattice point, conditional pass over (f, grad f) (eq. 13 over 3b)"
@@ -332,10 +334,12 @@ const gpis::app::CommandRegistration contact_registration{
           "points, and reports the exact first-contact distribution (3b), the paper's formula (3a), P(miss),\n"
           "the inward normal distribution, c_bar, n_bar, E|c - c_bar|, E|n - n_bar|, the expected centre of\n"
           "mass (eq. 14) and their Monte Carlo validation (plain KL, the paper's symmetrised KL, TV).\n"
-          "--method picks the 3b estimator: line (default; line-order separation of variables) or\n"
-          "conditional (conditional Monte Carlo on the low-rank factor); the JSON records it\n"
-          "(contact.method). The normals follow it: moment-matched over the line-order pass, or, with\n"
-          "conditional, the exact bin probabilities of a conditional pass over (f, grad f).\n"
+          "--method picks the 3b estimator: conditional (default; conditional Monte Carlo on the low-rank\n"
+          "factor, lattice points doubling until the standard errors imply a total variation <= 1e-3) or\n"
+          "line (line-order separation of variables); the JSON records it (contact.method, the points\n"
+          "used and whether the tolerance was met). The normals follow it: with conditional, the exact\n"
+          "bin probabilities of a conditional pass over (f, grad f); moment-matched over the line-order\n"
+          "pass with line.\n"
           "3-D (x,y,z,f[,noise] CSVs, or a bundled 3-D object such as sphere): --start X,Y,Z and\n"
           "--direction DX,DY,DZ; normals on S^2 (equal-area bins: 18 polar bands x 36 sectors); the\n"
           "centre-of-mass grid defaults to 20 cells per axis; there is no figure in 3-D (--plot is\n"
@@ -354,12 +358,12 @@ const gpis::app::CommandRegistration contact_registration{
       sub.add_option("--direction", a->direction, "direction, dx,dy or dx,dy,dz (non-zero; required)")
           ->type_name("DX,DY[,DZ]");
       sub.add_option("--method", a->method,
-                     "3b contact estimator: line (line-order, default) or conditional (conditional MC)")
-          ->type_name("line|conditional");
+                     "3b contact estimator: conditional (conditional MC, default) or line (line-order)")
+          ->type_name("conditional|line");
       sub.add_option("--points", a->points, "line points T (>= 2, default 100)")->type_name("T");
       sub.add_option("--threads", a->threads,
-                     "threads for --method conditional's random shifts (0: one per core; default 1; the result "
-                     "does not depend on it)")
+                     "threads for --method conditional's random shifts (0: one per core, the default; the "
+                     "result does not depend on it)")
           ->type_name("N");
       sub.add_option("--samples", a->samples, "Monte Carlo samples (default 100000)")->type_name("N");
       sub.add_option("--seed", a->seed, "seed (rendering, QMC shifts, Monte Carlo; default 1)")->type_name("S");

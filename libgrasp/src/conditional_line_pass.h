@@ -71,6 +71,18 @@ inline RotatedLineFactor rotate_line_factor(const JointFactor& F, Eigen::Index T
       const Eigen::JacobiSVD<Eigen::MatrixXd> g(out.A.bottomRows(n - T).rightCols(rest), Eigen::ComputeFullV);
       out.A.rightCols(rest) = out.A.rightCols(rest) * g.matrixV();
     }
+    // Canonical signs (the SVD's are arbitrary, and one coordinate's sign changes the lattice
+    // point set): sum_j (j + 1)^2 A(j, c) > 0 over the f rows (all rows for the gradient-only
+    // columns). Not the largest entry: a line symmetric about its middle has antisymmetric
+    // columns whose extremes tie; not a linear ramp: every column's f rows sum to 0 (they are
+    // orthogonal to s), so a symmetric column is orthogonal to it. The rotated factor is then a continuous
+    // function of the covariance, so nearly equal inputs (two back ends) give nearly equal
+    // estimates.
+    for (Eigen::Index c = 0; c < out.A.cols(); ++c) {
+      const Eigen::Index rows = c < rank_f ? T : n;
+      const Eigen::VectorXd ramp = Eigen::VectorXd::LinSpaced(rows, 1.0, static_cast<double>(rows)).array().square();
+      if (ramp.dot(out.A.col(c).head(rows)) < 0.0) out.A.col(c) *= -1.0;
+    }
   }
   return out;
 }
@@ -83,9 +95,12 @@ class ConditionalLinePass {
     neg_inv_b_ = Eigen::VectorXd::Zero(factor.T);
     for (Eigen::Index j = 0; j < factor.T; ++j)
       if (factor.b(j) != 0.0) neg_inv_b_(j) = -1.0 / factor.b(j);
-    std::mt19937_64 rng(seed);
+    // Shift s's coordinate i from its own stream: the leading coordinates do not change with
+    // the factor's rank (two back ends whose ranks differ by a negligible column agree).
     for (int s = 0; s < shifts; ++s)
-      for (Eigen::Index i = 0; i < shift_.rows(); ++i) shift_(i, s) = uniform_from_bits(rng());
+      for (Eigen::Index i = 0; i < shift_.rows(); ++i)
+        shift_(i, s) = uniform_from_bits(block_seed(block_seed(seed, static_cast<std::uint64_t>(s)),
+                                                    static_cast<std::uint64_t>(i)));
   }
 
   // P(Z > x), and Phi(hi) - Phi(lo) for lo <= hi (absolute error <= 1e-11, mvn_cdf.h).

@@ -91,9 +91,10 @@ void summarise_shifts(const Eigen::MatrixXd& first_s, const Eigen::RowVectorXd& 
 namespace {
 using detail::summarise_shifts;
 
-// Rounds of lattice points per shift, doubling until 3 standard errors meet
-// options.abs_tolerance or the cap (one round if asked): run(first, last) adds the
-// points first..last of every shift, summarise(done) fills out from `done` points.
+// Rounds of lattice points per shift, doubling until the standard errors meet
+// options.tv_tolerance and options.abs_tolerance (ContactOptions) or the cap (one round
+// if asked): run(first, last) adds the points first..last of every shift,
+// summarise(done) fills out from `done` points.
 template <class Run, class Summarise>
 void refine(const ContactOptions& options, bool one_round, std::int64_t first_target, ContactDistribution& out,
             Run run, Summarise summarise) {
@@ -103,9 +104,10 @@ void refine(const ContactOptions& options, bool one_round, std::int64_t first_ta
     done = target;
     summarise(done);
     const double worst = std::max(out.std_error.maxCoeff(), out.p_miss_std_error);
-    if (one_round || options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance ||
-        2 * done > options.max_points_per_shift)
-      break;
+    const double implied_tv = 0.5 * std::sqrt(2.0 / M_PI) * (out.std_error.sum() + out.p_miss_std_error);
+    out.tolerance_met = one_round || ((options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance) &&
+                                      (options.tv_tolerance <= 0.0 || implied_tv <= options.tv_tolerance));
+    if (out.tolerance_met || 2 * done > options.max_points_per_shift) break;
     target = 2 * done;
   }
   out.points_per_shift = done;
@@ -125,7 +127,7 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
   // Single-threaded BLAS for the small factor: OpenBLAS workers left spinning after a
   // threaded call compete with the pass below for the cores.
   const solvers::BlasThreads serial_blas(1);
-  const JointFactor F = factor_joint(values);
+  const JointFactor F = factor_joint(values, options.factor_floor);
   const detail::RotatedLineFactor R = detail::rotate_line_factor(F, T);
   ContactDistribution out;
   out.covariance_error = F.residual_variance;
@@ -151,20 +153,11 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
       });
   return out;
 }
-}  // namespace
 
-ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
-                                               const Eigen::MatrixXd& cov_f,
-                                               const ContactOptions& options) {
-  check_values(mean_f, cov_f);
-  if (options.shifts < 2) throw usage_error("contact distribution: shifts must be >= 2");
-  if (options.points_per_shift < 1)
-    throw usage_error("contact distribution: points_per_shift must be >= 1");
+// ContactMethod::LineOrder (the header comment).
+ContactDistribution line_order_first_contact(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& cov_f,
+                                             const ContactOptions& options) {
   const Eigen::Index T = mean_f.size();
-  // Zero variance along the line takes the line-order path's deterministic answer.
-  if (options.method == ContactMethod::Conditional && cov_f.diagonal().maxCoeff() > 0.0)
-    return conditional_first_contact(mean_f, cov_f, options);
-  if (!(options.jitter >= 0.0)) throw usage_error("contact distribution: jitter must be >= 0");
   const double jitter = options.jitter * cov_f.diagonal().maxCoeff();
   Eigen::MatrixXd cov_j = cov_f;
   cov_j.diagonal().array() += jitter;
@@ -249,6 +242,79 @@ ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
   return out;
 }
 
+// Item 2 of issue 20: the bins no lattice point reached (estimate exactly 0) get an
+// estimate from an upper bound on their probability, unless the bound is 0 (the bin
+// provably has no mass):
+//   P(first = k) <= min( min_{j<k} P(f_j > 0), P(f_{k-1} > 0, f_k <= 0) ),
+//   P(miss)      <= min_j P(f_j > 0).
+// Such a bin reports u/2 with standard error u/2 (the truth lies in [0, u]); the added mass
+// is taken from the rest in proportion, so the bins still sum to 1 with P(miss).
+void fill_unreached_bins(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& cov_f, ContactDistribution& out) {
+  const Eigen::Index T = mean_f.size();
+  auto positive = [&](Eigen::Index j) {  // P(f_j > 0)
+    const double v = cov_f(j, j);
+    return v > 0.0 ? normal_cdf(mean_f(j) / std::sqrt(v)) : (mean_f(j) > 0.0 ? 1.0 : 0.0);
+  };
+  double added = 0.0, min_positive = 1.0;
+  for (Eigen::Index k = 0; k <= T; ++k) {
+    double& p = k < T ? out.probability(k) : out.p_miss;
+    double& se = k < T ? out.std_error(k) : out.p_miss_std_error;
+    const double pk = k < T ? positive(k) : 0.0;
+    if (p == 0.0) {
+      double bound = k < T ? std::min(min_positive, 1.0 - pk) : min_positive;
+      // The step from k - 1 to k crosses zero (skipped when the bound is already negligible).
+      if (k > 0 && k < T && bound > 1e-9) {
+        MvnOptions mo;
+        mo.abs_tolerance = 0.0;
+        mo.rel_tolerance = 1e-2;
+        mo.max_evaluations = 1 << 13;
+        const Eigen::Vector2d lo(0.0, -std::numeric_limits<double>::infinity());
+        const Eigen::Vector2d hi(std::numeric_limits<double>::infinity(), 0.0);
+        const Eigen::Vector2d m2(mean_f(k - 1), mean_f(k));
+        Eigen::Matrix2d c2;
+        c2 << cov_f(k - 1, k - 1), cov_f(k - 1, k), cov_f(k, k - 1), cov_f(k, k);
+        const MvnResult r = mvn_probability(m2, c2, lo, hi, mo);
+        bound = std::min(bound, r.probability + r.error);
+      }
+      if (bound > 0.0) {
+        p = 0.5 * bound;
+        se = 0.5 * bound;
+        added += p;
+        ++out.unreached_bins;
+      }
+    }
+    if (k < T) min_positive = std::min(min_positive, pk);
+  }
+  if (added > 0.0) {
+    out.probability /= 1.0 + added;
+    out.p_miss /= 1.0 + added;
+    out.unreached_mass = added / (1.0 + added);
+    double mass = 1.0;
+    for (Eigen::Index k = 0; k < T; ++k) out.prefix(k) = (mass -= out.probability(k));
+  }
+}
+}  // namespace
+
+ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
+                                               const Eigen::MatrixXd& cov_f,
+                                               const ContactOptions& options) {
+  check_values(mean_f, cov_f);
+  if (options.shifts < 2) throw usage_error("contact distribution: shifts must be >= 2");
+  if (options.points_per_shift < 1)
+    throw usage_error("contact distribution: points_per_shift must be >= 1");
+  if (!(options.tv_tolerance >= 0.0) || !(options.abs_tolerance >= 0.0))
+    throw usage_error("contact distribution: tv_tolerance and abs_tolerance must be >= 0");
+  if (options.max_points_per_shift < options.points_per_shift)
+    throw usage_error("contact distribution: max_points_per_shift must be >= points_per_shift");
+  if (!(options.jitter >= 0.0)) throw usage_error("contact distribution: jitter must be >= 0");
+  // Zero variance along the line takes the line-order path's deterministic answer.
+  ContactDistribution out = options.method == ContactMethod::Conditional && cov_f.diagonal().maxCoeff() > 0.0
+                                ? conditional_first_contact(mean_f, cov_f, options)
+                                : line_order_first_contact(mean_f, cov_f, options);
+  fill_unreached_bins(mean_f, cov_f, out);
+  return out;
+}
+
 PaperContactDistribution paper_contact_distribution(const gp::JointPrediction& joint,
                                                     const MvnOptions& mvn,
                                                     const ContactOptions& miss_options) {
@@ -288,6 +354,9 @@ PaperContactDistribution paper_contact_distribution(const Eigen::VectorXd& mean_
       cc = 0.5 * (cc + cc.transpose());
       MvnOptions o = mvn;
       o.seed = mvn.seed + static_cast<std::uint64_t>(k);
+      // One budget for all T CDFs: each gets the rest shared by the CDFs left.
+      o.max_work = std::max(mvn.max_work - out.work, 0.0) / static_cast<double>(T - k);
+      if (!(o.max_work > 0.0)) o.max_work = 1.0;  // spent: one round each
       // Round-off makes the conditional covariance slightly indefinite on fine
       // lines: the same controlled jitter as the exact pass (relative to Var f).
       o.jitter = std::max(mvn.jitter, miss_options.jitter * max_var / std::max(cc.diagonal().maxCoeff(), 1e-300));
@@ -295,6 +364,7 @@ PaperContactDistribution paper_contact_distribution(const Eigen::VectorXd& mean_
       out.prefix_given_zero(k) = r.probability;
       out.prefix_error(k) = r.error;
       out.evaluations += r.evaluations;
+      out.work += r.work;
       if (r.status == MvnStatus::MaxEvaluations) out.all_converged = false;
     }
     out.weight(k) = out.density_at_zero(k) * out.prefix_given_zero(k);

@@ -285,7 +285,7 @@ FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction&
   const int dim = joint.dim, M = options.shifts;
   const int threads = detail::resolve_threads(options.threads, "first-contact normals");
   const solvers::BlasThreads serial_blas(1);
-  const JointFactor F = factor_joint(joint);
+  const JointFactor F = factor_joint(joint, options.factor_floor);
   const detail::RotatedLineFactor R = detail::rotate_line_factor(F, T);
   const detail::ConditionalLinePass pass(R, M, options.seed);
   const std::int64_t N = R.lattice_dim() > 0 ? options.points_per_shift : 1;  // rank <= 1: exact in one point

@@ -17,6 +17,13 @@
 
 namespace gpis::grasp {
 
+std::uint64_t block_seed(std::uint64_t seed, std::uint64_t block) {
+  std::uint64_t z = seed + 0x9E3779B97F4A7C15ull * (block + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
 namespace {
 Eigen::Index joint_size(const gp::JointPrediction& joint) {
   Eigen::VectorXd m;
@@ -25,15 +32,6 @@ Eigen::Index joint_size(const gp::JointPrediction& joint) {
   if (!joint.mean.allFinite() || !joint.cov.allFinite())
     throw usage_error("joint prediction: mean or covariance is not finite");
   return joint.mean.size();
-}
-
-// The seed of block b's normal stream: splitmix64 of (seed, b), so that every block
-// has its own stream and the result does not depend on how blocks map to threads.
-std::uint64_t block_seed(std::uint64_t seed, std::uint64_t block) {
-  std::uint64_t z = seed + 0x9E3779B97F4A7C15ull * (block + 1);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
 }
 
 // Y = rows [row0, row0 + m) of F.L times Z (rank x B), plus the mean (one BLAS-3 call).

@@ -209,6 +209,7 @@ MvnResult mvn_probability(const Eigen::VectorXd& mean, const Eigen::MatrixXd& co
   if (!cov.allFinite()) throw usage_error("mvn_probability: cov is not finite");
   if (options.shifts < 2) throw usage_error("mvn_probability: shifts must be >= 2");
   if (options.initial_points < 1) throw usage_error("mvn_probability: initial_points must be >= 1");
+  if (!(options.max_work > 0.0)) throw usage_error("mvn_probability: max_work must be > 0");
   for (Eigen::Index i = 0; i < n; ++i) {
     if (std::isnan(lower(i)) || std::isnan(upper(i)))
       throw usage_error("mvn_probability: limit " + std::to_string(i) + " is NaN");
@@ -352,6 +353,7 @@ MvnResult mvn_probability(const Eigen::VectorXd& mean, const Eigen::MatrixXd& co
 
   std::int64_t done = 0;  // points per shift so far
   std::int64_t target = options.initial_points;
+  const double work_per_evaluation = 0.5 * static_cast<double>(n) * static_cast<double>(n + 1);
   double mean_est = 0.0, se = 0.0;
   while (true) {
     for (int s = 0; s < M; ++s) {
@@ -363,6 +365,7 @@ MvnResult mvn_probability(const Eigen::VectorXd& mean, const Eigen::MatrixXd& co
       sums[static_cast<std::size_t>(s)] += acc;
     }
     result.evaluations += (target - done) * M;
+    result.work = static_cast<double>(result.evaluations) * work_per_evaluation;
     done = target;
     double m = 0.0;
     for (int s = 0; s < M; ++s) m += sums[static_cast<std::size_t>(s)] / static_cast<double>(done);
@@ -380,7 +383,8 @@ MvnResult mvn_probability(const Eigen::VectorXd& mean, const Eigen::MatrixXd& co
       result.status = MvnStatus::Converged;
       break;
     }
-    if (result.evaluations + 2 * done * M > options.max_evaluations) {
+    if (result.evaluations + 2 * done * M > options.max_evaluations ||
+        static_cast<double>(result.evaluations + 2 * done * M) * work_per_evaluation > options.max_work) {
       result.status = MvnStatus::MaxEvaluations;
       break;
     }

@@ -112,6 +112,9 @@ py::dict contact_dict(const grasp::ContactDistribution& c, grasp::ContactMethod 
   d["factor_rank"] = c.factor_rank;
   d["shifts"] = c.shifts;
   d["points_per_shift"] = c.points_per_shift;
+  d["tolerance_met"] = c.tolerance_met;
+  d["unreached_bins"] = c.unreached_bins;
+  d["unreached_mass"] = c.unreached_mass;
   return d;
 }
 
@@ -135,8 +138,8 @@ void bind_grasp(py::module_& m) {
   const grasp::LineDistributionOptions lo{};
   m.def("contact_distribution", [](Model& s, const py::object& start, const py::object& direction,
                                    const py::object& workspace, Eigen::Index T, const std::string& method,
-                                   std::uint64_t seed, int shifts, std::int64_t points_per_shift, int threads,
-                                   bool paper_formula, int angle_bins, int polar_bins, int azimuth_bins) {
+                                   std::uint64_t seed, int shifts, std::int64_t points_per_shift, double tv_tolerance,
+                                   int threads, bool paper_formula, int angle_bins, int polar_bins, int azimuth_bins) {
     const int d = s.gp().data().dim;
     const grasp::LineOfAction line{vector_in(start, "start", d), vector_in(direction, "direction", d)};
     const grasp::Workspace w = workspace_in(s, workspace);
@@ -146,6 +149,7 @@ void bind_grasp(py::module_& m) {
     o.contact.seed = seed;
     o.contact.shifts = shifts;
     o.contact.points_per_shift = points_per_shift;
+    o.contact.tv_tolerance = tv_tolerance;
     o.contact.threads = threads;
     o.paper_formula = paper_formula;
     o.angle_bins = angle_bins;
@@ -194,14 +198,16 @@ void bind_grasp(py::module_& m) {
 the line from `start` along `direction` to the workspace boundary in T points; the exact discrete
 first-contact distribution (3b) with P(miss) by `method` ('line': line-order separation of
 variables, 'conditional': conditional Monte Carlo; the default is the library's,
-ContactOptions{}.method); the paper's formula (3a) when paper_formula; the inward normal
+ContactOptions{}.method); its lattice points per shift double from `points_per_shift` until the
+standard errors imply a total variation <= tv_tolerance (0: one round; contact.tolerance_met says
+whether it was reached); the paper's formula (3a) when paper_formula; the inward normal
 distribution (eq. 13) over 3b; c_bar, E|c - c_bar|, n_bar, E|n - n_bar|. `threads` runs the
 conditional method's shifts (0: one per core); the result does not depend on it. Returns a dict:
 line, contact, paper, has_contact, contact_parameters, normals, normal_parameters.)doc",
      py::arg("gp"), py::arg("start"), py::arg("direction"), py::arg("workspace") = py::none(), py::kw_only(),
      py::arg("T") = lo.T, py::arg("method") = method_name(lo.contact.method), py::arg("seed") = lo.contact.seed,
      py::arg("shifts") = lo.contact.shifts, py::arg("points_per_shift") = lo.contact.points_per_shift,
-     py::arg("threads") = lo.contact.threads, py::arg("paper_formula") = lo.paper_formula,
+     py::arg("tv_tolerance") = lo.contact.tv_tolerance, py::arg("threads") = lo.contact.threads, py::arg("paper_formula") = lo.paper_formula,
      py::arg("angle_bins") = lo.angle_bins, py::arg("polar_bins") = lo.polar_bins, py::arg("azimuth_bins") = lo.azimuth_bins);
 
   const grasp::EvaluationOptions eo{};

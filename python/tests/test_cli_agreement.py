@@ -60,7 +60,7 @@ def test_contact_distribution_equals_gpis_contact(cli, tmp_path):
     gp.fit()
     assert gp.log_params.tolist() == ref["hyperparameters"]["log_values"]
     d = gpis.contact_distribution(gp, [1, 12.7], [1, 0], {"lower": [1, 1], "upper": [25, 25]}, T=40, seed=3,
-                                  points_per_shift=2048, paper_formula=False)
+                                  paper_formula=False)  # the library's defaults, as gpis contact's
     c = ref["contact"]
     assert d["contact"]["method"] == c["method"]
     assert d["line"]["t"].tolist() == ref["line"]["t"]

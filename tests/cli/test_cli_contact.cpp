@@ -94,9 +94,10 @@ void check_sums_to_one(const json& contact) {
 }  // namespace
 
 TEST_CASE("gpis contact: 3-D observations of a noisy sphere", "[cli_contact]") {
-  const json j = run_sphere("", "line");
+  const json j = run_sphere("", "default");
   CHECK(j["dimension"] == 3);
-  CHECK(j["contact"]["method"] == "line");
+  CHECK(j["contact"]["method"] == "conditional");  // the default (issue 20)
+  CHECK(j["contact"]["tolerance_met"] == true);
   CHECK(j["figure"]["available"] == false);
   CHECK(j["figure"]["reason"].get<std::string>().find("2-D only") != std::string::npos);
   CHECK(j["normals"]["bins"] == 18 * 36);
@@ -206,7 +207,7 @@ TEST_CASE("gpis contact: the bundled 3-D sphere", "[cli_contact]") {
   CHECK(dist(vec(j["grasp_parameters"]["c_bar"]), crossing) <= step + 2.0 * spread);
 }
 
-TEST_CASE("gpis contact: 2-D keeps its figure and defaults to the line-order method", "[cli_contact]") {
+TEST_CASE("gpis contact: 2-D keeps its figure and defaults to the conditional method", "[cli_contact]") {
   const fs::path out = scratch_root() / "marker.json";
   const Result r = run_gpis("contact --object marker --start 1,12.7 --direction 1,0 --points 40 --samples 20000 --no-paper "
                         "--com-resolution 20 --out " + quoted(out));
@@ -214,7 +215,8 @@ TEST_CASE("gpis contact: 2-D keeps its figure and defaults to the line-order met
   REQUIRE(r.code == 0);
   const json j = json::parse(slurp(out));
   CHECK(j["dimension"] == 2);
-  CHECK(j["contact"]["method"] == "line");
+  CHECK(j["contact"]["method"] == "conditional");
+  CHECK(j["contact"]["tv_tolerance"] == 1e-3);
   CHECK(j["figure"]["available"] == true);
   CHECK(j["normals"]["bin_centre_angle"].size() == 72);
   CHECK(j["center_of_mass"].contains("expected_area"));
@@ -254,6 +256,6 @@ TEST_CASE("gpis contact: bad input is one line, non-zero, and leaves no report",
   const Result help = run_gpis("contact --help");
   CHECK(help.code == 0);
   CHECK(help.out.find("--method") != std::string::npos);
-  CHECK(help.out.find("line|conditional") != std::string::npos);
+  CHECK(help.out.find("conditional|line") != std::string::npos);
   CHECK(help.out.find("no figure in 3-D") != std::string::npos);
 }

@@ -145,19 +145,28 @@ TEST_CASE("degenerate lines: zero variance, start inside, certain miss", "[conta
 }
 
 TEST_CASE("independent points give the product formula exactly", "[contact]") {
-  // Independent f_k: P(first = k) = prod_{j<k} q_j (1 - q_k), q_j = Phi(m_j / s_j).
+  // Independent f_k: P(first = k) = prod_{j<k} q_j (1 - q_k), q_j = Phi(m_j / s_j). The
+  // line-order pass is exact here (every conditional is its marginal); the default
+  // (conditional, adaptive) is within its standard errors.
   const Eigen::Index T = 12;
   Eigen::VectorXd m = Eigen::VectorXd::LinSpaced(T, 1.0, -1.0);
   Eigen::VectorXd s = Eigen::VectorXd::LinSpaced(T, 0.3, 0.8);
   const Eigen::MatrixXd S = s.array().square().matrix().asDiagonal();
-  const ContactDistribution d = first_contact_distribution(m, S);
+  ContactOptions line_order;
+  line_order.method = ContactMethod::LineOrder;
+  line_order.tv_tolerance = 0.0;
+  const ContactDistribution d = first_contact_distribution(m, S, line_order);
+  const ContactDistribution dflt = first_contact_distribution(m, S);
+  CHECK(dflt.tolerance_met);
   double prefix = 1.0;
   for (Eigen::Index k = 0; k < T; ++k) {
     const double q = normal_cdf(m(k) / s(k));
     CHECK(d.probability(k) == Approx(prefix * (1.0 - q)).margin(1e-14));
+    CHECK(std::abs(dflt.probability(k) - prefix * (1.0 - q)) <= 4.0 * dflt.std_error(k) + 1e-15);
     prefix *= q;
   }
   CHECK(d.p_miss == Approx(prefix).margin(1e-14));
+  CHECK(std::abs(dflt.p_miss - prefix) <= 4.0 * dflt.p_miss_std_error + 1e-15);
 }
 
 TEST_CASE("paper formula 3a matches a direct evaluation for T = 3", "[contact]") {
@@ -206,4 +215,106 @@ TEST_CASE("paper formula 3a matches a direct evaluation for T = 3", "[contact]")
   for (int k = 0; k < 3; ++k) CHECK(pd.probability(k) == Approx(w(k) / w.sum()).margin(1e-5));
   CHECK(pd.probability.sum() == Approx(1.0));
   CHECK(pd.probability_with_miss.sum() == Approx(1.0 - pd.p_miss));
+}
+
+TEST_CASE("the paper formula's CDFs share one work budget", "[contact]") {
+  // T = 120 points: 119 CDFs of dimension up to 119. A tolerance of 1e-6 would run for
+  // minutes per CDF; the shared budget bounds the call and all_converged says it stopped.
+  const auto J = disc_line(120);
+  MvnOptions mvn;
+  mvn.abs_tolerance = 1e-6;
+  mvn.shifts = 8;
+  mvn.initial_points = 32;
+  mvn.max_work = 2e8;
+  const PaperContactDistribution pd = paper_contact_distribution(J, mvn);
+  CHECK_FALSE(pd.all_converged);
+  // Beyond the budget only the first rounds (32 x 8 points per CDF) can be spent.
+  double first_rounds = 0.0;
+  for (int k = 1; k < 120; ++k) first_rounds += 256.0 * 0.5 * k * (k + 1);
+  CHECK(pd.work <= mvn.max_work + first_rounds);
+  CHECK(pd.work > 0.0);
+  CHECK(pd.probability.sum() == Approx(1.0));
+  CHECK((pd.probability.array() >= 0.0).all());
+}
+
+TEST_CASE("no bin is an exact 0 where sampling finds mass, even on a small budget", "[contact]") {
+  // Far-tail bins: past the disc's near side (certain contact) the line-order pass on 8 x 32
+  // points reaches few paths; 4e5 samples still see mass there.
+  const auto method = GENERATE(ContactMethod::LineOrder, ContactMethod::Conditional);
+  INFO((method == ContactMethod::Conditional ? "conditional" : "line order"));
+  const Eigen::Index T = 40;
+  const auto J = disc_line(T, 0.09, 0.3);
+  Eigen::VectorXd m;
+  Eigen::MatrixXd S;
+  split_values(J, m, S);
+  ContactOptions opt;
+  opt.method = method;
+  opt.points_per_shift = 32;
+  opt.tv_tolerance = 0.0;
+  const ContactDistribution d = first_contact_distribution(J, opt);
+  const Eigen::Index N = 400000;
+  const Eigen::VectorXd h = empirical_first(synthetic::sample(m, S, N, 11));
+  int sampled = 0;
+  for (Eigen::Index k = 0; k <= T; ++k) {
+    const double p = k < T ? d.probability(k) : d.p_miss;
+    INFO("k = " << k << " estimate " << p << " sampled " << h(k));
+    if (h(k) > 0.0) {
+      ++sampled;
+      CHECK(p > 0.0);
+    }
+  }
+  CHECK(sampled > 10);
+  // The line-order pass did leave bins unreached here: the check above saw their fill.
+  if (method == ContactMethod::LineOrder) CHECK(d.unreached_bins > 0);
+  CHECK(d.probability.sum() + d.p_miss == Approx(1.0).epsilon(1e-12));
+  // The filled bins carry their bound as the standard error, and the prefixes still telescope.
+  CHECK(d.unreached_mass <= 0.5 * d.unreached_bins);
+  double mass = 1.0;
+  for (Eigen::Index k = 0; k < T; ++k) CHECK(d.prefix(k) == Approx(mass -= d.probability(k)).margin(1e-15));
+  // A bin that provably has no mass stays exactly 0: zero variance, contact at k = 3.
+  Eigen::VectorXd m0(6);
+  m0 << 0.5, 0.3, 0.1, -0.1, -0.3, 0.2;
+  const ContactDistribution z = first_contact_distribution(m0, Eigen::MatrixXd::Zero(6, 6), opt);
+  CHECK(z.unreached_bins == 0);
+  CHECK(z.probability(3) == 1.0);
+  CHECK(z.probability.sum() == 1.0);
+}
+
+TEST_CASE("the default's standard errors cover its error on a closed form", "[contact]") {
+  // Independent points (the product formula is exact), 100 seeds x 13 bins (with the miss bin).
+  // With 16 shifts, (p - exact) / std_error is Student-t-like with 15 degrees of freedom:
+  // E z^2 = 15/13 and P(|z| <= 3) = 0.991. Measured here: 0.985 and 1.3 (the lattice's
+  // errors have slightly heavier tails); the checks leave 4 binomial standard errors.
+  const Eigen::Index T = 12;
+  Eigen::VectorXd m = Eigen::VectorXd::LinSpaced(T, 1.0, -1.0);
+  Eigen::VectorXd s = Eigen::VectorXd::LinSpaced(T, 0.3, 0.8);
+  const Eigen::MatrixXd S = s.array().square().matrix().asDiagonal();
+  Eigen::VectorXd exact(T + 1);
+  double prefix = 1.0;
+  for (Eigen::Index k = 0; k < T; ++k) {
+    const double q = normal_cdf(m(k) / s(k));
+    exact(k) = prefix * (1.0 - q);
+    prefix *= q;
+  }
+  exact(T) = prefix;
+  int within = 0, n = 0;
+  double z2 = 0.0;
+  for (std::uint64_t seed = 1; seed <= 100; ++seed) {
+    ContactOptions o;
+    o.seed = seed;
+    const ContactDistribution d = first_contact_distribution(m, S, o);
+    CHECK(d.tolerance_met);
+    for (Eigen::Index k = 0; k <= T; ++k) {
+      const double p = k < T ? d.probability(k) : d.p_miss, se = k < T ? d.std_error(k) : d.p_miss_std_error;
+      REQUIRE(se > 0.0);
+      const double z = (p - exact(k)) / se;
+      within += std::abs(z) <= 3.0;
+      z2 += z * z;
+      ++n;
+    }
+  }
+  INFO("within 3 se: " << within << " of " << n << ", mean z^2 " << z2 / n);
+  CHECK(static_cast<double>(within) / n >= 0.97);
+  CHECK(z2 / n <= 2.0);
+  CHECK(z2 / n >= 0.7);
 }

@@ -95,24 +95,27 @@ TEST_CASE("the refined line agrees with the uniformly fine one on its points to 
   REQUIRE(info.windows.size() == 1);
   const DiscretisedLine uniform = discretise_by_step(w, along_x(0.3), info.fine_step);
   REQUIRE(uniform.size() > 3 * fine.size());
-  ContactOptions co;
-  co.method = ContactMethod::LineOrder;
+  ContactOptions co;  // the default estimator (conditional) on a fixed budget
   co.points_per_shift = 4096;
+  co.tv_tolerance = 0.0;
   const ContactDistribution cf = first_contact_distribution(g.predict_joint(fine.points, false), co);
   const ContactDistribution cu = first_contact_distribution(g.predict_joint(uniform.points, false), co);
-  // Every refined point is a point of the uniform line; the uniform line's mass off them is
-  // within the excluded bound, and the shared points' probabilities agree to the standard error.
-  double shared = 0.0;
+  // Every refined point is a point of the uniform line. A refined bin k holds the first crossings
+  // in the gap since refined point k - 1: it is compared with the uniform line's bins in that gap
+  // (one bin inside a fine window; a coarse kept point lumps its gap, as the refinement intends).
   Eigen::Index j = 0;
+  double gap_sum = 0.0, gap_var = 0.0;
   for (Eigen::Index k = 0; k < fine.size(); ++k) {
-    while (j < uniform.size() && uniform.t[j] < fine.t[k] - 1e-9) ++j;
-    REQUIRE(j < uniform.size());
-    REQUIRE(std::abs(uniform.t[j] - fine.t[k]) < 1e-9);
-    const double se = std::hypot(cf.std_error[k], cu.std_error[j]);
-    CHECK(std::abs(cf.probability[k] - cu.probability[j]) <= 4.0 * se + info.excluded_bound + 1e-12);
-    shared += cu.probability[j];
+    for (; j < uniform.size() && uniform.t[j] < fine.t[k] + 1e-9; ++j) {
+      gap_sum += cu.probability[j];
+      gap_var += cu.std_error[j] * cu.std_error[j];
+    }
+    REQUIRE(std::abs(uniform.t[j - 1] - fine.t[k]) < 1e-9);
+    const double se = std::sqrt(cf.std_error[k] * cf.std_error[k] + gap_var);
+    INFO("k = " << k << " refined " << cf.probability[k] << " uniform over its gap " << gap_sum << " +- " << se);
+    CHECK(std::abs(cf.probability[k] - gap_sum) <= 4.0 * se + info.excluded_bound + 1e-12);
+    gap_sum = gap_var = 0.0;
   }
-  CHECK(cu.probability.sum() - shared <= info.excluded_bound + 4.0 * cu.std_error.norm() + 1e-12);
   CHECK(std::abs(cf.p_miss - cu.p_miss) <= 4.0 * std::hypot(cf.p_miss_std_error, cu.p_miss_std_error) +
                                                info.excluded_bound + 1e-12);
   CHECK(cf.p_miss < 1e-6);

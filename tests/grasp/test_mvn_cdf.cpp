@@ -184,3 +184,29 @@ TEST_CASE("the tabulated normal tail and the unrefined quantile meet their state
   }
   CHECK(rel <= 1.2e-9);
 }
+
+TEST_CASE("the work budget bounds a high-dimensional call and says so", "[mvn]") {
+  // Equicorrelated rho = 1/2, n = 60: P = 1/61. A tolerance of 1e-9 cannot be met; the
+  // work budget (evaluations * n (n + 1) / 2) stops the doubling and the status says so.
+  const int n = 60;
+  const Eigen::MatrixXd S = 0.5 * Eigen::MatrixXd::Identity(n, n) + 0.5 * Eigen::MatrixXd::Ones(n, n);
+  MvnOptions opt;
+  opt.abs_tolerance = 1e-9;
+  opt.shifts = 8;
+  opt.initial_points = 64;
+  opt.max_work = 5e7;
+  const auto r = mvn_orthant_positive(Eigen::VectorXd::Zero(n), S, opt);
+  CHECK(r.status == gpis::grasp::MvnStatus::MaxEvaluations);
+  CHECK(r.work == Approx(static_cast<double>(r.evaluations) * n * (n + 1) / 2.0));
+  CHECK(r.work <= opt.max_work);
+  CHECK(r.evaluations < opt.max_evaluations);
+  // Still an estimate with an honest error.
+  CHECK(std::abs(r.probability - 1.0 / (n + 1)) <= r.error + 1e-12);
+  // A larger budget goes further (more evaluations, a smaller error).
+  opt.max_work = 4e8;
+  const auto r2 = mvn_orthant_positive(Eigen::VectorXd::Zero(n), S, opt);
+  CHECK(r2.evaluations > r.evaluations);
+  CHECK(r2.work <= opt.max_work);
+  opt.max_work = 0.0;
+  CHECK_THROWS_AS(mvn_orthant_positive(Eigen::VectorXd::Zero(n), S, opt), gpis::Error);
+}

@@ -73,12 +73,24 @@ namespace gpis::grasp {
 //    falls faster, and no bin that sampling can reach comes out exactly 0.
 enum class ContactMethod { LineOrder, Conditional };
 
+// The default is the conditional estimator with an adaptive budget (issue 20): from
+// points_per_shift lattice points per shift, the count doubles until the estimate's own
+// standard errors meet the tolerances below, or max_points_per_shift is reached (the
+// result then says tolerance_met = false). That bounds every call: at most
+// shifts * max_points_per_shift lattice points (each with its antithetic).
+// Measured (bench_contact_lines, docs/benchmarks.md "Issue 20"): on 40 realistic lines at
+// T = 100 this default gave TV <= 1.7e-3 against 10^7-sample Monte Carlo on every line;
+// 16 shifts beat 8 at the same number of points (the lattice gains little here), and
+// make 3 std_error a ~99 % interval (Student t with 15 degrees of freedom).
 struct ContactOptions {
-  ContactMethod method = ContactMethod::LineOrder;
-  int shifts = 8;                        // independent random lattice shifts (>= 2)
-  std::int64_t points_per_shift = 256;   // lattice points per shift (first round)
-  // If > 0, the point count doubles until 3 * max_k std_error <= abs_tolerance
-  // or max_points_per_shift is reached.
+  ContactMethod method = ContactMethod::Conditional;
+  int shifts = 16;                       // independent random lattice shifts (>= 2)
+  std::int64_t points_per_shift = 128;   // lattice points per shift (first round)
+  // Total variation implied by the standard errors, 0.5 sqrt(2/pi) (sum_k se_k + se_miss)
+  // (the expected TV to the exact distribution if the errors are normal and unbiased):
+  // doubling stops once it is <= tv_tolerance (0: no TV criterion).
+  double tv_tolerance = 1e-3;
+  // And once 3 * max(max_k se_k, se_miss) <= abs_tolerance (0: no such criterion).
   double abs_tolerance = 0.0;
   std::int64_t max_points_per_shift = 1 << 16;
   // Controlled jitter: jitter * max_k Var f_k is added to the diagonal before
@@ -86,9 +98,12 @@ struct ContactOptions {
   double jitter = 1e-10;
   double singular_tolerance = 1e-12;     // relative conditional variance treated as zero
   std::uint64_t seed = 1;
-  // Conditional: the shifts run on up to this many threads (0: one per core); the
-  // result does not depend on it.
-  int threads = 1;
+  // Conditional: the shifts run on up to this many threads (0: one per core, or 1 inside a
+  // worker that set omp_set_num_threads(1)); the result does not depend on it.
+  int threads = 0;
+  // Conditional: the low-rank factor's pivoted Cholesky stops when every residual variance is
+  // <= factor_floor * max variance (monte_carlo.h; reported as covariance_error).
+  double factor_floor = 1e-12;
 };
 
 struct ContactDistribution {
@@ -105,6 +120,14 @@ struct ContactDistribution {
   bool starts_inside_likely = false;  // P(first = 0) > 1/2
   std::int64_t points_per_shift = 0;
   int shifts = 0;
+  // The tolerances of ContactOptions were met (false: stopped at max_points_per_shift;
+  // the standard errors still say how far off the estimate may be).
+  bool tolerance_met = true;
+  // Bins no lattice point reached: reported from an upper bound u as u/2 with standard error
+  // u/2, not as an exact 0 (contact_distribution.cpp, fill_unreached_bins); a bin stays 0
+  // only when its bound is 0. unreached_mass: their total, taken from the other bins.
+  int unreached_bins = 0;
+  double unreached_mass = 0.0;
   // P(first = k | contact) = probability / (1 - p_miss); all zero when p_miss = 1.
   Eigen::VectorXd conditional_on_contact() const;
 };
@@ -129,10 +152,16 @@ struct PaperContactDistribution {
   double p_miss = 0.0;                // from first_contact_distribution (the paper dropped it)
   double p_miss_std_error = 0.0;
   std::int64_t evaluations = 0;       // MVN integrand evaluations over all k
+  double work = 0.0;                  // their work (MvnOptions::max_work bounds the sum)
   int deterministic_points = 0;       // points with zero variance (weight set to 0)
   bool degenerate = false;            // every weight 0: deterministic first crossing used
-  bool all_converged = true;          // every MVN CDF met its tolerance
+  bool all_converged = true;          // every MVN CDF met its tolerance (false: a budget stopped one)
 };
+
+// The paper's formula: T - 1 MVN orthant CDFs, of dimension up to T - 1. mvn.max_work bounds
+// their work together, so a call is bounded whatever T and the tolerance (all_converged
+// then says whether each CDF met mvn.abs_tolerance); at least one round of lattice points
+// per CDF is always spent.
 
 PaperContactDistribution paper_contact_distribution(const gp::JointPrediction& joint,
                                                     const MvnOptions& mvn = {},

@@ -46,9 +46,9 @@ struct LineDistributionOptions {
   }();
   NormalModel normal_model = NormalModel::FirstCrossing;
   // FirstCrossing with contact.method = Conditional: lattice points per shift of the normals
-  // pass (0: contact.points_per_shift). Its integrand has more dimensions than the contact's
-  // (the gradient rows of the factor), so it needs more points for the same error.
-  std::int64_t normal_points_per_shift = 0;
+  // pass, one round (0: contact.points_per_shift). Its integrand has more dimensions than the
+  // contact's (the gradient rows of the factor), so it needs more points for the same error.
+  std::int64_t normal_points_per_shift = 2048;
   int angle_bins = 72;                 // 2-D normal bins
   int polar_bins = 18, azimuth_bins = 36;  // 3-D normal bins
 };

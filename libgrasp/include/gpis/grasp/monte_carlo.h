@@ -35,6 +35,10 @@
 
 namespace gpis::grasp {
 
+// splitmix64 of (seed, block): the seed of block b's stream, so that every block has its own
+// stream and a result does not depend on how blocks map to threads.
+std::uint64_t block_seed(std::uint64_t seed, std::uint64_t block);
+
 struct JointFactor {
   Eigen::VectorXd mean;
   Eigen::MatrixXd L;               // n x rank, rows in joint order: L L^T = cov - R (see above)

@@ -95,6 +95,11 @@ struct MvnOptions {
   int shifts = 12;                    // independent random shifts (>= 2)
   std::int64_t initial_points = 256;  // lattice points per shift in the first round
   std::int64_t max_evaluations = 4'000'000;  // total integrand evaluations (all shifts)
+  // Work budget: evaluations * n (n + 1) / 2 (an evaluation's multiply-adds in dimension n),
+  // summed. It bounds a call whatever its dimension: 2e10 is ~15 s here at n = 200, where
+  // max_evaluations alone allows ~80 s. paper_contact_distribution spends it on all its CDFs
+  // together. The point count never doubles past either budget (status MaxEvaluations).
+  double max_work = 2e10;
   double abs_tolerance = 1e-4;        // target for `error` (3 standard errors)
   double rel_tolerance = 0.0;         // or relative to the probability, whichever is larger
   bool reorder = true;                // Genz-Bretz priority ordering
@@ -121,6 +126,7 @@ struct MvnResult {
   int rank = 0;              // number of non-deterministic variables
   bool rank_deficient = false;
   std::int64_t evaluations = 0;
+  double work = 0.0;         // evaluations * n (n + 1) / 2 (MvnOptions::max_work)
   double jitter_added = 0.0; // absolute value added to each variance
   std::vector<int> order;    // integration order chosen (indices into the input)
 };
