@@ -8,35 +8,16 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
-#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 
-#include "gpis/gp/csv_reader.h"
-#include "gpis/gp/gaussian_process.h"
 #include "gpis/grasp/line_distributions.h"
-#include "gpis/inputs/objects.h"
-#include "gpis/inputs/tsdf.h"
+#include "table1_objects.h"
 
 using namespace gpis;
-
-namespace {
-#ifndef GPIS_SHARED_DIR_BENCH
-#define GPIS_SHARED_DIR_BENCH "/work/shared"
-#endif
-gp::GaussianProcess fit(const gp::TrainingData& data) {
-  gp::GaussianProcess g(gp::Kernel::Create("se", 2), data);
-  Eigen::VectorXd theta = g.log_params();
-  theta(0) = 0.0;
-  for (Eigen::Index p = 1; p < theta.size(); ++p) theta(p) = std::log(2.0);
-  g.set_log_params(theta);
-  g.fit();
-  return g;
-}
-}  // namespace
 
 int main(int argc, char** argv) {
   const Eigen::Index N = argc > 1 ? std::atol(argv[1]) : 100000;
@@ -48,26 +29,8 @@ int main(int argc, char** argv) {
     std::cerr << "bench_table1: method must be line or conditional (got '" << method << "')\n";
     return 2;
   }
-  const char* env = std::getenv("GPIS_SHARED_DIR");
-  const std::string seed_dir = std::string(env ? env : GPIS_SHARED_DIR_BENCH) + "/data/seed-objects";
-  grasp::Workspace w;
-  w.lower = Eigen::Vector2d(1.0, 1.0);
-  w.upper = Eigen::Vector2d(25.0, 25.0);
-  struct Case { std::string name, source; gp::TrainingData data; Eigen::Vector2d centre; };
-  std::vector<Case> cases;
-  for (const std::string n : {"marker", "tape", "loofa", "stapler"}) {
-    const std::string path = seed_dir + "/" + n + "_observed.csv";
-    if (std::filesystem::exists(path)) {
-      Case c{n, "seed", gp::read_training_csv(path), Eigen::Vector2d(13.0, 13.0)};
-      cases.push_back(c);
-    }
-  }
-  for (const std::string n : {"marker", "tape", "loofa", "stapler"}) {
-    inputs::TsdfOptions t;
-    t.occlude = true;
-    const auto& info = inputs::find_object(n);
-    cases.push_back({n, "bundled", inputs::render_tsdf(n, t), Eigen::Vector2d(info.center(0), info.center(1))});
-  }
+  const grasp::Workspace w = bench::table1_workspace();
+  const std::vector<bench::Table1Object> cases = bench::table1_objects();
   nlohmann::json out = nlohmann::json::array();
   std::ostringstream rows;
   grasp::LineDistributionOptions o;
@@ -78,7 +41,7 @@ int main(int argc, char** argv) {
   o.contact.method = method == "conditional" ? grasp::ContactMethod::Conditional : grasp::ContactMethod::LineOrder;
   o.paper_formula = true;
   for (const auto& c : cases) {
-    const gp::GaussianProcess g = fit(c.data);
+    const gp::GaussianProcess g = bench::table1_fit(c.data);
     const struct { const char* name; Eigen::Vector2d start, dir; } lines[] = {
         {"horizontal", Eigen::Vector2d(1.0, c.centre(1)), Eigen::Vector2d(1.0, 0.0)},
         {"vertical", Eigen::Vector2d(c.centre(0), 25.0), Eigen::Vector2d(0.0, -1.0)}};
