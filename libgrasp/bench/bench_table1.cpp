@@ -3,8 +3,9 @@
 // the object's centre (horizontal from the left edge, vertical from the top
 // edge), a GPIS with fixed hyperparameters (SE, sigma_f = 1, l = 2 grid cells),
 // 3b and its first-crossing normals, 3a, all against N joint Monte Carlo samples.
-// Usage: bench_table1 [N=100000] [docs/table1.md] [T=100] [line|conditional] [normal points
-// per shift = 32768, conditional only]. JSON to stdout.
+// Usage: bench_table1 [N=100000] [docs/table1.md] [T=100] [conditional|line] [normal points
+// per shift, conditional only]; otherwise the library's defaults (LineDistributionOptions).
+// JSON to stdout.
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -24,7 +25,7 @@ int main(int argc, char** argv) {
   const std::string md = argc > 2 ? argv[2] : "";
   const Eigen::Index T = argc > 3 ? std::atol(argv[3]) : 100;
   // 3b's estimator: line (line-order separation of variables) or conditional.
-  const std::string method = argc > 4 ? argv[4] : "line";
+  const std::string method = argc > 4 ? argv[4] : "conditional";
   if (method != "line" && method != "conditional") {
     std::cerr << "bench_table1: method must be line or conditional (got '" << method << "')\n";
     return 2;
@@ -33,11 +34,9 @@ int main(int argc, char** argv) {
   const std::vector<bench::Table1Object> cases = bench::table1_objects();
   nlohmann::json out = nlohmann::json::array();
   std::ostringstream rows;
-  grasp::LineDistributionOptions o;
+  grasp::LineDistributionOptions o;  // the library's defaults but for T, the method and the normals' points
   o.T = T;
-  o.contact.points_per_shift = 4096;
-  o.contact.threads = 2;
-  o.normal_points_per_shift = argc > 5 ? std::atol(argv[5]) : 32768;
+  if (argc > 5) o.normal_points_per_shift = std::atol(argv[5]);
   o.contact.method = method == "conditional" ? grasp::ContactMethod::Conditional : grasp::ContactMethod::LineOrder;
   o.paper_formula = true;
   for (const auto& c : cases) {
@@ -81,11 +80,12 @@ int main(int argc, char** argv) {
       << "` (libgrasp/bench/bench_table1.cpp).\n"
       << "GPIS: SE kernel, fixed sigma_f = 1, l = 2 grid cells; T = " << T << " line points; 3b ("
       << (method == "conditional" ? "conditional Monte Carlo on the low-rank factor" : "line-order separation of variables")
-      << ") with 8 x 4096 lattice\n"
+      << ") with the library's default budget (" << o.contact.shifts << " shifts, lattice points doubling from "
+      << o.contact.points_per_shift << " until the standard errors imply TV <= " << o.contact.tv_tolerance << ")\n"
       << (method == "conditional"
-              ? "points; normals: the exact bin probabilities of the conditional pass over (f, grad f) (first_contact_normals.h), 8 x " +
-                    std::to_string(o.normal_points_per_shift) + " lattice points"
-              : std::string("points; normals from the first-crossing moments (eq. 13 over the line-order pass)"))
+              ? "; normals: the exact bin probabilities of the conditional pass over (f, grad f) (first_contact_normals.h), " +
+                    std::to_string(o.contact.shifts) + " x " + std::to_string(o.normal_points_per_shift) + " lattice points"
+              : std::string("; normals from the first-crossing moments (eq. 13 over the line-order pass)"))
       << ", 72 angle bins; N = " << N << " joint\n"
       << "Monte Carlo samples (seed 7). Contact bins: the T points plus a miss bin.\n"
       << "paper KL = 1/2 (KL(p||q) + KL(q||p)) over bins where both are non-zero (the authors' definition);\n"

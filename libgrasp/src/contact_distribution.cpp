@@ -256,6 +256,7 @@ void fill_unreached_bins(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& c
     return v > 0.0 ? normal_cdf(mean_f(j) / std::sqrt(v)) : (mean_f(j) > 0.0 ? 1.0 : 0.0);
   };
   double added = 0.0, min_positive = 1.0;
+  out.unreached.assign(static_cast<std::size_t>(T + 1), false);
   for (Eigen::Index k = 0; k <= T; ++k) {
     double& p = k < T ? out.probability(k) : out.p_miss;
     double& se = k < T ? out.std_error(k) : out.p_miss_std_error;
@@ -281,6 +282,7 @@ void fill_unreached_bins(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& c
         se = 0.5 * bound;
         added += p;
         ++out.unreached_bins;
+        out.unreached[static_cast<std::size_t>(k)] = true;
       }
     }
     if (k < T) min_positive = std::min(min_positive, pk);

@@ -90,8 +90,6 @@ EvaluationOptions ranking_evaluation_options(std::uint64_t seed) {
   o.seed = seed;
   o.local_samples = 200;
   o.bins.n_angle = 72;
-  o.contact.shifts = 4;
-  o.contact.points_per_shift = 128;
   o.com_samples = 500;
   return o;
 }

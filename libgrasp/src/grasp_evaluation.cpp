@@ -169,11 +169,15 @@ LineEvaluation line_contact(const gp::GaussianProcess& gp, const Workspace& work
   e.line = refine ? refined_line(gp, workspace, line, points, options.refinement, &e.refinement, &memo)
                   : discretise_by_count(workspace, line, points);
   e.contact = first_contact_distribution(gp.predict_joint(e.line.points, e.line.size(), memo), options.contact);
-  const double total = e.contact.probability.sum();
-  e.missed = !(total > 1e-12);
+  // A bin the estimator did not reach holds half its upper bound (contact_distribution.h): no
+  // reason to call the line a contact, or to predict the gradient there for eq. 13.
+  Eigen::VectorXd resolved = e.contact.probability;
+  for (Eigen::Index k = 0; k < resolved.size(); ++k)
+    if (e.contact.unreached[static_cast<std::size_t>(k)]) resolved(k) = 0.0;
+  e.missed = !(resolved.sum() > 1e-12);
   if (e.missed) return e;
   e.contact_parameters = contact_parameters(e.line.points, e.contact.probability, e.contact.p_miss);
-  e.normal_support = normal_support(e.contact.probability, kNormalWeightLeftOut, &e.normal_weight_left_out);
+  e.normal_support = normal_support(resolved, kNormalWeightLeftOut, &e.normal_weight_left_out);
   e.normal_points = static_cast<Eigen::Index>(e.normal_support.size());
   return e;
 }

@@ -68,7 +68,14 @@ struct Timings {
 };
 
 pipeline::FittedObject fit(const std::string& csv, std::uint64_t seed) {
-  return pipeline::fit_object({"", csv}, {seed, 1, 0, {}});  // `gpis grasp --data CSV` (one restart, dense)
+  // `gpis grasp --data CSV` (one restart, dense). Field by field: g++ 12 saw the aggregate's
+  // temporary string as maybe uninitialised (-Werror) once grasp_evaluation.h's inlining changed.
+  pipeline::FitSettings settings;
+  settings.seed = seed;
+  settings.restarts = 1;
+  settings.threads = 0;
+  settings.solver = solvers::SolverOptions{};
+  return pipeline::fit_object({"", csv}, settings);
 }
 
 }  // namespace

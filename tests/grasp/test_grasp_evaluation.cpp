@@ -738,8 +738,12 @@ TEST_CASE("normal support: the smallest weights go while they hold at most the s
 }
 
 TEST_CASE("line evaluation: normals from the points with contact mass equal the full joint's", "[grasp_evaluation][jaw]") {
-  // A refined 3-D line (the default) on the uncertain sphere: the points past the object carry no
-  // contact mass, so eq. 13 from their gradients' joint is eq. 13 from the whole line's.
+  // A refined 3-D line (the default) on the uncertain sphere: the points past the object carry
+  // (almost) no contact mass, so eq. 13 from their gradients' joint is eq. 13 from the whole
+  // line's, up to the mass left out, delta (normal_weight_left_out, and the bins the estimator
+  // did not reach, which hold only half a bound): a mixture of total weight W loses at most
+  // 2 delta / (W - delta) in any bin, its mean resultant vector moves by as much, the mean
+  // direction by that over the resultant length R, and E|n - n_bar| by both.
   const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
   const Workspace w = solidgp::cube();
   const LineOfAction line{Eigen::Vector3d(w.lower.x(), 0.1, 0.0), Eigen::Vector3d::UnitX()};
@@ -753,10 +757,17 @@ TEST_CASE("line evaluation: normals from the points with contact mass equal the 
   bins.dim = 3;
   const auto full = marginal_normal_distribution(g.predict_joint(e.line.points, true), e.contact.probability, bins);
   REQUIRE(full.probability.size() == e.normals.probability.size());
-  CHECK((full.probability - e.normals.probability).cwiseAbs().maxCoeff() <= 1e-12);
+  double delta = e.normal_weight_left_out;
+  for (Eigen::Index k = 0; k < e.contact.probability.size(); ++k)
+    if (e.contact.unreached[static_cast<std::size_t>(k)]) delta += e.contact.probability(k);
+  const double W = e.contact.probability.sum(), shift = 2.0 * delta / (W - delta) + 1e-12;
+  INFO("mass left out " << delta << " of " << W);
+  CHECK(delta <= 2e-6 * W);
+  CHECK((full.probability - e.normals.probability).cwiseAbs().maxCoeff() <= shift);
   const auto p = normal_parameters(full);
-  CHECK((p.mean_direction - e.normal_parameters.mean_direction).norm() <= 1e-12);
-  CHECK(std::abs(p.expected_deviation - e.normal_parameters.expected_deviation) <= 1e-12);
+  const double direction = shift / (p.mean_resultant_length - shift);
+  CHECK((p.mean_direction - e.normal_parameters.mean_direction).norm() <= direction);
+  CHECK(std::abs(p.expected_deviation - e.normal_parameters.expected_deviation) <= 2.0 * shift + direction);
 }
 
 namespace {

@@ -52,6 +52,7 @@
 //    to 1 (exactly, up to round-off, by telescoping).
 #include <Eigen/Core>
 #include <cstdint>
+#include <vector>
 
 #include "gpis/gp/gaussian_process.h"
 #include "gpis/grasp/mvn_cdf.h"
@@ -128,6 +129,7 @@ struct ContactDistribution {
   // only when its bound is 0. unreached_mass: their total, taken from the other bins.
   int unreached_bins = 0;
   double unreached_mass = 0.0;
+  std::vector<bool> unreached;  // T + 1 (the last: P(miss)); true where the bound was used
   // P(first = k | contact) = probability / (1 - p_miss); all zero when p_miss = 1.
   Eigen::VectorXd conditional_on_contact() const;
 };

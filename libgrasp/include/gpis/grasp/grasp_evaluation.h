@@ -68,7 +68,10 @@ struct EvaluationOptions {
   int com_resolution = 25;           // grid nodes per axis for eq. 14
   int com_samples = 1000;            // draws for the COM spread (0: none)
   Eigen::Index max_com_sample_grid = 4000;  // larger grids are not sampled
-  ContactOptions contact;
+  // The default estimator (conditional, adaptive) to the TV a grasp's parameters need: E[c]
+  // moves by at most TV x the line's length, and its spread, the normals' weights and P(miss)
+  // by O(TV). 5e-3 keeps gpis grasp and rank about as fast as the line-order 8 x 256 they had.
+  ContactOptions contact = [] { ContactOptions c; c.tv_tolerance = 5e-3; c.threads = 1; return c; }();
   DirectionBins bins = [] { DirectionBins b; b.n_angle = 180; return b; }();
   FerrariCannyOptions quality;
   double miss_quality = -1.0;   // the quality of "no grasp" (a line that misses)
@@ -101,7 +104,7 @@ struct LineEvaluation {
   // only at the points that carry all but kNormalWeightLeftOut of that mass (normal_support).
   std::vector<Eigen::Index> normal_support;  // those points' indices, ascending
   Eigen::Index normal_points = 0;
-  double normal_weight_left_out = 0.0;  // the contact mass of the points left out (<= 1e-12 of it)
+  double normal_weight_left_out = 0.0;  // the contact mass of the points left out (<= kNormalWeightLeftOut of it)
   NormalParameters normal_parameters;    // n̄, E|n − n̄|
   bool normal_undefined = false;         // E[n] = 0
 };
@@ -145,8 +148,12 @@ struct GraspEvaluation {
 CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Workspace& workspace,
                                      const EvaluationOptions& options = {});
 
-// The most contact mass that eq. 13's mixture may leave out, relative to the total.
-inline constexpr double kNormalWeightLeftOut = 1e-12;
+// The most contact mass that eq. 13's mixture may leave out, relative to the total: it moves
+// the normal distribution by at most this in total variation, 1000x below the contact
+// estimate's own (EvaluationOptions::contact.tv_tolerance). 1e-12 (until issue 20) kept ~100
+// points of a refined 3-D line for the conditional estimator's far tails (~1e-9 each)
+// where 17 carry the contact.
+inline constexpr double kNormalWeightLeftOut = 1e-6;
 
 // The points (ascending) whose weights hold all but at most `left_out` x their sum: the smallest
 // weights are dropped while their running sum stays within it; `dropped` gets that sum.
