@@ -247,8 +247,13 @@ ContactDistribution line_order_first_contact(const Eigen::VectorXd& mean_f, cons
 // provably has no mass):
 //   P(first = k) <= min( min_{j<k} P(f_j > 0), P(f_{k-1} > 0, f_k <= 0) ),
 //   P(miss)      <= min_j P(f_j > 0).
-// Such a bin reports u/2 with standard error u/2 (the truth lies in [0, u]); the added mass
-// is taken from the rest in proportion, so the bins still sum to 1 with P(miss).
+// Such a bin reports kUnreachedShare * u with standard error u/2: the truth lies in [0, u],
+// within 2 standard errors of it. Not u/2: these bounds are loose where a line runs deep inside
+// the object (a product of many small probabilities bounded by its smallest factor), and the
+// lattice never reaching a bin is evidence that its mass is far below u; at u/2, 50-80 such
+// bins of a line added 2e-3 of total variation (bench_contact_lines). The added mass is taken
+// from the rest in proportion, so the bins still sum to 1 with P(miss).
+constexpr double kUnreachedShare = 1e-3;
 void fill_unreached_bins(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& cov_f, ContactDistribution& out) {
   const Eigen::Index T = mean_f.size();
   auto positive = [&](Eigen::Index j) {  // P(f_j > 0)
@@ -278,7 +283,7 @@ void fill_unreached_bins(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& c
         bound = std::min(bound, r.probability + r.error);
       }
       if (bound > 0.0) {
-        p = 0.5 * bound;
+        p = kUnreachedShare * bound;
         se = 0.5 * bound;
         added += p;
         ++out.unreached_bins;

@@ -169,7 +169,7 @@ LineEvaluation line_contact(const gp::GaussianProcess& gp, const Workspace& work
   e.line = refine ? refined_line(gp, workspace, line, points, options.refinement, &e.refinement, &memo)
                   : discretise_by_count(workspace, line, points);
   e.contact = first_contact_distribution(gp.predict_joint(e.line.points, e.line.size(), memo), options.contact);
-  // A bin the estimator did not reach holds half its upper bound (contact_distribution.h): no
+  // A bin the estimator did not reach holds a share of an upper bound (contact_distribution.h): no
   // reason to call the line a contact, or to predict the gradient there for eq. 13.
   Eigen::VectorXd resolved = e.contact.probability;
   for (Eigen::Index k = 0; k < resolved.size(); ++k)

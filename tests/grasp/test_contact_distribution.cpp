@@ -267,8 +267,19 @@ TEST_CASE("no bin is an exact 0 where sampling finds mass, even on a small budge
   // The line-order pass did leave bins unreached here: the check above saw their fill.
   if (method == ContactMethod::LineOrder) CHECK(d.unreached_bins > 0);
   CHECK(d.probability.sum() + d.p_miss == Approx(1.0).epsilon(1e-12));
-  // The filled bins carry their bound as the standard error, and the prefixes still telescope.
-  CHECK(d.unreached_mass <= 0.5 * d.unreached_bins);
+  // A filled bin reports 1e-3 of its bound u with standard error u/2 (so p <= 2e-3 se), and the
+  // prefixes still telescope.
+  int flagged = 0;
+  for (Eigen::Index k = 0; k <= T; ++k)
+    if (d.unreached[static_cast<std::size_t>(k)]) {
+      ++flagged;
+      const double p = k < T ? d.probability(k) : d.p_miss, se = k < T ? d.std_error(k) : d.p_miss_std_error;
+      CHECK(se > 0.0);
+      CHECK(p > 0.0);
+      CHECK(p <= 2e-3 * se * (1.0 + 1e-12));
+    }
+  CHECK(flagged == d.unreached_bins);
+  CHECK(d.unreached_mass <= 1e-3 * d.unreached_bins);
   double mass = 1.0;
   for (Eigen::Index k = 0; k < T; ++k) CHECK(d.prefix(k) == Approx(mass -= d.probability(k)).margin(1e-15));
   // A bin that provably has no mass stays exactly 0: zero variance, contact at k = 3.

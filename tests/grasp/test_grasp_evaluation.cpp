@@ -741,7 +741,7 @@ TEST_CASE("line evaluation: normals from the points with contact mass equal the 
   // A refined 3-D line (the default) on the uncertain sphere: the points past the object carry
   // (almost) no contact mass, so eq. 13 from their gradients' joint is eq. 13 from the whole
   // line's, up to the mass left out, delta (normal_weight_left_out, and the bins the estimator
-  // did not reach, which hold only half a bound): a mixture of total weight W loses at most
+  // did not reach, which hold only a share of a bound): a mixture of total weight W loses at most
   // 2 delta / (W - delta) in any bin, its mean resultant vector moves by as much, the mean
   // direction by that over the resultant length R, and E|n - n_bar| by both.
   const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);

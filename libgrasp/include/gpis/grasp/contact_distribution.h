@@ -124,8 +124,8 @@ struct ContactDistribution {
   // The tolerances of ContactOptions were met (false: stopped at max_points_per_shift;
   // the standard errors still say how far off the estimate may be).
   bool tolerance_met = true;
-  // Bins no lattice point reached: reported from an upper bound u as u/2 with standard error
-  // u/2, not as an exact 0 (contact_distribution.cpp, fill_unreached_bins); a bin stays 0
+  // Bins no lattice point reached: reported from an upper bound u as 1e-3 u with standard
+  // error u/2, not as an exact 0 (contact_distribution.cpp, fill_unreached_bins); a bin stays 0
   // only when its bound is 0. unreached_mass: their total, taken from the other bins.
   int unreached_bins = 0;
   double unreached_mass = 0.0;
