@@ -23,6 +23,22 @@ gpis::gp::JointPrediction disc_line(Eigen::Index T, double s2 = 0.04, double ell
       ell, Eigen::Vector2d(1.0, 0.1), 0.4);
 }
 
+// The f block of a line's joint, and ContactOptions for `method` (the rest default).
+struct LineValues {
+  Eigen::VectorXd m;
+  Eigen::MatrixXd S;
+};
+LineValues values_of(const gpis::gp::JointPrediction& J) {
+  LineValues v;
+  split_values(J, v.m, v.S);
+  return v;
+}
+ContactOptions options_for(ContactMethod method) {
+  ContactOptions o;
+  o.method = method;
+  return o;
+}
+
 // Empirical first-index-with-f<=0 histogram (last entry: miss) from samples.
 Eigen::VectorXd empirical_first(const Eigen::MatrixXd& F) {
   const Eigen::Index T = F.rows();
@@ -42,11 +58,8 @@ TEST_CASE("exact first-contact distribution matches brute-force Monte Carlo", "[
   INFO((conditional ? "conditional" : "line order"));
   for (Eigen::Index T : {8, 40}) {
     const auto J = disc_line(T);
-    Eigen::VectorXd m;
-    Eigen::MatrixXd S;
-    split_values(J, m, S);
-    ContactOptions opt;
-    opt.method = method;
+    const auto [m, S] = values_of(J);
+    ContactOptions opt = options_for(method);
     opt.points_per_shift = 8192;
     const ContactDistribution d = first_contact_distribution(J, opt);
     REQUIRE(d.probability.size() == T);
@@ -244,11 +257,8 @@ TEST_CASE("no bin is an exact 0 where sampling finds mass, even on a small budge
   INFO((method == ContactMethod::Conditional ? "conditional" : "line order"));
   const Eigen::Index T = 40;
   const auto J = disc_line(T, 0.09, 0.3);
-  Eigen::VectorXd m;
-  Eigen::MatrixXd S;
-  split_values(J, m, S);
-  ContactOptions opt;
-  opt.method = method;
+  const auto [m, S] = values_of(J);
+  ContactOptions opt = options_for(method);
   opt.points_per_shift = 32;
   opt.tv_tolerance = 0.0;
   const ContactDistribution d = first_contact_distribution(J, opt);
