@@ -318,6 +318,11 @@ ContactDistribution first_contact_distribution(const Eigen::VectorXd& mean_f,
   ContactDistribution out = options.method == ContactMethod::Conditional && cov_f.diagonal().maxCoeff() > 0.0
                                 ? conditional_first_contact(mean_f, cov_f, options)
                                 : line_order_first_contact(mean_f, cov_f, options);
+  // The shifts' standard error widened to Student t with shifts - 1 degrees of freedom, so that
+  // 3 std_error is a 99.73 % interval (the adaptive rule above used the plain one).
+  const double widen = student_t_quantile(normal_cdf(3.0), out.shifts - 1) / 3.0;
+  out.std_error *= widen;
+  out.p_miss_std_error *= widen;
   fill_unreached_bins(mean_f, cov_f, out);
   return out;
 }

@@ -109,6 +109,19 @@ const NormalTailTable& NormalTailTable::instance() {
   return table;
 }
 
+double student_t_quantile(double p, int dof) {
+  if (dof < 1) throw usage_error("student_t_quantile: dof must be >= 1");
+  if (!(p >= 0.5 && p < 1.0)) throw usage_error("student_t_quantile: p must be in [0.5, 1)");
+  if (dof == 1) return std::tan(M_PI * (p - 0.5));
+  if (dof == 2) return (2.0 * p - 1.0) / std::sqrt(2.0 * p * (1.0 - p));
+  const double x = normal_quantile(p), x2 = x * x, v = static_cast<double>(dof);
+  const double g1 = (x2 + 1.0) * x / 4.0;
+  const double g2 = ((5.0 * x2 + 16.0) * x2 + 3.0) * x / 96.0;
+  const double g3 = (((3.0 * x2 + 19.0) * x2 + 17.0) * x2 - 15.0) * x / 384.0;
+  const double g4 = ((((79.0 * x2 + 776.0) * x2 + 1482.0) * x2 - 1920.0) * x2 - 945.0) * x / 92160.0;
+  return x + g1 / v + g2 / (v * v) + g3 / (v * v * v) + g4 / (v * v * v * v);
+}
+
 double normal_quantile(double p) {
   if (std::isnan(p) || p < 0.0 || p > 1.0)
     throw usage_error("normal_quantile: probability must lie in [0, 1]");

@@ -303,9 +303,9 @@ TEST_CASE("no bin is an exact 0 where sampling finds mass, even on a small budge
 
 TEST_CASE("the default's standard errors cover its error on a closed form", "[contact]") {
   // Independent points (the product formula is exact), 100 seeds x 13 bins (with the miss bin).
-  // With 16 shifts, (p - exact) / std_error is Student-t-like with 15 degrees of freedom:
-  // E z^2 = 15/13 and P(|z| <= 3) = 0.991. Measured here: 0.985 and 1.3 (the lattice's
-  // errors have slightly heavier tails); the checks leave 4 binomial standard errors.
+  // With 16 shifts the plain ratio (p - exact) / se is Student-t-like with 15 degrees of
+  // freedom (E z^2 = 15/13); the reported std_error is widened by t_15(0.99865) / 3 = 1.195,
+  // so that |z| <= 3 should hold on 99.73 % of bins (E z^2 = 0.81).
   const Eigen::Index T = 12;
   Eigen::VectorXd m = Eigen::VectorXd::LinSpaced(T, 1.0, -1.0);
   Eigen::VectorXd s = Eigen::VectorXd::LinSpaced(T, 0.3, 0.8);
@@ -335,7 +335,7 @@ TEST_CASE("the default's standard errors cover its error on a closed form", "[co
     }
   }
   INFO("within 3 se: " << within << " of " << n << ", mean z^2 " << z2 / n);
-  CHECK(static_cast<double>(within) / n >= 0.97);
-  CHECK(z2 / n <= 2.0);
-  CHECK(z2 / n >= 0.7);
+  CHECK(static_cast<double>(within) / n >= 0.99);
+  CHECK(z2 / n <= 1.5);
+  CHECK(z2 / n >= 0.5);
 }

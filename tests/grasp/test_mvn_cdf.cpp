@@ -210,3 +210,16 @@ TEST_CASE("the work budget bounds a high-dimensional call and says so", "[mvn]")
   opt.max_work = 0.0;
   CHECK_THROWS_AS(mvn_orthant_positive(Eigen::VectorXd::Zero(n), S, opt), gpis::Error);
 }
+
+TEST_CASE("student t quantiles match tabulated values", "[mvn]") {
+  using gpis::grasp::student_t_quantile;
+  CHECK(student_t_quantile(0.975, 1) == Approx(12.706204736).epsilon(1e-9));  // exact (Cauchy)
+  CHECK(student_t_quantile(0.975, 2) == Approx(4.302652730).epsilon(1e-9));   // exact
+  // R: qt(p, df). The expansion is within 1e-3 relative from 5 degrees of freedom.
+  CHECK(student_t_quantile(0.975, 5) == Approx(2.570581836).epsilon(1e-3));
+  CHECK(student_t_quantile(0.995, 15) == Approx(2.946712883).epsilon(1e-4));
+  CHECK(student_t_quantile(0.999, 30) == Approx(3.385184866).epsilon(1e-4));
+  CHECK(student_t_quantile(0.5, 7) == 0.0);
+  CHECK_THROWS_AS(student_t_quantile(0.975, 0), gpis::Error);
+  CHECK_THROWS_AS(student_t_quantile(0.2, 3), gpis::Error);
+}

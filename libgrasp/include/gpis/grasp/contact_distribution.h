@@ -81,8 +81,8 @@ enum class ContactMethod { LineOrder, Conditional };
 // shifts * max_points_per_shift lattice points (each with its antithetic).
 // Measured (bench_contact_lines, docs/benchmarks.md "Issue 20"): on 40 realistic lines at
 // T = 100 this default gave TV <= 1.7e-3 against 10^7-sample Monte Carlo on every line;
-// 16 shifts beat 8 at the same number of points (the lattice gains little here), and
-// make 3 std_error a ~99 % interval (Student t with 15 degrees of freedom).
+// 16 shifts beat 8 at the same number of points (the lattice gains little here) and need
+// a smaller Student-t widening of the reported standard errors (ContactDistribution).
 struct ContactOptions {
   ContactMethod method = ContactMethod::Conditional;
   int shifts = 16;                       // independent random lattice shifts (>= 2)
@@ -109,7 +109,10 @@ struct ContactOptions {
 
 struct ContactDistribution {
   Eigen::VectorXd probability;  // T: P(first index with f <= 0 is k)
-  Eigen::VectorXd std_error;    // T: standard error over the random shifts
+  // T: standard error over the random shifts, widened by t_{M-1}(0.99865) / 3 for M shifts
+  // (1.20 for the default 16) so that |error| <= 3 std_error has probability 99.73 % if the
+  // shifts' estimates are normal; ContactOptions' tolerances use the plain one.
+  Eigen::VectorXd std_error;
   Eigen::VectorXd prefix;       // T: P(f_0 > 0, ..., f_k > 0)
   double p_miss = 0.0;          // P(all f > 0) = prefix(T-1)
   double p_miss_std_error = 0.0;

@@ -35,6 +35,10 @@ double normal_quantile(double p);  // Phi^{-1}(p), AS 241; -inf at 0, +inf at 1;
 // refinement, no checks: p must lie in (0, 1)). For mapping lattice points to normals,
 // where that error only perturbs the integration rule (the cost of normal_quantile, no checks).
 double normal_quantile_approx(double p);
+// Student t quantile with `dof` degrees of freedom, for p in [0.5, 1): exact for dof 1 and 2,
+// otherwise the Cornish-Fisher expansion in 1/dof of Abramowitz & Stegun 26.7.5 (four terms;
+// relative error < 1e-3 at p <= 0.9999 for dof >= 5). Throws Usage for dof < 1 or p outside.
+double student_t_quantile(double p, int dof);
 
 // P(Z > x) by cubic Hermite interpolation of Q and Q' = -phi tabulated at spacing
 // 1/128 on [-8.5, 8.5] (1 and 0 outside, where Q is within 1e-17 of them). Absolute
