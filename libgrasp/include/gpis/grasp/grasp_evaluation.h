@@ -70,7 +70,8 @@ struct EvaluationOptions {
   Eigen::Index max_com_sample_grid = 4000;  // larger grids are not sampled
   // The default estimator (conditional, adaptive) to the TV a grasp's parameters need: E[c]
   // moves by at most TV x the line's length, and its spread, the normals' weights and P(miss)
-  // by O(TV). 5e-3 keeps gpis grasp and rank about as fast as the line-order 8 x 256 they had.
+  // by O(TV). 5e-3 keeps gpis grasp and rank about as fast as with the line-order passes they
+  // had (8 x 256 points; the ranking's 4 x 128).
   ContactOptions contact = [] { ContactOptions c; c.tv_tolerance = 5e-3; c.threads = 1; return c; }();
   DirectionBins bins = [] { DirectionBins b; b.n_angle = 180; return b; }();
   FerrariCannyOptions quality;
@@ -150,9 +151,9 @@ CenterOfMass expected_center_of_mass(const gp::GaussianProcess& gp, const Worksp
 
 // The most contact mass that eq. 13's mixture may leave out, relative to the total: it moves
 // the normal distribution by at most this in total variation, 1000x below the contact
-// estimate's own (EvaluationOptions::contact.tv_tolerance). 1e-12 (until issue 20) kept ~100
-// points of a refined 3-D line for the conditional estimator's far tails (~1e-9 each)
-// where 17 carry the contact.
+// estimate's own (EvaluationOptions::contact.tv_tolerance). At 1e-12 (until issue 20) the
+// conditional estimator's far tails and the unreached bins' fill made a refined 3-D line of
+// the box predict gradients at 97 points, where the line-order pass's 17 carried the contact.
 inline constexpr double kNormalWeightLeftOut = 1e-6;
 
 // The points (ascending) whose weights hold all but at most `left_out` x their sum: the smallest
