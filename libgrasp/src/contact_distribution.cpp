@@ -51,6 +51,30 @@ Eigen::VectorXd ContactDistribution::conditional_on_contact() const {
   return probability / contact;
 }
 
+Eigen::VectorXd first_contact_marginal_bounds(const Eigen::VectorXd& mean_f, const Eigen::VectorXd& var_f) {
+  const Eigen::Index T = mean_f.size();
+  if (var_f.size() != T) throw usage_error("first-contact bounds: mean and variance sizes differ");
+  Eigen::VectorXd u(T + 1);
+  double survive = 1.0;  // min_{j<k} P(f_j > 0)
+  for (Eigen::Index k = 0; k < T; ++k) {
+    const double v = var_f(k), m = mean_f(k);
+    // Both tails from Phi directly (1 - Phi would lose a far-tail P(f_k > 0) of the inside).
+    const double inside = v > 0.0 ? normal_cdf(-m / std::sqrt(v)) : (m <= 0.0 ? 1.0 : 0.0);
+    const double outside = v > 0.0 ? normal_cdf(m / std::sqrt(v)) : (m > 0.0 ? 1.0 : 0.0);
+    u(k) = std::min(inside, survive);
+    survive = std::min(survive, outside);
+  }
+  u(T) = survive;
+  return u;
+}
+
+Eigen::VectorXd ContactDistribution::resolved_probability() const {
+  Eigen::VectorXd out = probability;
+  for (Eigen::Index k = 0; k < out.size() && static_cast<std::size_t>(k) < unreached.size(); ++k)
+    if (unreached[static_cast<std::size_t>(k)]) out(k) = 0.0;
+  return out;
+}
+
 void split_values(const gp::JointPrediction& joint, Eigen::VectorXd& mean_f,
                   Eigen::MatrixXd& cov_f) {
   const Eigen::Index T = joint.T;
@@ -256,18 +280,14 @@ ContactDistribution line_order_first_contact(const Eigen::VectorXd& mean_f, cons
 constexpr double kUnreachedShare = 1e-3;
 void fill_unreached_bins(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& cov_f, ContactDistribution& out) {
   const Eigen::Index T = mean_f.size();
-  auto positive = [&](Eigen::Index j) {  // P(f_j > 0)
-    const double v = cov_f(j, j);
-    return v > 0.0 ? normal_cdf(mean_f(j) / std::sqrt(v)) : (mean_f(j) > 0.0 ? 1.0 : 0.0);
-  };
-  double added = 0.0, min_positive = 1.0;
+  const Eigen::VectorXd marginal = first_contact_marginal_bounds(mean_f, cov_f.diagonal());
+  double added = 0.0;
   out.unreached.assign(static_cast<std::size_t>(T + 1), false);
   for (Eigen::Index k = 0; k <= T; ++k) {
     double& p = k < T ? out.probability(k) : out.p_miss;
     double& se = k < T ? out.std_error(k) : out.p_miss_std_error;
-    const double pk = k < T ? positive(k) : 0.0;
     if (p == 0.0) {
-      double bound = k < T ? std::min(min_positive, 1.0 - pk) : min_positive;
+      double bound = marginal(k);
       // The step from k - 1 to k crosses zero (skipped when the bound is already negligible).
       if (k > 0 && k < T && bound > 1e-9) {
         MvnOptions mo;
@@ -290,7 +310,6 @@ void fill_unreached_bins(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& c
         out.unreached[static_cast<std::size_t>(k)] = true;
       }
     }
-    if (k < T) min_positive = std::min(min_positive, pk);
   }
   if (added > 0.0) {
     out.probability /= 1.0 + added;

@@ -171,9 +171,7 @@ LineEvaluation line_contact(const gp::GaussianProcess& gp, const Workspace& work
   e.contact = first_contact_distribution(gp.predict_joint(e.line.points, e.line.size(), memo), options.contact);
   // A bin the estimator did not reach holds a share of an upper bound (contact_distribution.h): no
   // reason to call the line a contact, or to predict the gradient there for eq. 13.
-  Eigen::VectorXd resolved = e.contact.probability;
-  for (Eigen::Index k = 0; k < resolved.size(); ++k)
-    if (e.contact.unreached[static_cast<std::size_t>(k)]) resolved(k) = 0.0;
+  const Eigen::VectorXd resolved = e.contact.resolved_probability();
   e.missed = !(resolved.sum() > 1e-12);
   if (e.missed) return e;
   e.contact_parameters = contact_parameters(e.line.points, e.contact.probability, e.contact.p_miss);

@@ -48,7 +48,7 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
       throw usage_error("line distributions: normal_points_per_shift must be >= 0");
     ContactOptions normal_options = options.contact;
     if (options.normal_points_per_shift > 0) normal_options.points_per_shift = options.normal_points_per_shift;
-    if (out.contact.probability.sum() > 0.0)
+    if (out.contact.resolved_probability().sum() > 0.0)
       conditional_normals = conditional_first_contact_normals(out.joint, bins, normal_options);
   } else if (options.normal_model == NormalModel::FirstCrossing) {
     fc = first_contact_gradients(out.joint, options.contact);
@@ -62,7 +62,9 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
     out.paper = paper_contact_distribution(out.joint, options.paper_mvn, options.contact);
     out.has_paper = true;
   }
-  out.has_contact = out.contact.probability.sum() > 0.0;
+  // A contact the estimator resolved (the unreached bins hold only a share of a bound).
+  const Eigen::VectorXd resolved = out.contact.resolved_probability();
+  out.has_contact = resolved.sum() > 0.0;
   if (!out.has_contact) return out;
   out.contact_parameters =
       contact_parameters(out.line.points, out.contact.probability, out.contact.p_miss);
@@ -71,11 +73,11 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
       out.normals = conditional ? conditional_normals.normals : first_contact_normal_distribution(fc, bins);
       break;
     case NormalModel::OnZeroValue:
-      out.normals = marginal_normal_distribution(out.joint, out.contact.probability, bins,
+      out.normals = marginal_normal_distribution(out.joint, resolved, bins,
                                                  GradientConditioning::OnZeroValue);
       break;
     case NormalModel::Unconditioned:
-      out.normals = marginal_normal_distribution(out.joint, out.contact.probability, bins,
+      out.normals = marginal_normal_distribution(out.joint, resolved, bins,
                                                  GradientConditioning::Unconditioned);
       break;
   }

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "gpis/error.h"
+#include "gpis/grasp/contact_distribution.h"
 #include "gpis/grasp/mvn_cdf.h"
 
 namespace gpis::grasp {
@@ -93,26 +94,19 @@ struct MassWindows {
   double excluded = 0.0;  // sum of u_k over the points left out
 };
 
-// From the marginals `pred` at the points of `line`: u_k = min(P(f_k <= 0), min_{j<k} P(f_j > 0))
+// From the marginals `pred` at the points of `line`: u_k (first_contact_marginal_bounds)
 // bounds P(first contact at k); the points with u_k > tolerance and their neighbours, as maximal runs.
 MassWindows mass_windows(const gp::Prediction& pred, const DiscretisedLine& line, double tolerance) {
   const Eigen::Index T = line.size();
   std::vector<char> keep(static_cast<std::size_t>(T), 0);
-  std::vector<double> bound(static_cast<std::size_t>(T), 0.0);
-  double survive = 1.0;
-  for (Eigen::Index k = 0; k < T; ++k) {
-    const double var = pred.variance[k], mu = pred.mean[k];
-    const double inside = var > 0.0 ? normal_cdf(-mu / std::sqrt(var)) : (mu <= 0.0 ? 1.0 : 0.0);
-    const double u = std::min(inside, survive);
-    bound[static_cast<std::size_t>(k)] = u;
-    if (u > tolerance)
+  const Eigen::VectorXd bound = first_contact_marginal_bounds(pred.mean, pred.variance);
+  for (Eigen::Index k = 0; k < T; ++k)
+    if (bound(k) > tolerance)
       for (Eigen::Index j = std::max<Eigen::Index>(0, k - 1); j <= std::min(T - 1, k + 1); ++j)
         keep[static_cast<std::size_t>(j)] = 1;
-    survive = std::min(survive, 1.0 - inside);
-  }
   MassWindows out;
   for (Eigen::Index k = 0; k < T; ++k)
-    if (!keep[static_cast<std::size_t>(k)]) out.excluded += bound[static_cast<std::size_t>(k)];
+    if (!keep[static_cast<std::size_t>(k)]) out.excluded += bound(k);
   // Maximal runs of kept points (each has at least two: a kept point's neighbours).
   for (Eigen::Index k = 0; k < T;) {
     if (!keep[static_cast<std::size_t>(k)]) {

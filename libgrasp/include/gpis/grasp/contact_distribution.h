@@ -135,7 +135,16 @@ struct ContactDistribution {
   std::vector<bool> unreached;  // T + 1 (the last: P(miss)); true where the bound was used
   // P(first = k | contact) = probability / (1 - p_miss); all zero when p_miss = 1.
   Eigen::VectorXd conditional_on_contact() const;
+  // probability with the unreached bins at 0: the mass the estimator resolved, for deciding
+  // whether a line has contact and for weighting gradients (eq. 13).
+  Eigen::VectorXd resolved_probability() const;
 };
+
+// Upper bounds on the first contact from the marginals alone (T + 1 entries):
+//   u_k = min(P(f_k <= 0), min_{j<k} P(f_j > 0)) >= P(first = k),  u_T = min_j P(f_j > 0) >= P(miss).
+// A zero variance makes f_k's probabilities 0 or 1. Used by the line refinement's windows and
+// for the bins the estimators do not reach.
+Eigen::VectorXd first_contact_marginal_bounds(const Eigen::VectorXd& mean_f, const Eigen::VectorXd& var_f);
 
 // The f block of a joint prediction (size checks; throws gpis::Error Usage).
 void split_values(const gp::JointPrediction& joint, Eigen::VectorXd& mean_f, Eigen::MatrixXd& cov_f);
