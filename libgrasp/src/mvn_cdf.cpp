@@ -60,6 +60,88 @@ inline double truncated_mass(double alpha, double beta) {
 
 double normal_pdf(double x) { return kInvSqrt2Pi * std::exp(-0.5 * x * x); }
 
+namespace {
+// 20-node Gauss-Legendre rule on [-1, 1] (Newton on P_20 from Chebyshev starts).
+struct GaussLegendre20 {
+  double x[20], w[20];
+  GaussLegendre20() {
+    constexpr int n = 20;
+    for (int i = 0; i < n; ++i) {
+      double z = std::cos(M_PI * (i + 0.75) / (n + 0.5)), dp = 1.0;
+      for (int it = 0; it < 100; ++it) {
+        double p0 = 1.0, p1 = z;
+        for (int j = 2; j <= n; ++j) {
+          const double p2 = ((2.0 * j - 1.0) * z * p1 - (j - 1.0) * p0) / j;
+          p0 = p1;
+          p1 = p2;
+        }
+        dp = n * (z * p1 - p0) / (z * z - 1.0);
+        const double step = p1 / dp;
+        z -= step;
+        if (std::abs(step) < 1e-16) break;
+      }
+      x[i] = z;
+      w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
+    }
+  }
+};
+const GaussLegendre20& gauss_legendre_20() {
+  static const GaussLegendre20 rule;
+  return rule;
+}
+}  // namespace
+
+double bivariate_normal_upper(double h, double k, double rho) {
+  if (std::isnan(h) || std::isnan(k) || !(rho >= -1.0 && rho <= 1.0))
+    throw usage_error("bivariate normal: rho must lie in [-1, 1] and h, k must not be NaN");
+  const double qh = normal_cdf(-h), qk = normal_cdf(-k);
+  if (rho < -0.925) return std::clamp(qh - bivariate_normal_upper(h, -k, -rho), 0.0, std::min(qh, qk));
+  const GaussLegendre20& gl = gauss_legendre_20();
+  const double lower = std::max(0.0, qh + qk - 1.0), upper = std::min(qh, qk);
+  if (std::isinf(h) || std::isinf(k)) return h == -kInf ? qk : (k == -kInf ? qh : 0.0);
+  double p;
+  if (rho < 0.925) {
+    // Sheppard: L = Q(h) Q(k) + (1/2pi) int_0^{asin rho} exp(-(h^2 + k^2 - 2hk sin t) / (2 cos^2 t)) dt.
+    const double half = 0.5 * std::asin(rho);
+    double sum = 0.0;
+    for (int i = 0; i < 20; ++i) {
+      const double t = half * (1.0 + gl.x[i]), st = std::sin(t), c2 = 1.0 - st * st;
+      sum += gl.w[i] * std::exp(-(h * h + k * k - 2.0 * h * k * st) / (2.0 * c2));
+    }
+    p = qh * qk + half * sum / (2.0 * M_PI);
+  } else {
+    // L(rho) = Q(max(h, k)) - int_rho^1 phi2(h, k; r) dr, and with x = sqrt(1 - r^2) the integral is
+    // (1/2pi) int_0^a exp(-b^2 / 2x^2 - hk / (1 + sqrt(1 - x^2))) / sqrt(1 - x^2) dx,
+    // a = sqrt(1 - rho^2), b = |h - k|. Its part exp(-b^2/2x^2 - hk/2) (1 + c x^2 + e x^4), c = (4 - hk)/8,
+    // e = c (12 - hk)/16 (the integrand's expansion at x = 0), integrates in closed form (by parts,
+    // I_{2j} = a^{2j+1} E / (2j+1) - b^2 I_{2j-2} / (2j+1)); the rest is O(x^6) and smooth.
+    const double a = std::sqrt((1.0 - rho) * (1.0 + rho)), b = std::abs(h - k), hk = h * k, c = (4.0 - hk) / 8.0,
+                 e4 = c * (12.0 - hk) / 16.0;
+    double closed = 0.0;
+    if (a > 0.0) {
+      const double e = std::exp(-0.5 * b * b / (a * a) - 0.5 * hk);  // g0 exp(-b^2 / 2a^2)
+      // g0 Phi(-b/a): Phi(-b/a) <= exp(-b^2/2a^2) and b^2 >= -4hk, so it is negligible when -hk is large.
+      const double tail = -hk < 1200.0 ? std::exp(-0.5 * hk) * normal_cdf(-b / a) * kSqrt2Pi : 0.0;
+      const double i1 = a * e - b * tail;                                     // int_0^a
+      const double i2 = (a * a * a * e - b * b * i1) / 3.0;                  // int_0^a x^2
+      const double i4 = (a * a * a * a * a * e - b * b * i2) / 5.0;          // int_0^a x^4
+      closed = i1 + c * i2 + e4 * i4;
+      const double half = 0.5 * a;
+      double sum = 0.0;
+      for (int i = 0; i < 20; ++i) {
+        const double x = half * (1.0 + gl.x[i]), x2 = x * x, r = std::sqrt(1.0 - x2);
+        const double base = -0.5 * b * b / x2;
+        sum += gl.w[i] * (std::exp(base - hk / (1.0 + r)) / r - std::exp(base - 0.5 * hk) * (1.0 + x2 * (c + e4 * x2)));
+      }
+      closed += half * sum;
+    }
+    p = normal_cdf(-std::max(h, k)) - closed / (2.0 * M_PI);
+  }
+  return std::clamp(p, lower, upper);
+}
+
+
+
 double normal_cdf(double x) { return 0.5 * std::erfc(-x * kInvSqrt2); }
 
 double normal_quantile_approx(double p) {

@@ -223,3 +223,59 @@ TEST_CASE("student t quantiles match tabulated values", "[mvn]") {
   CHECK_THROWS_AS(student_t_quantile(0.975, 0), gpis::Error);
   CHECK_THROWS_AS(student_t_quantile(0.2, 3), gpis::Error);
 }
+
+namespace {
+// P(X > h, Y > k) = int_h^inf phi(x) Phi((rho x - k) / sqrt(1 - rho^2)) dx by composite Simpson in
+// long double (an independent route to bivariate_normal_upper, for |rho| < 1).
+double bivariate_by_quadrature(double h, double k, double rho) {
+  const long double s = std::sqrt(1.0L - static_cast<long double>(rho) * rho);
+  const long double lo = std::max<long double>(h, -9.0L), hi = 9.0L;  // the mass beyond 9 is < 2e-19
+  const long n = 200000;  // even
+  const long double step = (hi - lo) / n;
+  long double sum = 0.0L;
+  for (long i = 0; i <= n; ++i) {
+    const long double x = lo + step * i;
+    const long double f = std::exp(-0.5L * x * x) / std::sqrt(2.0L * kPi) *
+                          0.5L * std::erfc(-(rho * x - k) / s / std::sqrt(2.0L));
+    sum += f * (i == 0 || i == n ? 1.0L : (i % 2 ? 4.0L : 2.0L));
+  }
+  return static_cast<double>(sum * step / 3.0L);
+}
+}  // namespace
+
+TEST_CASE("the bivariate normal upper probability matches quadrature, closed forms and its identities", "[mvn]") {
+  using gpis::grasp::bivariate_normal_upper;
+  // Orthant: 1/4 + asin(rho) / (2 pi), on both branches and the reflected one.
+  for (double rho : {-0.999999, -0.99, -0.93, -0.5, 0.0, 0.3, 0.9249, 0.9251, 0.99, 0.9999, 0.99999999})
+    CHECK(std::abs(bivariate_normal_upper(0.0, 0.0, rho) - (0.25 + std::asin(rho) / (2.0 * kPi))) < 1e-14);
+  // The limits rho = 0, 1, -1.
+  for (double h : {-2.0, -0.3, 0.0, 0.7, 3.0})
+    for (double k : {-1.5, 0.0, 0.4, 2.5}) {
+      CHECK(std::abs(bivariate_normal_upper(h, k, 0.0) - normal_cdf(-h) * normal_cdf(-k)) < 1e-15);
+      CHECK(std::abs(bivariate_normal_upper(h, k, 1.0) - normal_cdf(-std::max(h, k))) < 1e-15);
+      CHECK(std::abs(bivariate_normal_upper(h, k, -1.0) - std::max(0.0, normal_cdf(-h) - normal_cdf(k))) < 1e-15);
+    }
+  // Against quadrature, on a grid that crosses both branches, near-equal and far-apart h, k and
+  // the far tails (absolute error; the line pass sums these as probabilities).
+  double worst = 0.0;
+  for (double rho : {-0.9995, -0.95, -0.6, 0.2, 0.8, 0.92, 0.93, 0.995, 0.99995})
+    for (double h : {-3.1, 0.0, 0.05, 1.3, 4.2})
+      for (double k : {-2.2, -0.01, 0.9, 5.5}) {
+        const double err = std::abs(bivariate_normal_upper(h, k, rho) - bivariate_by_quadrature(h, k, rho));
+        worst = std::max(worst, err);
+        CHECK(err < 1e-13);
+      }
+  INFO("worst absolute error " << worst);
+  // Symmetry and the reflection identity L(h, k, rho) + L(h, -k, -rho) = Q(h) on every branch.
+  for (double rho : {-0.97, -0.4, 0.5, 0.95, 0.99999})
+    for (double h : {-1.0, 0.2, 2.0}) {
+      const double k = 0.6 - h;
+      CHECK(std::abs(bivariate_normal_upper(h, k, rho) - bivariate_normal_upper(k, h, rho)) < 1e-15);
+      CHECK(std::abs(bivariate_normal_upper(h, k, rho) + bivariate_normal_upper(h, -k, -rho) - normal_cdf(-h)) < 1e-14);
+    }
+  // Nearly one, as a function of rho: continuous into the limit (|L(rho) - L(1)| <= sqrt(1 - rho)).
+  CHECK(std::abs(bivariate_normal_upper(0.3, 0.3, 1.0 - 1e-12) - normal_cdf(-0.3)) < 1e-6);
+  CHECK(bivariate_normal_upper(-40.0, 40.0, 0.999) == 0.0);
+  CHECK_THROWS_AS(bivariate_normal_upper(0.0, 0.0, 1.5), gpis::Error);
+  CHECK_THROWS_AS(bivariate_normal_upper(std::nan(""), 0.0, 0.5), gpis::Error);
+}

@@ -40,6 +40,14 @@ double normal_quantile_approx(double p);
 // relative error < 1e-3 at p <= 0.9999 for dof >= 5). Throws Usage for dof < 1 or p outside.
 double student_t_quantile(double p, int dof);
 
+// P(X > h, Y > k) for standard normals X, Y with correlation rho in [-1, 1], in closed
+// form up to a 20-node Gauss-Legendre rule (absolute error ~1e-15): for |rho| < 0.925
+// Sheppard's integral over theta in [0, asin rho]; above, the density integrated from rho to 1
+// in x = sqrt(1 - r^2), its singular part exp(-(h-k)^2 / 2x^2) (1 + c x^2 + e x^4) in closed
+// form (the route of Drezner & Wesolowsky 1990 and Genz 2004); below -0.925 by reflection.
+// Throws Usage for rho outside [-1, 1] or NaN arguments.
+double bivariate_normal_upper(double h, double k, double rho);
+
 // P(Z > x) by cubic Hermite interpolation of Q and Q' = -phi tabulated at spacing
 // 1/128 on [-8.5, 8.5] (1 and 0 outside, where Q is within 1e-17 of them). Absolute
 // error <= 1e-11 (the interpolation bound h^4/384 max|phi^(3)| is ~5e-12), not
