@@ -249,7 +249,9 @@ int run_contact(const ContactArgs& a) {
   j["contact"] = {{"method", a.method},
                   {"method_description", method == grasp::ContactMethod::LineOrder
                                              ? "line-order separation of variables (Genz-Bretz, randomised QMC)"
-                                             : "conditional Monte Carlo on the low-rank factor (randomised QMC)"},
+                                             : "conditional Monte Carlo on the low-rank factor (randomised QMC), "
+                                               "with the bivariate crossing probabilities as control variates"},
+                  {"control_bins", d.contact.control_bins},
                   {"shifts", d.contact.shifts}, {"points_per_shift", d.contact.points_per_shift},
                   {"tv_tolerance", o.contact.tv_tolerance}, {"tolerance_met", d.contact.tolerance_met},
                   {"unreached_bins", d.contact.unreached_bins}, {"unreached_mass", d.contact.unreached_mass},

@@ -9,11 +9,11 @@
 // Each line's reference: monte_carlo_first_contact with N samples (default 10^7). Each
 // estimator: the fastest of 3 calls, TV and plain KL(reference || estimate), the bins it
 // reports as exactly 0 where the reference has mass, and the coverage of its standard errors
-// (|p - p_ref| <= 3 se, and <= 3 sqrt(se^2 + p_ref (1 - p_ref) / N) counting the reference's
-// own noise). Prints JSON (per line, then the distribution over lines per estimator).
+// (|p - p_ref| <= 3 se, and <= 3 sqrt(se^2 + q (1 - q) / N), q = max(p, p_ref), counting the
+// reference's own noise). Prints JSON (per line, then the distribution over lines per estimator).
 // Usage: bench_contact_lines [N=10000000] [max lines = all] [estimators as JSON, e.g.
 // '[{"name": "c", "method": "conditional", "shifts": 16, "points_per_shift": 512,
-// "tv_tolerance": 0, "factor_floor": 1e-10, "threads": 1}]'; default: the library default,
+// "tv_tolerance": 0, "factor_floor": 1e-10, "threads": 1, "control_variates": false}]'; default: the library default,
 // line order 8 x 256 and conditional 8 x 4096]; GPIS_BENCH_REFERENCE_CACHE=dir keeps the
 // references between runs.
 #include <algorithm>
@@ -164,6 +164,7 @@ int main(int argc, char** argv) {
       o.abs_tolerance = e.value("abs_tolerance", o.abs_tolerance);
       o.factor_floor = e.value("factor_floor", o.factor_floor);
       o.threads = e.value("threads", o.threads);
+      o.control_variates = e.value("control_variates", o.control_variates);
       estimators.push_back({e.value("name", e.dump()), o});
     }
   } else {
@@ -210,17 +211,24 @@ int main(int argc, char** argv) {
       Eigen::VectorXd se(p.size());
       se << d.std_error, d.p_miss_std_error;
       int false_zeros = 0, cov = 0, cov_ref = 0;
+      // The reference's own standard error sqrt(p (1 - p) / N), at p = max(p_ref, p_estimate): a bin
+      // the reference never sampled (p_ref = 0) is still uncertain up to ~3 / N. hypot: far-tail
+      // standard errors (1e-178) would underflow when squared.
+      auto reference_se = [&](Eigen::Index k) {
+        const double q = std::max(p_ref(k), p(k));
+        return std::sqrt(q * (1.0 - q) / static_cast<double>(N));
+      };
       for (Eigen::Index k = 0; k < p.size(); ++k) {
         if (p(k) == 0.0 && p_ref(k) > 0.0) ++false_zeros;
         const double err = std::abs(p(k) - p_ref(k));
         cov += err <= 3.0 * se(k);
-        cov_ref += err <= 3.0 * std::sqrt(se(k) * se(k) + p_ref(k) * (1.0 - p_ref(k)) / static_cast<double>(N));
+        cov_ref += err <= 3.0 * std::hypot(se(k), reference_se(k));
       }
       const double t = grasp::total_variation(p, p_ref), kl = grasp::kl_divergence(p_ref, p);
       // E TV(estimate, reference) if both errors are normal, independent and unbiased.
       double expected_tv = 0.0;
       for (Eigen::Index k = 0; k < p.size(); ++k)
-        expected_tv += std::sqrt(se(k) * se(k) + p_ref(k) * (1.0 - p_ref(k)) / static_cast<double>(N));
+        expected_tv += std::hypot(se(k), reference_se(k));
       expected_tv *= 0.5 * std::sqrt(2.0 / M_PI);
       ms[e].push_back(1e3 * sec);
       tv[e].push_back(t);

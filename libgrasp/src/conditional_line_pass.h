@@ -87,6 +87,21 @@ inline RotatedLineFactor rotate_line_factor(const JointFactor& F, Eigen::Index T
   return out;
 }
 
+// Per-shift sums for the control variates of the contact distribution (contact_distribution.cpp):
+// for the f rows k with control[k], d_k(w) = P(f_{k-1} > 0, f_k <= 0 | w) (k = 0: P(f_0 <= 0 | w)),
+// whose expectation is a bivariate normal probability. h_k(w) = P(first = k | w) <= d_k(w), and
+// on a line that crosses the surface once the two are equal. Each sum runs over the evaluations
+// (a lattice point and its antithetic, each with weight 1/2, as first_sum).
+struct ControlSums {
+  const std::vector<char>* control = nullptr;  // T flags
+  Eigen::Index rows = 0;                       // 1 + the last control row (rows past it are skipped as before)
+  double* d = nullptr;                         // T: sum d_k
+  double* dd = nullptr;                        // T: sum d_k^2
+  double* hd = nullptr;                        // T: sum h_k d_k
+  double* hh = nullptr;                        // T: sum h_k^2 (every row, control or not)
+  double* miss2 = nullptr;                     // sum P(miss | w)^2
+};
+
 class ConditionalLinePass {
  public:
   ConditionalLinePass(const RotatedLineFactor& factor, int shifts, std::uint64_t seed)
@@ -122,7 +137,7 @@ class ConditionalLinePass {
   // for the points still undecided, so rows past every point's contact are skipped.
   template <class OnContact>
   void run(int s, std::int64_t first, std::int64_t last, double* first_sum, double& miss_sum,
-           OnContact&& on_contact) const {
+           OnContact&& on_contact, const ControlSums* controls = nullptr) const {
     constexpr Eigen::Index kChunk = 256, kRows = 16;
     const int dw = f_.lattice_dim();
     const Eigen::Index T = f_.T;
@@ -134,6 +149,10 @@ class ConditionalLinePass {
     std::vector<double> u(static_cast<std::size_t>(std::max(dw, 1)));
     // Per evaluation: the interval (lo, hi) of s with f > 0 so far, Q(lo), Q(hi), its mass.
     Eigen::ArrayXd lo(2 * kChunk), hi(2 * kChunk), upper_lo(2 * kChunk), upper_hi(2 * kChunk), prev(2 * kChunk);
+    // Controls: the s-interval (pos_lo, pos_hi) where the previous row is > 0, its Q values, and d.
+    Eigen::ArrayXd pos_lo(2 * kChunk), pos_hi(2 * kChunk), q_pos_lo(2 * kChunk), q_pos_hi(2 * kChunk), dv(2 * kChunk),
+        qt(2 * kChunk);
+    const Eigen::Index control_rows = controls ? controls->rows : 0;
     for (std::int64_t start = first; start <= last; start += kChunk) {
       const Eigen::Index B = static_cast<Eigen::Index>(std::min<std::int64_t>(kChunk, last - start + 1));
       for (Eigen::Index c = 0; c < B; ++c) {
@@ -152,7 +171,11 @@ class ConditionalLinePass {
       upper_hi.head(E).setZero();
       prev.head(E).setConstant(0.5);
       Eigen::Index active = E;
-      for (Eigen::Index r0 = 0; r0 < T && active > 0; r0 += kRows) {
+      pos_lo.head(E).setConstant(-kSRange);
+      pos_hi.head(E).setConstant(kSRange);
+      q_pos_lo.head(E).setOnes();
+      q_pos_hi.head(E).setZero();
+      for (Eigen::Index r0 = 0; r0 < T && (active > 0 || r0 < control_rows); r0 += kRows) {
         const Eigen::Index rb = std::min(kRows, T - r0);
         // Row-major over the evaluations: AWt(c, i) = (A w_c) at row r0 + i.
         if (dw > 0)
@@ -184,7 +207,14 @@ class ConditionalLinePass {
               n += !(t(e) > 0.0) & (prev(e) > 0.0);
             }
           }
-          double added = 0.0;
+          const bool control = j < control_rows && (*controls->control)[static_cast<std::size_t>(j)];
+          const bool before_control = j + 1 < control_rows && (*controls->control)[static_cast<std::size_t>(j + 1)];
+          const bool tabulated = (control || before_control) && bj != 0.0;  // qt(e) = Q(t(e)) for every e
+          if (tabulated)
+            for (Eigen::Index e = 0; e < E; ++e) qt(e) = upper(t(e));
+          if (control) control_row(j, bj, E, t, qt, pos_lo, pos_hi, q_pos_lo, q_pos_hi, dv, *controls);
+          else if (before_control) positive_set(bj, E, t, qt, pos_lo, pos_hi, q_pos_lo, q_pos_hi);
+          double added = 0.0, hd = 0.0, hh = 0.0;
           for (int q = 0; q < n; ++q) {
             const Eigen::Index e = cut[static_cast<std::size_t>(q)];
             double cut_lo, cut_hi;  // the piece of (lo, hi) where f_j <= 0
@@ -192,12 +222,12 @@ class ConditionalLinePass {
               cut_lo = lo(e);
               cut_hi = std::min(t(e), hi(e));
               lo(e) = t(e);
-              upper_lo(e) = upper(t(e));
+              upper_lo(e) = tabulated ? qt(e) : upper(t(e));
             } else if (bj < 0.0) {
               cut_lo = std::max(t(e), lo(e));
               cut_hi = hi(e);
               hi(e) = t(e);
-              upper_hi(e) = upper(t(e));
+              upper_hi(e) = tabulated ? qt(e) : upper(t(e));
             } else {
               cut_lo = lo(e);
               cut_hi = hi(e);
@@ -208,17 +238,82 @@ class ConditionalLinePass {
             const double contact = p - mass;
             added += contact;
             if (contact > 0.0) on_contact(W.col(e).data(), j, cut_lo, cut_hi, contact);
+            if (control) hd += contact * dv(e);
+            hh += contact * contact;
             prev(e) = mass;
           }
           first_sum[j] += added;
+          if (control) controls->hd[j] += hd;
+          if (controls) controls->hh[j] += hh;
         }
         active = (prev.head(E) > 0.0).count();
       }
       for (Eigen::Index e = 0; e < E; ++e) miss_sum += prev(e);
+      if (controls) *controls->miss2 += prev.head(E).square().sum();
     }
   }
 
  private:
+  static constexpr double kSRange = 9.0;  // beyond NormalTailTable's range: Q = 1 and 0 there
+
+  // The s-interval where row j is > 0 (t: its thresholds, or its values where b_j = 0), into pos.
+  void positive_set(double bj, Eigen::Index E, const Eigen::ArrayXd& t, const Eigen::ArrayXd& qt,
+                    Eigen::ArrayXd& pos_lo, Eigen::ArrayXd& pos_hi, Eigen::ArrayXd& q_pos_lo,
+                    Eigen::ArrayXd& q_pos_hi) const {
+    for (Eigen::Index e = 0; e < E; ++e) {
+      if (bj > 0.0) {  // s > t
+        pos_lo(e) = t(e);
+        q_pos_lo(e) = qt(e);
+        pos_hi(e) = kSRange;
+        q_pos_hi(e) = 0.0;
+      } else if (bj < 0.0) {  // s < t
+        pos_lo(e) = -kSRange;
+        q_pos_lo(e) = 1.0;
+        pos_hi(e) = t(e);
+        q_pos_hi(e) = qt(e);
+      } else {  // all s or none
+        const bool positive = t(e) > 0.0;
+        pos_lo(e) = positive ? -kSRange : kSRange;
+        q_pos_lo(e) = positive ? 1.0 : 0.0;
+        pos_hi(e) = kSRange;
+        q_pos_hi(e) = 0.0;
+      }
+    }
+  }
+
+  // d_j = (1/2) P(f_{j-1} > 0, f_j <= 0 | w) for every evaluation (the previous row's positive set
+  // in pos), its sums into the controls, then row j's positive set into pos.
+  void control_row(Eigen::Index j, double bj, Eigen::Index E, const Eigen::ArrayXd& t, const Eigen::ArrayXd& qt,
+                   Eigen::ArrayXd& pos_lo,
+                   Eigen::ArrayXd& pos_hi, Eigen::ArrayXd& q_pos_lo, Eigen::ArrayXd& q_pos_hi, Eigen::ArrayXd& dv,
+                   const ControlSums& c) const {
+    for (Eigen::Index e = 0; e < E; ++e) {
+      // Row j's non-positive set (lo, hi) with its Q values.
+      double lo = -kSRange, hi = kSRange, q_lo = 1.0, q_hi = 0.0;
+      if (bj > 0.0) {  // s <= t
+        hi = t(e);
+        q_hi = qt(e);
+      } else if (bj < 0.0) {  // s >= t
+        lo = t(e);
+        q_lo = qt(e);
+      } else if (t(e) > 0.0) {
+        hi = lo;
+      }
+      if (pos_lo(e) > lo) {
+        lo = pos_lo(e);
+        q_lo = q_pos_lo(e);
+      }
+      if (pos_hi(e) < hi) {
+        hi = pos_hi(e);
+        q_hi = q_pos_hi(e);
+      }
+      dv(e) = hi > lo ? 0.5 * std::max(0.0, q_lo - q_hi) : 0.0;
+    }
+    c.d[j] += dv.head(E).sum();
+    c.dd[j] += dv.head(E).square().sum();
+    positive_set(bj, E, t, qt, pos_lo, pos_hi, q_pos_lo, q_pos_hi);
+  }
+
   const RotatedLineFactor& f_;
   RichtmyerLattice lattice_;
   Eigen::MatrixXd shift_;

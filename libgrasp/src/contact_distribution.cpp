@@ -30,6 +30,16 @@ void check_values(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& cov_f) {
     throw usage_error("contact distribution: negative variance");
 }
 
+// P(f_1 > 0, f_2 <= 0) for jointly normal (f_1, f_2) with means m, variances v and covariance c12
+// (bivariate_normal_upper; a zero variance makes that variable's event certain or impossible).
+double crossing_pair_probability(double m1, double v1, double m2, double v2, double c12) {
+  const double s1 = std::sqrt(std::max(v1, 0.0)), s2 = std::sqrt(std::max(v2, 0.0));
+  if (!(s1 > 0.0)) return m1 > 0.0 ? (s2 > 0.0 ? normal_cdf(-m2 / s2) : (m2 <= 0.0 ? 1.0 : 0.0)) : 0.0;
+  if (!(s2 > 0.0)) return m2 <= 0.0 ? normal_cdf(m1 / s1) : 0.0;
+  const double rho = std::clamp(c12 / (s1 * s2), -1.0, 1.0);
+  return std::max(0.0, normal_cdf(m1 / s1) - bivariate_normal_upper(-m1 / s1, -m2 / s2, rho));
+}
+
 // Upper-tail truncated draw: z ~ N(0,1) restricted to z > alpha, by inversion at w.
 inline double draw_above(double alpha, double upper_mass, double w) {
   double y;
@@ -118,7 +128,8 @@ using detail::summarise_shifts;
 // Rounds of lattice points per shift, doubling until the standard errors meet
 // options.tv_tolerance and options.abs_tolerance (ContactOptions) or the cap (one round
 // if asked): run(first, last) adds the points first..last of every shift,
-// summarise(done) fills out from `done` points.
+// summarise(done) fills out from `done` points and returns the implied TV to test (< 0: the
+// one of out's standard errors).
 template <class Run, class Summarise>
 void refine(const ContactOptions& options, bool one_round, std::int64_t first_target, ContactDistribution& out,
             Run run, Summarise summarise) {
@@ -126,17 +137,71 @@ void refine(const ContactOptions& options, bool one_round, std::int64_t first_ta
   while (true) {
     run(done + 1, target);
     done = target;
-    summarise(done);
+    // summarise returns the TV the rule should count beyond the standard errors' (>= 0), or
+    // a negative value when the reported standard errors already say it all.
+    const double beyond = summarise(done);
     const double worst = std::max(out.std_error.maxCoeff(), out.p_miss_std_error);
-    const double implied_tv = 0.5 * std::sqrt(2.0 / M_PI) * (out.std_error.sum() + out.p_miss_std_error);
+    const double implied_tv = beyond >= 0.0 ? beyond : 0.5 * std::sqrt(2.0 / M_PI) * (out.std_error.sum() + out.p_miss_std_error);
     out.tolerance_met = one_round || ((options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance) &&
                                       (options.tv_tolerance <= 0.0 || implied_tv <= options.tv_tolerance));
     if (out.tolerance_met || 2 * done > options.max_points_per_shift) break;
     target = 2 * done;
   }
   out.points_per_shift = done;
-  out.probability = out.probability.cwiseMax(0.0);
+  // A bin whose control-adjusted estimate came out below 0 (by less than its standard error)
+  // reports 0; the rest is renormalised so that the bins and P(miss) still sum to 1.
+  if ((out.probability.array() < 0.0).any() || out.p_miss < 0.0) {
+    out.probability = out.probability.cwiseMax(0.0);
+    out.p_miss = std::max(out.p_miss, 0.0);
+    const double total = out.probability.sum() + out.p_miss;
+    out.probability /= total;
+    out.p_miss /= total;
+    double mass = 1.0;
+    for (Eigen::Index k = 0; k < out.probability.size(); ++k) out.prefix(k) = (mass -= out.probability(k));
+  }
   out.starts_inside_likely = out.probability(0) > 0.5;
+}
+
+// The per-evaluation variance of bin k without and with its control (regression coefficient
+// beta = Cov(h, d) / Var(d) from the sums over n evaluations; conditional_first_contact).
+struct ControlFit {
+  double beta = 0.0, plain = 0.0, residual = 0.0;
+};
+ControlFit fit_control(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh, const Eigen::MatrixXd& d,
+                       const Eigen::MatrixXd& dd, const Eigen::MatrixXd& hd, Eigen::Index k, double n) {
+  ControlFit out;
+  const double mh = h.row(k).sum() / n, md = d.row(k).sum() / n;
+  const double vd = dd.row(k).sum() / n - md * md, chd = hd.row(k).sum() / n - mh * md;
+  out.plain = std::max(0.0, hh.row(k).sum() / n - mh * mh);
+  out.beta = vd > 1e-300 ? chd / vd : 0.0;
+  out.residual = std::max(0.0, out.plain - out.beta * chd);
+  return out;
+}
+
+// Drops the control rows whose gain in standard deviation, sqrt(plain) - sqrt(residual), is below
+// 1/500 of the total with controls (so all dropped rows together add at most ~20 % to it on a
+// 100-point line); returns 1 + the last row kept.
+Eigen::Index prune_controls(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh, const Eigen::MatrixXd& d,
+                            const Eigen::MatrixXd& dd, const Eigen::MatrixXd& hd, const Eigen::RowVectorXd& miss,
+                            const Eigen::RowVectorXd& miss2, double n, std::vector<char>& control) {
+  const Eigen::Index T = h.rows();
+  std::vector<ControlFit> fit(static_cast<std::size_t>(T));
+  const double mm = miss.sum() / n;
+  double total = std::sqrt(std::max(0.0, miss2.sum() / n - mm * mm));
+  for (Eigen::Index k = 0; k < T; ++k) {
+    if (control[static_cast<std::size_t>(k)]) {
+      fit[static_cast<std::size_t>(k)] = fit_control(h, hh, d, dd, hd, k, n);
+      total += std::sqrt(fit[static_cast<std::size_t>(k)].residual);
+    }
+  }
+  Eigen::Index rows = 0;
+  for (Eigen::Index k = 0; k < T; ++k) {
+    if (!control[static_cast<std::size_t>(k)]) continue;
+    const ControlFit& f = fit[static_cast<std::size_t>(k)];
+    if (std::sqrt(f.plain) - std::sqrt(f.residual) < 2e-3 * total) control[static_cast<std::size_t>(k)] = 0;
+    else rows = k + 1;
+  }
+  return rows;
 }
 
 // ContactMethod::Conditional (see the header and conditional_line_pass.h).
@@ -163,18 +228,121 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
   Eigen::MatrixXd first_sum = Eigen::MatrixXd::Zero(T, M);
   Eigen::RowVectorXd miss_sum = Eigen::RowVectorXd::Zero(M);
   const int dw = R.lattice_dim();
+  // Control variates: d_k(w) = P(f_{k-1} > 0, f_k <= 0 | w) on the bins that can hold mass (both
+  // upper bounds on P(first = k), the marginal one and E d_k, above kControlFloor); E d_k from the
+  // factor's covariance, the one the pass integrates.
+  constexpr double kControlFloor = 1e-10;
+  const Eigen::VectorXd var_l = F.L.rowwise().squaredNorm();
+  const Eigen::VectorXd marginal = first_contact_marginal_bounds(F.mean.head(T), var_l.head(T));
+  Eigen::VectorXd expected_d = Eigen::VectorXd::Zero(T);
+  std::vector<char> control(static_cast<std::size_t>(T), 0);
+  Eigen::Index control_rows = 0;
+  for (Eigen::Index k = 0; k < T && dw > 0 && options.control_variates; ++k) {
+    const double sd = std::sqrt(var_l(k));
+    expected_d(k) = k == 0 ? (sd > 0.0 ? normal_cdf(-F.mean(0) / sd) : (F.mean(0) <= 0.0 ? 1.0 : 0.0))
+                           : crossing_pair_probability(F.mean(k - 1), var_l(k - 1), F.mean(k), var_l(k),
+                                                       F.L.row(k - 1).dot(F.L.row(k)));
+    if (std::min(expected_d(k), marginal(k)) > kControlFloor) {
+      control[static_cast<std::size_t>(k)] = 1;
+      control_rows = k + 1;
+    }
+  }
+  Eigen::MatrixXd d_sum = Eigen::MatrixXd::Zero(T, M), dd_sum = d_sum, hd_sum = d_sum, hh_sum = d_sum;
+  Eigen::RowVectorXd miss2_sum = Eigen::RowVectorXd::Zero(M);
+  Eigen::VectorXd beta = Eigen::VectorXd::Zero(T);
+  constexpr double kTableError = 2e-11;
+  std::vector<detail::ControlSums> sums(static_cast<std::size_t>(M));
+  for (int s = 0; s < M; ++s)
+    sums[static_cast<std::size_t>(s)] = {&control,          control_rows,         d_sum.col(s).data(), dd_sum.col(s).data(),
+                                         hd_sum.col(s).data(), hh_sum.col(s).data(), &miss2_sum(s)};
   // rank <= 1: exact in one point
   refine(
       options, dw == 0, dw > 0 ? options.points_per_shift : 1, out,
       [&](std::int64_t first, std::int64_t last) {
+        if (first > 1 && control_rows > 0) {
+          // After the first round keep the controls that pay: a control row costs the pass that
+          // row for every evaluation, past the point where all of them have made contact.
+          control_rows = prune_controls(first_sum, hh_sum, d_sum, dd_sum, hd_sum, miss_sum, miss2_sum,
+                                        2.0 * static_cast<double>(first - 1) * M, control);
+          for (auto& c : sums) c.rows = control_rows;
+        }
         detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
           pass.run(static_cast<int>(s), first, last, first_sum.col(s).data(), miss_sum(s),
-                   [](const double*, Eigen::Index, double, double, double) {});
+                   [](const double*, Eigen::Index, double, double, double) {},
+                   control_rows > 0 ? &sums[static_cast<std::size_t>(s)] : nullptr);
         });
       },
       [&](std::int64_t done) {
-        summarise_shifts(first_sum / static_cast<double>(done), miss_sum / static_cast<double>(done), out);
+        const double points = static_cast<double>(done);
+        Eigen::MatrixXd first_s = first_sum / points;
+        Eigen::RowVectorXd miss_s = miss_sum / points;
+        if (control_rows > 0) {
+          // Per bin the regression coefficient beta_k = Cov(h_k, d_k) / Var(d_k) over all evaluations
+          // (every shift), and p_k = mean h_k - beta_k (mean d_k - E d_k) per shift: unbiased for any
+          // fixed beta, of variance Var(h_k) (1 - corr^2).
+          const double n = 2.0 * points * M;  // evaluations, each weighted 1/2 in the sums
+          Eigen::VectorXd residual = Eigen::VectorXd::Zero(T + 1);  // per-evaluation variance after the control
+          for (Eigen::Index k = 0; k < T; ++k) {
+            if (!control[static_cast<std::size_t>(k)]) {
+              const double mh = first_sum.row(k).sum() / n;
+              residual(k) = std::max(0.0, hh_sum.row(k).sum() / n - mh * mh);
+              continue;
+            }
+            const ControlFit f = fit_control(first_sum, hh_sum, d_sum, dd_sum, hd_sum, k, n);
+            first_s.row(k) -= f.beta * (d_sum.row(k) / points - Eigen::RowVectorXd::Constant(M, expected_d(k)));
+            // Where h_k = d_k the residual is round-off, which must not weigh in the correction below.
+            residual(k) = f.residual > 1e-10 * f.plain ? f.residual : 0.0;
+            beta(k) = f.beta;
+          }
+          const double mm = miss_sum.sum() / n;
+          residual(T) = std::max(0.0, miss2_sum.sum() / n - mm * mm);
+          // Each shift's bins and P(miss) sum to 1 again: the controls' discrepancy is spread in
+          // proportion to the residual variances (the least-squares correction under the constraint).
+          const double total = residual.sum();
+          if (total > 0.0)
+            for (int s = 0; s < M; ++s) {
+              const double excess = first_s.col(s).sum() + miss_s(s) - 1.0;
+              first_s.col(s) -= excess * residual.head(T) / total;
+              miss_s(s) -= excess * residual(T) / total;
+            }
+        }
+        summarise_shifts(first_s, miss_s, out);
+        if (control_rows > 0) {
+          // Floors on a control bin's standard error, which the shifts' spread does not show:
+          //  * the tabulated tail's error (<= 1e-11 per Q, NormalTailTable) in h and in beta d, which
+          //    does not average out (where h_k = d_k the shifts agree to round-off);
+          //  * the rare w where an earlier point is also <= 0 (h_k < d_k there): the few evaluations
+          //    that fall there make the bin's error skewed, which the spread over the shifts does
+          //    not show. A region of w measure < 5.8 / n holds none of the n evaluations with
+          //    probability > 0.3 %, each unit of it moves the bin by at most 1 + |beta|, and it
+          //    never holds more than the mass of contact before k - 1: 3 se covers
+          //    min(that mass, 5.8 (1 + |beta|) / n). Seen on independent points (a 4e-4-probable
+          //    contact at k = 0): bin 2 came out 2e-5 high with standard errors of 1e-6, in most
+          //    seeds, also when some 30 evaluations had h_2 < d_2.
+          //  The rule that doubles the points counts that region once, not once per bin: it has
+          //  measure < 5.8 / n in all such bins together, and moves at most 1 + max |beta| of
+          //  probability per unit of it (h sums to <= 1, and beta d over the bins of one crossing).
+          const double n_evaluations = 2.0 * points * M;
+          double earlier = 0.0, noise_sum = 0.0, max_beta = 0.0;  // earlier: P(first <= k - 2), plain means
+          bool floored = false;
+          for (Eigen::Index k = 0; k < T; ++k) {
+            if (k >= 2) earlier += std::max(0.0, first_sum.row(k - 2).sum() / (points * M));
+            out.std_error(k) = std::hypot(out.std_error(k), kTableError * (1.0 + std::abs(beta(k))));
+            noise_sum += out.std_error(k);
+            if (control[static_cast<std::size_t>(k)] && earlier > 0.0) {
+              const double rare = std::min(earlier, 5.8 * (1.0 + std::abs(beta(k))) / n_evaluations) / 3.0;
+              out.std_error(k) = std::hypot(out.std_error(k), rare);
+              max_beta = std::max(max_beta, std::abs(beta(k)));
+              floored = true;
+            }
+          }
+          out.p_miss_std_error = std::hypot(out.p_miss_std_error, kTableError);
+          return 0.5 * std::sqrt(2.0 / M_PI) * (noise_sum + out.p_miss_std_error) +
+                 (floored ? 0.5 * std::min(earlier, 5.8 * (1.0 + max_beta) / n_evaluations) : 0.0);
+        }
+        return -1.0;
       });
+  out.control_bins = static_cast<int>(std::count(control.begin(), control.end(), 1));
   return out;
 }
 
@@ -262,6 +430,7 @@ ContactDistribution line_order_first_contact(const Eigen::VectorXd& mean_f, cons
         for (Eigen::Index k = 1; k < T; ++k) first_s.row(k) = prefix_s.row(k - 1) - prefix_s.row(k);
         summarise_shifts(first_s, prefix_s.row(T - 1), out);
         out.prefix = prefix_s.rowwise().mean();
+        return -1.0;
       });
   return out;
 }
@@ -269,7 +438,7 @@ ContactDistribution line_order_first_contact(const Eigen::VectorXd& mean_f, cons
 // Item 2 of issue 20: the bins no lattice point reached (estimate exactly 0) get an
 // estimate from an upper bound on their probability, unless the bound is 0 (the bin
 // provably has no mass):
-//   P(first = k) <= min( min_{j<k} P(f_j > 0), P(f_{k-1} > 0, f_k <= 0) ),
+//   P(first = k) <= min( min_{j<k} P(f_j > 0), P(f_{k-1} > 0, f_k <= 0) + 1e-14 ),
 //   P(miss)      <= min_j P(f_j > 0).
 // Such a bin reports kUnreachedShare * u with standard error u/2: the truth lies in [0, u],
 // within 2 standard errors of it. Not u/2: these bounds are loose where a line runs deep inside
@@ -288,20 +457,10 @@ void fill_unreached_bins(const Eigen::VectorXd& mean_f, const Eigen::MatrixXd& c
     double& se = k < T ? out.std_error(k) : out.p_miss_std_error;
     if (p == 0.0) {
       double bound = marginal(k);
-      // The step from k - 1 to k crosses zero (skipped when the bound is already negligible).
-      if (k > 0 && k < T && bound > 1e-9) {
-        MvnOptions mo;
-        mo.abs_tolerance = 0.0;
-        mo.rel_tolerance = 1e-2;
-        mo.max_evaluations = 1 << 13;
-        const Eigen::Vector2d lo(0.0, -std::numeric_limits<double>::infinity());
-        const Eigen::Vector2d hi(std::numeric_limits<double>::infinity(), 0.0);
-        const Eigen::Vector2d m2(mean_f(k - 1), mean_f(k));
-        Eigen::Matrix2d c2;
-        c2 << cov_f(k - 1, k - 1), cov_f(k - 1, k), cov_f(k, k - 1), cov_f(k, k);
-        const MvnResult r = mvn_probability(m2, c2, lo, hi, mo);
-        bound = std::min(bound, r.probability + r.error);
-      }
+      // The step from k - 1 to k crosses zero (closed form; 1e-14 its absolute error's bound).
+      if (k > 0 && k < T)
+        bound = std::min(bound, crossing_pair_probability(mean_f(k - 1), cov_f(k - 1, k - 1), mean_f(k), cov_f(k, k),
+                                                          cov_f(k - 1, k)) + 1e-14);
       if (bound > 0.0) {
         p = kUnreachedShare * bound;
         se = 0.5 * bound;

@@ -339,3 +339,47 @@ TEST_CASE("the default's standard errors cover its error on a closed form", "[co
   CHECK(z2 / n <= 1.5);
   CHECK(z2 / n >= 0.5);
 }
+
+TEST_CASE("the control variates agree with the plain conditional estimator and shrink its error", "[contact]") {
+  // Two lines: through the disc (one crossing where it enters, h_k = d_k there) and past its edge
+  // (P(miss) in between, crossings in and out). Same lattice points (same seed and budget).
+  for (double offset : {0.1, 0.42}) {
+    const auto J = synthetic::se_joint(
+        synthetic::line_points(Eigen::Vector2d(0.0, offset), Eigen::Vector2d(1.0, 0.0), 2.0, 60), 0.04, 0.3,
+        Eigen::Vector2d(1.0, 0.1), 0.4);
+    ContactOptions with, without;
+    with.tv_tolerance = without.tv_tolerance = 0.0;
+    with.points_per_shift = without.points_per_shift = with.max_points_per_shift = without.max_points_per_shift = 2048;
+    without.control_variates = false;
+    const ContactDistribution a = first_contact_distribution(J, with), b = first_contact_distribution(J, without);
+    INFO("offset " << offset << ", control bins " << a.control_bins << ", P(miss) " << b.p_miss);
+    CHECK(a.control_bins > 0);
+    CHECK(b.control_bins == 0);
+    CHECK(a.probability.sum() + a.p_miss == Approx(1.0).epsilon(1e-12));
+    for (Eigen::Index k = 0; k <= a.probability.size(); ++k) {
+      const bool miss = k == a.probability.size();
+      const double pa = miss ? a.p_miss : a.probability(k), pb = miss ? b.p_miss : b.probability(k);
+      const double sa = miss ? a.p_miss_std_error : a.std_error(k), sb = miss ? b.p_miss_std_error : b.std_error(k);
+      INFO("k " << k << ": " << pa << " +- " << sa << " vs " << pb << " +- " << sb);
+      CHECK(std::abs(pa - pb) <= 4.5 * std::hypot(sa, sb) + 1e-9);
+    }
+    // The error itself (not the reported standard error, which has floors): the spread of the
+    // estimates over 12 seeds at 512 points, summed over the bins, falls to under a half.
+    const Eigen::Index T = a.probability.size();
+    Eigen::MatrixXd runs_with(T + 1, 12), runs_without(T + 1, 12);
+    for (int seed = 0; seed < 12; ++seed) {
+      ContactOptions o1 = with, o2 = without;
+      o1.seed = o2.seed = 100 + static_cast<std::uint64_t>(seed);
+      o1.points_per_shift = o2.points_per_shift = o1.max_points_per_shift = o2.max_points_per_shift = 512;
+      const ContactDistribution x = first_contact_distribution(J, o1), y = first_contact_distribution(J, o2);
+      runs_with.col(seed) << x.probability, x.p_miss;
+      runs_without.col(seed) << y.probability, y.p_miss;
+    }
+    auto spread = [](const Eigen::MatrixXd& r) {
+      const Eigen::MatrixXd c = r.colwise() - r.rowwise().mean();
+      return (c.rowwise().squaredNorm() / static_cast<double>(r.cols() - 1)).cwiseSqrt().sum();
+    };
+    INFO("summed spread with controls " << spread(runs_with) << ", without " << spread(runs_without));
+    CHECK(spread(runs_with) < 0.5 * spread(runs_without));
+  }
+}

@@ -71,7 +71,11 @@ namespace gpis::grasp {
 //    integrated on the shifted Richtmyer lattice (the rest of the f block rotated to
 //    decreasing variance first; conditional_line_pass.h). The integrand is continuous in w
 //    (the line-order one is close to an indicator for smooth kernels), so its error
-//    falls faster, and no bin that sampling can reach comes out exactly 0.
+//    falls faster, and no bin that sampling can reach comes out exactly 0. The lattice gains
+//    little over Monte Carlo here (measured: the same error at equal points on a rank-35
+//    line); what does is a control variate per bin, d_k(w) = P(f_{k-1} > 0, f_k <= 0 | w),
+//    which equals P(first = k | w) wherever no earlier point can be <= 0 and whose mean is a
+//    bivariate normal probability (ContactOptions::control_variates; conditional_line_pass.h).
 enum class ContactMethod { LineOrder, Conditional };
 
 // The default is the conditional estimator with an adaptive budget (issue 20): from
@@ -80,9 +84,9 @@ enum class ContactMethod { LineOrder, Conditional };
 // result then says tolerance_met = false). That bounds every call: at most
 // shifts * max_points_per_shift lattice points (each with its antithetic).
 // Measured (bench_contact_lines, docs/benchmarks.md "Issue 20"): on 40 realistic lines at
-// T = 100 this default gave TV <= 1.7e-3 against 10^7-sample Monte Carlo on every line;
-// 16 shifts beat 8 at the same number of points (the lattice gains little here) and need
-// a smaller Student-t widening of the reported standard errors (ContactDistribution).
+// T = 100 this default gave TV <= 1.5e-3 against 10^7-sample Monte Carlo on every line (3.1e-3
+// without the control variates); 16 shifts beat 8 at the same number of points and need a
+// smaller Student-t widening of the reported standard errors (ContactDistribution).
 struct ContactOptions {
   ContactMethod method = ContactMethod::Conditional;
   int shifts = 16;                       // independent random lattice shifts (>= 2)
@@ -105,6 +109,11 @@ struct ContactOptions {
   // Conditional: the low-rank factor's pivoted Cholesky stops when every residual variance is
   // <= factor_floor * max variance (monte_carlo.h; reported as covariance_error).
   double factor_floor = 1e-12;
+  // Conditional: control variates d_k(w) = P(f_{k-1} > 0, f_k <= 0 | w), whose expectations are
+  // bivariate normal probabilities (bivariate_normal_upper), with a regression coefficient per bin
+  // (conditional_line_pass.h). Where the line crosses the surface once they equal the integrand,
+  // so those bins' error is the closed form's. false: the plain estimator (for comparison).
+  bool control_variates = true;
 };
 
 struct ContactDistribution {
@@ -120,6 +129,7 @@ struct ContactDistribution {
   double jitter_added = 0.0;    // absolute value added to each variance (LineOrder)
   double covariance_error = 0.0;  // largest dropped residual variance of the factor (Conditional)
   int factor_rank = 0;          // rank of the factor (Conditional)
+  int control_bins = 0;         // bins estimated with their control variate (Conditional)
   bool degenerate = false;      // every step deterministic (zero variance along the line)
   bool starts_inside_likely = false;  // P(first = 0) > 1/2
   std::int64_t points_per_shift = 0;
