@@ -289,7 +289,14 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
               continue;
             }
             const ControlFit f = fit_control(first_sum, hh_sum, d_sum, dd_sum, hd_sum, k, n);
-            first_s.row(k) -= f.beta * (d_sum.row(k) / points - Eigen::RowVectorXd::Constant(M, expected_d(k)));
+            const Eigen::RowVectorXd adjusted =
+                first_s.row(k) - f.beta * (d_sum.row(k) / points - Eigen::RowVectorXd::Constant(M, expected_d(k)));
+            if (adjusted.mean() < 0.0) {  // a bin of almost no mass: its plain estimate, >= 0, instead
+              residual(k) = f.plain;
+              beta(k) = 0.0;
+              continue;
+            }
+            first_s.row(k) = adjusted;
             // Where h_k = d_k the residual is round-off, which must not weigh in the correction below.
             residual(k) = f.residual > 1e-10 * f.plain ? f.residual : 0.0;
             beta(k) = f.beta;
@@ -320,7 +327,7 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
           //    contact at k = 0): bin 2 came out 2e-5 high with standard errors of 1e-6, in most
           //    seeds, also when some 30 evaluations had h_2 < d_2.
           //  The rule that doubles the points counts that region once, not once per bin: it has
-          //  measure < 5.8 / n in all such bins together, and moves at most 1 + max |beta| of
+          //  measure < 5.8 / n in all bins together, and moves at most 1 + max |beta| of
           //  probability per unit of it (h sums to <= 1, and beta d over the bins of one crossing).
           const double n_evaluations = 2.0 * points * M;
           double earlier = 0.0, noise_sum = 0.0, max_beta = 0.0;  // earlier: P(first <= k - 2), plain means
@@ -329,16 +336,22 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
             if (k >= 2) earlier += std::max(0.0, first_sum.row(k - 2).sum() / (points * M));
             out.std_error(k) = std::hypot(out.std_error(k), kTableError * (1.0 + std::abs(beta(k))));
             noise_sum += out.std_error(k);
-            if (control[static_cast<std::size_t>(k)] && earlier > 0.0) {
-              const double rare = std::min(earlier, 5.8 * (1.0 + std::abs(beta(k))) / n_evaluations) / 3.0;
+            // Every bin has that blind spot (a region no evaluation reached), bounded by the bin's own
+            // upper bounds, marginal and E d_k; with its control, by the earlier contact mass too.
+            double bound = std::min(marginal(k), expected_d(k));
+            if (control[static_cast<std::size_t>(k)] && beta(k) != 0.0) bound = std::min(bound, earlier);
+            if (bound > 0.0) {
+              const double rare = std::min(bound, 5.8 * (1.0 + std::abs(beta(k))) / n_evaluations) / 3.0;
               out.std_error(k) = std::hypot(out.std_error(k), rare);
               max_beta = std::max(max_beta, std::abs(beta(k)));
               floored = true;
             }
           }
           out.p_miss_std_error = std::hypot(out.p_miss_std_error, kTableError);
+          if (marginal(T) > 0.0)
+            out.p_miss_std_error = std::hypot(out.p_miss_std_error, std::min(marginal(T), 5.8 / n_evaluations) / 3.0);
           return 0.5 * std::sqrt(2.0 / M_PI) * (noise_sum + out.p_miss_std_error) +
-                 (floored ? 0.5 * std::min(earlier, 5.8 * (1.0 + max_beta) / n_evaluations) : 0.0);
+                 (floored ? 0.5 * std::min(1.0, 5.8 * (1.0 + max_beta) / n_evaluations) : 0.0);
         }
         return -1.0;
       });
