@@ -178,12 +178,12 @@ ControlFit fit_control(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh, cons
   return out;
 }
 
-// Drops the control rows whose gain in standard deviation, sqrt(plain) - sqrt(residual), is below
+// The control rows that pay: gain in standard deviation, sqrt(plain) - sqrt(residual), at least
 // 1/500 of the total with controls (so all dropped rows together add at most ~20 % to it on a
-// 100-point line); returns 1 + the last row kept.
-Eigen::Index prune_controls(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh, const Eigen::MatrixXd& d,
-                            const Eigen::MatrixXd& dd, const Eigen::MatrixXd& hd, const Eigen::RowVectorXd& miss,
-                            const Eigen::RowVectorXd& miss2, double n, std::vector<char>& control) {
+// 100-point line). The others are estimated plainly, and after the first round no longer run.
+std::vector<char> paying_controls(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh, const Eigen::MatrixXd& d,
+                                  const Eigen::MatrixXd& dd, const Eigen::MatrixXd& hd, const Eigen::RowVectorXd& miss,
+                                  const Eigen::RowVectorXd& miss2, double n, const std::vector<char>& control) {
   const Eigen::Index T = h.rows();
   std::vector<ControlFit> fit(static_cast<std::size_t>(T));
   const double mm = miss.sum() / n;
@@ -194,14 +194,13 @@ Eigen::Index prune_controls(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh,
       total += std::sqrt(fit[static_cast<std::size_t>(k)].residual);
     }
   }
-  Eigen::Index rows = 0;
+  std::vector<char> keep = control;
   for (Eigen::Index k = 0; k < T; ++k) {
-    if (!control[static_cast<std::size_t>(k)]) continue;
     const ControlFit& f = fit[static_cast<std::size_t>(k)];
-    if (std::sqrt(f.plain) - std::sqrt(f.residual) < 2e-3 * total) control[static_cast<std::size_t>(k)] = 0;
-    else rows = k + 1;
+    if (keep[static_cast<std::size_t>(k)] && std::sqrt(f.plain) - std::sqrt(f.residual) < 2e-3 * total)
+      keep[static_cast<std::size_t>(k)] = 0;
   }
-  return rows;
+  return keep;
 }
 
 // ContactMethod::Conditional (see the header and conditional_line_pass.h).
@@ -262,8 +261,11 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
         if (first > 1 && control_rows > 0) {
           // After the first round keep the controls that pay: a control row costs the pass that
           // row for every evaluation, past the point where all of them have made contact.
-          control_rows = prune_controls(first_sum, hh_sum, d_sum, dd_sum, hd_sum, miss_sum, miss2_sum,
-                                        2.0 * static_cast<double>(first - 1) * M, control);
+          control = paying_controls(first_sum, hh_sum, d_sum, dd_sum, hd_sum, miss_sum, miss2_sum,
+                                    2.0 * static_cast<double>(first - 1) * M, control);
+          control_rows = 0;
+          for (Eigen::Index k = 0; k < T; ++k)
+            if (control[static_cast<std::size_t>(k)]) control_rows = k + 1;
           for (auto& c : sums) c.rows = control_rows;
         }
         detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
@@ -282,8 +284,13 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
           // fixed beta, of variance Var(h_k) (1 - corr^2).
           const double n = 2.0 * points * M;  // evaluations, each weighted 1/2 in the sums
           Eigen::VectorXd residual = Eigen::VectorXd::Zero(T + 1);  // per-evaluation variance after the control
+          // (Also on the last round: a control that does not pay only adds its noise, e.g. to the
+          // far bins of a line inside the object, which would otherwise come out exactly 0.)
+          const std::vector<char> used =
+              paying_controls(first_sum, hh_sum, d_sum, dd_sum, hd_sum, miss_sum, miss2_sum, n, control);
+          beta.setZero();
           for (Eigen::Index k = 0; k < T; ++k) {
-            if (!control[static_cast<std::size_t>(k)]) {
+            if (!used[static_cast<std::size_t>(k)]) {
               const double mh = first_sum.row(k).sum() / n;
               residual(k) = std::max(0.0, hh_sum.row(k).sum() / n - mh * mh);
               continue;
@@ -355,7 +362,7 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
         }
         return -1.0;
       });
-  out.control_bins = static_cast<int>(std::count(control.begin(), control.end(), 1));
+  out.control_bins = static_cast<int>((beta.array() != 0.0).count());
   return out;
 }
 
