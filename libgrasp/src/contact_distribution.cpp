@@ -181,11 +181,13 @@ ControlFit fit_control(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh, cons
 // The control rows that pay: gain in standard deviation, sqrt(plain) - sqrt(residual), at least
 // 1/500 of the total with controls (so all dropped rows together add at most ~20 % to it on a
 // 100-point line). The others are estimated plainly, and after the first round no longer run.
+// fit receives every control row's fit.
 std::vector<char> paying_controls(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh, const Eigen::MatrixXd& d,
                                   const Eigen::MatrixXd& dd, const Eigen::MatrixXd& hd, const Eigen::RowVectorXd& miss,
-                                  const Eigen::RowVectorXd& miss2, double n, const std::vector<char>& control) {
+                                  const Eigen::RowVectorXd& miss2, double n, const std::vector<char>& control,
+                                  std::vector<ControlFit>& fit) {
   const Eigen::Index T = h.rows();
-  std::vector<ControlFit> fit(static_cast<std::size_t>(T));
+  fit.assign(static_cast<std::size_t>(T), ControlFit{});
   const double mm = miss.sum() / n;
   double total = std::sqrt(std::max(0.0, miss2.sum() / n - mm * mm));
   for (Eigen::Index k = 0; k < T; ++k) {
@@ -261,8 +263,9 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
         if (first > 1 && control_rows > 0) {
           // After the first round keep the controls that pay: a control row costs the pass that
           // row for every evaluation, past the point where all of them have made contact.
+          std::vector<ControlFit> fits;
           control = paying_controls(first_sum, hh_sum, d_sum, dd_sum, hd_sum, miss_sum, miss2_sum,
-                                    2.0 * static_cast<double>(first - 1) * M, control);
+                                    2.0 * static_cast<double>(first - 1) * M, control, fits);
           control_rows = 0;
           for (Eigen::Index k = 0; k < T; ++k)
             if (control[static_cast<std::size_t>(k)]) control_rows = k + 1;
@@ -286,8 +289,9 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
           Eigen::VectorXd residual = Eigen::VectorXd::Zero(T + 1);  // per-evaluation variance after the control
           // (Also on the last round: a control that does not pay only adds its noise, e.g. to the
           // far bins of a line inside the object, which would otherwise come out exactly 0.)
+          std::vector<ControlFit> fits;
           const std::vector<char> used =
-              paying_controls(first_sum, hh_sum, d_sum, dd_sum, hd_sum, miss_sum, miss2_sum, n, control);
+              paying_controls(first_sum, hh_sum, d_sum, dd_sum, hd_sum, miss_sum, miss2_sum, n, control, fits);
           beta.setZero();
           for (Eigen::Index k = 0; k < T; ++k) {
             if (!used[static_cast<std::size_t>(k)]) {
@@ -295,7 +299,7 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
               residual(k) = std::max(0.0, hh_sum.row(k).sum() / n - mh * mh);
               continue;
             }
-            const ControlFit f = fit_control(first_sum, hh_sum, d_sum, dd_sum, hd_sum, k, n);
+            const ControlFit& f = fits[static_cast<std::size_t>(k)];
             const Eigen::RowVectorXd adjusted =
                 first_s.row(k) - f.beta * (d_sum.row(k) / points - Eigen::RowVectorXd::Constant(M, expected_d(k)));
             if (adjusted.mean() < 0.0) {  // a bin of almost no mass: its plain estimate, >= 0, instead
