@@ -37,6 +37,7 @@ struct RotatedLineFactor {
   Eigen::VectorXd mean;   // n
   Eigen::VectorXd b;      // n: coefficient of s
   Eigen::MatrixXd A;      // n x (rank - 1): coefficients of w
+  Eigen::Index f_columns = 0;  // the leading columns of A that move f; the rest (to 1e-8) move only gradients
   int lattice_dim() const { return static_cast<int>(A.cols()); }
 };
 
@@ -65,7 +66,11 @@ inline RotatedLineFactor rotate_line_factor(const JointFactor& F, Eigen::Index T
     // The columns that (numerically) do not move f: ordered by the gradient rows the same way.
     const Eigen::VectorXd& sv = svd.singularValues();
     Eigen::Index rank_f = 0;
-    while (rank_f < sv.size() && sv(rank_f) > 1e-8 * sv(0)) ++rank_f;
+    // Relative to the f rows' whole scale (s's column too): round-off in a column orthogonal to s
+    // must not count as moving f.
+    const double f_scale = std::max(sv.size() > 0 ? sv(0) : 0.0, out.b.head(T).norm());
+    while (rank_f < sv.size() && sv(rank_f) > 1e-8 * f_scale) ++rank_f;
+    out.f_columns = rank_f;
     const Eigen::Index rest = out.A.cols() - rank_f;
     if (n > T && rest > 1) {
       const Eigen::JacobiSVD<Eigen::MatrixXd> g(out.A.bottomRows(n - T).rightCols(rest), Eigen::ComputeFullV);
@@ -104,6 +109,8 @@ struct ControlSums {
 
 class ConditionalLinePass {
  public:
+  static constexpr Eigen::Index kChunk = 256;  // lattice points per block of the pass
+
   ConditionalLinePass(const RotatedLineFactor& factor, int shifts, std::uint64_t seed)
       : f_(factor), lattice_(std::max(factor.lattice_dim(), 1)),
         shift_(std::max(factor.lattice_dim(), 1), shifts), tail_(NormalTailTable::instance()) {
@@ -131,14 +138,15 @@ class ConditionalLinePass {
   // Lattice points first..last (inclusive) of shift s. Every point w is used with its
   // antithetic -w (the pair shares the quantiles and the product A w), each with weight
   // 1/2. Adds P(first = k | w) to first_sum[k] and P(miss | w) to miss_sum; for every k
-  // with P(first = k | w) > 0 calls on_contact(w, k, s_lo, s_hi, mass): w the
-  // lattice_dim() normals (or their negatives), (s_lo, s_hi) the interval of s where
+  // with P(first = k | w) > 0 calls on_contact(e, w, k, s_lo, s_hi, mass): e the evaluation
+  // within its chunk of kChunk points (0..B-1 the points first + e, B..2B-1 their
+  // antithetics), w its lattice_dim() normals, (s_lo, s_hi) the interval of s where
   // first = k, mass its weighted probability. The f rows are formed in blocks of kRows
   // for the points still undecided, so rows past every point's contact are skipped.
   template <class OnContact>
   void run(int s, std::int64_t first, std::int64_t last, double* first_sum, double& miss_sum,
            OnContact&& on_contact, const ControlSums* controls = nullptr) const {
-    constexpr Eigen::Index kChunk = 256, kRows = 16;
+    constexpr Eigen::Index kRows = 16;
     const int dw = f_.lattice_dim();
     const Eigen::Index T = f_.T;
     // Columns 0..B-1: the lattice points; B..2B-1: their antithetics.
@@ -237,7 +245,7 @@ class ConditionalLinePass {
             const double mass = hi(e) <= lo(e) ? 0.0 : std::min(p, std::max(0.0, 0.5 * (upper_lo(e) - upper_hi(e))));
             const double contact = p - mass;
             added += contact;
-            if (contact > 0.0) on_contact(W.col(e).data(), j, cut_lo, cut_hi, contact);
+            if (contact > 0.0) on_contact(e, W.col(e).data(), j, cut_lo, cut_hi, contact);
             if (control) hd += contact * dv(e);
             hh += contact * contact;
             prev(e) = mass;

@@ -273,7 +273,7 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
         }
         detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
           pass.run(static_cast<int>(s), first, last, first_sum.col(s).data(), miss_sum(s),
-                   [](const double*, Eigen::Index, double, double, double) {},
+                   [](Eigen::Index, const double*, Eigen::Index, double, double, double) {},
                    control_rows > 0 ? &sums[static_cast<std::size_t>(s)] : nullptr);
         });
       },

@@ -264,51 +264,282 @@ class ArcBinner {
   std::vector<double> edge_x_, edge_y_, polar_, cuts_;
   std::vector<Piece> pieces_;
 };
-}  // namespace
+// 2-D: the angle-bin masses of x / |x| for x ~ N(m, S), by one of three routes.
+//  * Rank one (the smaller eigenvalue of S <= 1e-6 of the larger: the usual case, since f along
+//    a densely sampled line fixes the derivative along it): x = m + t e, t ~ N(0, sigma^2), and
+//    each bin's mass is the Phi-measure of the piece of t whose angle lies in it (sweep). The
+//    neglected spread is <= 1e-3 of sigma and symmetric: bin masses move at second order in it.
+//  * Regular S = L L^T: the whitened y = L^-1 x ~ N(nu, I), nu = L^-1 m, and L^-1 maps the
+//    edge rays to rays in the same cyclic order, so a bin is the wedge between two whitened edge
+//    angles, where the angle of y has the offset-normal density (r = |nu|, D = theta - angle(nu),
+//    u = r cos D)  p(theta) = e^{-r^2/2} / (2 pi) + u Phi(u) phi(r sin D),  integrated by
+//    composite 4-point Gauss-Legendre (whitened_mass).
+//  * S = 0: the bivariate normal orthant of each wedge (degenerate: indicators), the bin between
+//    the edge angles alpha < beta being {a.x > 0, b.x > 0}, a = (-sin alpha, cos alpha),
+//    b = (sin beta, -cos beta).
+constexpr double kGaussNode[4] = {0.0694318442029737, 0.3300094782075719, 0.6699905217924281,
+                                  0.9305681557970263};  // 4-point Gauss-Legendre on [0, 1]
+constexpr double kGaussWeight[4] = {0.1739274225687269, 0.3260725774312731, 0.3260725774312731,
+                                    0.1739274225687269};
 
-FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction& joint,
-                                                      const DirectionBins& bins,
-                                                      const ContactOptions& options) {
-  if (!joint.with_gradient) throw usage_error("first-contact normals: joint has no gradients");
-  bins.validate();
-  if (bins.dim != joint.dim)
-    throw usage_error("first-contact normals: bins are " + std::to_string(bins.dim) + "-D, the joint " +
-                      std::to_string(joint.dim) + "-D");
-  if (options.shifts < 2 || options.points_per_shift < 1)
-    throw usage_error("first-contact normals: need shifts >= 2 and points_per_shift >= 1");
-  Eigen::VectorXd m;
-  Eigen::MatrixXd S;
-  split_values(joint, m, S);  // size checks
-  if (!joint.mean.allFinite() || !joint.cov.allFinite())
-    throw usage_error("first-contact normals: joint mean or covariance not finite");
-  const Eigen::Index T = joint.T, nb = bins.size();
-  const int dim = joint.dim, M = options.shifts;
-  const int threads = detail::resolve_threads(options.threads, "first-contact normals");
-  const solvers::BlasThreads serial_blas(1);
-  const JointFactor F = factor_joint(joint, options.factor_floor);
-  const detail::RotatedLineFactor R = detail::rotate_line_factor(F, T);
-  const detail::ConditionalLinePass pass(R, M, options.seed);
-  const std::int64_t N = R.lattice_dim() > 0 ? options.points_per_shift : 1;  // rank <= 1: exact in one point
-  Eigen::MatrixXd first_sum = Eigen::MatrixXd::Zero(T, M), hist = Eigen::MatrixXd::Zero(nb, M),
-                  mean_sum = Eigen::MatrixXd::Zero(dim * nb, M);
-  Eigen::RowVectorXd miss_sum = Eigen::RowVectorXd::Zero(M);
-  std::vector<int> zero(static_cast<std::size_t>(M), 0);
-  detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
-    ArcBinner binner(bins);
-    double c[3], d[3];
-    double* h = hist.col(s).data();
-    double* mu = mean_sum.col(s).data();
-    int& z = zero[static_cast<std::size_t>(s)];
-    pass.run(static_cast<int>(s), 1, N, first_sum.col(s).data(), miss_sum(s),
-             [&](const double* w, Eigen::Index k, double lo, double hi, double mass) {
-               for (int i = 0; i < dim; ++i) {
-                 const Eigen::Index row = T + k * dim + i;
-                 c[i] = pass.row_value(row, w);
-                 d[i] = R.b(row);
-               }
-               binner.add(c, d, lo, hi, mass, pass, h, mu, z);
-             });
-  });
+class WedgeBinner {
+ public:
+  // One line point's gradient covariance S = {Sxx, Sxy, Syy}, whitened once for every node.
+  struct Whitened {
+    double S[3] = {0.0, 0.0, 0.0};
+    bool regular = false;         // S positive definite (else the orthant route)
+    double l11 = 0.0, l21 = 0.0, l22 = 0.0;
+    std::vector<double> psi;      // n + 1 whitened edge angles, increasing, spanning 2 pi
+    // Rank one (the smaller eigenvalue <= 1e-6 of the larger, as along a densely sampled line,
+    // whose own direction's derivative f determines): x = m + t e, t ~ N(0, sigma^2).
+    bool rank_one = false;
+    double e[2] = {0.0, 0.0}, sigma = 0.0;
+  };
+
+  explicit WedgeBinner(const DirectionBins& bins)
+      : bins_(bins), n_(bins.n_angle), width_(2.0 * kPiNormals / n_), tail_(NormalTailTable::instance()) {
+    for (int e = 0; e <= n_; ++e) {  // edges phi_e = -pi + e width (DirectionBins::bin_of)
+      const double phi = -kPiNormals + width_ * e;
+      cos_.push_back(std::cos(phi));
+      sin_.push_back(std::sin(phi));
+    }
+    mass_.assign(static_cast<std::size_t>(n_), 0.0);
+  }
+
+  Whitened whiten(double sxx, double sxy, double syy) const {
+    Whitened w;
+    w.S[0] = sxx;
+    w.S[1] = sxy;
+    w.S[2] = syy;
+    const double tr = sxx + syy;
+    if (!(tr > 0.0)) return w;
+    const double half_gap = std::sqrt(0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy);
+    const double large = 0.5 * tr + half_gap, small = 0.5 * tr - half_gap;
+    if (small <= 1e-6 * large) {
+      w.rank_one = true;
+      w.sigma = std::sqrt(large);
+      // The eigenvector of the larger eigenvalue: (sxy, large - sxx) or (large - syy, sxy).
+      double ex = sxy, ey = large - sxx;
+      if (std::abs(large - syy) > std::abs(ey)) ex = large - syy, ey = sxy;
+      const double len = std::hypot(ex, ey);
+      if (len > 0.0) w.e[0] = ex / len, w.e[1] = ey / len;
+      else w.e[0] = 1.0;  // isotropic to round-off cannot be rank one; kept for safety
+      return w;
+    }
+    if (!(sxx > 1e-12 * tr)) return w;
+    w.l11 = std::sqrt(sxx);
+    w.l21 = sxy / w.l11;
+    const double rest = syy - w.l21 * w.l21;
+    if (!(rest > 1e-12 * tr)) return w;
+    w.l22 = std::sqrt(rest);
+    w.regular = true;
+    for (int e = 0; e <= n_; ++e) {
+      const double y1 = cos_[static_cast<std::size_t>(e)] / w.l11;
+      const double y2 = (sin_[static_cast<std::size_t>(e)] - w.l21 * y1) / w.l22;
+      double a = std::atan2(y2, y1);
+      while (e > 0 && a < w.psi.back()) a += 2.0 * kPiNormals;  // unwrap: det L > 0 keeps the order
+      w.psi.push_back(a);
+    }
+    return w;
+  }
+
+  // Adds weight x the bin masses of x ~ N(m, S) to hist, and to mean weight x mass x the unit
+  // vector at the bin's mean angle (estimated: see below). Bins are visited outwards from m's
+  // bin until all but 1e-10 of the mass is found. False when m = 0 and S = 0 (no direction).
+  bool add(const double* m, const Whitened& wk, double weight, double* hist, double* mean) {
+    const double* S = wk.S;
+    const double mm = m[0] * m[0] + m[1] * m[1], scale = mm + S[0] + S[2];
+    if (!(scale > 0.0) || !std::isfinite(scale)) return false;
+    double r = 0.0, theta = 0.0;
+    if (wk.regular) {
+      const double n1 = m[0] / wk.l11, n2 = (m[1] - wk.l21 * n1) / wk.l22;
+      r = std::hypot(n1, n2);
+      theta = std::atan2(n2, n1);
+    }
+    auto bin_mass = [&](int b) { return wk.regular ? whitened_mass(b, r, theta, wk) : orthant_mass(b, m, S, scale); };
+    int left = 0, right = 0;
+    if (wk.rank_one && !sweep(m, wk, left, right)) return false;
+    const int b0 = mm > 0.0 ? static_cast<int>(bins_.bin_of(m)) : 0;
+    if (!wk.rank_one) left = b0 - 1, right = b0 + 1;
+    int visited = 1;
+    double total = wk.rank_one ? 1.0 : (mass_[static_cast<std::size_t>(b0)] = bin_mass(b0));
+    double last_left = total, last_right = total;
+    while (total < 1.0 - 1e-10 && visited < n_) {
+      const bool go_right = last_right >= last_left;
+      const int b = wrap(go_right ? right++ : left--);
+      const double p = bin_mass(b);
+      mass_[static_cast<std::size_t>(b)] = p;
+      (go_right ? last_right : last_left) = p;
+      total += p;
+      ++visited;
+    }
+    // The mean direction within a bin: the mean of a density linear across the bin, its edge
+    // values from the neighbours' masses (second order in the bin width); or, when the angular
+    // spread sqrt(max eig S) / |m| is below 1/8 of a bin, m's own angle clamped to the bin.
+    const double tr = S[0] + S[2], det = S[0] * S[2] - S[1] * S[1];
+    const double eig_max = 0.5 * tr + std::sqrt(std::max(0.0, 0.25 * tr * tr - det));
+    const bool concentrated = mm > 0.0 && eig_max < mm * (width_ / 8.0) * (width_ / 8.0);
+    const double angle_m = std::atan2(m[1], m[0]);
+    for (int i = left + 1; i < right; ++i) {
+      const int b = wrap(i);
+      const double p = mass_[static_cast<std::size_t>(b)];
+      if (!(p > 0.0)) continue;
+      const double centre = -kPiNormals + width_ * (b + 0.5);
+      double delta;
+      if (concentrated) {
+        delta = std::remainder(angle_m - centre, 2.0 * kPiNormals);
+        delta = std::min(std::max(delta, -0.5 * width_), 0.5 * width_);
+      } else {
+        const double before = i - 1 > left ? mass_[static_cast<std::size_t>(wrap(i - 1))] : 0.0;
+        const double after = i + 1 < right ? mass_[static_cast<std::size_t>(wrap(i + 1))] : 0.0;
+        const double pa = p + before, pb = p + after;  // twice the edge densities, in mass per bin
+        delta = width_ * (pb - pa) / (6.0 * (pa + pb));
+      }
+      const double wp = weight * p;
+      hist[b] += wp;
+      mean[2 * b] += wp * std::cos(centre + delta);
+      mean[2 * b + 1] += wp * std::sin(centre + delta);
+    }
+    return true;
+  }
+
+ private:
+  int wrap(int b) const { return ((b % n_) + n_) % n_; }
+
+  // Rank one: as t runs over the line the angle of x = m + t e sweeps monotonically from -e to
+  // e through m's side, crossing each edge ray r on the way once, at t = -(r x m) / (r x e); each
+  // bin's mass is the Phi-measure of its piece of t. The bins visited are (left, right) unwrapped.
+  bool sweep(const double* m, const Whitened& wk, int& left, int& right) {
+    const double ex = wk.e[0], ey = wk.e[1], sigma = wk.sigma;
+    const double m_perp = ex * m[1] - ey * m[0];  // e x m
+    // d angle / dt = (x x e) / |x|^2 = (m x e) / |x|^2 = -m_perp / |x|^2.
+    const int step = m_perp > 0.0 ? -1 : 1;
+    // The sweep leaves -e and approaches e from the side it runs on: the bins just inside (an
+    // edge exactly at +-e, as on an axis-parallel line, belongs to the bin beyond the sweep).
+    const double tiny = 1e-9 * step;
+    const double leave[2] = {-ex + tiny * ey, -ey - tiny * ex}, approach[2] = {ex + tiny * ey, ey - tiny * ex};
+    const int first = static_cast<int>(bins_.bin_of(leave)), last = static_cast<int>(bins_.bin_of(approach));
+    if (!(sigma > 0.0) || m_perp == 0.0) {
+      // x stays on the line through 0 and e (or at m): at most the two bins of e and -e.
+      const double along = ex * m[0] + ey * m[1];
+      const double p_e = sigma > 0.0 ? tail_.upper(-along / sigma) : (along > 0.0 ? 1.0 : 0.0);
+      if (!(sigma > 0.0) && along == 0.0) return false;
+      std::fill(mass_.begin(), mass_.end(), 0.0);
+      mass_[static_cast<std::size_t>(last)] += p_e;
+      mass_[static_cast<std::size_t>(first)] += 1.0 - p_e;
+      left = std::min(first, last) - 1;
+      right = std::max(first, last) + 1;
+      if (right - left > n_ + 1) right = left + n_ + 1;
+      return true;
+    }
+    int b = first, count = 0;
+    double q_prev = 1.0, t_prev = -INFINITY;
+    while (b != last && count < n_) {
+      const int edge = step > 0 ? b + 1 : b;  // the edge the sweep leaves bin b by
+      const double rx = cos_[static_cast<std::size_t>(edge)], ry = sin_[static_cast<std::size_t>(edge)];
+      const double denom = rx * ey - ry * ex;
+      double t = denom != 0.0 ? -(rx * m[1] - ry * m[0]) / denom : t_prev;
+      if (!(t >= t_prev)) t = t_prev;
+      const double q = tail_.upper(t / sigma);
+      mass_[static_cast<std::size_t>(b)] = std::max(0.0, q_prev - q);
+      q_prev = q;
+      t_prev = t;
+      b = wrap(b + step);
+      ++count;
+    }
+    mass_[static_cast<std::size_t>(last)] = q_prev;
+    if (step > 0) {
+      left = first - 1;
+      right = first + count + 1;
+    } else {
+      left = first - count - 1;
+      right = first + 1;
+    }
+    return true;
+  }
+
+  double whitened_mass(int b, double r, double theta, const Whitened& wk) const {
+    const double h = wk.psi[static_cast<std::size_t>(b + 1)] - wk.psi[static_cast<std::size_t>(b)];
+    const double d1 = std::remainder(wk.psi[static_cast<std::size_t>(b)] - theta, 2.0 * kPiNormals), d2 = d1 + h;
+    if (r <= 8.5) {  // p is smooth on the angular scale 1 / r: pieces of width <= 1 / (2 r)
+      const int pieces = std::max(1, static_cast<int>(std::ceil(2.0 * r * h)));
+      const double step = h / pieces, flat = std::exp(-0.5 * r * r) / (2.0 * kPiNormals);
+      double sum = 0.0;
+      for (int i = 0; i < pieces; ++i)
+        for (int j = 0; j < 4; ++j) {
+          const double d = d1 + step * (i + kGaussNode[j]), u = r * std::cos(d), v = r * std::sin(d);
+          sum += kGaussWeight[j] * (flat + u * (1.0 - tail_.upper(u)) * normal_pdf(v));
+        }
+      return std::max(0.0, sum * step);
+    }
+    // r > 8.5: the mass with |D| > pi / 2 is below e^{-r^2/2} < 1e-15; on |D| < pi / 2 the
+    // substitution t = r sin D turns p dD into phi(t) Phi(sqrt(r^2 - t^2)) dt (the flat term,
+    // < 1e-16, dropped), smooth on |t| <= 8.5 < r where all but 2e-17 of phi's mass lies.
+    double sum = 0.0;
+    for (const double shift : {0.0, 2.0 * kPiNormals}) {  // the front, and its copy one turn on
+      const double a = std::max(d1, shift - 0.5 * kPiNormals), c = std::min(d2, shift + 0.5 * kPiNormals);
+      if (!(c > a)) continue;
+      const double ta = std::max(-8.5, r * std::sin(a - shift)), tc = std::min(8.5, r * std::sin(c - shift));
+      if (!(tc > ta)) continue;
+      if (r * std::cos(a - shift) >= 8.0 && r * std::cos(c - shift) >= 8.0) {  // Phi(u) = 1 to 6e-16
+        sum += tail_.upper(ta) - tail_.upper(tc);
+        continue;
+      }
+      const int pieces = std::max(1, static_cast<int>(std::ceil(2.0 * (tc - ta))));
+      const double step = (tc - ta) / pieces;
+      double part = 0.0;
+      for (int i = 0; i < pieces; ++i)
+        for (int j = 0; j < 4; ++j) {
+          const double t = ta + step * (i + kGaussNode[j]);
+          part += kGaussWeight[j] * normal_pdf(t) * (1.0 - tail_.upper(std::sqrt(std::max(0.0, r * r - t * t))));
+        }
+      sum += part * step;
+    }
+    return std::max(0.0, sum);
+  }
+
+  double orthant_mass(int b, const double* m, const double* S, double scale) const {
+    const double ax = -sin_[static_cast<std::size_t>(b)], ay = cos_[static_cast<std::size_t>(b)];
+    const double bx = sin_[static_cast<std::size_t>(b + 1)], by = -cos_[static_cast<std::size_t>(b + 1)];
+    const double mu = ax * m[0] + ay * m[1], mv = bx * m[0] + by * m[1];
+    const double vu = ax * ax * S[0] + 2.0 * ax * ay * S[1] + ay * ay * S[2];
+    const double vv = bx * bx * S[0] + 2.0 * bx * by * S[1] + by * by * S[2];
+    const double tiny = 1e-24 * scale;  // below: that projection is deterministic
+    if (vu <= tiny && vv <= tiny) return mu > 0.0 && mv > 0.0 ? 1.0 : 0.0;
+    if (vu <= tiny) return mu > 0.0 ? normal_cdf(mv / std::sqrt(vv)) : 0.0;
+    if (vv <= tiny) return mv > 0.0 ? normal_cdf(mu / std::sqrt(vu)) : 0.0;
+    const double su = std::sqrt(vu), sv = std::sqrt(vv);
+    const double cuv = ax * bx * S[0] + (ax * by + ay * bx) * S[1] + ay * by * S[2];
+    const double rho = std::min(1.0, std::max(-1.0, cuv / (su * sv)));
+    return bivariate_normal_upper(-mu / su, -mv / sv, rho);
+  }
+
+  const DirectionBins& bins_;
+  int n_;
+  double width_;
+  const NormalTailTable& tail_;
+  std::vector<double> cos_, sin_, mass_;
+};
+
+// Per bin the standard error of the normals over the shifts (each shift's own ratio estimate).
+Eigen::VectorXd shift_std_error(const Eigen::MatrixXd& hist, const Eigen::VectorXd& probability) {
+  const Eigen::Index M = hist.cols();
+  Eigen::MatrixXd per_shift(hist.rows(), M);
+  for (Eigen::Index s = 0; s < M; ++s) {
+    const double t = hist.col(s).sum();
+    per_shift.col(s) = t > 0.0 ? Eigen::VectorXd(hist.col(s) / t) : probability;
+  }
+  const Eigen::MatrixXd centred = per_shift.colwise() - per_shift.rowwise().mean();
+  return (centred.rowwise().squaredNorm() / (static_cast<double>(M) * (M - 1))).cwiseSqrt();
+}
+
+// The per-shift sums of both passes into their summary (contact 3b, normals and their errors).
+FirstContactNormals summarise_normal_pass(const Eigen::MatrixXd& first_sum, const Eigen::RowVectorXd& miss_sum,
+                                          const Eigen::MatrixXd& hist, const Eigen::MatrixXd& mean_sum,
+                                          const std::vector<int>& zero, std::int64_t N, const DirectionBins& bins,
+                                          const JointFactor& F) {
+  const int dim = bins.dim, M = static_cast<int>(first_sum.cols());
+  const Eigen::Index nb = bins.size();
   FirstContactNormals out;
   ContactDistribution& contact = out.contact;
   detail::summarise_shifts(first_sum / static_cast<double>(N), miss_sum / static_cast<double>(N), contact);
@@ -326,15 +557,168 @@ FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction&
   nd.probability = hist.rowwise().sum() / binned;
   nd.bin_mean = Eigen::Map<const Eigen::MatrixXd>(Eigen::VectorXd(mean_sum.rowwise().sum() / binned).data(), dim, nb);
   nd.quadrature_total = 1.0;
-  // Per-shift ratio estimates for the standard errors.
-  Eigen::MatrixXd per_shift(nb, M);
-  for (int s = 0; s < M; ++s) {
-    const double t = hist.col(s).sum();
-    per_shift.col(s) = t > 0.0 ? Eigen::VectorXd(hist.col(s) / t) : nd.probability;
-  }
-  const Eigen::MatrixXd centred = per_shift.colwise() - per_shift.rowwise().mean();
-  out.normal_std_error = (centred.rowwise().squaredNorm() / (static_cast<double>(M) * (M - 1))).cwiseSqrt();
+  const Eigen::VectorXd plain = shift_std_error(hist, nd.probability);
+  out.estimated_tv = 0.5 * std::sqrt(2.0 / kPiNormals) * plain.sum();
+  // Widened to Student t with shifts - 1 degrees of freedom, as ContactDistribution::std_error.
+  out.normal_std_error = plain * (student_t_quantile(normal_cdf(3.0), M - 1) / 3.0);
   return out;
+}
+
+// NormalIntegration::GradientNoise (2-D): the pass runs over the columns that move f; given them
+// and s the gradient at k is Gaussian, g_k ~ N(c_k(w) + d_k s, S_k), S_k = A_g,k A_g,k^T from the
+// columns that move only gradients (the same for every w), so its bin masses are exact
+// (WedgeBinner). s within {first = k} is integrated by stratified nodes: per evaluation
+// kNodes points of the contact set's conditional law (one uniform per evaluation, seeded by
+// its point), each carrying 1/kNodes of the evaluation's contact mass.
+FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, const DirectionBins& bins,
+                                           const ContactOptions& options, const JointFactor& F,
+                                           const detail::RotatedLineFactor& R, int threads) {
+  constexpr int kNodes = 2;
+  const Eigen::Index T = joint.T, nb = bins.size(), rf = R.f_columns, rest = R.A.cols() - rf;
+  const int M = options.shifts;
+  detail::RotatedLineFactor Rf = R;
+  Rf.A = R.A.leftCols(rf);
+  const WedgeBinner shared(bins);
+  std::vector<WedgeBinner::Whitened> cov(static_cast<std::size_t>(T));  // S_k, whitened
+  for (Eigen::Index k = 0; k < T; ++k) {
+    const auto G = R.A.block(T + 2 * k, rf, 2, rest);
+    cov[static_cast<std::size_t>(k)] = shared.whiten(G.row(0).squaredNorm(), G.row(0).dot(G.row(1)), G.row(1).squaredNorm());
+  }
+  const detail::ConditionalLinePass pass(Rf, M, options.seed);
+  Eigen::MatrixXd first_sum = Eigen::MatrixXd::Zero(T, M), hist = Eigen::MatrixXd::Zero(nb, M),
+                  mean_sum = Eigen::MatrixXd::Zero(2 * nb, M);
+  Eigen::RowVectorXd miss_sum = Eigen::RowVectorXd::Zero(M);
+  std::vector<int> zero(static_cast<std::size_t>(M), 0);
+  struct Piece {
+    Eigen::Index e, k;
+    double lo, hi, mass, c[2];
+  };
+  const std::uint64_t node_seed = block_seed(options.seed, 0x6e6f726d616c73ULL);  // "normals"
+  // Lattice points first..last of every shift (s needs nodes even where f is exact in one point).
+  auto run_points = [&](std::int64_t first, std::int64_t last) {
+  detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
+    WedgeBinner binner(bins);
+    double* h = hist.col(s).data();
+    double* mu = mean_sum.col(s).data();
+    int& z = zero[static_cast<std::size_t>(s)];
+    const std::uint64_t shift_seed = block_seed(node_seed, static_cast<std::uint64_t>(s));
+    std::vector<Piece> pieces, sorted;
+    std::vector<Eigen::Index> start;
+    for (std::int64_t p0 = first; p0 <= last; p0 += detail::ConditionalLinePass::kChunk) {
+      const std::int64_t p1 = std::min<std::int64_t>(last, p0 + detail::ConditionalLinePass::kChunk - 1);
+      const Eigen::Index B = static_cast<Eigen::Index>(p1 - p0 + 1), E = 2 * B;
+      pieces.clear();
+      pass.run(static_cast<int>(s), p0, p1, first_sum.col(s).data(), miss_sum(s),
+               [&](Eigen::Index e, const double* w, Eigen::Index k, double lo, double hi, double mass) {
+                 pieces.push_back({e, k, lo, hi, mass,
+                                   {pass.row_value(T + 2 * k, w), pass.row_value(T + 2 * k + 1, w)}});
+               });
+      // Group by evaluation (stable: each evaluation's pieces stay in row order).
+      start.assign(static_cast<std::size_t>(E + 1), 0);
+      for (const Piece& pc : pieces) ++start[static_cast<std::size_t>(pc.e + 1)];
+      for (Eigen::Index e = 0; e < E; ++e) start[static_cast<std::size_t>(e + 1)] += start[static_cast<std::size_t>(e)];
+      sorted.resize(pieces.size());
+      {
+        std::vector<Eigen::Index> fill(start.begin(), start.end() - 1);
+        for (const Piece& pc : pieces) sorted[static_cast<std::size_t>(fill[static_cast<std::size_t>(pc.e)]++)] = pc;
+      }
+      for (Eigen::Index e = 0; e < E; ++e) {
+        const std::size_t a = static_cast<std::size_t>(start[static_cast<std::size_t>(e)]),
+                          b = static_cast<std::size_t>(start[static_cast<std::size_t>(e + 1)]);
+        if (a == b) continue;
+        double total = 0.0;
+        for (std::size_t i = a; i < b; ++i) total += sorted[i].mass;
+        const std::int64_t point = p0 + (e % B);
+        const double v = uniform_from_bits(block_seed(shift_seed, static_cast<std::uint64_t>(2 * point + (e >= B))));
+        std::size_t i = a;
+        double before = 0.0;  // the mass of the pieces before i
+        for (int j = 0; j < kNodes; ++j) {
+          const double target = (j + v) / kNodes * total;
+          while (i + 1 < b && before + sorted[i].mass <= target) before += sorted[i++].mass;
+          const Piece& pc = sorted[i];
+          const double frac = std::min(1.0, std::max(0.0, (target - before) / pc.mass));
+          const double q_lo = pass.upper(pc.lo), q_hi = pass.upper(pc.hi);
+          const double q = q_lo - frac * (q_lo - q_hi);  // P(Z > s) at the node
+          double sn = q < 0.5 ? -normal_quantile(std::max(q, 1e-300)) : normal_quantile(std::max(1.0 - q, 1e-300));
+          sn = std::min(std::max(sn, pc.lo), pc.hi);
+          const Eigen::Index row = T + 2 * pc.k;
+          const double x[2] = {-(pc.c[0] + R.b(row) * sn), -(pc.c[1] + R.b(row + 1) * sn)};  // the inward normal's vector
+          if (!binner.add(x, cov[static_cast<std::size_t>(pc.k)], total / kNodes, h, mu)) ++z;
+        }
+      }
+    }
+  });
+  };
+  // Rounds: points_per_shift, then doubling the total until the implied TV of the normals,
+  // 0.5 sqrt(2/pi) sum_b se_b, is <= tv_tolerance (0: one round) or max_points_per_shift is reached.
+  const std::int64_t cap = std::max(options.points_per_shift, options.max_points_per_shift);
+  std::int64_t done = 0, target = options.points_per_shift;
+  bool met = false;
+  for (;;) {
+    run_points(done + 1, target);
+    done = target;
+    if (!(hist.sum() > 0.0)) break;  // no contact: the summary reports it
+    const Eigen::VectorXd p = hist.rowwise().sum() / hist.sum();
+    met = options.tv_tolerance > 0.0 &&
+          0.5 * std::sqrt(2.0 / kPiNormals) * shift_std_error(hist, p).sum() <= options.tv_tolerance;
+    if (met || options.tv_tolerance <= 0.0 || done >= cap) break;
+    target = std::min(cap, 2 * done);
+  }
+  FirstContactNormals out = summarise_normal_pass(first_sum, miss_sum, hist, mean_sum, zero, done, bins, F);
+  out.tolerance_met = met;
+  return out;
+}
+}  // namespace
+
+FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction& joint,
+                                                      const DirectionBins& bins,
+                                                      const ContactOptions& options,
+                                                      NormalIntegration integration) {
+  if (!joint.with_gradient) throw usage_error("first-contact normals: joint has no gradients");
+  bins.validate();
+  if (bins.dim != joint.dim)
+    throw usage_error("first-contact normals: bins are " + std::to_string(bins.dim) + "-D, the joint " +
+                      std::to_string(joint.dim) + "-D");
+  if (options.shifts < 2 || options.points_per_shift < 1)
+    throw usage_error("first-contact normals: need shifts >= 2 and points_per_shift >= 1");
+  if (integration == NormalIntegration::GradientNoise && bins.dim != 2)
+    throw usage_error("first-contact normals: the gradient-noise integration is 2-D only");
+  Eigen::VectorXd m;
+  Eigen::MatrixXd S;
+  split_values(joint, m, S);  // size checks
+  if (!joint.mean.allFinite() || !joint.cov.allFinite())
+    throw usage_error("first-contact normals: joint mean or covariance not finite");
+  const Eigen::Index T = joint.T, nb = bins.size();
+  const int dim = joint.dim, M = options.shifts;
+  const int threads = detail::resolve_threads(options.threads, "first-contact normals");
+  const solvers::BlasThreads serial_blas(1);
+  const JointFactor F = factor_joint(joint, options.factor_floor);
+  const detail::RotatedLineFactor R = detail::rotate_line_factor(F, T);
+  if (integration == NormalIntegration::GradientNoise || (integration == NormalIntegration::Automatic && dim == 2))
+    return gradient_noise_normals(joint, bins, options, F, R, threads);
+  const detail::ConditionalLinePass pass(R, M, options.seed);
+  const std::int64_t N = R.lattice_dim() > 0 ? options.points_per_shift : 1;  // rank <= 1: exact in one point
+  Eigen::MatrixXd first_sum = Eigen::MatrixXd::Zero(T, M), hist = Eigen::MatrixXd::Zero(nb, M),
+                  mean_sum = Eigen::MatrixXd::Zero(dim * nb, M);
+  Eigen::RowVectorXd miss_sum = Eigen::RowVectorXd::Zero(M);
+  std::vector<int> zero(static_cast<std::size_t>(M), 0);
+  detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
+    ArcBinner binner(bins);
+    double c[3], d[3];
+    double* h = hist.col(s).data();
+    double* mu = mean_sum.col(s).data();
+    int& z = zero[static_cast<std::size_t>(s)];
+    pass.run(static_cast<int>(s), 1, N, first_sum.col(s).data(), miss_sum(s),
+             [&](Eigen::Index, const double* w, Eigen::Index k, double lo, double hi, double mass) {
+               for (int i = 0; i < dim; ++i) {
+                 const Eigen::Index row = T + k * dim + i;
+                 c[i] = pass.row_value(row, w);
+                 d[i] = R.b(row);
+               }
+               binner.add(c, d, lo, hi, mass, pass, h, mu, z);
+             });
+  });
+  return summarise_normal_pass(first_sum, miss_sum, hist, mean_sum, zero, N, bins, F);
 }
 
 }  // namespace gpis::grasp

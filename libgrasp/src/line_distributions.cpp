@@ -15,6 +15,18 @@ Eigen::VectorXd with_miss_bin(const Eigen::VectorXd& probability, double p_miss)
   return out;
 }
 
+ContactOptions normal_pass_options(const LineDistributionOptions& options) {
+  if (options.normal_points_per_shift < 0)
+    throw usage_error("line distributions: normal_points_per_shift must be >= 0");
+  if (!(options.normal_tv_tolerance >= 0.0))
+    throw usage_error("line distributions: normal_tv_tolerance must be >= 0");
+  ContactOptions normal_options = options.contact;
+  if (options.normal_points_per_shift > 0) normal_options.points_per_shift = options.normal_points_per_shift;
+  normal_options.tv_tolerance = options.normal_tv_tolerance;
+  normal_options.max_points_per_shift = options.normal_max_points_per_shift;
+  return normal_options;
+}
+
 LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOfAction& line,
                                      const Workspace& workspace,
                                      const LineDistributionOptions& options) {
@@ -44,10 +56,7 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
     // 3b from the conditional pass over f (lower rank); the normals from the conditional
     // pass over (f, grad f), exact given the lattice point (first_contact_normals.h).
     out.contact = first_contact_distribution(out.joint, options.contact);
-    if (options.normal_points_per_shift < 0)
-      throw usage_error("line distributions: normal_points_per_shift must be >= 0");
-    ContactOptions normal_options = options.contact;
-    if (options.normal_points_per_shift > 0) normal_options.points_per_shift = options.normal_points_per_shift;
+    const ContactOptions normal_options = normal_pass_options(options);
     if (out.contact.resolved_probability().sum() > 0.0)
       conditional_normals = conditional_first_contact_normals(out.joint, bins, normal_options);
   } else if (options.normal_model == NormalModel::FirstCrossing) {

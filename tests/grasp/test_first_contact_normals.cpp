@@ -117,18 +117,27 @@ TEST_CASE("with the gradient independent of f the normal is the projected normal
   DirectionBins bins;
   bins.dim = 2;
   bins.n_angle = 24;
-  ContactOptions opt;
-  opt.points_per_shift = 16384;
-  const FirstContactNormals r = conditional_first_contact_normals(J, bins, opt);
-  CHECK(r.contact.probability(0) == Approx(normal_cdf(0.2 / 0.3)).epsilon(1e-9));
   GaussianVector g;
   g.mean = J.mean.tail(2);
   g.cov = J.cov.bottomRightCorner(2, 2);
   const NormalDistribution exact = inward_normal_distribution(g, bins);
+  ContactOptions opt;
+  opt.points_per_shift = 16384;
+  const FirstContactNormals r = conditional_first_contact_normals(J, bins, opt, NormalIntegration::Arcs);
+  CHECK(r.contact.probability(0) == Approx(normal_cdf(0.2 / 0.3)).epsilon(1e-9));
   for (Eigen::Index b = 0; b < bins.size(); ++b) {
     INFO("bin " << b << " pass " << r.normals.probability(b) << " +- " << r.normal_std_error(b) << " quadrature "
                 << exact.probability(b));
     CHECK(std::abs(r.normals.probability(b) - exact.probability(b)) <= 4.5 * r.normal_std_error(b) + 1e-6);
+  }
+  // The 2-D default integrates the gradient given f in closed form: independent of f here, every
+  // node gives PN(-mu_g, Sigma_g) itself, to the wedge quadrature's error (two independent routes).
+  opt.points_per_shift = 8;
+  const FirstContactNormals w = conditional_first_contact_normals(J, bins, opt);
+  for (Eigen::Index b = 0; b < bins.size(); ++b) {
+    INFO("bin " << b << " wedges " << w.normals.probability(b) << " quadrature " << exact.probability(b));
+    CHECK(std::abs(w.normals.probability(b) - exact.probability(b)) <= 1e-9);
+    CHECK(w.normal_std_error(b) <= 1e-12);
   }
 }
 
@@ -147,11 +156,62 @@ TEST_CASE("the normals pass is seeded and independent of the thread count", "[no
   CHECK(c.normals.probability != a.normals.probability);
 }
 
+TEST_CASE("the gradient-noise and arc integrations agree, and the normal budget is adaptive", "[normals]") {
+  // Two independent routes to the same distribution on an axis-parallel line (whose gradient
+  // given f is rank one: the along-line derivative is fixed by f).
+  const auto J = normals_disc_line(40);
+  DirectionBins bins;
+  bins.n_angle = 36;
+  ContactOptions opt;
+  opt.threads = 2;
+  opt.points_per_shift = 4096;
+  opt.tv_tolerance = 0.0;
+  const FirstContactNormals arcs = conditional_first_contact_normals(J, bins, opt, NormalIntegration::Arcs);
+  opt.points_per_shift = 64;
+  opt.tv_tolerance = 1e-3;
+  const FirstContactNormals gn = conditional_first_contact_normals(J, bins, opt, NormalIntegration::GradientNoise);
+  for (Eigen::Index b = 0; b < bins.size(); ++b) {
+    INFO("bin " << b << " arcs " << arcs.normals.probability(b) << " +- " << arcs.normal_std_error(b)
+                << " gradient noise " << gn.normals.probability(b) << " +- " << gn.normal_std_error(b));
+    CHECK(std::abs(arcs.normals.probability(b) - gn.normals.probability(b)) <=
+          4.5 * std::hypot(arcs.normal_std_error(b), gn.normal_std_error(b)) + 1e-9);
+  }
+  // The doubling stopped at the tolerance, past the first round.
+  CHECK(gn.tolerance_met);
+  CHECK(gn.estimated_tv <= 1e-3);
+  CHECK(gn.contact.points_per_shift > 64);
+  CHECK(gn.contact.points_per_shift <= opt.max_points_per_shift);
+  // The bin means are inside their bins: mass x unit vectors within half a bin of each other.
+  const double half_bin = 3.14159265358979323846 / bins.n_angle;
+  for (Eigen::Index b = 0; b < bins.size(); ++b) {
+    const double p = gn.normals.probability(b);
+    if (!(p > 1e-12)) continue;
+    const Eigen::Vector2d m = gn.normals.bin_mean.col(b);
+    CHECK(m.norm() <= p * (1.0 + 1e-12));
+    CHECK(m.norm() >= p * std::cos(half_bin));
+    CHECK(bins.bin_of(m) == b);
+  }
+  // tv_tolerance = 0: one round; and a budget cap is honoured.
+  opt.tv_tolerance = 0.0;
+  CHECK(conditional_first_contact_normals(J, bins, opt).contact.points_per_shift == 64);
+  opt.tv_tolerance = 1e-9;
+  opt.max_points_per_shift = 256;
+  const FirstContactNormals capped = conditional_first_contact_normals(J, bins, opt);
+  CHECK(capped.contact.points_per_shift == 256);
+  CHECK_FALSE(capped.tolerance_met);
+}
+
 TEST_CASE("the normals pass rejects bad input", "[normals]") {
   const auto J = normals_disc_line(10);
   DirectionBins bins3;
   bins3.dim = 3;
   CHECK_THROWS_AS(conditional_first_contact_normals(J, bins3), gpis::Error);
+  {  // the gradient-noise integration is 2-D only
+    const auto J3 = synthetic::se_joint(
+        synthetic::line_points(Eigen::Vector3d(0.0, 0.0, 0.0), Eigen::Vector3d(1.0, 0.0, 0.0), 2.0, 8), 0.04, 0.35,
+        Eigen::Vector3d(1.0, 0.1, -0.05), 0.4);
+    CHECK_THROWS_AS(conditional_first_contact_normals(J3, bins3, {}, NormalIntegration::GradientNoise), gpis::Error);
+  }
   ContactOptions few;
   few.shifts = 1;
   CHECK_THROWS_AS(conditional_first_contact_normals(J, DirectionBins{}, few), gpis::Error);

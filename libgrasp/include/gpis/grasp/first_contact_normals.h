@@ -48,15 +48,32 @@ NormalDistribution first_contact_normal_distribution(const FirstContactGradients
 // exact, not moment-matched, and summing over k is eq. 13 marginalised over 3b. Only
 // w is integrated (lattice and antithetic, `shifts` random shifts; one round of
 // options.points_per_shift points, abs_tolerance ignored).
+//
+// NormalIntegration::GradientNoise (2-D; the default there) integrates more of it in closed
+// form: the lattice covers only the coordinates that move f; given them and s the gradient is
+// Gaussian, g_k ~ N(c_k(w) + d_k s, S_k) with S_k = Cov(g_k | f) the same for every w, and the
+// mass of each angle bin (a wedge) is a bivariate normal orthant probability. s within
+// {first = k} is integrated by 2 stratified nodes per evaluation. Its budget is adaptive:
+// options.points_per_shift, doubled until estimated_tv <= options.tv_tolerance (0: one round)
+// or options.max_points_per_shift. Bin masses are then unbiased
+// with a much smaller variance (no gradient noise left to sample) on a lattice of about half
+// the dimension; bin_mean places each bin's mass at an estimated mean angle (second order in
+// the bin width). Arcs is the pass above (exact given w over the whole joint factor; 3-D's).
+enum class NormalIntegration { Automatic, GradientNoise, Arcs };
+
 struct FirstContactNormals {
   ContactDistribution contact;          // 3b from the same pass (joint factor)
   NormalDistribution normals;           // P(n in bin | contact); bin_mean places each piece's
                                         // mass at the normal of its midpoint in s
-  Eigen::VectorXd normal_std_error;     // per bin, over the shifts
+  Eigen::VectorXd normal_std_error;     // per bin, over the shifts (widened to Student t as
+                                        // ContactDistribution::std_error)
+  double estimated_tv = 0.0;            // 0.5 sqrt(2/pi) sum_b se_b (plain se): the expected TV
+  bool tolerance_met = false;           // GradientNoise: estimated_tv <= options.tv_tolerance
   int zero_gradient_pieces = 0;         // pieces whose gradient vanished (skipped)
 };
 FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction& joint,
                                                       const DirectionBins& bins,
-                                                      const ContactOptions& options = {});
+                                                      const ContactOptions& options = {},
+                                                      NormalIntegration integration = NormalIntegration::Automatic);
 
 }  // namespace gpis::grasp

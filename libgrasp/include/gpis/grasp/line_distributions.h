@@ -45,13 +45,22 @@ struct LineDistributionOptions {
     return o;
   }();
   NormalModel normal_model = NormalModel::FirstCrossing;
-  // FirstCrossing with contact.method = Conditional: lattice points per shift of the normals
-  // pass, one round (0: contact.points_per_shift). Its integrand has more dimensions than the
-  // contact's (the gradient rows of the factor), so it needs more points for the same error.
-  std::int64_t normal_points_per_shift = 2048;
+  // FirstCrossing with contact.method = Conditional: the normals pass (first_contact_normals.h;
+  // in 2-D the gradient-noise integration): lattice points per shift of its first round (0:
+  // contact.points_per_shift), doubled until the normals' implied TV is <= normal_tv_tolerance
+  // (0: one round), at most normal_max_points_per_shift. Measured (bench_contact_lines
+  // --normals, docs/benchmarks.md "Issue 20, session 25"): on 40 lines at T = 100 against
+  // 10^7-sample Monte Carlo these defaults gave TV <= 5e-3 on every line.
+  std::int64_t normal_points_per_shift = 256;
+  double normal_tv_tolerance = 3e-3;
+  std::int64_t normal_max_points_per_shift = 8192;
   int angle_bins = 72;                 // 2-D normal bins
   int polar_bins = 18, azimuth_bins = 36;  // 3-D normal bins
 };
+
+// The options of the FirstCrossing normal pass with contact.method = Conditional
+// (conditional_first_contact_normals): options.contact with the normal_* budget.
+ContactOptions normal_pass_options(const LineDistributionOptions& options);
 
 struct LineDistributions {
   DiscretisedLine line;
