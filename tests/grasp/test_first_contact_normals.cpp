@@ -5,6 +5,7 @@
 // determinism and input checks.
 #include <catch2/catch.hpp>
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 
 #include "gpis/error.h"
@@ -131,13 +132,42 @@ TEST_CASE("with the gradient independent of f the normal is the projected normal
     CHECK(std::abs(r.normals.probability(b) - exact.probability(b)) <= 4.5 * r.normal_std_error(b) + 1e-6);
   }
   // The 2-D default integrates the gradient given f in closed form: independent of f here, every
-  // node gives PN(-mu_g, Sigma_g) itself, to the wedge quadrature's error (two independent routes).
+  // node gives PN(-mu_g, Sigma_g) itself, to the wedge quadrature's error (two independent routes),
+  // for a spread Gaussian (whitened |nu| ~ 3), concentrated ones (~30, ~300: the t = r sin D
+  // route and its Phi-difference case) and a nearly rank-one one (the sweep).
   opt.points_per_shift = 8;
-  const FirstContactNormals w = conditional_first_contact_normals(J, bins, opt);
-  for (Eigen::Index b = 0; b < bins.size(); ++b) {
-    INFO("bin " << b << " wedges " << w.normals.probability(b) << " quadrature " << exact.probability(b));
-    CHECK(std::abs(w.normals.probability(b) - exact.probability(b)) <= 1e-9);
-    CHECK(w.normal_std_error(b) <= 1e-12);
+  for (const double scale : {1.0, 1e-2, 1e-4}) {
+    for (const bool rank_one : {false, true}) {
+      gpis::gp::JointPrediction Js = J;
+      Js.cov.bottomRightCorner(2, 2) *= scale;
+      if (rank_one) Js.cov.bottomRightCorner(2, 2) << 0.2 * scale, 0.1 * scale, 0.1 * scale, 0.05 * scale * (1 + 1e-8);
+      g.cov = Js.cov.bottomRightCorner(2, 2);
+      // Rank one (inward_normal_distribution takes a singular covariance as a point mass): x moves
+      // on the line -mu + t e, t ~ N(0, sigma^2); a midpoint sum over t with step 1e-5 sigma,
+      // each step's mass in the bin of its midpoint (error ~ phi x step / 2 per edge).
+      Eigen::VectorXd reference;
+      double tolerance = 1e-9;
+      if (rank_one) {
+        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(Eigen::Matrix2d(g.cov));
+        const Eigen::Vector2d e = es.eigenvectors().col(1);
+        const double sigma = std::sqrt(es.eigenvalues()(1)), dt = 1e-5;
+        reference = Eigen::VectorXd::Zero(bins.size());
+        for (double t = -10.0 + 0.5 * dt; t < 10.0; t += dt) {
+          const Eigen::Vector2d x = -g.mean + sigma * t * e;
+          reference(bins.bin_of(x)) += normal_pdf(t) * dt;
+        }
+        tolerance = 1e-5;
+      } else {
+        reference = inward_normal_distribution(g, bins).probability;
+      }
+      const FirstContactNormals w = conditional_first_contact_normals(Js, bins, opt);
+      for (Eigen::Index b = 0; b < bins.size(); ++b) {
+        INFO("scale " << scale << (rank_one ? " rank one" : "") << " bin " << b << " wedges "
+                      << w.normals.probability(b) << " reference " << reference(b));
+        CHECK(std::abs(w.normals.probability(b) - reference(b)) <= tolerance);
+        CHECK(w.normal_std_error(b) <= 1e-12);
+      }
+    }
   }
 }
 
