@@ -201,6 +201,10 @@ int bench_normals(const std::vector<BenchLine>& lines, Eigen::Index N, const cha
       est.push_back({{"estimator", estimators[e].name}, {"ms", 1e3 * sec}, {"tv", t},
                      {"joint_factor_rank", r.contact.factor_rank},
                      {"estimated_tv", r.estimated_tv}, {"tolerance_met", r.tolerance_met},
+                     {"filled_bins", r.filled_bins}, {"filled_mass", r.filled_mass},
+                     {"kl_reference_to_estimate", std::isfinite(grasp::kl_divergence(p_ref, p))
+                                                      ? nlohmann::json(grasp::kl_divergence(p_ref, p))
+                                                      : nlohmann::json("inf")},
                      {"expected_tv_with_reference_noise", expected_tv},
                      {"bins_within_3_se_with_reference_noise", cov}, {"points_per_shift", r.contact.points_per_shift},
                      {"shifts", r.contact.shifts}});
@@ -234,7 +238,7 @@ int bench_normals(const std::vector<BenchLine>& lines, Eigen::Index N, const cha
 
 }  // namespace
 
-int main(int argc_in, char** argv_in) {
+int run(int argc_in, char** argv_in) {
   std::vector<char*> args;
   bool normals = false;
   for (int i = 0; i < argc_in; ++i) {
@@ -411,4 +415,13 @@ int main(int argc_in, char** argv_in) {
                         {"summary", summary}, {"lines", per_line}};
   std::cout << out.dump(2) << std::endl;
   return 0;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {  // e.g. malformed estimators JSON
+    std::cerr << "bench_contact_lines: " << e.what() << "\n";
+    return 2;
+  }
 }

@@ -81,11 +81,15 @@ int main(int argc, char** argv) {
       << "GPIS: SE kernel, fixed sigma_f = 1, l = 2 grid cells; T = " << T << " line points; 3b ("
       << (method == "conditional" ? "conditional Monte Carlo on the low-rank factor" : "line-order separation of variables")
       << ") with the library's default budget (" << o.contact.shifts << " shifts, lattice points doubling from "
-      << o.contact.points_per_shift << " until the standard errors imply TV <= " << o.contact.tv_tolerance << ")\n"
+      << o.contact.points_per_shift << " until the standard errors imply TV <= " << o.contact.tv_tolerance
+      << ", with the bivariate crossing probabilities as control variates);\n"
       << (method == "conditional"
-              ? "; normals: the exact bin probabilities of the conditional pass over (f, grad f) (first_contact_normals.h), " +
-                    std::to_string(o.contact.shifts) + " x " + std::to_string(o.normal_points_per_shift) + " lattice points"
-              : std::string("; normals from the first-crossing moments (eq. 13 over the line-order pass)"))
+              ? "normals: the conditional pass over f with the gradient given f integrated in closed form (first_contact_normals.h, "
+                "the 2-D default), " +
+                    std::to_string(o.contact.shifts) + " shifts, lattice points doubling from " +
+                    std::to_string(o.normal_points_per_shift) + " until the standard errors imply TV <= " +
+                    nlohmann::json(o.normal_tv_tolerance).dump()
+              : std::string("normals from the first-crossing moments (eq. 13 over the line-order pass)"))
       << ", 72 angle bins; N = " << N << " joint\n"
       << "Monte Carlo samples (seed 7). Contact bins: the T points plus a miss bin.\n"
       << "paper KL = 1/2 (KL(p||q) + KL(q||p)) over bins where both are non-zero (the authors' definition);\n"

@@ -537,7 +537,7 @@ Eigen::VectorXd shift_std_error(const Eigen::MatrixXd& hist, const Eigen::Vector
 FirstContactNormals summarise_normal_pass(const Eigen::MatrixXd& first_sum, const Eigen::RowVectorXd& miss_sum,
                                           const Eigen::MatrixXd& hist, const Eigen::MatrixXd& mean_sum,
                                           const std::vector<int>& zero, std::int64_t N, const DirectionBins& bins,
-                                          const JointFactor& F) {
+                                          const JointFactor& F, bool sampled) {
   const int dim = bins.dim, M = static_cast<int>(first_sum.cols());
   const Eigen::Index nb = bins.size();
   FirstContactNormals out;
@@ -561,6 +561,28 @@ FirstContactNormals summarise_normal_pass(const Eigen::MatrixXd& first_sum, cons
   out.estimated_tv = 0.5 * std::sqrt(2.0 / kPiNormals) * plain.sum();
   // Widened to Student t with shifts - 1 degrees of freedom, as ContactDistribution::std_error.
   out.normal_std_error = plain * (student_t_quantile(normal_cdf(3.0), M - 1) / 3.0);
+  // No false zeros: where w is sampled (sampled: the lattice has a dimension), a region of w of
+  // measure < 5.8 / n (n evaluations; missed by all of them with probability 0.3 %) may hold
+  // normals no evaluation reached. A third of that bound is shared over the bins estimated
+  // exactly 0, each with a standard error equal to its share and its mass at the bin centre; the
+  // rest is scaled to sum 1.
+  std::vector<Eigen::Index> empty;
+  for (Eigen::Index b = 0; b < nb && sampled; ++b)
+    if (!(nd.probability(b) > 0.0)) empty.push_back(b);
+  if (!empty.empty()) {
+    const double fill = std::min(1.0, 5.8 / (2.0 * static_cast<double>(N) * M)) / 3.0;
+    const double share = fill / static_cast<double>(empty.size());
+    nd.probability *= 1.0 - fill;
+    nd.bin_mean *= 1.0 - fill;
+    out.normal_std_error *= 1.0 - fill;
+    for (const Eigen::Index b : empty) {
+      nd.probability(b) = share;
+      nd.bin_mean.col(b) = share * bins.centre(b);
+      out.normal_std_error(b) = share;
+    }
+    out.filled_bins = static_cast<int>(empty.size());
+    out.filled_mass = fill;
+  }
   return out;
 }
 
@@ -664,7 +686,8 @@ FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, con
     if (met || options.tv_tolerance <= 0.0 || done >= cap) break;
     target = std::min(cap, 2 * done);
   }
-  FirstContactNormals out = summarise_normal_pass(first_sum, miss_sum, hist, mean_sum, zero, done, bins, F);
+  FirstContactNormals out = summarise_normal_pass(first_sum, miss_sum, hist, mean_sum, zero, done, bins, F,
+                                                  Rf.lattice_dim() > 0);
   out.tolerance_met = met;
   return out;
 }
@@ -718,7 +741,7 @@ FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction&
                binner.add(c, d, lo, hi, mass, pass, h, mu, z);
              });
   });
-  return summarise_normal_pass(first_sum, miss_sum, hist, mean_sum, zero, N, bins, F);
+  return summarise_normal_pass(first_sum, miss_sum, hist, mean_sum, zero, N, bins, F, R.lattice_dim() > 0);
 }
 
 }  // namespace gpis::grasp

@@ -221,6 +221,20 @@ TEST_CASE("the gradient-noise and arc integrations agree, and the normal budget 
     CHECK(m.norm() >= p * std::cos(half_bin));
     CHECK(bins.bin_of(m) == b);
   }
+  // No exact zeros: on a nearly certain disc (concentrated normals, 72 bins) the bins on the far
+  // side of the circle, which no evaluation reached, share a third of the 5.8 / n bound on the
+  // mass of an unreached region, each with its share as error.
+  {
+    ContactOptions few = opt;
+    few.tv_tolerance = 0.0;
+    const FirstContactNormals c = conditional_first_contact_normals(normals_disc_line(40, 0.0, 2e-3), DirectionBins{}, few);
+    CHECK(c.filled_bins > 0);
+    const double evaluations = 2.0 * static_cast<double>(c.contact.points_per_shift) * few.shifts;
+    CHECK(c.filled_mass == Approx(5.8 / evaluations / 3.0).epsilon(1e-12));
+    CHECK((c.normals.probability.array() > 0.0).all());
+    CHECK((c.normal_std_error.array() > 0.0).all());
+    CHECK(c.normals.probability.sum() == Approx(1.0).epsilon(1e-12));
+  }
   // tv_tolerance = 0: one round; and a budget cap is honoured.
   opt.tv_tolerance = 0.0;
   CHECK(conditional_first_contact_normals(J, bins, opt).contact.points_per_shift == 64);

@@ -70,6 +70,11 @@ struct FirstContactNormals {
   double estimated_tv = 0.0;            // 0.5 sqrt(2/pi) sum_b se_b (plain se): the expected TV
   bool tolerance_met = false;           // GradientNoise: estimated_tv <= options.tv_tolerance
   int zero_gradient_pieces = 0;         // pieces whose gradient vanished (skipped)
+  // Where the lattice samples w (its dimension > 0), bins no evaluation reached get no exact 0:
+  // they share filled_mass = min(1, 5.8 / n) / 3 (n = 2 x points x shifts evaluations; a region
+  // of that measure may be missed by all of them), each with its share as standard error.
+  int filled_bins = 0;
+  double filled_mass = 0.0;
 };
 FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction& joint,
                                                       const DirectionBins& bins,
