@@ -270,12 +270,23 @@ int run_contact(const ContactArgs& a) {
                                 {"probability_with_miss", to_std(d.paper.probability_with_miss)},
                                 {"normaliser", d.paper.normaliser}, {"all_converged", d.paper.all_converged}, {"mvn_work", d.paper.work}};
   j["normals"] = {{"sign_convention", "inward, n = -grad f / |grad f|"},
-                  {"model", method == grasp::ContactMethod::Conditional
-                                ? "exact bin probabilities given each lattice point, conditional pass over (f, grad f) (eq. 13 over 3b)"
-                                : "first-crossing moments (eq. 13 over 3b)"},
+                  {"model", method != grasp::ContactMethod::Conditional
+                                ? "first-crossing moments (eq. 13 over 3b)"
+                                : dim == 2 ? "conditional pass over f with the gradient given f in closed form: exact angle-bin "
+                                             "masses given each lattice point and s node (eq. 13 over 3b)"
+                                           : "exact bin probabilities given each lattice point, conditional pass over (f, grad f) "
+                                             "(eq. 13 over 3b)"},
                   {"weights", method == grasp::ContactMethod::Conditional ? "the same conditional pass"
                                                                           : "the line-order first-crossing pass"},
                   {"bins", d.bins.size()}};
+  if (d.normal_pass.ran)
+    j["normals"]["pass"] = {{"integration", d.normal_pass.integration},
+                            {"points_per_shift", d.normal_pass.points_per_shift},
+                            {"estimated_tv", d.normal_pass.estimated_tv},
+                            {"tv_tolerance", grasp::normal_pass_options(o, dim).tv_tolerance},
+                            {"tolerance_met", d.normal_pass.tolerance_met},
+                            {"filled_bins", d.normal_pass.filled_bins},
+                            {"filled_mass", d.normal_pass.filled_mass}};
   if (dim == 3)
     j["normals"]["binning"] = {{"sphere", "S^2, equal-area: polar bands equal in z = cos(theta), azimuth sectors in phi"},
                                {"polar_bins", d.bins.n_polar}, {"azimuth_bins", d.bins.n_azimuth}};
@@ -339,9 +350,11 @@ const gpis::app::CommandRegistration contact_registration{
           "--method picks the 3b estimator: conditional (default; conditional Monte Carlo on the low-rank\n"
           "factor, lattice points doubling until the standard errors imply a total variation <= 1e-3) or\n"
           "line (line-order separation of variables); the JSON records it (contact.method, the points\n"
-          "used and whether the tolerance was met). The normals follow it: with conditional, the exact\n"
-          "bin probabilities of a conditional pass over (f, grad f); moment-matched over the line-order\n"
-          "pass with line.\n"
+          "used and whether the tolerance was met). The normals follow it: with conditional, a conditional\n"
+          "pass (in 2-D over f, with the gradient given f integrated in closed form; in 3-D over (f, grad f)),\n"
+          "256 lattice points per shift doubling until its standard errors imply a total variation <= 3e-3\n"
+          "(2-D; in 3-D one round of 2048; JSON normals.pass); moment-matched over the line-order pass\n"
+          "with line.\n"
           "3-D (x,y,z,f[,noise] CSVs, or a bundled 3-D object such as sphere): --start X,Y,Z and\n"
           "--direction DX,DY,DZ; normals on S^2 (equal-area bins: 18 polar bands x 36 sectors); the\n"
           "centre-of-mass grid defaults to 20 cells per axis; there is no figure in 3-D (--plot is\n"

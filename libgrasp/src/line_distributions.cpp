@@ -15,14 +15,15 @@ Eigen::VectorXd with_miss_bin(const Eigen::VectorXd& probability, double p_miss)
   return out;
 }
 
-ContactOptions normal_pass_options(const LineDistributionOptions& options) {
-  if (options.normal_points_per_shift < 0)
-    throw usage_error("line distributions: normal_points_per_shift must be >= 0");
+ContactOptions normal_pass_options(const LineDistributionOptions& options, int dim) {
+  if (options.normal_points_per_shift < 0 || options.normal_points_per_shift_3d < 0)
+    throw usage_error("line distributions: normal_points_per_shift(_3d) must be >= 0");
   if (!(options.normal_tv_tolerance >= 0.0))
     throw usage_error("line distributions: normal_tv_tolerance must be >= 0");
   ContactOptions normal_options = options.contact;
-  if (options.normal_points_per_shift > 0) normal_options.points_per_shift = options.normal_points_per_shift;
-  normal_options.tv_tolerance = options.normal_tv_tolerance;
+  const std::int64_t points = dim == 3 ? options.normal_points_per_shift_3d : options.normal_points_per_shift;
+  if (points > 0) normal_options.points_per_shift = points;
+  normal_options.tv_tolerance = dim == 3 ? 0.0 : options.normal_tv_tolerance;  // the arc pass: one round
   normal_options.max_points_per_shift = options.normal_max_points_per_shift;
   return normal_options;
 }
@@ -56,9 +57,18 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
     // 3b from the conditional pass over f (lower rank); the normals from the conditional
     // pass over (f, grad f), exact given the lattice point (first_contact_normals.h).
     out.contact = first_contact_distribution(out.joint, options.contact);
-    const ContactOptions normal_options = normal_pass_options(options);
-    if (out.contact.resolved_probability().sum() > 0.0)
+    const ContactOptions normal_options = normal_pass_options(options, bins.dim);
+    if (out.contact.resolved_probability().sum() > 0.0) {
       conditional_normals = conditional_first_contact_normals(out.joint, bins, normal_options);
+      LineDistributions::NormalPass& r = out.normal_pass;
+      r.ran = true;
+      r.integration = bins.dim == 2 ? "gradient noise" : "arcs";  // NormalIntegration::Automatic
+      r.points_per_shift = conditional_normals.contact.points_per_shift;
+      r.estimated_tv = conditional_normals.estimated_tv;
+      r.tolerance_met = conditional_normals.tolerance_met;
+      r.filled_bins = conditional_normals.filled_bins;
+      r.filled_mass = conditional_normals.filled_mass;
+    }
   } else if (options.normal_model == NormalModel::FirstCrossing) {
     fc = first_contact_gradients(out.joint, options.contact);
     out.contact = fc.contact;  // same pass: the weights match the gradients

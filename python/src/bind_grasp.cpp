@@ -187,6 +187,13 @@ void bind_grasp(py::module_& m) {
       n["probability"] = vector_out(r.normals.probability);
       n["bin_mean"] = points_out(r.normals.bin_mean);
       n["point_masses"] = r.normals.point_masses;
+      if (r.normal_pass.ran)
+        n["pass"] = py::dict(py::arg("integration") = r.normal_pass.integration,
+                             py::arg("points_per_shift") = r.normal_pass.points_per_shift,
+                             py::arg("estimated_tv") = r.normal_pass.estimated_tv,
+                             py::arg("tolerance_met") = r.normal_pass.tolerance_met,
+                             py::arg("filled_bins") = r.normal_pass.filled_bins,
+                             py::arg("filled_mass") = r.normal_pass.filled_mass);
       out["normals"] = n;
       if (r.has_normal_parameters)
         out["normal_parameters"] = py::dict(py::arg("mean_direction") = vector_out(r.normal_parameters.mean_direction),
@@ -201,7 +208,9 @@ variables, 'conditional': conditional Monte Carlo; the default is the library's,
 ContactOptions{}.method); its lattice points per shift double from `points_per_shift` until the
 standard errors imply a total variation <= tv_tolerance (0: one round; contact.tolerance_met says
 whether it was reached); the paper's formula (3a) when paper_formula; the inward normal
-distribution (eq. 13) over 3b; c_bar, E|c - c_bar|, n_bar, E|n - n_bar|. `threads` runs the
+distribution (eq. 13) over 3b (conditional: normals.pass reports its integration, lattice points
+per shift, implied TV, whether it met its tolerance and its fill of unreached bins); c_bar,
+E|c - c_bar|, n_bar, E|n - n_bar|. `threads` runs the
 conditional method's shifts (0: one per core); the result does not depend on it. Returns a dict:
 line, contact, paper, has_contact, contact_parameters, normals, normal_parameters.)doc",
      py::arg("gp"), py::arg("start"), py::arg("direction"), py::arg("workspace") = py::none(), py::kw_only(),

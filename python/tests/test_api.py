@@ -142,6 +142,10 @@ def test_grasp_stages_on_a_disc():
     n = gpis.normal_distribution(gp, [-2.4, 0], [1, 0], T=40, paper_formula=False)
     np.testing.assert_array_equal(n["normals"]["probability"], d["normals"]["probability"])
     assert n["normals"]["probability"].sum() == pytest.approx(1)
+    # The 2-D default normals pass: the gradient given f in closed form, to its TV tolerance.
+    assert n["normals"]["pass"]["integration"] == "gradient noise"
+    assert n["normals"]["pass"]["points_per_shift"] >= 256
+    assert n["normals"]["pass"]["tolerance_met"] == (n["normals"]["pass"]["estimated_tv"] <= 3e-3)
     com = gpis.expected_center_of_mass(gp, resolution=20, samples=50)
     assert np.linalg.norm(com["mean"]) < 0.1
     q = gpis.ferrari_canny([[-1, 0], [1, 0]], [[1, 0], [-1, 0]], [0, 0], 0.5)

@@ -21,6 +21,7 @@
 // has no contact or normal parameters: has_contact is false and they are empty.
 #include <Eigen/Core>
 #include <cstdint>
+#include <string>
 
 #include "gpis/gp/gaussian_process.h"
 #include "gpis/grasp/contact_distribution.h"
@@ -54,13 +55,15 @@ struct LineDistributionOptions {
   std::int64_t normal_points_per_shift = 256;
   double normal_tv_tolerance = 3e-3;
   std::int64_t normal_max_points_per_shift = 8192;
+  // 3-D (the arc pass over (f, grad f)): one round of this many lattice points per shift.
+  std::int64_t normal_points_per_shift_3d = 2048;
   int angle_bins = 72;                 // 2-D normal bins
   int polar_bins = 18, azimuth_bins = 36;  // 3-D normal bins
 };
 
 // The options of the FirstCrossing normal pass with contact.method = Conditional
-// (conditional_first_contact_normals): options.contact with the normal_* budget.
-ContactOptions normal_pass_options(const LineDistributionOptions& options);
+// (conditional_first_contact_normals) in dim-D: options.contact with the normal_* budget.
+ContactOptions normal_pass_options(const LineDistributionOptions& options, int dim = 2);
 
 struct LineDistributions {
   DiscretisedLine line;
@@ -72,6 +75,19 @@ struct LineDistributions {
   PaperContactDistribution paper;       // 3a
   bool has_contact = false;             // 1 - P(miss) > 0
   NormalDistribution normals;           // eq. 13 over 3b (when has_contact)
+  // The conditional normals pass (FirstCrossing with contact.method = Conditional), when it ran:
+  // its integration ("gradient noise" in 2-D, "arcs" in 3-D), lattice points per shift used, the
+  // implied TV of its standard errors, whether it met normal_tv_tolerance, and its fill of the
+  // bins no evaluation reached (FirstContactNormals).
+  struct NormalPass {
+    bool ran = false;
+    std::string integration;
+    std::int64_t points_per_shift = 0;
+    double estimated_tv = 0.0;
+    bool tolerance_met = false;
+    int filled_bins = 0;
+    double filled_mass = 0.0;
+  } normal_pass;
   ContactParameters contact_parameters; // c_bar, E||c - c_bar|| (when has_contact)
   NormalParameters normal_parameters;   // n_bar, E||n - n_bar|| (when has_contact and E[n] != 0)
   bool has_normal_parameters = false;
