@@ -167,12 +167,17 @@ void refine(const ContactOptions& options, bool one_round, std::int64_t first_ta
 struct ControlFit {
   double beta = 0.0, plain = 0.0, residual = 0.0;
 };
+// The plain per-evaluation variance of bin k from its sums h, hh over n evaluations.
+double plain_variance(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh, Eigen::Index k, double n) {
+  const double mh = h.row(k).sum() / n;
+  return std::max(0.0, hh.row(k).sum() / n - mh * mh);
+}
 ControlFit fit_control(const Eigen::MatrixXd& h, const Eigen::MatrixXd& hh, const Eigen::MatrixXd& d,
                        const Eigen::MatrixXd& dd, const Eigen::MatrixXd& hd, Eigen::Index k, double n) {
   ControlFit out;
   const double mh = h.row(k).sum() / n, md = d.row(k).sum() / n;
   const double vd = dd.row(k).sum() / n - md * md, chd = hd.row(k).sum() / n - mh * md;
-  out.plain = std::max(0.0, hh.row(k).sum() / n - mh * mh);
+  out.plain = plain_variance(h, hh, k, n);
   out.beta = vd > 1e-300 ? chd / vd : 0.0;
   out.residual = std::max(0.0, out.plain - out.beta * chd);
   return out;
@@ -203,6 +208,13 @@ std::vector<char> paying_controls(const Eigen::MatrixXd& h, const Eigen::MatrixX
       keep[static_cast<std::size_t>(k)] = 0;
   }
   return keep;
+}
+
+// 1 + the last row with a control (0: none): the pass skips the control logic past it.
+Eigen::Index control_rows_of(const std::vector<char>& control) {
+  for (std::size_t k = control.size(); k > 0; --k)
+    if (control[k - 1]) return static_cast<Eigen::Index>(k);
+  return 0;
 }
 
 // ContactMethod::Conditional (see the header and conditional_line_pass.h).
@@ -237,17 +249,14 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
   const Eigen::VectorXd marginal = first_contact_marginal_bounds(F.mean.head(T), var_l.head(T));
   Eigen::VectorXd expected_d = Eigen::VectorXd::Zero(T);
   std::vector<char> control(static_cast<std::size_t>(T), 0);
-  Eigen::Index control_rows = 0;
   for (Eigen::Index k = 0; k < T && dw > 0 && options.control_variates; ++k) {
     const double sd = std::sqrt(var_l(k));
     expected_d(k) = k == 0 ? (sd > 0.0 ? normal_cdf(-F.mean(0) / sd) : (F.mean(0) <= 0.0 ? 1.0 : 0.0))
                            : crossing_pair_probability(F.mean(k - 1), var_l(k - 1), F.mean(k), var_l(k),
                                                        F.L.row(k - 1).dot(F.L.row(k)));
-    if (std::min(expected_d(k), marginal(k)) > kControlFloor) {
-      control[static_cast<std::size_t>(k)] = 1;
-      control_rows = k + 1;
-    }
+    if (std::min(expected_d(k), marginal(k)) > kControlFloor) control[static_cast<std::size_t>(k)] = 1;
   }
+  Eigen::Index control_rows = control_rows_of(control);
   Eigen::MatrixXd d_sum = Eigen::MatrixXd::Zero(T, M), dd_sum = d_sum, hd_sum = d_sum, hh_sum = d_sum;
   Eigen::RowVectorXd miss2_sum = Eigen::RowVectorXd::Zero(M);
   Eigen::VectorXd beta = Eigen::VectorXd::Zero(T);
@@ -266,9 +275,7 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
           std::vector<ControlFit> fits;
           control = paying_controls(first_sum, hh_sum, d_sum, dd_sum, hd_sum, miss_sum, miss2_sum,
                                     2.0 * static_cast<double>(first - 1) * M, control, fits);
-          control_rows = 0;
-          for (Eigen::Index k = 0; k < T; ++k)
-            if (control[static_cast<std::size_t>(k)]) control_rows = k + 1;
+          control_rows = control_rows_of(control);
           for (auto& c : sums) c.rows = control_rows;
         }
         detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
@@ -295,8 +302,7 @@ ContactDistribution conditional_first_contact(const Eigen::VectorXd& mean_f, con
           beta.setZero();
           for (Eigen::Index k = 0; k < T; ++k) {
             if (!used[static_cast<std::size_t>(k)]) {
-              const double mh = first_sum.row(k).sum() / n;
-              residual(k) = std::max(0.0, hh_sum.row(k).sum() / n - mh * mh);
+              residual(k) = plain_variance(first_sum, hh_sum, k, n);
               continue;
             }
             const ControlFit& f = fits[static_cast<std::size_t>(k)];
