@@ -28,6 +28,20 @@
 
 namespace gpis::grasp::detail {
 
+// The conditional passes' adaptive budget: run(first, last) adds lattice points first..last of
+// every shift; rounds of first_target points, then doubling the total, until met(done) or the
+// next round would pass max_points. Returns the points per shift done.
+template <class Run, class Met>
+std::int64_t doubling_rounds(std::int64_t first_target, std::int64_t max_points, Run&& run, Met&& met) {
+  std::int64_t done = 0, target = first_target;
+  while (true) {
+    run(done + 1, target);
+    done = target;
+    if (met(done) || 2 * done > max_points) return done;
+    target = 2 * done;
+  }
+}
+
 // Per-shift estimates of P(first = k) (T x M) and P(miss) (1 x M) into the summary:
 // means, standard errors over the shifts, prefixes by telescoping (contact_distribution.cpp).
 void summarise_shifts(const Eigen::MatrixXd& first_s, const Eigen::RowVectorXd& miss, ContactDistribution& out);

@@ -133,10 +133,7 @@ using detail::summarise_shifts;
 template <class Run, class Summarise>
 void refine(const ContactOptions& options, bool one_round, std::int64_t first_target, ContactDistribution& out,
             Run run, Summarise summarise) {
-  std::int64_t done = 0, target = first_target;
-  while (true) {
-    run(done + 1, target);
-    done = target;
+  out.points_per_shift = detail::doubling_rounds(first_target, options.max_points_per_shift, run, [&](std::int64_t done) {
     // summarise returns the TV the rule should count beyond the standard errors' (>= 0), or
     // a negative value when the reported standard errors already say it all.
     const double beyond = summarise(done);
@@ -144,10 +141,8 @@ void refine(const ContactOptions& options, bool one_round, std::int64_t first_ta
     const double implied_tv = beyond >= 0.0 ? beyond : 0.5 * std::sqrt(2.0 / M_PI) * (out.std_error.sum() + out.p_miss_std_error);
     out.tolerance_met = one_round || ((options.abs_tolerance <= 0.0 || 3.0 * worst <= options.abs_tolerance) &&
                                       (options.tv_tolerance <= 0.0 || implied_tv <= options.tv_tolerance));
-    if (out.tolerance_met || 2 * done > options.max_points_per_shift) break;
-    target = 2 * done;
-  }
-  out.points_per_shift = done;
+    return out.tolerance_met;
+  });
   // A bin whose control-adjusted estimate came out below 0 (by less than its standard error)
   // reports 0; the rest is renormalised so that the bins and P(miss) still sum to 1.
   if ((out.probability.array() < 0.0).any() || out.p_miss < 0.0) {

@@ -671,21 +671,16 @@ FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, con
     }
   });
   };
-  // Rounds: points_per_shift, then doubling the total until the implied TV of the normals,
-  // 0.5 sqrt(2/pi) sum_b se_b, is <= tv_tolerance (0: one round) or max_points_per_shift is reached.
-  const std::int64_t cap = std::max(options.points_per_shift, options.max_points_per_shift);
-  std::int64_t done = 0, target = options.points_per_shift;
+  // The budget: doubling until the implied TV of the normals, 0.5 sqrt(2/pi) sum_b se_b, is
+  // <= tv_tolerance (0: one round), as the contact pass's (no contact: the summary reports it).
   bool met = false;
-  for (;;) {
-    run_points(done + 1, target);
-    done = target;
-    if (!(hist.sum() > 0.0)) break;  // no contact: the summary reports it
-    const Eigen::VectorXd p = hist.rowwise().sum() / hist.sum();
-    met = options.tv_tolerance > 0.0 &&
-          0.5 * std::sqrt(2.0 / kPiNormals) * shift_std_error(hist, p).sum() <= options.tv_tolerance;
-    if (met || options.tv_tolerance <= 0.0 || done >= cap) break;
-    target = std::min(cap, 2 * done);
-  }
+  const std::int64_t done =
+      detail::doubling_rounds(options.points_per_shift, options.max_points_per_shift, run_points, [&](std::int64_t) {
+        if (options.tv_tolerance <= 0.0 || !(hist.sum() > 0.0)) return true;
+        const Eigen::VectorXd p = hist.rowwise().sum() / hist.sum();
+        met = 0.5 * std::sqrt(2.0 / kPiNormals) * shift_std_error(hist, p).sum() <= options.tv_tolerance;
+        return met;
+      });
   FirstContactNormals out = summarise_normal_pass(first_sum, miss_sum, hist, mean_sum, zero, done, bins, F,
                                                   Rf.lattice_dim() > 0);
   out.tolerance_met = met;
