@@ -279,14 +279,10 @@ int run_contact(const ContactArgs& a) {
                   {"weights", method == grasp::ContactMethod::Conditional ? "the same conditional pass"
                                                                           : "the line-order first-crossing pass"},
                   {"bins", d.bins.size()}};
-  if (d.normal_pass.ran)
-    j["normals"]["pass"] = {{"integration", d.normal_pass.integration},
-                            {"points_per_shift", d.normal_pass.points_per_shift},
-                            {"estimated_tv", d.normal_pass.estimated_tv},
-                            {"tv_tolerance", grasp::normal_pass_options(o, dim).tv_tolerance},
-                            {"tolerance_met", d.normal_pass.tolerance_met},
-                            {"filled_bins", d.normal_pass.filled_bins},
-                            {"filled_mass", d.normal_pass.filled_mass}};
+  if (d.normal_pass.ran) {
+    j["normals"]["pass"] = pipeline::normal_pass_json(d.normal_pass);
+    j["normals"]["pass"]["tv_tolerance"] = grasp::normal_pass_options(o, dim).tv_tolerance;
+  }
   if (dim == 3)
     j["normals"]["binning"] = {{"sphere", "S^2, equal-area: polar bands equal in z = cos(theta), azimuth sectors in phi"},
                                {"polar_bins", d.bins.n_polar}, {"azimuth_bins", d.bins.n_azimuth}};

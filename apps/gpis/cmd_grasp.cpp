@@ -164,9 +164,13 @@ int run_grasp(const GraspArgs& a) {
     if (!l.missed)
       std::cout << ", E[c] (" << l.contact_parameters.mean.transpose() << "), E|c-c̄| " << l.contact_parameters.expected_deviation;
     if (!l.missed && !l.normal_undefined)
-      std::cout << ", n̄ (" << l.normal_parameters.mean_direction.transpose() << "), E|n-n̄| " << l.normal_parameters.expected_deviation;
+      std::cout << ", n̄ (" << l.normal_parameters.mean_direction.transpose() << "), E|n-n̄| " << l.normal_parameters.expected_deviation
+                << " (" << grasp::to_string(l.normal_model) << (l.normal_fallback ? ": the first-crossing pass reached no contact" : "")
+                << ")";
     std::cout << "; " << l.line.size() << " points";
-    if (!l.missed && l.normal_points < l.line.size()) std::cout << " (normals from the " << l.normal_points << " with contact mass)";
+    if (!l.missed && l.normal_points < l.line.size())
+      std::cout << (l.normal_model == grasp::NormalModel::FirstCrossing ? " (normals from the first " : " (normals from the ")
+                << l.normal_points << (l.normal_model == grasp::NormalModel::FirstCrossing ? ")" : " with contact mass)");
     if (l.refinement.refined && !l.refinement.windows.empty())
       std::cout << ", step " << l.refinement.fine_step << " where the contact can be";
     std::cout << "\n";

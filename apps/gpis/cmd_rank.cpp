@@ -28,7 +28,7 @@ namespace {
 using json = nlohmann::json;
 
 struct RankArgs {
-  std::string object, data, candidates_file, out, plot, ply, by = "ql";
+  std::string object, data, candidates_file, out, plot, ply, by = "ql", normals = "first-crossing";
   int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 0, reports = 0, approaches = 1;
   int screen = -1;  // --by pfc: evaluate only the best `screen` by the screen fully (0: all; -1: grasp::default_screen)
   long samples = 200;
@@ -142,6 +142,7 @@ void plot_jaws(const std::string& output, const inputs::TriangleMesh& mesh, cons
 
 int run_rank(const RankArgs& a) {
   const auto criterion = grasp::parse_rank_criterion(a.by);
+  const grasp::NormalModel normals_2d = grasp::parse_normal_model(a.normals);
   if (a.threads < 1) throw usage_error("--threads must be >= 1");
   if (a.best < 1) throw usage_error("--best must be >= 1");
   if (a.points < 0 || a.points == 1) throw usage_error("--points must be 0 (the default) or >= 2");
@@ -208,6 +209,7 @@ int run_rank(const RankArgs& a) {
   ro.criterion = criterion;
   ro.threads = a.threads;
   ro.evaluation = grasp::ranking_evaluation_options(a.seed);  // lighter than `gpis grasp`'s, for speed
+  ro.evaluation.normal_model_2d = normals_2d;
   if (solid) ro.evaluation.com_resolution = 10;  // as `gpis grasp` in 3-D: the joint Monte Carlo stays small
   ro.monte_carlo.samples = a.samples;
   ro.monte_carlo.seed = a.seed;
@@ -368,6 +370,11 @@ CommandRegistration rank_registration{
                      "--by pfc: screen every candidate by a cheap P(force closure) (contacts where the mean crosses 0) and "
                      "evaluate only the best M fully (default 50 by pfc; 0: evaluate all)")
           ->type_name("M");
+      sub.add_option("--normals", a->normals,
+                     "2-D: each line's normals, first-crossing (default: the normal at the first crossing, one round of "
+                     "8 x 32 lattice points) or eq13 (eq. 13 given f = 0: ~1/3 less time, E[n] up to 35 degrees off on "
+                     "Table I's lines); 3-D uses eq13")
+          ->type_name("MODEL");
       sub.add_option("--approaches", a->approaches, "3-D: approach angles about the axis per antipodal pair (default 1)");
       sub.add_option("--reports", a->reports, "write the full `gpis grasp` reports of the best K into --out (default 0)")
           ->type_name("K");

@@ -6,6 +6,7 @@
 // Usage: bench_table1 [N=100000] [docs/table1.md] [T=100] [conditional|line] [normal points
 // per shift, conditional only]; otherwise the library's defaults (LineDistributionOptions).
 // JSON to stdout.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -15,7 +16,9 @@
 #include <sstream>
 #include <string>
 
+#include "gpis/grasp/divergence.h"
 #include "gpis/grasp/line_distributions.h"
+#include "gpis/grasp/normal_distribution.h"
 #include "table1_objects.h"
 
 using namespace gpis;
@@ -57,18 +60,37 @@ int main(int argc, char** argv) {
                                           {"tv", v.contact_exact.total_variation}}},
                           {"contact_3a", {{"paper_kl", v.contact_paper.paper_kl}, {"kl_mc_to_analytic", num(v.contact_paper.kl_qp)},
                                           {"tv", v.contact_paper.total_variation}}}};
-      if (v.has_normals)
+      // Eq. 13 given f_k = 0 on the same line and bins (what gpis grasp used before session 26), and
+      // the angle of each E[n] from the Monte Carlo normals' mean, in degrees.
+      double tv13 = -1.0, angle = -1.0, angle13 = -1.0;
+      if (v.has_normals && d.has_normal_parameters) {
+        const grasp::NormalDistribution eq13 = grasp::marginal_normal_distribution(
+            d.joint, d.contact.resolved_probability(), d.bins, grasp::GradientConditioning::OnZeroValue);
+        tv13 = grasp::compare_distributions(eq13.probability, v.normal_histogram).total_variation;
+        auto degrees = [&](const Eigen::VectorXd& m) {
+          return std::acos(std::clamp(m.normalized().dot(v.normal_mean.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
+        };
+        angle = degrees(d.normals.bin_mean.rowwise().sum());
+        angle13 = degrees(eq13.bin_mean.rowwise().sum());
         r["normals"] = {{"paper_kl", v.normals.paper_kl}, {"kl_mc_to_analytic", num(v.normals.kl_qp)},
-                        {"tv", v.normals.total_variation}};
+                        {"tv", v.normals.total_variation}, {"mean_angle_to_mc_degrees", angle},
+                        {"eq13_f0_tv", tv13}, {"eq13_f0_mean_angle_to_mc_degrees", angle13}};
+      }
       out.push_back(r);
-      char buf[512];
-      std::snprintf(buf, sizeof buf, "| %s (%s) | %s | %.4f | %.4f | %.4f | %.4f | %.4f | %.4f | %s | %s | %s |\n",
+      auto cell = [](double x, int digits) {
+        char b[32];
+        std::snprintf(b, sizeof b, "%.*f", digits, x);
+        return x >= 0.0 ? std::string(b) : std::string("-");
+      };
+      char buf[640];
+      std::snprintf(buf, sizeof buf, "| %s (%s) | %s | %.4f | %.4f | %.4f | %.4f | %.4f | %.4f | %s | %s | %s | %s | %s | %s |\n",
                     c.name.c_str(), c.source.c_str(), l.name, d.contact.p_miss, v.contact_exact.paper_kl,
                     v.contact_exact.kl_qp, v.contact_exact.total_variation, v.contact_paper.paper_kl,
                     v.contact_paper.total_variation,
                     v.has_normals ? std::to_string(v.normals.paper_kl).c_str() : "-",
                     v.has_normals ? std::to_string(v.normals.kl_qp).c_str() : "-",
-                    v.has_normals ? std::to_string(v.normals.total_variation).c_str() : "-");
+                    v.has_normals ? std::to_string(v.normals.total_variation).c_str() : "-", cell(angle, 3).c_str(),
+                    cell(tv13, 4).c_str(), cell(angle13, 2).c_str());
       rows << buf;
     }
   }
@@ -93,11 +115,14 @@ int main(int argc, char** argv) {
       << ", 72 angle bins; N = " << N << " joint\n"
       << "Monte Carlo samples (seed 7). Contact bins: the T points plus a miss bin.\n"
       << "paper KL = 1/2 (KL(p||q) + KL(q||p)) over bins where both are non-zero (the authors' definition);\n"
-      << "KL = KL(MC || analytic), plain; TV = total variation.\n\n"
+      << "KL = KL(MC || analytic), plain; TV = total variation. E[n] angle: degrees between the normals' mean\n"
+      << "and the Monte Carlo normals' mean. Eq. 13 (f = 0): the normals as the mixture over 3b of grad f given\n"
+      << "f_k = 0 alone, which gpis grasp and gpis rank used before session 26 (NormalModel::OnZeroValue).\n\n"
       << "Paper's Table I (KL, their definition, 5000 samples): contact 0.14 / 0.08 / 0.02, normals 0.35 / 0.12 / 0.16\n"
       << "for marker / tape / loofa.\n\n"
-      << "| object | line | P(miss) | 3b paper KL | 3b KL | 3b TV | 3a paper KL | 3a TV | normal paper KL | normal KL | normal TV |\n"
-      << "|---|---|---|---|---|---|---|---|---|---|---|\n"
+      << "| object | line | P(miss) | 3b paper KL | 3b KL | 3b TV | 3a paper KL | 3a TV | normal paper KL | normal KL | normal TV "
+         "| E[n] angle | eq. 13 (f = 0) normal TV | its E[n] angle |\n"
+      << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
       << rows.str();
   }
   return 0;

@@ -290,6 +290,9 @@ class WedgeBinner {
     bool regular = false;         // S positive definite (else the orthant route)
     double l11 = 0.0, l21 = 0.0, l22 = 0.0;
     std::vector<double> psi;      // n + 1 whitened edge angles, increasing, spanning 2 pi
+    // Per bin b, cos and sin of its 4 Gauss-Legendre node angles (one piece), at [8 b + 2 j],
+    // [8 b + 2 j + 1]: whitened_mass turns them by the mean's angle without libm.
+    std::vector<double> node;
     // Rank one (the smaller eigenvalue <= 1e-6 of the larger, as along a densely sampled line,
     // whose own direction's derivative f determines): x = m + t e, t ~ N(0, sigma^2).
     bool rank_one = false;
@@ -302,6 +305,10 @@ class WedgeBinner {
       const double phi = -kPiNormals + width_ * e;
       cos_.push_back(std::cos(phi));
       sin_.push_back(std::sin(phi));
+      if (e < n_) {
+        centre_cos_.push_back(std::cos(phi + 0.5 * width_));
+        centre_sin_.push_back(std::sin(phi + 0.5 * width_));
+      }
     }
     mass_.assign(static_cast<std::size_t>(n_), 0.0);
   }
@@ -340,6 +347,14 @@ class WedgeBinner {
       while (e > 0 && a < w.psi.back()) a += 2.0 * kPiNormals;  // unwrap: det L > 0 keeps the order
       w.psi.push_back(a);
     }
+    w.node.resize(static_cast<std::size_t>(8 * n_));
+    for (int b = 0; b < n_; ++b) {
+      const double a = w.psi[static_cast<std::size_t>(b)], h = w.psi[static_cast<std::size_t>(b + 1)] - a;
+      for (int j = 0; j < 4; ++j) {
+        w.node[static_cast<std::size_t>(8 * b + 2 * j)] = std::cos(a + h * kGaussNode[j]);
+        w.node[static_cast<std::size_t>(8 * b + 2 * j + 1)] = std::sin(a + h * kGaussNode[j]);
+      }
+    }
     return w;
   }
 
@@ -351,12 +366,14 @@ class WedgeBinner {
     const double mm = m[0] * m[0] + m[1] * m[1], scale = mm + S[0] + S[2];
     if (!(scale > 0.0) || !std::isfinite(scale)) return false;
     double r = 0.0, theta = 0.0;
+    MeanAngle nu;
     if (wk.regular) {
       const double n1 = m[0] / wk.l11, n2 = (m[1] - wk.l21 * n1) / wk.l22;
       r = std::hypot(n1, n2);
       theta = std::atan2(n2, n1);
+      nu = {r, theta, r > 0.0 ? n1 / r : 1.0, r > 0.0 ? n2 / r : 0.0};
     }
-    auto bin_mass = [&](int b) { return wk.regular ? whitened_mass(b, r, theta, wk) : orthant_mass(b, m, S, scale); };
+    auto bin_mass = [&](int b) { return wk.regular ? whitened_mass(b, nu, wk) : orthant_mass(b, m, S, scale); };
     int left = 0, right = 0;
     if (wk.rank_one && !sweep(m, wk, left, right)) return false;
     const int b0 = mm > 0.0 ? static_cast<int>(bins_.bin_of(m)) : 0;
@@ -395,10 +412,21 @@ class WedgeBinner {
         const double pa = p + before, pb = p + after;  // twice the edge densities, in mass per bin
         delta = width_ * (pb - pa) / (6.0 * (pa + pb));
       }
+      // The unit vector at centre + delta, turned from the centre's (|delta| <= half a bin).
+      double cd, sd;
+      if (width_ <= 0.2) {  // Taylor to delta^9 / 9!: below 3e-17 for |delta| <= 0.1
+        const double d2 = delta * delta;
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
+        sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+      } else {
+        cd = std::cos(delta);
+        sd = std::sin(delta);
+      }
+      const double cc = centre_cos_[static_cast<std::size_t>(b)], sc = centre_sin_[static_cast<std::size_t>(b)];
       const double wp = weight * p;
       hist[b] += wp;
-      mean[2 * b] += wp * std::cos(centre + delta);
-      mean[2 * b + 1] += wp * std::sin(centre + delta);
+      mean[2 * b] += wp * (cc * cd - sc * sd);
+      mean[2 * b + 1] += wp * (sc * cd + cc * sd);
     }
     return true;
   }
@@ -458,13 +486,29 @@ class WedgeBinner {
     return true;
   }
 
-  double whitened_mass(int b, double r, double theta, const Whitened& wk) const {
+  // The whitened mean nu = L^-1 m: |nu|, its angle, and that angle's cos and sin.
+  struct MeanAngle {
+    double r = 0.0, theta = 0.0, c = 1.0, s = 0.0;
+  };
+
+  double whitened_mass(int b, const MeanAngle& nu, const Whitened& wk) const {
+    const double r = nu.r, theta = nu.theta;
     const double h = wk.psi[static_cast<std::size_t>(b + 1)] - wk.psi[static_cast<std::size_t>(b)];
-    const double d1 = std::remainder(wk.psi[static_cast<std::size_t>(b)] - theta, 2.0 * kPiNormals), d2 = d1 + h;
     if (r <= 8.5) {  // p is smooth on the angular scale 1 / r: pieces of width <= 1 / (2 r)
       const int pieces = std::max(1, static_cast<int>(std::ceil(2.0 * r * h)));
-      const double step = h / pieces, flat = std::exp(-0.5 * r * r) / (2.0 * kPiNormals);
+      const double flat = std::exp(-0.5 * r * r) / (2.0 * kPiNormals);
       double sum = 0.0;
+      if (pieces == 1) {  // the usual case: the nodes' angles less theta by angle addition
+        const double* node = wk.node.data() + 8 * b;
+        for (int j = 0; j < 4; ++j) {
+          const double c = node[2 * j], sn = node[2 * j + 1];
+          const double u = r * (c * nu.c + sn * nu.s), v = r * (sn * nu.c - c * nu.s);
+          sum += kGaussWeight[j] * (flat + u * (1.0 - tail_.upper(u)) * normal_pdf(v));
+        }
+        return std::max(0.0, sum * h);
+      }
+      const double d1 = std::remainder(wk.psi[static_cast<std::size_t>(b)] - theta, 2.0 * kPiNormals);
+      const double step = h / pieces;
       for (int i = 0; i < pieces; ++i)
         for (int j = 0; j < 4; ++j) {
           const double d = d1 + step * (i + kGaussNode[j]), u = r * std::cos(d), v = r * std::sin(d);
@@ -472,6 +516,7 @@ class WedgeBinner {
         }
       return std::max(0.0, sum * step);
     }
+    const double d1 = std::remainder(wk.psi[static_cast<std::size_t>(b)] - theta, 2.0 * kPiNormals), d2 = d1 + h;
     // r > 8.5: the mass with |D| > pi / 2 is below e^{-r^2/2} < 1e-15; on |D| < pi / 2 the
     // substitution t = r sin D turns p dD into phi(t) Phi(sqrt(r^2 - t^2)) dt (the flat term,
     // < 1e-16, dropped), smooth on |t| <= 8.5 < r where all but 2e-17 of phi's mass lies.
@@ -518,7 +563,7 @@ class WedgeBinner {
   int n_;
   double width_;
   const NormalTailTable& tail_;
-  std::vector<double> cos_, sin_, mass_;
+  std::vector<double> cos_, sin_, centre_cos_, centre_sin_, mass_;
 };
 
 // Per bin the standard error of the normals over the shifts (each shift's own ratio estimate).
@@ -553,7 +598,13 @@ FirstContactNormals summarise_normal_pass(const Eigen::MatrixXd& first_sum, cons
   NormalDistribution& nd = out.normals;
   nd.bins = bins;
   const double binned = hist.sum();
-  if (!(binned > 0.0)) throw usage_error("normal distribution: all contact weights are zero (no contact)");
+  if (!(binned > 0.0)) {  // no evaluation reached a contact: every bin 0 (the caller decides)
+    out.reached = false;
+    nd.probability = Eigen::VectorXd::Zero(nb);
+    nd.bin_mean = Eigen::MatrixXd::Zero(dim, nb);
+    out.normal_std_error = Eigen::VectorXd::Zero(nb);
+    return out;
+  }
   nd.probability = hist.rowwise().sum() / binned;
   nd.bin_mean = Eigen::Map<const Eigen::MatrixXd>(Eigen::VectorXd(mean_sum.rowwise().sum() / binned).data(), dim, nb);
   nd.quadrature_total = 1.0;
@@ -688,10 +739,9 @@ FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, con
 }
 }  // namespace
 
-FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction& joint,
-                                                      const DirectionBins& bins,
-                                                      const ContactOptions& options,
-                                                      NormalIntegration integration) {
+namespace {
+FirstContactNormals first_contact_normals_pass(const gp::JointPrediction& joint, const DirectionBins& bins,
+                                               const ContactOptions& options, NormalIntegration integration) {
   if (!joint.with_gradient) throw usage_error("first-contact normals: joint has no gradients");
   bins.validate();
   if (bins.dim != joint.dim)
@@ -737,6 +787,31 @@ FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction&
              });
   });
   return summarise_normal_pass(first_sum, miss_sum, hist, mean_sum, zero, N, bins, F, R.lattice_dim() > 0);
+}
+}  // namespace
+
+FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction& joint, const DirectionBins& bins,
+                                                      const ContactOptions& options, NormalIntegration integration,
+                                                      NoContact no_contact) {
+  FirstContactNormals out = first_contact_normals_pass(joint, bins, options, integration);
+  if (!out.reached && no_contact == NoContact::Throw)
+    throw usage_error("first-contact normals: no evaluation reached a contact (the line misses, or its contact is "
+                      "too rare for " + std::to_string(out.contact.points_per_shift) + " lattice points per shift)");
+  return out;
+}
+
+NormalPassReport normal_pass_report(const FirstContactNormals& pass, int dim, NormalIntegration integration) {
+  NormalPassReport r;
+  r.ran = true;
+  const bool gradient_noise =
+      integration == NormalIntegration::GradientNoise || (integration == NormalIntegration::Automatic && dim == 2);
+  r.integration = gradient_noise ? "gradient noise" : "arcs";
+  r.points_per_shift = pass.contact.points_per_shift;
+  r.estimated_tv = pass.estimated_tv;
+  r.tolerance_met = pass.tolerance_met;
+  r.filled_bins = pass.filled_bins;
+  r.filled_mass = pass.filled_mass;
+  return r;
 }
 
 }  // namespace gpis::grasp

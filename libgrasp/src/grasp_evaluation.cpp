@@ -175,16 +175,41 @@ LineEvaluation line_contact(const gp::GaussianProcess& gp, const Workspace& work
   e.missed = !(resolved.sum() > 1e-12);
   if (e.missed) return e;
   e.contact_parameters = contact_parameters(e.line.points, e.contact.probability, e.contact.p_miss);
+  e.normal_model = workspace.dim() == 2 ? options.normal_model_2d : options.normal_model_3d;
   e.normal_support = normal_support(resolved, kNormalWeightLeftOut, &e.normal_weight_left_out);
+  if (e.normal_model == NormalModel::FirstCrossing) {
+    // The first crossing at k depends on every point before it: the prefix up to the last kept point.
+    const Eigen::Index last = e.normal_support.back();
+    e.normal_support.resize(static_cast<std::size_t>(last + 1));
+    std::iota(e.normal_support.begin(), e.normal_support.end(), Eigen::Index{0});
+    e.normal_weight_left_out = e.contact.probability.tail(e.contact.probability.size() - last - 1).sum();
+  }
   e.normal_points = static_cast<Eigen::Index>(e.normal_support.size());
   return e;
 }
 
-// Eq. 13 from the (f, grad f) joint at the normal support's points (their order).
+// The line's normals (e.normal_model) from the (f, grad f) joint at the normal support's points
+// (their order): the first-crossing pass over that prefix of the line, or eq. 13.
 void line_normals(LineEvaluation& e, const gp::JointPrediction& joint, const EvaluationOptions& options, int dim) {
   DirectionBins bins = options.bins;
   bins.dim = dim;  // the bin counts come from the options, the sphere from the data
-  e.normals = marginal_normal_distribution(joint, e.contact.probability(e.normal_support), bins);
+  if (e.normal_model == NormalModel::FirstCrossing) {
+    const FirstContactNormals pass =
+        conditional_first_contact_normals(joint, bins, options.normal_pass, NormalIntegration::Automatic, NoContact::Report);
+    e.normal_pass = normal_pass_report(pass, dim);
+    if (pass.reached) {
+      e.normals = pass.normals;
+    } else {
+      // A contact too rare for the pass's budget (it carries little of a grasp): eq. 13, reported.
+      e.normal_model = NormalModel::OnZeroValue;
+      e.normal_fallback = true;
+    }
+  }
+  if (e.normal_model != NormalModel::FirstCrossing)
+    e.normals = marginal_normal_distribution(joint, e.contact.probability(e.normal_support), bins,
+                                             e.normal_model == NormalModel::OnZeroValue
+                                                 ? GradientConditioning::OnZeroValue
+                                                 : GradientConditioning::Unconditioned);
   try {
     e.normal_parameters = normal_parameters(e.normals);
   } catch (const Error&) {

@@ -60,14 +60,7 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
     const ContactOptions normal_options = normal_pass_options(options, bins.dim);
     if (out.contact.resolved_probability().sum() > 0.0) {
       conditional_normals = conditional_first_contact_normals(out.joint, bins, normal_options);
-      LineDistributions::NormalPass& r = out.normal_pass;
-      r.ran = true;
-      r.integration = bins.dim == 2 ? "gradient noise" : "arcs";  // NormalIntegration::Automatic
-      r.points_per_shift = conditional_normals.contact.points_per_shift;
-      r.estimated_tv = conditional_normals.estimated_tv;
-      r.tolerance_met = conditional_normals.tolerance_met;
-      r.filled_bins = conditional_normals.filled_bins;
-      r.filled_mass = conditional_normals.filled_mass;
+      out.normal_pass = normal_pass_report(conditional_normals, bins.dim);
     }
   } else if (options.normal_model == NormalModel::FirstCrossing) {
     fc = first_contact_gradients(out.joint, options.contact);
@@ -126,7 +119,11 @@ LineValidation validate_line_distributions(const LineDistributions& d, Eigen::In
     v.contact_paper =
         compare_distributions(with_miss_bin(d.paper.probability_with_miss, d.paper.p_miss), v.contact_histogram);
   v.has_contact = mc.normals.cols() > mc.zero_gradients;
-  if (v.has_contact) v.normal_histogram = histogram_directions(mc.normals, d.bins);
+  if (v.has_contact) {
+    v.normal_histogram = histogram_directions(mc.normals, d.bins);
+    // Zero columns (grad f = 0 exactly) are undefined normals: left out, as by the histogram.
+    v.normal_mean = mc.normals.rowwise().sum() / static_cast<double>(mc.normals.cols() - mc.zero_gradients);
+  }
   if (v.has_contact && d.has_contact) {
     v.normals = compare_distributions(d.normals.probability, v.normal_histogram);
     v.has_normals = true;

@@ -324,4 +324,19 @@ Eigen::VectorXd histogram_directions(const Eigen::MatrixXd& normals, const Direc
   return h;
 }
 
+const char* to_string(NormalModel model) {
+  switch (model) {
+    case NormalModel::FirstCrossing: return "first crossing";
+    case NormalModel::OnZeroValue: return "eq. 13 given f = 0";
+    case NormalModel::Unconditioned: return "eq. 13 unconditioned";
+  }
+  return "unknown";
+}
+
+NormalModel parse_normal_model(const std::string& text, const std::string& what) {
+  if (text == "first-crossing") return NormalModel::FirstCrossing;
+  if (text == "eq13") return NormalModel::OnZeroValue;
+  throw usage_error(what + ": '" + text + "' is not one of first-crossing (the normal at the first crossing), eq13 (eq. 13 given f = 0)");
+}
+
 }  // namespace gpis::grasp

@@ -109,6 +109,9 @@ json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, cons
       }
       lj["normal_points"] = l.normal_points;
       lj["normal_weight_left_out"] = l.normal_weight_left_out;
+      lj["normal_model"] = grasp::to_string(l.normal_model);
+      lj["normal_fallback"] = l.normal_fallback;
+      if (l.normal_pass.ran) lj["normal_pass"] = normal_pass_json(l.normal_pass);
     }
     j["lines"].push_back(lj);
   }
@@ -174,6 +177,12 @@ json without_timings(const json& report) {
     out[k] = without_timings(it.value());
   }
   return out;
+}
+
+json normal_pass_json(const grasp::NormalPassReport& pass) {
+  return {{"integration", pass.integration}, {"points_per_shift", pass.points_per_shift},
+          {"estimated_tv", pass.estimated_tv}, {"tolerance_met", pass.tolerance_met},
+          {"filled_bins", pass.filled_bins}, {"filled_mass", pass.filled_mass}};
 }
 
 }  // namespace gpis::pipeline

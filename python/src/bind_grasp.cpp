@@ -187,13 +187,7 @@ void bind_grasp(py::module_& m) {
       n["probability"] = vector_out(r.normals.probability);
       n["bin_mean"] = points_out(r.normals.bin_mean);
       n["point_masses"] = r.normals.point_masses;
-      if (r.normal_pass.ran)
-        n["pass"] = py::dict(py::arg("integration") = r.normal_pass.integration,
-                             py::arg("points_per_shift") = r.normal_pass.points_per_shift,
-                             py::arg("estimated_tv") = r.normal_pass.estimated_tv,
-                             py::arg("tolerance_met") = r.normal_pass.tolerance_met,
-                             py::arg("filled_bins") = r.normal_pass.filled_bins,
-                             py::arg("filled_mass") = r.normal_pass.filled_mass);
+      if (r.normal_pass.ran) n["pass"] = json_to_python(pipeline::normal_pass_json(r.normal_pass));
       out["normals"] = n;
       if (r.has_normal_parameters)
         out["normal_parameters"] = py::dict(py::arg("mean_direction") = vector_out(r.normal_parameters.mean_direction),
@@ -341,7 +335,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
   const grasp::RankOptions ro{};
   const grasp::QualityMonteCarloOptions mco{};
   m.def("rank", [](Model& s, const py::object& candidates, const std::string& by, int threads, std::uint64_t seed,
-                   long samples, const py::object& points, double friction, const py::object& screen_arg) {
+                   long samples, const py::object& points, double friction, const py::object& screen_arg,
+                   const std::string& normals) {
     std::vector<grasp::GraspSpec> specs;
     if (py::isinstance<py::int_>(candidates)) {
       // As `gpis rank` generates them (apps/gpis/cmd_rank.cpp).
@@ -370,6 +365,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     const int screen = screen_arg.is_none() ? grasp::default_screen(o.criterion) : screen_arg.cast<int>();
     o.threads = threads;
     o.evaluation = grasp::ranking_evaluation_options(seed);
+    o.evaluation.normal_model_2d = grasp::parse_normal_model(normals, "normals");
     o.monte_carlo.samples = samples;
     o.monte_carlo.seed = seed;
     o.screen = screen;
@@ -416,10 +412,13 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "and its error, and is ranked last. screen=M (by='pfc' only) screens every candidate by a cheap\n"
      "P(force closure) (contacts where the mean crosses 0, normals given f = 0 there) and evaluates\n"
      "only the best M fully; the rest follow with screened_out=True (`gpis rank --screen`; None: 50\n"
-     "by 'pfc', as `gpis rank`, 0 otherwise; 0 evaluates all). Ctrl-C stops it within one candidate (KeyboardInterrupt).",
+     "by 'pfc', as `gpis rank`, 0 otherwise; 0 evaluates all). normals: 2-D lines' normals,\n"
+     "'first-crossing' (the normal at the first crossing) or 'eq13' (eq. 13 given f = 0: faster, rougher),\n"
+     "as `gpis rank --normals`. Ctrl-C stops it within one candidate (KeyboardInterrupt).",
      py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = criterion_name(ro.criterion),
      py::arg("threads") = ro.threads, py::arg("seed") = ro.evaluation.seed, py::arg("samples") = mco.samples,
-     py::arg("points") = py::none(), py::arg("friction") = gs.friction, py::arg("screen") = py::none());
+     py::arg("points") = py::none(), py::arg("friction") = gs.friction, py::arg("screen") = py::none(),
+     py::arg("normals") = "first-crossing");
 
   // Times n Ferrari-Canny calls in C++ (the benchmark's reference for the per-call overhead).
   m.def("_ferrari_canny_seconds_in_cpp", [](const py::object& contacts, const py::object& normals, const py::object& com,

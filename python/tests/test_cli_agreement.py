@@ -121,3 +121,20 @@ def test_render_and_csv_reader_equal_gpis_render(cli, tmp_path):
     np.testing.assert_array_equal(d["X"], r["X"])
     np.testing.assert_array_equal(d["y"], r["y"])
     np.testing.assert_array_equal(d["noise"], r["noise"])
+
+
+def test_rank_with_eq13_normals_equals_gpis_rank(cli, tmp_path):
+    # normals="eq13" is `gpis rank --normals eq13`; it changes the scores (the default is the first
+    # crossing), and a bad value is the same error as the flag's, naming the keyword.
+    out = str(tmp_path / "r.json")
+    run(cli, "rank", "--object", "marker", "--candidates", "4", "--seed", "1", "--threads", "1",
+        "--normals", "eq13", "--out", out)
+    with open(out) as f:
+        ref = json.load(f)
+    gp = gpis.fit_object("marker", seed=1)
+    ranked = gpis.rank(gp, 4, seed=1, threads=1, normals="eq13")
+    assert plain(ranked) == ref["ranking"]
+    default = gpis.rank(gp, 4, seed=1, threads=1)
+    assert [r["score"] for r in plain(default)] != [r["score"] for r in plain(ranked)]
+    with pytest.raises(gpis.UsageError, match="normals: 'exact' is not one of first-crossing"):
+        gpis.rank(gp, 4, normals="exact")

@@ -142,6 +142,7 @@ TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "
   check("rank --object sphere --patch-radius -1", 2, "--patch-radius");
   check("rank --object sphere --jaw-width -1", 2, "--jaw-width");
   check("rank --object sphere --jaw-width 0", 2, "--jaw-width");
+  check("rank --object marker --normals exact", 2, "--normals");
 }
 
 TEST_CASE("gpis rank in 3-D: a jaw narrower than the object everywhere is no candidates, exit 0", "[cli_grasp]") {

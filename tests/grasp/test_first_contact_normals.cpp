@@ -268,4 +268,14 @@ TEST_CASE("the normals pass rejects bad input", "[normals]") {
   // A line that never reaches the object (shifted far off): no contact, a clear error.
   const auto miss = normals_disc_line(10, 5.0, 1e-4);
   CHECK_THROWS_AS(conditional_first_contact_normals(miss, DirectionBins{}), gpis::Error);
+  // Or, when asked, the result says so (reached false, every bin 0) for the caller to decide.
+  const FirstContactNormals none =
+      conditional_first_contact_normals(miss, DirectionBins{}, {}, NormalIntegration::Automatic, NoContact::Report);
+  CHECK_FALSE(none.reached);
+  CHECK_FALSE(none.tolerance_met);
+  CHECK(none.normals.probability.size() == DirectionBins{}.size());
+  CHECK(none.normals.probability.cwiseAbs().maxCoeff() == 0.0);
+  CHECK(conditional_first_contact_normals(normals_disc_line(10), DirectionBins{}, {}, NormalIntegration::Automatic,
+                                          NoContact::Report)
+            .reached);
 }

@@ -13,6 +13,7 @@
 #include "gpis/grasp/grasp_candidates.h"
 #include "gpis/grasp/grasp_evaluation.h"
 #include "gpis/grasp/grasp_file.h"
+#include "gpis/grasp/monte_carlo.h"
 #include "gpis/grasp/quality_monte_carlo.h"
 #include "grasp/solid_gp.h"
 
@@ -735,6 +736,92 @@ TEST_CASE("normal support: the smallest weights go while they hold at most the s
   CHECK(normal_support(w, 0.0, &dropped) == std::vector<Eigen::Index>{0, 2, 3, 4, 5});  // only the exact 0
   CHECK(dropped == 0.0);
   CHECK_THROWS_AS(normal_support(w, 1.0), Error);
+}
+
+TEST_CASE("line evaluation: 2-D normals at the first crossing agree with Monte Carlo, eq. 13 on request", "[grasp_evaluation]") {
+  // The half-observed disc from above (its far side uncertain) and a near-tangent line: E[n] of the
+  // first-crossing normals against the mean normal of brute-force joint samples at their first
+  // crossing (the line's own points, f and grad f), within 4 combined standard errors: the samples'
+  // (each component's sd / sqrt(N)) and the pass's (its bins' standard errors summed: |n_i| <= 1).
+  const auto g = fit_shape(false, true);
+  const EvaluationOptions eo = fast_options();
+  for (const LineOfAction& line : {LineOfAction{Eigen::Vector2d(0.3, 3.0), Eigen::Vector2d(0.0, -1.0)},
+                                  LineOfAction{Eigen::Vector2d(-3.0, 1.2), Eigen::Vector2d(1.0, 0.0)}}) {
+    const auto e = evaluate_line(g, box(), line, 61, eo, false);
+    REQUIRE_FALSE(e.missed);
+    REQUIRE(e.normal_model == NormalModel::FirstCrossing);
+    REQUIRE_FALSE(e.normal_fallback);
+    REQUIRE(e.normal_pass.ran);
+    CHECK(e.normal_pass.integration == "gradient noise");
+    // The prefix up to the last point with contact mass, and what lies past it.
+    REQUIRE(e.normal_support.front() == 0);
+    CHECK(e.normal_support.back() == e.normal_points - 1);
+    CHECK(e.normal_weight_left_out <= kNormalWeightLeftOut * e.contact.probability.sum());
+    MonteCarloOptions mo;
+    mo.samples = 400000;
+    mo.seed = 11;
+    mo.normals = true;
+    const auto mc = monte_carlo_first_contact(g.predict_joint(e.line.points, true), mo);
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero(), sq = Eigen::Vector2d::Zero();
+    long n = 0;
+    for (Eigen::Index c = 0; c < mc.normals.cols(); ++c) {
+      if (mc.normals.col(c).squaredNorm() == 0.0) continue;
+      sum += mc.normals.col(c);
+      sq += mc.normals.col(c).cwiseAbs2();
+      ++n;
+    }
+    REQUIRE(n > 20000);
+    const Eigen::Vector2d mean_mc = sum / static_cast<double>(n);
+    const Eigen::Vector2d se_mc = ((sq / static_cast<double>(n) - mean_mc.cwiseAbs2()) / static_cast<double>(n)).cwiseSqrt();
+    const Eigen::Vector2d mean = e.normals.bin_mean.rowwise().sum();
+    FirstContactNormals pass =
+        conditional_first_contact_normals(g.predict_joint(e.line.points(Eigen::all, e.normal_support), true),
+                                          [&] { DirectionBins b = eo.bins; b.dim = 2; return b; }(), eo.normal_pass);
+    CHECK((pass.normals.probability - e.normals.probability).cwiseAbs().maxCoeff() == 0.0);  // the same pass
+    const double se_pass = pass.normal_std_error.sum();
+    for (int i = 0; i < 2; ++i) {
+      INFO("line from (" << line.start.transpose() << "), component " << i << ": first crossing " << mean(i)
+                         << ", Monte Carlo " << mean_mc(i) << " (se " << se_mc(i) << "), pass se " << se_pass);
+      CHECK(std::abs(mean(i) - mean_mc(i)) <= 4.0 * std::hypot(se_mc(i), se_pass));
+    }
+    // Eq. 13 given f_k = 0 when asked: the mixture over the contact distribution at the points
+    // with contact mass.
+    EvaluationOptions eq13 = eo;
+    eq13.normal_model_2d = NormalModel::OnZeroValue;
+    const auto m = evaluate_line(g, box(), line, 61, eq13, false);
+    REQUIRE(m.normal_model == NormalModel::OnZeroValue);
+    CHECK_FALSE(m.normal_pass.ran);
+    DirectionBins bins = eo.bins;
+    bins.dim = 2;
+    const auto direct = marginal_normal_distribution(g.predict_joint(m.line.points(Eigen::all, m.normal_support), true),
+                                                     m.contact.probability(m.normal_support), bins);
+    CHECK((direct.probability - m.normals.probability).cwiseAbs().maxCoeff() <= 1e-12);
+    // On the line across the uncertain far side eq. 13 misses the same tolerance (E[n] (0.20, -0.59)
+    // against Monte Carlo's (0.57, -0.52)): why the first crossing is the default.
+    if (line.direction.x() != 0.0) {
+      const Eigen::Vector2d mean13 = m.normals.bin_mean.rowwise().sum();
+      INFO("eq. 13 " << mean13.transpose() << ", Monte Carlo " << mean_mc.transpose());
+      CHECK((mean13 - mean_mc).cwiseAbs().maxCoeff() > 4.0 * std::hypot(se_mc.maxCoeff(), se_pass));
+    }
+  }
+}
+
+TEST_CASE("line evaluation: a first-crossing pass that reaches no contact falls back to eq. 13 and says so",
+          "[grasp_evaluation]") {
+  // A budget of 2 x 1 lattice points (4 evaluations) on a line that passes 0.1 above the observed
+  // disc: its contact mass is resolved by the contact pass but reached by none of the 4.
+  const auto g = fit_shape(false, false);
+  EvaluationOptions eo = fast_options();
+  eo.normal_pass.shifts = 2;
+  eo.normal_pass.points_per_shift = 1;
+  eo.normal_pass.tv_tolerance = 0.0;
+  const auto e = evaluate_line(g, box(), {Eigen::Vector2d(-3.0, 1.6), Eigen::Vector2d(1.0, 0.0)}, 31, eo, false);
+  INFO("P(miss) " << e.contact.p_miss);
+  REQUIRE_FALSE(e.missed);
+  CHECK(e.normal_fallback);
+  CHECK(e.normal_model == NormalModel::OnZeroValue);
+  CHECK(e.normal_pass.ran);
+  CHECK(e.normals.probability.sum() == Approx(1.0));
 }
 
 TEST_CASE("line evaluation: normals from the points with contact mass equal the full joint's", "[grasp_evaluation][jaw]") {

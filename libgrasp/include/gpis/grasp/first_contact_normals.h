@@ -14,6 +14,8 @@
 // Gaussian with those moments (moment matching; the exact law is a mixture),
 // and marginalised over k with the exact first-contact weights (eq. 13).
 #include <Eigen/Core>
+#include <cstdint>
+#include <string>
 #include <vector>
 
 #include "gpis/gp/gaussian_process.h"
@@ -75,10 +77,33 @@ struct FirstContactNormals {
   // of that measure may be missed by all of them), each with its share as standard error.
   int filled_bins = 0;
   double filled_mass = 0.0;
+  // False: no evaluation reached a contact (the line misses, or its contact is rarer than the
+  // budget resolves); normals and their errors are then all 0 (see NoContact).
+  bool reached = true;
 };
+// What conditional_first_contact_normals does when no evaluation reached a contact: throw a
+// Usage error (the default), or return the result with reached = false for the caller to handle.
+enum class NoContact { Throw, Report };
 FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction& joint,
                                                       const DirectionBins& bins,
                                                       const ContactOptions& options = {},
-                                                      NormalIntegration integration = NormalIntegration::Automatic);
+                                                      NormalIntegration integration = NormalIntegration::Automatic,
+                                                      NoContact no_contact = NoContact::Throw);
+
+// What a conditional normals pass did, for reports (gpis contact, gpis grasp, Python): its
+// integration ("gradient noise" or "arcs"), lattice points per shift used, the implied TV of its
+// standard errors, whether it met its tolerance, and its fill of the bins no evaluation reached.
+struct NormalPassReport {
+  bool ran = false;
+  std::string integration;
+  std::int64_t points_per_shift = 0;
+  double estimated_tv = 0.0;
+  bool tolerance_met = false;
+  int filled_bins = 0;
+  double filled_mass = 0.0;
+};
+// The report of a pass that ran with `integration` (Automatic: the one dim-D uses).
+NormalPassReport normal_pass_report(const FirstContactNormals& pass, int dim,
+                                    NormalIntegration integration = NormalIntegration::Automatic);
 
 }  // namespace gpis::grasp

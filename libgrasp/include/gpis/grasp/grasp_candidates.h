@@ -58,8 +58,9 @@ struct RankedCandidate {
 inline constexpr int kCandidatePoints2d = 25;
 void set_candidate_points(std::vector<GraspSpec>& candidates, int given);
 
-// The lighter evaluation settings `gpis rank` uses for many candidates: 2.5° normal bins,
-// 4 x 128 lattice points per line, 200 interior points for b_loc, 500 COM draws.
+// The lighter evaluation settings `gpis rank` uses for many candidates: 5° normal bins, the 2-D
+// first-crossing normals from one round of 8 x 32 lattice points, 200 interior points for b_loc,
+// 500 COM draws.
 EvaluationOptions ranking_evaluation_options(std::uint64_t seed);
 
 // A cheap P(force closure) for screening many candidates before the full evaluation: each line's

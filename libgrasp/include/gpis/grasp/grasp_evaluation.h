@@ -39,6 +39,7 @@
 #include "gpis/gp/gaussian_process.h"
 #include "gpis/grasp/contact_distribution.h"
 #include "gpis/grasp/ferrari_canny.h"
+#include "gpis/grasp/first_contact_normals.h"
 #include "gpis/grasp/grasp_file.h"
 #include "gpis/grasp/grasp_parameters.h"
 #include "gpis/grasp/line_refinement.h"
@@ -74,6 +75,25 @@ struct EvaluationOptions {
   // had (8 x 256 points; the ranking's 4 x 128).
   ContactOptions contact = [] { ContactOptions c; c.tv_tolerance = 5e-3; c.threads = 1; return c; }();
   DirectionBins bins = [] { DirectionBins b; b.n_angle = 180; return b; }();
+  // Each line's normals, by dimension (NormalModel). 2-D: the normal at the first crossing, from
+  // the conditional pass over f with the gradient given f in closed form (first_contact_normals.h)
+  // with the budget normal_pass. On Table I's 16 lines its E[n] is within 0.3 degrees of 10^6-sample
+  // Monte Carlo's, where eq. 13 given f_k = 0 is off by up to 35 degrees and its |E n| by up to 0.58
+  // (docs/benchmarks.md, "Issue 20, session 26"). 3-D: eq. 13 given f_k = 0; its first-crossing
+  // pass integrates the gradients' noise by sampling (the arc pass) and costs a ranking too much.
+  NormalModel normal_model_2d = NormalModel::FirstCrossing;
+  NormalModel normal_model_3d = NormalModel::OnZeroValue;
+  // The first-crossing pass's budget: lattice points per shift doubling from points_per_shift
+  // until the normals' implied TV is <= tv_tolerance (at most max_points_per_shift), single-threaded
+  // inside the line threads.
+  ContactOptions normal_pass = [] {
+    ContactOptions c;
+    c.points_per_shift = 64;
+    c.tv_tolerance = 1e-2;
+    c.max_points_per_shift = 8192;
+    c.threads = 1;
+    return c;
+  }();
   FerrariCannyOptions quality;
   double miss_quality = -1.0;   // the quality of "no grasp" (a line that misses)
   double confidence = 0.99;     // of the local bound
@@ -100,9 +120,13 @@ struct LineEvaluation {
   ContactDistribution contact;   // exact discrete first-contact distribution, P(miss)
   bool missed = false;           // P(miss) = 1: no contact, no normal
   ContactParameters contact_parameters;  // c̄, E|c − c̄| (conditioned on contact)
-  NormalDistribution normals;            // eq. 13, OnZeroValue conditioning
+  NormalModel normal_model = NormalModel::OnZeroValue;  // which normals these are (EvaluationOptions)
+  NormalDistribution normals;            // P(n in bin | contact) by that model
+  NormalPassReport normal_pass;          // FirstCrossing: what its pass did
+  bool normal_fallback = false;          // FirstCrossing asked, its pass reached no contact: eq. 13 (OnZeroValue)
   // Eq. 13 weighs each point's gradient by its contact probability: the gradients are predicted
   // only at the points that carry all but kNormalWeightLeftOut of that mass (normal_support).
+  // FirstCrossing: every point up to the last of those (the crossing depends on all before it).
   std::vector<Eigen::Index> normal_support;  // those points' indices, ascending
   Eigen::Index normal_points = 0;
   double normal_weight_left_out = 0.0;  // the contact mass of the points left out (<= kNormalWeightLeftOut of it)

@@ -26,13 +26,12 @@
 #include "gpis/gp/gaussian_process.h"
 #include "gpis/grasp/contact_distribution.h"
 #include "gpis/grasp/divergence.h"
+#include "gpis/grasp/first_contact_normals.h"
 #include "gpis/grasp/grasp_parameters.h"
 #include "gpis/grasp/line_of_action.h"
 #include "gpis/grasp/normal_distribution.h"
 
 namespace gpis::grasp {
-
-enum class NormalModel { FirstCrossing, OnZeroValue, Unconditioned };
 
 struct LineDistributionOptions {
   Eigen::Index T = 100;         // line points (>= 2)
@@ -75,19 +74,9 @@ struct LineDistributions {
   PaperContactDistribution paper;       // 3a
   bool has_contact = false;             // 1 - P(miss) > 0
   NormalDistribution normals;           // eq. 13 over 3b (when has_contact)
-  // The conditional normals pass (FirstCrossing with contact.method = Conditional), when it ran:
-  // its integration ("gradient noise" in 2-D, "arcs" in 3-D), lattice points per shift used, the
-  // implied TV of its standard errors, whether it met normal_tv_tolerance, and its fill of the
-  // bins no evaluation reached (FirstContactNormals).
-  struct NormalPass {
-    bool ran = false;
-    std::string integration;
-    std::int64_t points_per_shift = 0;
-    double estimated_tv = 0.0;
-    bool tolerance_met = false;
-    int filled_bins = 0;
-    double filled_mass = 0.0;
-  } normal_pass;
+  // The conditional normals pass (FirstCrossing with contact.method = Conditional), when it ran
+  // ("gradient noise" in 2-D, "arcs" in 3-D; its tolerance is normal_tv_tolerance).
+  NormalPassReport normal_pass;
   ContactParameters contact_parameters; // c_bar, E||c - c_bar|| (when has_contact)
   NormalParameters normal_parameters;   // n_bar, E||n - n_bar|| (when has_contact and E[n] != 0)
   bool has_normal_parameters = false;
@@ -109,6 +98,7 @@ struct LineValidation {
   double mc_covariance_error = 0.0;    // monte_carlo.h: bound on |sampled cov - cov| entrywise
   Eigen::VectorXd contact_histogram;   // T + 1 (last: miss), sums to 1
   Eigen::VectorXd normal_histogram;    // bins, sums to 1 (empty if no sampled contact)
+  Eigen::VectorXd normal_mean;         // the sampled unit normals' mean, E[n | contact] (when has_contact)
   Divergence contact_exact;            // p = analytic 3b (+ miss), q = MC
   Divergence contact_paper;            // p = 3a (+ miss), q = MC (when has_paper)
   Divergence normals;                  // p = analytic normals, q = MC (when both exist)

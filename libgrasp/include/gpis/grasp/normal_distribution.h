@@ -34,12 +34,22 @@
 //    1e-2 of a bin on S^2, or a singular covariance) is treated as a point mass at its mean direction and
 //    counted in point_masses.
 #include <Eigen/Core>
+#include <string>
 
 #include "gpis/gp/gaussian_process.h"
 
 namespace gpis::grasp {
 
 enum class GradientConditioning { OnZeroValue, Unconditioned };
+
+// Which normal a line reports: FirstCrossing, the inward normal at the first crossing itself
+// (first_contact_normals.h); OnZeroValue and Unconditioned, eq. 13's mixture over the contact
+// distribution with grad f given f_k = 0 alone, or unconditioned (the paper's).
+enum class NormalModel { FirstCrossing, OnZeroValue, Unconditioned };
+// "first crossing", "eq. 13 given f = 0", "eq. 13 unconditioned" (reports).
+const char* to_string(NormalModel model);
+// A flag's or keyword's value: "first-crossing" or "eq13" (OnZeroValue); a Usage error naming `what`.
+NormalModel parse_normal_model(const std::string& text, const std::string& what = "--normals");
 
 struct GaussianVector {
   Eigen::VectorXd mean;

@@ -48,6 +48,9 @@ nlohmann::json fit_report(const FittedObject& object);
 nlohmann::json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobResult& result,
                             const GraspJobOptions& options);
 
+// A normals pass's report (gpis contact's normals.pass, gpis grasp's lines[i].normal_pass).
+nlohmann::json normal_pass_json(const grasp::NormalPassReport& pass);
+
 // A copy of a report (or of anything holding reports) without its timing fields ("*_seconds"),
 // for comparing runs: what remains is identical for the same inputs and seed.
 nlohmann::json without_timings(const nlohmann::json& report);
