@@ -649,8 +649,12 @@ FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, con
   constexpr int kNodes = 2;
   const Eigen::Index T = joint.T, nb = bins.size(), rf = R.f_columns, rest = R.A.cols() - rf;
   const int M = options.shifts;
-  detail::RotatedLineFactor Rf = R;
+  detail::RotatedLineFactor Rf;  // R without the gradient-only columns
+  Rf.T = R.T;
+  Rf.mean = R.mean;
+  Rf.b = R.b;
   Rf.A = R.A.leftCols(rf);
+  Rf.f_columns = rf;
   const WedgeBinner shared(bins);
   std::vector<WedgeBinner::Whitened> cov(static_cast<std::size_t>(T));  // S_k, whitened
   for (Eigen::Index k = 0; k < T; ++k) {
@@ -664,63 +668,73 @@ FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, con
   std::vector<int> zero(static_cast<std::size_t>(M), 0);
   struct Piece {
     Eigen::Index e, k;
-    double lo, hi, mass, c[2];
+    double lo, hi, mass;
   };
   const std::uint64_t node_seed = block_seed(options.seed, 0x6e6f726d616c73ULL);  // "normals"
   // Lattice points first..last of every shift (s needs nodes even where f is exact in one point).
   auto run_points = [&](std::int64_t first, std::int64_t last) {
-  detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
-    WedgeBinner binner(bins);
-    double* h = hist.col(s).data();
-    double* mu = mean_sum.col(s).data();
-    int& z = zero[static_cast<std::size_t>(s)];
-    const std::uint64_t shift_seed = block_seed(node_seed, static_cast<std::uint64_t>(s));
-    std::vector<Piece> pieces, sorted;
-    std::vector<Eigen::Index> start;
-    for (std::int64_t p0 = first; p0 <= last; p0 += detail::ConditionalLinePass::kChunk) {
-      const std::int64_t p1 = std::min<std::int64_t>(last, p0 + detail::ConditionalLinePass::kChunk - 1);
-      const Eigen::Index B = static_cast<Eigen::Index>(p1 - p0 + 1), E = 2 * B;
-      pieces.clear();
-      pass.run(static_cast<int>(s), p0, p1, first_sum.col(s).data(), miss_sum(s),
-               [&](Eigen::Index e, const double* w, Eigen::Index k, double lo, double hi, double mass) {
-                 pieces.push_back({e, k, lo, hi, mass,
-                                   {pass.row_value(T + 2 * k, w), pass.row_value(T + 2 * k + 1, w)}});
-               });
-      // Group by evaluation (stable: each evaluation's pieces stay in row order).
-      start.assign(static_cast<std::size_t>(E + 1), 0);
-      for (const Piece& pc : pieces) ++start[static_cast<std::size_t>(pc.e + 1)];
-      for (Eigen::Index e = 0; e < E; ++e) start[static_cast<std::size_t>(e + 1)] += start[static_cast<std::size_t>(e)];
-      sorted.resize(pieces.size());
-      {
-        std::vector<Eigen::Index> fill(start.begin(), start.end() - 1);
-        for (const Piece& pc : pieces) sorted[static_cast<std::size_t>(fill[static_cast<std::size_t>(pc.e)]++)] = pc;
-      }
-      for (Eigen::Index e = 0; e < E; ++e) {
-        const std::size_t a = static_cast<std::size_t>(start[static_cast<std::size_t>(e)]),
-                          b = static_cast<std::size_t>(start[static_cast<std::size_t>(e + 1)]);
-        if (a == b) continue;
-        double total = 0.0;
-        for (std::size_t i = a; i < b; ++i) total += sorted[i].mass;
-        const std::int64_t point = p0 + (e % B);
-        const double v = uniform_from_bits(block_seed(shift_seed, static_cast<std::uint64_t>(2 * point + (e >= B))));
-        std::size_t i = a;
-        double before = 0.0;  // the mass of the pieces before i
-        for (int j = 0; j < kNodes; ++j) {
-          const double target = (j + v) / kNodes * total;
-          while (i + 1 < b && before + sorted[i].mass <= target) before += sorted[i++].mass;
-          const Piece& pc = sorted[i];
-          const double frac = std::min(1.0, std::max(0.0, (target - before) / pc.mass));
-          const double q_lo = pass.upper(pc.lo), q_hi = pass.upper(pc.hi);
-          const double q = q_lo - frac * (q_lo - q_hi);  // P(Z > s) at the node
-          double sn = q < 0.5 ? -normal_quantile(std::max(q, 1e-300)) : normal_quantile(std::max(1.0 - q, 1e-300));
-          sn = std::min(std::max(sn, pc.lo), pc.hi);
-          const Eigen::Index row = T + 2 * pc.k;
-          const double x[2] = {-(pc.c[0] + R.b(row) * sn), -(pc.c[1] + R.b(row + 1) * sn)};  // the inward normal's vector
-          if (!binner.add(x, cov[static_cast<std::size_t>(pc.k)], total / kNodes, h, mu)) ++z;
+    detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
+      WedgeBinner binner(bins);
+      double* h = hist.col(s).data();
+      double* mu = mean_sum.col(s).data();
+      int& z = zero[static_cast<std::size_t>(s)];
+      const std::uint64_t shift_seed = block_seed(node_seed, static_cast<std::uint64_t>(s));
+      std::vector<Piece> pieces, sorted;
+      std::vector<Eigen::Index> start;
+      // Each evaluation's lattice normals w (kept from the pass: the gradient means c_k(w) are
+      // formed only for the pieces that become nodes).
+      Eigen::MatrixXd W(std::max<Eigen::Index>(rf, 1), 2 * detail::ConditionalLinePass::kChunk);
+      std::vector<char> kept(static_cast<std::size_t>(2 * detail::ConditionalLinePass::kChunk));
+      for (std::int64_t p0 = first; p0 <= last; p0 += detail::ConditionalLinePass::kChunk) {
+        const std::int64_t p1 = std::min<std::int64_t>(last, p0 + detail::ConditionalLinePass::kChunk - 1);
+        const Eigen::Index B = static_cast<Eigen::Index>(p1 - p0 + 1), E = 2 * B;
+        pieces.clear();
+        std::fill(kept.begin(), kept.end(), 0);
+        pass.run(static_cast<int>(s), p0, p1, first_sum.col(s).data(), miss_sum(s),
+                 [&](Eigen::Index e, const double* w, Eigen::Index k, double lo, double hi, double mass) {
+                   if (!kept[static_cast<std::size_t>(e)]) {
+                     kept[static_cast<std::size_t>(e)] = 1;
+                     if (rf > 0) W.col(e) = Eigen::Map<const Eigen::VectorXd>(w, rf);
+                   }
+                   pieces.push_back({e, k, lo, hi, mass});
+                 });
+        // Group by evaluation (stable: each evaluation's pieces stay in row order).
+        start.assign(static_cast<std::size_t>(E + 1), 0);
+        for (const Piece& pc : pieces) ++start[static_cast<std::size_t>(pc.e + 1)];
+        for (Eigen::Index e = 0; e < E; ++e) start[static_cast<std::size_t>(e + 1)] += start[static_cast<std::size_t>(e)];
+        sorted.resize(pieces.size());
+        {
+          std::vector<Eigen::Index> fill(start.begin(), start.end() - 1);
+          for (const Piece& pc : pieces) sorted[static_cast<std::size_t>(fill[static_cast<std::size_t>(pc.e)]++)] = pc;
+        }
+        for (Eigen::Index e = 0; e < E; ++e) {
+          const std::size_t a = static_cast<std::size_t>(start[static_cast<std::size_t>(e)]),
+                            b = static_cast<std::size_t>(start[static_cast<std::size_t>(e + 1)]);
+          if (a == b) continue;
+          double total = 0.0;
+          for (std::size_t i = a; i < b; ++i) total += sorted[i].mass;
+          const std::int64_t point = p0 + (e % B);
+          const double v = uniform_from_bits(block_seed(shift_seed, static_cast<std::uint64_t>(2 * point + (e >= B))));
+          std::size_t i = a;
+          double before = 0.0;  // the mass of the pieces before i
+          for (int j = 0; j < kNodes; ++j) {
+            const double target = (j + v) / kNodes * total;
+            while (i + 1 < b && before + sorted[i].mass <= target) before += sorted[i++].mass;
+            const Piece& pc = sorted[i];
+            const double frac = std::min(1.0, std::max(0.0, (target - before) / pc.mass));
+            const double q_lo = pass.upper(pc.lo), q_hi = pass.upper(pc.hi);
+            const double q = q_lo - frac * (q_lo - q_hi);  // P(Z > s) at the node
+            double sn = q < 0.5 ? -normal_quantile(std::max(q, 1e-300)) : normal_quantile(std::max(1.0 - q, 1e-300));
+            sn = std::min(std::max(sn, pc.lo), pc.hi);
+            const Eigen::Index row = T + 2 * pc.k;
+            const double* w = W.col(pc.e).data();
+            const double c[2] = {pass.row_value(row, w), pass.row_value(row + 1, w)};  // c_k(w)
+            const double x[2] = {-(c[0] + R.b(row) * sn), -(c[1] + R.b(row + 1) * sn)};  // the inward normal's vector
+            if (!binner.add(x, cov[static_cast<std::size_t>(pc.k)], total / kNodes, h, mu)) ++z;
+          }
         }
       }
-    }
-  });
+    });
   };
   // The budget: doubling until the implied TV of the normals, 0.5 sqrt(2/pi) sum_b se_b, is
   // <= tv_tolerance (0: one round), as the contact pass's (no contact: the summary reports it).

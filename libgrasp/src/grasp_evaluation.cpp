@@ -182,7 +182,7 @@ LineEvaluation line_contact(const gp::GaussianProcess& gp, const Workspace& work
     const Eigen::Index last = e.normal_support.back();
     e.normal_support.resize(static_cast<std::size_t>(last + 1));
     std::iota(e.normal_support.begin(), e.normal_support.end(), Eigen::Index{0});
-    e.normal_weight_left_out = e.contact.probability.tail(e.contact.probability.size() - last - 1).sum();
+    e.normal_weight_left_out = resolved.tail(resolved.size() - last - 1).sum();
   }
   e.normal_points = static_cast<Eigen::Index>(e.normal_support.size());
   return e;

@@ -77,9 +77,10 @@ struct EvaluationOptions {
   DirectionBins bins = [] { DirectionBins b; b.n_angle = 180; return b; }();
   // Each line's normals, by dimension (NormalModel). 2-D: the normal at the first crossing, from
   // the conditional pass over f with the gradient given f in closed form (first_contact_normals.h)
-  // with the budget normal_pass. On Table I's 16 lines its E[n] is within 0.3 degrees of 10^6-sample
-  // Monte Carlo's, where eq. 13 given f_k = 0 is off by up to 35 degrees and its |E n| by up to 0.58
-  // (docs/benchmarks.md, "Issue 20, session 26"). 3-D: eq. 13 given f_k = 0; its first-crossing
+  // with the budget normal_pass. On Table I's 16 lines its E[n] is within 0.16 degrees of 10^6-sample
+  // Monte Carlo's at line_distributions' budget (within 0.8 at 16 x 32 to 16 x 128 points), where
+  // eq. 13 given f_k = 0 is off by up to 35 degrees and its |E n| by up to 0.58 (docs/table1.md;
+  // docs/benchmarks.md, "Issue 20, session 26"). 3-D: eq. 13 given f_k = 0; its first-crossing
   // pass integrates the gradients' noise by sampling (the arc pass) and costs a ranking too much.
   NormalModel normal_model_2d = NormalModel::FirstCrossing;
   NormalModel normal_model_3d = NormalModel::OnZeroValue;
