@@ -165,7 +165,7 @@ int run_grasp(const GraspArgs& a) {
       std::cout << ", E[c] (" << l.contact_parameters.mean.transpose() << "), E|c-c̄| " << l.contact_parameters.expected_deviation;
     if (!l.missed && !l.normal_undefined)
       std::cout << ", n̄ (" << l.normal_parameters.mean_direction.transpose() << "), E|n-n̄| " << l.normal_parameters.expected_deviation
-                << " (" << grasp::to_string(l.normal_model) << (l.normal_fallback ? ": the first-crossing pass reached no contact" : "")
+                << " (" << grasp::to_string(l.normal_model) << (l.normal_fallback() ? ": the first-crossing pass reached no contact" : "")
                 << ")";
     std::cout << "; " << l.line.size() << " points";
     if (!l.missed && l.normal_points < l.line.size())

@@ -202,7 +202,6 @@ void line_normals(LineEvaluation& e, const gp::JointPrediction& joint, const Eva
     } else {
       // A contact too rare for the pass's budget (it carries little of a grasp): eq. 13, reported.
       e.normal_model = NormalModel::OnZeroValue;
-      e.normal_fallback = true;
     }
   }
   if (e.normal_model != NormalModel::FirstCrossing)

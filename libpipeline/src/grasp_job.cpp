@@ -110,7 +110,7 @@ json grasp_report(const FittedObject& object, const grasp::GraspSpec& spec, cons
       lj["normal_points"] = l.normal_points;
       lj["normal_weight_left_out"] = l.normal_weight_left_out;
       lj["normal_model"] = grasp::to_string(l.normal_model);
-      lj["normal_fallback"] = l.normal_fallback;
+      lj["normal_fallback"] = l.normal_fallback();
       if (l.normal_pass.ran) lj["normal_pass"] = normal_pass_json(l.normal_pass);
     }
     j["lines"].push_back(lj);

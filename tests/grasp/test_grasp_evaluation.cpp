@@ -750,7 +750,7 @@ TEST_CASE("line evaluation: 2-D normals at the first crossing agree with Monte C
     const auto e = evaluate_line(g, box(), line, 61, eo, false);
     REQUIRE_FALSE(e.missed);
     REQUIRE(e.normal_model == NormalModel::FirstCrossing);
-    REQUIRE_FALSE(e.normal_fallback);
+    REQUIRE_FALSE(e.normal_fallback());
     REQUIRE(e.normal_pass.ran);
     CHECK(e.normal_pass.integration == "gradient noise");
     // The prefix up to the last point with contact mass, and what lies past it.
@@ -818,7 +818,7 @@ TEST_CASE("line evaluation: a first-crossing pass that reaches no contact falls 
   const auto e = evaluate_line(g, box(), {Eigen::Vector2d(-3.0, 1.6), Eigen::Vector2d(1.0, 0.0)}, 31, eo, false);
   INFO("P(miss) " << e.contact.p_miss);
   REQUIRE_FALSE(e.missed);
-  CHECK(e.normal_fallback);
+  CHECK(e.normal_fallback());
   CHECK(e.normal_model == NormalModel::OnZeroValue);
   CHECK(e.normal_pass.ran);
   CHECK(e.normals.probability.sum() == Approx(1.0));

@@ -124,7 +124,8 @@ struct LineEvaluation {
   NormalModel normal_model = NormalModel::OnZeroValue;  // which normals these are (EvaluationOptions)
   NormalDistribution normals;            // P(n in bin | contact) by that model
   NormalPassReport normal_pass;          // FirstCrossing: what its pass did
-  bool normal_fallback = false;          // FirstCrossing asked, its pass reached no contact: eq. 13 (OnZeroValue)
+  // FirstCrossing asked, its pass reached no contact: these normals are eq. 13's (OnZeroValue).
+  bool normal_fallback() const { return normal_pass.ran && normal_model != NormalModel::FirstCrossing; }
   // Eq. 13 weighs each point's gradient by its contact probability: the gradients are predicted
   // only at the points that carry all but kNormalWeightLeftOut of that mass (normal_support).
   // FirstCrossing: every point up to the last of those (the crossing depends on all before it).
