@@ -25,6 +25,7 @@
 #include "gpis/grasp/contact_distribution.h"
 #include "gpis/grasp/monte_carlo.h"
 #include "gpis/grasp/mvn_cdf.h"
+#include "gpis/solvers/dense_svd.h"
 
 namespace gpis::grasp::detail {
 
@@ -75,10 +76,10 @@ inline RotatedLineFactor rotate_line_factor(const JointFactor& F, Eigen::Index T
   out.b = LQ.col(0);
   out.A = LQ.rightCols(r - 1);
   if (r > 1) {
-    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(out.A.topRows(T), Eigen::ComputeFullV);
-    out.A = out.A * svd.matrixV();
+    const solvers::RightSingularBasis svd = solvers::right_singular_basis(out.A.topRows(T));
+    out.A = out.A * svd.V;
     // The columns that (numerically) do not move f: ordered by the gradient rows the same way.
-    const Eigen::VectorXd& sv = svd.singularValues();
+    const Eigen::VectorXd& sv = svd.singular_values;
     Eigen::Index rank_f = 0;
     // Relative to the f rows' whole scale (s's column too): round-off in a column orthogonal to s
     // must not count as moving f.
@@ -87,8 +88,7 @@ inline RotatedLineFactor rotate_line_factor(const JointFactor& F, Eigen::Index T
     out.f_columns = rank_f;
     const Eigen::Index rest = out.A.cols() - rank_f;
     if (n > T && rest > 1) {
-      const Eigen::JacobiSVD<Eigen::MatrixXd> g(out.A.bottomRows(n - T).rightCols(rest), Eigen::ComputeFullV);
-      out.A.rightCols(rest) = out.A.rightCols(rest) * g.matrixV();
+      out.A.rightCols(rest) = out.A.rightCols(rest) * solvers::right_singular_basis(out.A.bottomRows(n - T).rightCols(rest)).V;
     }
     // Canonical signs (the SVD's are arbitrary, and one coordinate's sign changes the lattice
     // point set): sum_j (j + 1)^2 A(j, c) > 0 over the f rows (all rows for the gradient-only

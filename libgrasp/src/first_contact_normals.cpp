@@ -290,6 +290,7 @@ class WedgeBinner {
     bool regular = false;         // S positive definite (else the orthant route)
     double l11 = 0.0, l21 = 0.0, l22 = 0.0;
     std::vector<double> psi;      // n + 1 whitened edge angles, increasing, spanning 2 pi
+    std::vector<double> edge;     // their cos and sin at [2 e], [2 e + 1]: angles less theta by angle addition
     // Per bin b, cos and sin of its 4 Gauss-Legendre node angles (one piece), at [8 b + 2 j],
     // [8 b + 2 j + 1]: whitened_mass turns them by the mean's angle without libm.
     std::vector<double> node;
@@ -346,6 +347,9 @@ class WedgeBinner {
       double a = std::atan2(y2, y1);
       while (e > 0 && a < w.psi.back()) a += 2.0 * kPiNormals;  // unwrap: det L > 0 keeps the order
       w.psi.push_back(a);
+      const double len = std::hypot(y1, y2);
+      w.edge.push_back(y1 / len);
+      w.edge.push_back(y2 / len);
     }
     w.node.resize(static_cast<std::size_t>(8 * n_));
     for (int b = 0; b < n_; ++b) {
@@ -404,7 +408,9 @@ class WedgeBinner {
       const double centre = -kPiNormals + width_ * (b + 0.5);
       double delta;
       if (concentrated) {
-        delta = std::remainder(angle_m - centre, 2.0 * kPiNormals);
+        delta = angle_m - centre;  // in (-2 pi, 2 pi): one turn off at most, subtracted exactly
+        if (delta > kPiNormals) delta -= 2.0 * kPiNormals;
+        else if (delta < -kPiNormals) delta += 2.0 * kPiNormals;
         delta = std::min(std::max(delta, -0.5 * width_), 0.5 * width_);
       } else {
         const double before = i - 1 > left ? mass_[static_cast<std::size_t>(wrap(i - 1))] : 0.0;
@@ -507,14 +513,36 @@ class WedgeBinner {
         }
         return std::max(0.0, sum * h);
       }
-      const double d1 = std::remainder(wk.psi[static_cast<std::size_t>(b)] - theta, 2.0 * kPiNormals);
+      // The node at D1 + step (i + x_j), D1 = psi_b - theta: (cos, sin) of D1 from the edge's by
+      // angle addition, of step x_j once, and turned by step from piece to piece.
       const double step = h / pieces;
-      for (int i = 0; i < pieces; ++i)
+      const double ce = wk.edge[static_cast<std::size_t>(2 * b)], se = wk.edge[static_cast<std::size_t>(2 * b + 1)];
+      double c1 = ce * nu.c + se * nu.s, s1 = se * nu.c - ce * nu.s;  // D1 at the piece's start
+      const double cs = std::cos(step), ss = std::sin(step);
+      double cx[4], sx[4];
+      for (int j = 0; j < 4; ++j) {
+        cx[j] = std::cos(step * kGaussNode[j]);
+        sx[j] = std::sin(step * kGaussNode[j]);
+      }
+      for (int i = 0; i < pieces; ++i) {
         for (int j = 0; j < 4; ++j) {
-          const double d = d1 + step * (i + kGaussNode[j]), u = r * std::cos(d), v = r * std::sin(d);
+          const double u = r * (c1 * cx[j] - s1 * sx[j]), v = r * (s1 * cx[j] + c1 * sx[j]);
           sum += kGaussWeight[j] * (flat + u * (1.0 - tail_.upper(u)) * normal_pdf(v));
         }
+        const double c_next = c1 * cs - s1 * ss;
+        s1 = s1 * cs + c1 * ss;
+        c1 = c_next;
+      }
       return std::max(0.0, sum * step);
+    }
+    if (h < 0.5 * kPiNormals) {  // both edges well inside the front half: Phi(u) = 1 (see below)
+      const double* e1 = wk.edge.data() + 2 * b;
+      const double cos1 = e1[0] * nu.c + e1[1] * nu.s, sin1 = e1[1] * nu.c - e1[0] * nu.s;
+      const double cos2 = e1[2] * nu.c + e1[3] * nu.s, sin2 = e1[3] * nu.c - e1[2] * nu.s;
+      if (r * cos1 >= 8.0 && r * cos2 >= 8.0) {
+        const double ta = std::max(-8.5, r * sin1), tc = std::min(8.5, r * sin2);
+        return tc > ta ? tail_.upper(ta) - tail_.upper(tc) : 0.0;
+      }
     }
     const double d1 = std::remainder(wk.psi[static_cast<std::size_t>(b)] - theta, 2.0 * kPiNormals), d2 = d1 + h;
     // r > 8.5: the mass with |D| > pi / 2 is below e^{-r^2/2} < 1e-15; on |D| < pi / 2 the
