@@ -30,7 +30,7 @@ using json = nlohmann::json;
 struct RankArgs {
   std::string object, data, candidates_file, out, plot, ply, by = "ql", normals = "first-crossing";
   int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 0, reports = 0, approaches = 1;
-  int screen = -1;  // --by pfc: evaluate only the best `screen` by the screen fully (0: all; -1: grasp::default_screen)
+  int screen = -1;  // evaluate only the best `screen` by the screen fully (0: all; -1: grasp::default_screen)
   long samples = 200;
   std::uint64_t seed = 1;
   double friction = 0.5;
@@ -149,8 +149,8 @@ int run_rank(const RankArgs& a) {
   if (a.reports < 0) throw usage_error("--reports must be >= 0");
   if (a.approaches < 1) throw usage_error("--approaches must be >= 1");
   if (a.screen < -1) throw usage_error("--screen must be >= 0, got " + std::to_string(a.screen));
-  const int screen = a.screen == -1 ? grasp::default_screen(criterion) : a.screen;
-  if (screen > 0 && criterion != grasp::RankCriterion::ForceClosure) throw usage_error("--screen applies to --by pfc only");
+  if (a.screen > 0 && criterion == grasp::RankCriterion::ExpectedQuality)
+    throw usage_error("--screen applies to --by pfc, ql and qloc, not eq");
   if (a.jaw_width_given && !(std::isfinite(a.jaw_width) && a.jaw_width > 0.0))
     throw usage_error("--jaw-width must be finite and > 0");
   if (a.patch_radius_given && !(std::isfinite(a.patch_radius) && a.patch_radius >= 0.0))
@@ -167,6 +167,7 @@ int run_rank(const RankArgs& a) {
     return fs;
   }());
   const bool solid = fo.workspace.dim() == 3;
+  const int screen = a.screen == -1 ? grasp::default_screen(criterion, fo.workspace.dim()) : a.screen;
   json generation;
   inputs::TriangleMesh mesh;  // 3-D: the mean's zero level set (for the pictures)
   if (candidates.empty() && !solid) {
@@ -236,9 +237,12 @@ int run_rank(const RankArgs& a) {
   j["fit"] = pipeline::fit_report(fo);
   if (!generation.is_null()) j["generation"] = generation;
   j["failed"] = failed;
+  const bool screen_by_pfc = criterion == grasp::RankCriterion::ForceClosure;
   if (screen > 0)
     j["screen"] = {{"fully_evaluated", screen_steps},
-                   {"method", "P(force closure) with the contacts where the mean crosses 0, normals given f = 0 there, --samples draws"}};
+                   {"method", screen_by_pfc ? "P(force closure) with the contacts where the mean crosses 0, normals given f = 0 there, --samples draws"
+                                            : "each candidate's evaluation at the screen's budget: one round of 8 x 32 lattice points for the "
+                                              "contacts, 4 x 8 for the 2-D first-crossing normals, b_loc only by qloc"}};
   j["ranking"] = json::array();
   for (const auto& r : ranked) {
     json c{{"index", r.index}, {"score", r.score}, {"expected_quality", r.expected_quality},
@@ -247,7 +251,8 @@ int run_rank(const RankArgs& a) {
            {"failed", r.failed}};
     if (r.failed) c["error"] = r.error;
     if (screen > 0) {
-      c["screen_p_force_closure"] = r.screen_p_force_closure;
+      if (screen_by_pfc) c["screen_p_force_closure"] = r.screen_p_force_closure;
+      else c["screen_score"] = r.screen_quality;
       c["screened_out"] = r.screened_out;
     }
     if (criterion == grasp::RankCriterion::ExpectedQuality || criterion == grasp::RankCriterion::ForceClosure) {
@@ -323,7 +328,8 @@ int run_rank(const RankArgs& a) {
   std::cout << std::setprecision(4) << "gpis rank: " << candidates.size() << " candidates on " << fo.name << " by " << a.by
             << " in " << seconds << " s on " << a.threads << " threads (fit " << fo.fit_seconds << " s)\n";
   if (screen > 0)
-    std::cout << "  screened " << candidates.size() << " by the mean-surface P(force closure); fully evaluated the best " << screen_steps << "\n";
+    std::cout << "  screened " << candidates.size() << (screen_by_pfc ? " by the mean-surface P(force closure)" : " at the screen's budget")
+              << "; fully evaluated the best " << screen_steps << "\n";
   if (failed > 0) {
     const auto& first = *std::find_if(ranked.begin(), ranked.end(), [](const grasp::RankedCandidate& r) { return r.failed; });
     std::cout << "  " << failed << " candidate(s) failed and are ranked last (the first, candidate " << first.index << ": "
@@ -367,8 +373,10 @@ CommandRegistration rank_registration{
                      "3-D: soft-finger patch radius a, gamma = (2/3) tau a (default 1% of the workspace extent; 0: point contacts)")
           ->type_name("A");
       sub.add_option("--screen", a->screen,
-                     "--by pfc: screen every candidate by a cheap P(force closure) (contacts where the mean crosses 0) and "
-                     "evaluate only the best M fully (default 50 by pfc; 0: evaluate all)")
+                     "screen every candidate cheaply and evaluate only the best M fully: by pfc a P(force closure) with "
+                     "the contacts where the mean crosses 0 (default 50), by ql and qloc each candidate's evaluation at a "
+                     "quarter of the budget (default 100 in 2-D, 0 in 3-D; the best M get the scores of an unscreened ranking); 0: "
+                     "evaluate all; not by eq")
           ->type_name("M");
       sub.add_option("--normals", a->normals,
                      "2-D: each line's normals, first-crossing (default: the normal at the first crossing, one round of "

@@ -99,6 +99,19 @@ EvaluationOptions ranking_evaluation_options(std::uint64_t seed) {
   return o;
 }
 
+EvaluationOptions screening_evaluation_options(const EvaluationOptions& full, RankCriterion criterion) {
+  EvaluationOptions o = full;
+  o.contact.shifts = 8;
+  o.contact.points_per_shift = 32;
+  o.contact.tv_tolerance = 0.0;  // with abs_tolerance 0: one round
+  o.contact.abs_tolerance = 0.0;
+  o.normal_pass.shifts = 4;
+  o.normal_pass.points_per_shift = 8;
+  o.normal_pass.tv_tolerance = 0.0;
+  if (criterion != RankCriterion::LocalLowerQuality) o.local_samples = 0;
+  return o;
+}
+
 RankCriterion parse_rank_criterion(const std::string& text) {
   if (text == "ql") return RankCriterion::LowerQuality;
   if (text == "qloc") return RankCriterion::LocalLowerQuality;
@@ -307,26 +320,16 @@ RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& s
   return r;
 }
 
-std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
-                                             const RankOptions& options) {
-  const auto n = static_cast<long>(candidates.size());
-  validate_rank_options(n, options);
-  if (options.screen < 0) throw usage_error("ranking: --screen must be >= 0, got " + std::to_string(options.screen));
-  if (options.screen > 0 && options.criterion != RankCriterion::ForceClosure)
-    throw usage_error("ranking: --screen applies to --by pfc only");
-  const CenterOfMass com = expected_center_of_mass(gp, candidates.front().workspace, options.evaluation);
-  std::vector<int> all(static_cast<std::size_t>(n));
-  for (long i = 0; i < n; ++i) all[static_cast<std::size_t>(i)] = static_cast<int>(i);
-  const auto full = [&](int i) { return rank_candidate(gp, candidates[static_cast<std::size_t>(i)], i, options, com); };
-  if (options.screen == 0) return detail::rank_candidates_with(all, options, full);
+namespace {
 
-  // Screen every candidate, then evaluate the best `screen` of them fully.
-  const long chosen_count = std::min<long>(options.screen, n);
-  RankOptions phase = options;
-  if (options.progress) phase.progress = [&](long done, long) { options.progress(done, n + chosen_count); };
-  // The screen's contacts and their joints first, kScreenBatch candidates at a time (one batched
-  // prediction each, on the ranking's threads); a candidate whose contacts or joint fail keeps
-  // its error, rethrown where the ranking records or reports it, as without the batches.
+// The screen by P(force closure): screen_force_closure of every candidate as its ranked entry.
+// The contacts and their joints first, kScreenBatch candidates at a time (one batched prediction
+// each, on the ranking's threads); a candidate whose contacts or joint fail keeps its error,
+// rethrown where the ranking records or reports it, as without the batches.
+std::vector<RankedCandidate> force_closure_screen(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
+                                                  const std::vector<int>& all, const RankOptions& options,
+                                                  const RankOptions& phase, const CenterOfMass& com) {
+  const auto n = static_cast<long>(candidates.size());
   const int samples = static_cast<int>(options.monte_carlo.samples);
   std::vector<PreparedScreen> prep(static_cast<std::size_t>(n));
   {
@@ -338,7 +341,7 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
     });
   }
   if (options.cancelled && options.cancelled()) throw Cancelled("ranking cancelled");
-  const auto screened = detail::rank_candidates_with(all, phase, [&](int i) {
+  return detail::rank_candidates_with(all, phase, [&](int i) {
     PreparedScreen& p = prep[static_cast<std::size_t>(i)];
     if (p.error) std::rethrow_exception(p.error);
     ForceClosureScreen sc = p.screen;
@@ -351,19 +354,69 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
     r.score = sc.p_force_closure;
     r.screen_p_force_closure = sc.p_force_closure;
     r.status = sc.crossed ? "screened out" : "screened out: a line does not cross the mean surface";
-    r.screened_out = true;
     return r;
   });
+}
+
+// The screen by Q_l or Q(ḡ) - b_loc: every candidate's own evaluation at the screen's budget
+// (screening_evaluation_options), its score kept as screen_quality. A candidate without an
+// expected grasp there is evaluated at the full budget instead (full[i] = 1) unless its lines'
+// P(miss) is 1: a contact too rare for the screen's lattice points reads as a miss, its bins
+// only bounded (on the marker, session 27, the unscreened ranking's 13th); a line clear of the
+// object has bounds 0.
+std::vector<RankedCandidate> quality_screen(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
+                                            const std::vector<int>& all, const RankOptions& options,
+                                            const RankOptions& phase, const CenterOfMass& com, std::vector<char>& full) {
+  RankOptions coarse = options;
+  coarse.evaluation = screening_evaluation_options(options.evaluation, options.criterion);
+  full.assign(candidates.size(), 0);
+  return detail::rank_candidates_with(all, phase, [&](int i) {
+    const GraspSpec& spec = candidates[static_cast<std::size_t>(i)];
+    RankedCandidate r = rank_candidate(gp, spec, i, coarse, com);
+    if (!r.valid && r.p_miss_max < 1.0) {
+      r = rank_candidate(gp, spec, i, options, com);
+      full[static_cast<std::size_t>(i)] = 1;  // each thread writes its own candidates' entries
+    }
+    r.screen_quality = r.score;
+    return r;
+  });
+}
+
+}  // namespace
+
+std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
+                                             const RankOptions& options) {
+  const auto n = static_cast<long>(candidates.size());
+  validate_rank_options(n, options);
+  if (options.screen < 0) throw usage_error("ranking: --screen must be >= 0, got " + std::to_string(options.screen));
+  if (options.screen > 0 && options.criterion == RankCriterion::ExpectedQuality)
+    throw usage_error("ranking: --screen applies to --by pfc, ql and qloc, not eq");
+  const CenterOfMass com = expected_center_of_mass(gp, candidates.front().workspace, options.evaluation);
+  std::vector<int> all(static_cast<std::size_t>(n));
+  for (long i = 0; i < n; ++i) all[static_cast<std::size_t>(i)] = static_cast<int>(i);
+  const auto full = [&](int i) { return rank_candidate(gp, candidates[static_cast<std::size_t>(i)], i, options, com); };
+  if (options.screen == 0) return detail::rank_candidates_with(all, options, full);
+
+  // Screen every candidate, then evaluate the best `screen` of them fully.
+  const long chosen_count = std::min<long>(options.screen, n);
+  RankOptions phase = options;
+  if (options.progress) phase.progress = [&](long done, long) { options.progress(done, n + chosen_count); };
+  std::vector<char> evaluated_fully;  // by the quality screen (quality_screen)
+  const std::vector<RankedCandidate> screened = options.criterion == RankCriterion::ForceClosure
+                                                    ? force_closure_screen(gp, candidates, all, options, phase, com)
+                                                    : quality_screen(gp, candidates, all, options, phase, com, evaluated_fully);
   std::vector<int> chosen;
-  std::vector<double> screen_score(static_cast<std::size_t>(n), -1.0);
+  std::vector<const RankedCandidate*> screen_of(static_cast<std::size_t>(n), nullptr);
   for (const auto& r : screened) {
-    screen_score[static_cast<std::size_t>(r.index)] = r.screen_p_force_closure;
+    screen_of[static_cast<std::size_t>(r.index)] = &r;
     if (!r.failed && static_cast<long>(chosen.size()) < chosen_count) chosen.push_back(r.index);
   }
   if (options.progress) phase.progress = [&](long done, long) { options.progress(n + done, n + chosen_count); };
   auto ranked = detail::rank_candidates_with(chosen, phase, [&](int i) {
-    auto r = full(i);
-    r.screen_p_force_closure = screen_score[static_cast<std::size_t>(i)];
+    const auto u = static_cast<std::size_t>(i);
+    auto r = !evaluated_fully.empty() && evaluated_fully[u] ? *screen_of[u] : full(i);
+    r.screen_p_force_closure = screen_of[static_cast<std::size_t>(i)]->screen_p_force_closure;
+    r.screen_quality = screen_of[static_cast<std::size_t>(i)]->screen_quality;
     return r;
   });
   // Fully evaluated (best first), then the screened-out ones by their screen score, then every
@@ -380,8 +433,12 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
       continue;
     }
     RankedCandidate left = r;
-    left.score = 0.0;
+    left.screened_out = true;
     left.valid = false;
+    if (options.criterion == RankCriterion::ForceClosure)
+      left.score = 0.0;
+    else
+      left.status = "screened out (" + r.status + (evaluated_fully[static_cast<std::size_t>(r.index)] ? ")" : " at the screen's budget)");
     out.push_back(left);
   }
   std::stable_sort(failed.begin(), failed.end(), [](const RankedCandidate& a, const RankedCandidate& b) { return a.index < b.index; });

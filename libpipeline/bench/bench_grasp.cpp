@@ -187,6 +187,7 @@ int main(int argc, char** argv) {
     ro.criterion = grasp::RankCriterion::LowerQuality;
     ro.threads = threads;
     ro.evaluation = grasp::ranking_evaluation_options(seed);
+    ro.screen = grasp::default_screen(ro.criterion, 2);  // as `gpis rank`: the best 100 at the screen's budget again
     std::vector<grasp::RankedCandidate> ranked;
     const double s = seconds([&] { ranked = grasp::rank_candidates(*fo.gp, specs, ro); });
     rank_t.add("rank", s);

@@ -362,7 +362,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     grasp::set_candidate_points(specs, given);
     grasp::RankOptions o;
     o.criterion = grasp::parse_rank_criterion(by);
-    const int screen = screen_arg.is_none() ? grasp::default_screen(o.criterion) : screen_arg.cast<int>();
+    const int screen = screen_arg.is_none() ? grasp::default_screen(o.criterion, s.gp().data().dim) : screen_arg.cast<int>();
     o.threads = threads;
     o.evaluation = grasp::ranking_evaluation_options(seed);
     o.evaluation.normal_model_2d = grasp::parse_normal_model(normals, "normals");
@@ -391,7 +391,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
       d["failed"] = r.failed;
       if (r.failed) d["error"] = r.error;
       if (screen > 0) {
-        d["screen_p_force_closure"] = r.screen_p_force_closure;
+        if (o.criterion == grasp::RankCriterion::ForceClosure) d["screen_p_force_closure"] = r.screen_p_force_closure;
+        else d["screen_score"] = r.screen_quality;
         d["screened_out"] = r.screened_out;
       }
       if (mc) {
@@ -409,10 +410,12 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "candidates without one (None: as `gpis rank`, 25 even points in 2-D, refined lines in 3-D).\n"
      "Best first: the entries of\n"
      "`gpis rank`'s JSON ranking; a candidate whose own evaluation failed numerically has failed=True\n"
-     "and its error, and is ranked last. screen=M (by='pfc' only) screens every candidate by a cheap\n"
-     "P(force closure) (contacts where the mean crosses 0, normals given f = 0 there) and evaluates\n"
-     "only the best M fully; the rest follow with screened_out=True (`gpis rank --screen`; None: 50\n"
-     "by 'pfc', as `gpis rank`, 0 otherwise; 0 evaluates all). normals: 2-D lines' normals,\n"
+     "and its error, and is ranked last. screen=M screens every candidate cheaply and evaluates only\n"
+     "the best M fully; the rest follow with screened_out=True (`gpis rank --screen`): by 'pfc' a\n"
+     "P(force closure) with the contacts where the mean crosses 0 (screen_p_force_closure; None: 50),\n"
+     "by 'ql' and 'qloc' each candidate's evaluation at a quarter of the budget (screen_score; None:\n"
+     "100 in 2-D, 0 in 3-D; the best M get the scores of an unscreened ranking); not by 'eq'; 0 evaluates all.\n"
+     "normals: 2-D lines' normals,\n"
      "'first-crossing' (the normal at the first crossing) or 'eq13' (eq. 13 given f = 0: faster, rougher),\n"
      "as `gpis rank --normals`. Ctrl-C stops it within one candidate (KeyboardInterrupt).",
      py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = criterion_name(ro.criterion),

@@ -363,6 +363,61 @@ TEST_CASE("ranking: antipodal candidates, same order on 1 and 2 threads", "[gras
   for (std::size_t i = 0; i < one.size(); ++i) CHECK(three[i].score == one[i].score);
 }
 
+TEST_CASE("ranking by Q_l with a screen: the best M at the screen's budget get the unscreened scores", "[grasp_evaluation]") {
+  const auto g = fit_shape(false, true);
+  const auto cands = antipodal_candidates(box(), Eigen::Vector2d(-1.5, -1.5), Eigen::Vector2d(1.5, 1.5), 24, 0.5, 5);
+  RankOptions ro;
+  ro.evaluation = ranking_evaluation_options(3);
+  ro.threads = 1;
+  const auto plain = rank_candidates(g, cands, ro);
+  const auto plain_of = [&](int index) {
+    return *std::find_if(plain.begin(), plain.end(), [&](const RankedCandidate& r) { return r.index == index; });
+  };
+  ro.screen = 24;  // all of them: the same ranking, with the screen's scores
+  const auto all = rank_candidates(g, cands, ro);
+  REQUIRE(all.size() == plain.size());
+  for (std::size_t k = 0; k < all.size(); ++k) {
+    CHECK(all[k].index == plain[k].index);
+    CHECK(all[k].score == plain[k].score);
+    CHECK(all[k].valid == plain[k].valid);
+    CHECK_FALSE(all[k].screened_out);
+  }
+  // The screen is a cheaper evaluation, not the same one: some candidate scores differently.
+  CHECK(std::any_of(all.begin(), all.end(), [](const RankedCandidate& r) { return r.valid && r.screen_quality != r.score; }));
+  ro.screen = 6;
+  const auto six = rank_candidates(g, cands, ro);
+  ro.threads = 2;
+  const auto six2 = rank_candidates(g, cands, ro);
+  REQUIRE(six.size() == plain.size());
+  for (std::size_t k = 0; k < six.size(); ++k) {
+    CHECK(six[k].index == six2[k].index);
+    CHECK(six[k].score == six2[k].score);
+    const RankedCandidate unscreened = plain_of(six[k].index);
+    if (k < 6) {  // evaluated fully: the unscreened ranking's score, best first
+      CHECK_FALSE(six[k].screened_out);
+      CHECK(six[k].score == unscreened.score);
+      CHECK(six[k].valid == unscreened.valid);
+      if (k > 0) CHECK(six[k - 1].score >= six[k].score);
+    } else {  // the screen's evaluation and score
+      CHECK(six[k].screened_out);
+      CHECK_FALSE(six[k].valid);
+      CHECK(six[k].score == six[k].screen_quality);
+      CHECK(six[k].status.rfind("screened out (", 0) == 0);
+    }
+  }
+  // Here the unscreened best three are among the screen's best six.
+  for (std::size_t k = 0; k < 3; ++k) {
+    CHECK(six[k].index == plain[k].index);
+    CHECK(six[k].score == plain[k].score);
+  }
+  ro.criterion = RankCriterion::ExpectedQuality;
+  CHECK_THROWS_WITH(rank_candidates(g, cands, ro), Catch::Contains("--screen applies to --by pfc, ql and qloc, not eq"));
+  CHECK(default_screen(RankCriterion::LowerQuality, 2) == kDefaultQualityScreen);
+  CHECK(default_screen(RankCriterion::LowerQuality, 3) == 0);
+  CHECK(default_screen(RankCriterion::ForceClosure, 3) == kDefaultScreen);
+  CHECK(default_screen(RankCriterion::ExpectedQuality, 2) == 0);
+}
+
 TEST_CASE("ranking: a candidate's numerical failure is recorded and ranked last, other errors stop it", "[grasp_evaluation]") {
   // The evaluator stands in for rank_candidate: candidates 3 and 5 fail numerically (as the
   // dumbbell jaw of docs/benchmarks.md session 20, whose gradient conditional was indefinite).
@@ -630,8 +685,8 @@ TEST_CASE("ranking with a screen: the best M by the screen are evaluated fully, 
       CHECK(four[k].score == 0.0);
     }
   }
-  ro.criterion = RankCriterion::LowerQuality;
-  CHECK_THROWS_WITH(rank_candidates(g, cands, ro), Catch::Contains("--screen applies to --by pfc only"));
+  ro.criterion = RankCriterion::ExpectedQuality;
+  CHECK_THROWS_WITH(rank_candidates(g, cands, ro), Catch::Contains("--screen applies to --by pfc, ql and qloc, not eq"));
 }
 
 TEST_CASE("Monte Carlo quality: force closure does not depend on the centre of mass",

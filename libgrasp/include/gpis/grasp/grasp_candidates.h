@@ -42,9 +42,12 @@ struct RankedCandidate {
   // the message, the scores left 0, ranked after every other candidate.
   bool failed = false;
   std::string error;
-  // With RankOptions::screen: the screen's P(force closure) (-1 when not screened), and whether
-  // the candidate was left out of the full evaluation (status "screened out", scores 0 but this).
+  // With RankOptions::screen by P(force closure): the screen's P(force closure) (-1 when not
+  // screened). By Q_l or Q(ḡ) - b_loc: the score at the screen's budget (0 when not screened).
+  // screened_out: left out of the full evaluation (valid false; by pfc the scores 0 but the
+  // screen's, by ql / qloc the screen's evaluation and score, "screened out (...)").
   double screen_p_force_closure = -1.0;
+  double screen_quality = 0.0;
   bool screened_out = false;
 };
 
@@ -62,6 +65,12 @@ void set_candidate_points(std::vector<GraspSpec>& candidates, int given);
 // first-crossing normals from one round of 8 x 32 lattice points, 200 interior points for b_loc,
 // 500 COM draws.
 EvaluationOptions ranking_evaluation_options(std::uint64_t seed);
+
+// The screen's budget by Q_l or Q(ḡ) - b_loc (RankOptions::screen): `full` with one round of 8 x 32
+// lattice points for the contacts and of 4 x 8 for the 2-D first-crossing normals, and no b_loc
+// (local_samples 0) unless the criterion is qloc. About 1/4 of a candidate's cost at
+// ranking_evaluation_options (docs/benchmarks.md, issue 20, session 27).
+EvaluationOptions screening_evaluation_options(const EvaluationOptions& full, RankCriterion criterion);
 
 // A cheap P(force closure) for screening many candidates before the full evaluation: each line's
 // contact is fixed where the posterior MEAN first crosses 0 (cast_points evenly along the line
@@ -89,19 +98,36 @@ std::vector<ForceClosureScreen> screen_force_closure(const gp::GaussianProcess& 
                                                      const Eigen::VectorXd& com, int samples,
                                                      const std::vector<std::uint64_t>& seeds, int cast_points = kScreenCastPoints);
 
-// The screen `gpis rank` and Python's rank() use unless told: the best 50 by the screen evaluated
-// fully, by P(force closure) (no screen by the other criteria). Measured on 1000 candidates
-// (docs/benchmarks.md, session 21): the full ranking's best was the screen's 13th on the dumbbell
-// (4 views) and its 44th on one depth view of the box, and the ranking took 37 s instead of 440 s.
+// The screens `gpis rank` and Python's rank() use unless told. By P(force closure) the best 50
+// by the screen evaluated fully. Measured on 1000 candidates (docs/benchmarks.md, session 21):
+// the full ranking's best was the screen's 13th on the dumbbell (4 views) and its 44th on one
+// depth view of the box, and the ranking took 37 s instead of 440 s. By Q_l and Q(ḡ) - b_loc in
+// 2-D the best 100 at screening_evaluation_options evaluated again at the ranking's: those get
+// the very scores of an unscreened ranking (the same seeds), so its best K are the same while the
+// screen keeps them among its best 100. On the five bundled 2-D objects, seeds 1-3 (1000
+// candidates, session 27), the screened rankings' best 39-98 were the unscreened ones, in 0.3-0.45
+// of the time. Not in 3-D, where the screen's budget saves nothing (the box by ql: 236 s against
+// 189 s for 300 candidates), and not by E[Q].
 inline constexpr int kDefaultScreen = 50;
-inline int default_screen(RankCriterion criterion) { return criterion == RankCriterion::ForceClosure ? kDefaultScreen : 0; }
+inline constexpr int kDefaultQualityScreen = 100;
+inline int default_screen(RankCriterion criterion, int dim) {
+  switch (criterion) {
+    case RankCriterion::ForceClosure: return kDefaultScreen;
+    case RankCriterion::LowerQuality:
+    case RankCriterion::LocalLowerQuality: return dim == 2 ? kDefaultQualityScreen : 0;
+    case RankCriterion::ExpectedQuality: break;
+  }
+  return 0;
+}
 
 struct RankOptions {
   RankCriterion criterion = RankCriterion::LowerQuality;
   int threads = 2;
-  // By P(force closure) only: 0 evaluates every candidate fully. M > 0 screens every candidate
-  // with screen_force_closure (monte_carlo.samples draws each) and evaluates the best M by the
-  // screen fully (ties by index); the others follow them in the ranking, by their screen score.
+  // 0 evaluates every candidate fully. M > 0 screens every candidate and evaluates the best M by
+  // the screen fully (ties by index); the others follow them in the ranking, by their screen
+  // score. By P(force closure) the screen is screen_force_closure (monte_carlo.samples draws
+  // each); by Q_l and Q(ḡ) - b_loc each candidate's evaluation at screening_evaluation_options.
+  // Not by E[Q] (a Usage error).
   int screen = 0;
   EvaluationOptions evaluation;
   QualityMonteCarloOptions monte_carlo;  // for ExpectedQuality / ForceClosure
