@@ -108,6 +108,24 @@ def test_rank_with_a_screen_equals_gpis_rank(cli, tmp_path):
     assert plain(ranked) == ref["ranking"]
 
 
+def test_rank_by_ql_with_a_screen_equals_gpis_rank(cli, tmp_path):
+    # By Q_l, the best 4 of 12 at the screen's budget evaluated again at the ranking's: their
+    # scores are those of the unscreened ranking; the rest follow with their screen_score.
+    out = str(tmp_path / "r.json")
+    run(cli, "rank", "--object", "marker", "--candidates", "12", "--by", "ql", "--screen", "4", "--seed", "2",
+        "--threads", "2", "--out", out)
+    with open(out) as f:
+        ref = json.load(f)
+    assert ref["screen"]["fully_evaluated"] == 4
+    assert [r["screened_out"] for r in ref["ranking"]] == [False] * 4 + [True] * 8
+    gp = gpis.fit_object("marker", seed=2)
+    ranked = gpis.rank(gp, 12, by="ql", screen=4, seed=2, threads=1)
+    assert plain(ranked) == ref["ranking"]
+    unscreened = {r["index"]: r["score"] for r in gpis.rank(gp, 12, by="ql", screen=0, seed=2, threads=1)}
+    assert all(r["score"] == unscreened[r["index"]] for r in ranked[:4])
+    assert all(r["score"] == r["screen_score"] and not r["valid"] for r in ranked[4:])
+
+
 def test_objects_equal_gpis_objects(cli):
     assert plain(gpis.objects()) == json.loads(run(cli, "objects", "--json"))
 
