@@ -28,7 +28,7 @@ namespace {
 using json = nlohmann::json;
 
 struct RankArgs {
-  std::string object, data, candidates_file, out, plot, ply, by = "ql", normals = "first-crossing";
+  std::string object, data, candidates_file, out, plot, ply, by = "auto", normals = "first-crossing";
   int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 0, reports = 0, approaches = 1;
   int screen = -1;  // evaluate only the best `screen` by the screen fully (0: all; -1: grasp::default_screen)
   long samples = 200;
@@ -141,7 +141,16 @@ void plot_jaws(const std::string& output, const inputs::TriangleMesh& mesh, cons
 }
 
 int run_rank(const RankArgs& a) {
-  const auto criterion = grasp::parse_rank_criterion(a.by);
+  // --by auto: grasp::default_rank_criterion once the data's dimension is known (after the fit).
+  const bool by_auto = a.by == "auto";
+  const auto given_criterion = [&] {
+    if (by_auto) return grasp::RankCriterion::LowerQuality;
+    try {
+      return grasp::parse_rank_criterion(a.by);
+    } catch (const Error& e) {
+      throw usage_error(std::string(e.what()) + ", or auto (ql in 2-D, pfc in 3-D)");
+    }
+  }();
   const grasp::NormalModel normals_2d = grasp::parse_normal_model(a.normals);
   if (a.threads < 1) throw usage_error("--threads must be >= 1");
   if (a.best < 1) throw usage_error("--best must be >= 1");
@@ -149,7 +158,7 @@ int run_rank(const RankArgs& a) {
   if (a.reports < 0) throw usage_error("--reports must be >= 0");
   if (a.approaches < 1) throw usage_error("--approaches must be >= 1");
   if (a.screen < -1) throw usage_error("--screen must be >= 0, got " + std::to_string(a.screen));
-  if (a.screen > 0 && criterion == grasp::RankCriterion::ExpectedQuality)
+  if (a.screen > 0 && !by_auto && given_criterion == grasp::RankCriterion::ExpectedQuality)
     throw usage_error("--screen applies to --by pfc, ql and qloc, not eq");
   if (a.jaw_width_given && !(std::isfinite(a.jaw_width) && a.jaw_width > 0.0))
     throw usage_error("--jaw-width must be finite and > 0");
@@ -167,6 +176,8 @@ int run_rank(const RankArgs& a) {
     return fs;
   }());
   const bool solid = fo.workspace.dim() == 3;
+  const auto criterion = by_auto ? grasp::default_rank_criterion(fo.workspace.dim()) : given_criterion;
+  const std::string by = grasp::rank_criterion_name(criterion);
   const int screen = a.screen == -1 ? grasp::default_screen(criterion, fo.workspace.dim()) : a.screen;
   json generation;
   inputs::TriangleMesh mesh;  // 3-D: the mean's zero level set (for the pictures)
@@ -195,7 +206,7 @@ int run_rank(const RankArgs& a) {
                   {"torsion", jo.sampler.torsion}, {"contact_model", grasp::contact_model_name(jo.sampler.torsion)}};
     if (candidates.empty()) {
       // Not an error: the jaw cannot hold the object anywhere (or the mean has no surface).
-      json j{{"object", fo.name}, {"criterion", a.by}, {"candidates", 0}, {"generation", generation},
+      json j{{"object", fo.name}, {"criterion", by}, {"candidates", 0}, {"generation", generation},
              {"ranking", json::array()}, {"status", "no candidates"}, {"fit_seconds", fo.fit_seconds},
              {"fit", pipeline::fit_report(fo)}};
       if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
@@ -229,7 +240,7 @@ int run_rank(const RankArgs& a) {
 
   json j;
   j["object"] = fo.name;
-  j["criterion"] = a.by;
+  j["criterion"] = by;
   j["candidates"] = candidates.size();
   j["threads"] = a.threads;
   j["rank_seconds"] = seconds;
@@ -297,7 +308,7 @@ int run_rank(const RankArgs& a) {
     const double extent = (fo.workspace.upper - fo.workspace.lower).maxCoeff();
     if (!a.ply.empty()) write_jaw_ply(a.ply, mesh, jaws, extent);
     if (!a.plot.empty()) plot_jaws(a.plot, mesh, jaws, extent, fo.name + ": best " + std::to_string(shown) + " of " +
-                                                                  std::to_string(candidates.size()) + " by " + a.by);
+                                                                  std::to_string(candidates.size()) + " by " + by);
   } else if (!a.plot.empty()) {
     grasping::TempDir tmp;
     std::ostringstream s;
@@ -316,7 +327,7 @@ int run_rank(const RankArgs& a) {
     }
     const std::string d = tmp.path.string(), term = grasping::terminal_for(a.plot);
     s << "set terminal " << term.substr(0, term.find(" size")) << " size 700,650\nset output '" << a.plot << "'\n"
-      << "set title 'gpis rank " << fo.name << ": best " << shown << " of " << candidates.size() << " by " << a.by
+      << "set title 'gpis rank " << fo.name << ": best " << shown << " of " << candidates.size() << " by " << by
       << " (colour = rank)'\nset size ratio -1\nset xrange [" << fo.workspace.lower[0] << ":" << fo.workspace.upper[0]
       << "]\nset yrange [" << fo.workspace.lower[1] << ":" << fo.workspace.upper[1] << "]\n"
       << "plot '" << d << "/cm.dat' w l lc rgb '#aaaaaa' dt 2 t '±2σ', '" << d << "/cp.dat' w l lc rgb '#aaaaaa' dt 2 notitle, '"
@@ -325,7 +336,7 @@ int run_rank(const RankArgs& a) {
     grasping::run_gnuplot(tmp.path, s.str(), a.plot);
   }
   if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
-  std::cout << std::setprecision(4) << "gpis rank: " << candidates.size() << " candidates on " << fo.name << " by " << a.by
+  std::cout << std::setprecision(4) << "gpis rank: " << candidates.size() << " candidates on " << fo.name << " by " << by
             << " in " << seconds << " s on " << a.threads << " threads (fit " << fo.fit_seconds << " s)\n";
   if (screen > 0)
     std::cout << "  screened " << candidates.size() << (screen_by_pfc ? " by the mean-surface P(force closure)" : " at the screen's budget")
@@ -357,7 +368,9 @@ CommandRegistration rank_registration{
       sub.add_option("--candidates-file", a->candidates_file, "JSON array of grasps (grasp file schema) instead of generated ones")
           ->type_name("FILE.json");
       sub.add_option("--candidates", a->candidates, "antipodal candidates to generate (default 1000)")->type_name("N");
-      sub.add_option("--by", a->by, "ql (Q(ḡ) − b, default), qloc (Q(ḡ) − b_loc), eq (E[Q]), pfc (P(force closure))");
+      sub.add_option("--by", a->by,
+                     "ql (Q(ḡ) − b), qloc (Q(ḡ) − b_loc), eq (E[Q]), pfc (P(force closure)), or auto (default: ql in 2-D, "
+                     "pfc in 3-D, where a jaw's Q_l costs a full evaluation per candidate)");
       sub.add_option("--samples", a->samples, "Monte Carlo shapes per candidate for eq/pfc (default 200)")->type_name("N");
       sub.add_option("--points", a->points,
                      "points per line of action of candidates that do not set it (default 0: 25 evenly in 2-D, refined lines in 3-D as gpis grasp)")

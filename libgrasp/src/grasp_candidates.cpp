@@ -112,6 +112,18 @@ EvaluationOptions screening_evaluation_options(const EvaluationOptions& full, Ra
   return o;
 }
 
+const char* rank_criterion_name(RankCriterion criterion) {
+  switch (criterion) {
+    case RankCriterion::LowerQuality: return "ql";
+    case RankCriterion::LocalLowerQuality: return "qloc";
+    case RankCriterion::ExpectedQuality: return "eq";
+    case RankCriterion::ForceClosure: return "pfc";
+  }
+  return "ql";
+}
+
+RankCriterion default_rank_criterion(int dim) { return dim == 3 ? RankCriterion::ForceClosure : RankCriterion::LowerQuality; }
+
 RankCriterion parse_rank_criterion(const std::string& text) {
   if (text == "ql") return RankCriterion::LowerQuality;
   if (text == "qloc") return RankCriterion::LocalLowerQuality;

@@ -22,15 +22,6 @@ grasp::ContactMethod parse_method(const std::string& s) {
   if (s == "conditional") return grasp::ContactMethod::Conditional;
   throw usage_error("method: unknown method '" + s + "' (expected line or conditional)");
 }
-const char* criterion_name(grasp::RankCriterion c) {
-  switch (c) {
-    case grasp::RankCriterion::LowerQuality: return "ql";
-    case grasp::RankCriterion::LocalLowerQuality: return "qloc";
-    case grasp::RankCriterion::ExpectedQuality: return "eq";
-    case grasp::RankCriterion::ForceClosure: return "pfc";
-  }
-  return "ql";
-}
 grasp::HullMethod parse_hull(const std::string& s) {
   if (s == "automatic") return grasp::HullMethod::Automatic;
   if (s == "qhull") return grasp::HullMethod::Qhull;
@@ -334,7 +325,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
 
   const grasp::RankOptions ro{};
   const grasp::QualityMonteCarloOptions mco{};
-  m.def("rank", [](Model& s, const py::object& candidates, const std::string& by, int threads, std::uint64_t seed,
+  m.def("rank", [](Model& s, const py::object& candidates, const py::object& by, int threads, std::uint64_t seed,
                    long samples, const py::object& points, double friction, const py::object& screen_arg,
                    const std::string& normals) {
     std::vector<grasp::GraspSpec> specs;
@@ -361,7 +352,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     }
     grasp::set_candidate_points(specs, given);
     grasp::RankOptions o;
-    o.criterion = grasp::parse_rank_criterion(by);
+    o.criterion = by.is_none() ? grasp::default_rank_criterion(s.gp().data().dim) : grasp::parse_rank_criterion(by.cast<std::string>());
     const int screen = screen_arg.is_none() ? grasp::default_screen(o.criterion, s.gp().data().dim) : screen_arg.cast<int>();
     o.threads = threads;
     o.evaluation = grasp::ranking_evaluation_options(seed);
@@ -405,7 +396,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     return out;
   }, "Rank candidate grasps (a list of grasp dicts, or a count: that many antipodal candidates as\n"
      "`gpis rank` generates them, 2-D) by `by`: ql (Q(g_bar) - b), qloc (Q(g_bar) - b_loc), eq\n"
-     "(E[Q], `samples` Monte Carlo shapes each) or pfc (P(force closure)), with `gpis rank`'s lighter\n"
+     "(E[Q], `samples` Monte Carlo shapes each) or pfc (P(force closure)); None: as `gpis rank --by\n"
+     "auto`, ql in 2-D and pfc in 3-D. With `gpis rank`'s lighter\n"
      "evaluation settings, on `threads` threads (the order does not depend on it). points sets T for\n"
      "candidates without one (None: as `gpis rank`, 25 even points in 2-D, refined lines in 3-D).\n"
      "Best first: the entries of\n"
@@ -418,7 +410,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "normals: 2-D lines' normals,\n"
      "'first-crossing' (the normal at the first crossing) or 'eq13' (eq. 13 given f = 0: faster, rougher),\n"
      "as `gpis rank --normals`. Ctrl-C stops it within one candidate (KeyboardInterrupt).",
-     py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = criterion_name(ro.criterion),
+     py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = py::none(),
      py::arg("threads") = ro.threads, py::arg("seed") = ro.evaluation.seed, py::arg("samples") = mco.samples,
      py::arg("points") = py::none(), py::arg("friction") = gs.friction, py::arg("screen") = py::none(),
      py::arg("normals") = "first-crossing");

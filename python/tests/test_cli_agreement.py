@@ -90,6 +90,7 @@ def test_rank_defaults_equal_gpis_rank_defaults(cli, tmp_path):
     with open(out) as f:
         ref = json.load(f)
     gp = gpis.fit_object("marker", seed=1)
+    assert ref["criterion"] == "ql"  # --by auto in 2-D
     ranked = gpis.rank(gp, 4, seed=1, threads=1)
     assert plain(ranked) == ref["ranking"]
 

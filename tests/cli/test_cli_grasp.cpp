@@ -143,6 +143,7 @@ TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "
   check("rank --object sphere --jaw-width -1", 2, "--jaw-width");
   check("rank --object sphere --jaw-width 0", 2, "--jaw-width");
   check("rank --object marker --normals exact", 2, "--normals");
+  check("rank --object marker --by best", 2, "or auto");
 }
 
 TEST_CASE("gpis rank in 3-D: a jaw narrower than the object everywhere is no candidates, exit 0", "[cli_grasp]") {
@@ -156,6 +157,7 @@ TEST_CASE("gpis rank in 3-D: a jaw narrower than the object everywhere is no can
   const auto j = nlohmann::json::parse(slurp(out));
   CHECK(j["status"] == "no candidates");
   CHECK(j["ranking"].empty());
+  CHECK(j["criterion"] == "pfc");  // --by auto in 3-D
   // the fit block, as gpis grasp reports it (issue 16): the sphere's view is dense with SE
   CHECK(j["fit"]["solver"] == "dense");
   CHECK(j["fit"]["kernel"] == "se");

@@ -416,6 +416,11 @@ TEST_CASE("ranking by Q_l with a screen: the best M at the screen's budget get t
   CHECK(default_screen(RankCriterion::LowerQuality, 3) == 0);
   CHECK(default_screen(RankCriterion::ForceClosure, 3) == kDefaultScreen);
   CHECK(default_screen(RankCriterion::ExpectedQuality, 2) == 0);
+  CHECK(default_rank_criterion(2) == RankCriterion::LowerQuality);
+  CHECK(default_rank_criterion(3) == RankCriterion::ForceClosure);
+  for (const auto c : {RankCriterion::LowerQuality, RankCriterion::LocalLowerQuality, RankCriterion::ExpectedQuality,
+                       RankCriterion::ForceClosure})
+    CHECK(parse_rank_criterion(rank_criterion_name(c)) == c);
 }
 
 TEST_CASE("ranking: a candidate's numerical failure is recorded and ranked last, other errors stop it", "[grasp_evaluation]") {

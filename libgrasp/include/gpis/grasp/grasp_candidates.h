@@ -29,6 +29,13 @@ void object_bounding_box(const gp::GaussianProcess& gp, const Workspace& workspa
 
 enum class RankCriterion { LowerQuality, LocalLowerQuality, ExpectedQuality, ForceClosure };
 RankCriterion parse_rank_criterion(const std::string& text);  // ql | qloc | eq | pfc; throws Usage
+const char* rank_criterion_name(RankCriterion criterion);     // ql | qloc | eq | pfc
+// The criterion `gpis rank` and Python's rank() use unless told: Q_l in 2-D, P(force closure) in
+// 3-D. A 3-D candidate's Q_l needs its full evaluation (refined lines, the soft-finger Lipschitz
+// bound), with no screen that saves time: 300 jaws on the box seen by 4 cameras took 189 s by ql,
+// where 1000 take 40-55 s by pfc with its screen (docs/benchmarks.md, sessions 22 and 27); and a
+// parallel jaw is judged by the share of shapes it holds (issue 17).
+RankCriterion default_rank_criterion(int dim);
 
 struct RankedCandidate {
   int index = 0;              // in the candidate list
