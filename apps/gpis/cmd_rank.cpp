@@ -226,8 +226,9 @@ int run_rank(const RankArgs& a) {
   ro.monte_carlo.samples = a.samples;
   ro.monte_carlo.seed = a.seed;
   ro.screen = screen;
-  const long screen_steps = screen > 0 ? std::min<long>(screen, static_cast<long>(candidates.size())) : 0;
-  grasping::Progress bar(screen > 0 ? "candidates (screen, then the best)" : "candidates",
+  const bool screened = grasp::runs_screen(ro, static_cast<long>(candidates.size()));
+  const long screen_steps = screened ? std::min<long>(screen, static_cast<long>(candidates.size())) : 0;
+  grasping::Progress bar(screened ? "candidates (screen, then the best)" : "candidates",
                          static_cast<long>(candidates.size()) + screen_steps);
   if (grasping::stderr_is_terminal()) ro.progress = [&bar](long done, long) { bar.update(done); };
   const auto t0 = std::chrono::steady_clock::now();
@@ -249,7 +250,7 @@ int run_rank(const RankArgs& a) {
   if (!generation.is_null()) j["generation"] = generation;
   j["failed"] = failed;
   const bool screen_by_pfc = criterion == grasp::RankCriterion::ForceClosure;
-  if (screen > 0)
+  if (screened)
     j["screen"] = {{"fully_evaluated", screen_steps},
                    {"method", screen_by_pfc ? "P(force closure) with the contacts where the mean crosses 0, normals given f = 0 there, --samples draws"
                                             : "each candidate's evaluation at the screen's budget: one round of 8 x 32 lattice points for the "
@@ -261,7 +262,7 @@ int run_rank(const RankArgs& a) {
            {"local_bound", r.local_bound}, {"p_miss_max", r.p_miss_max}, {"status", r.status}, {"valid", r.valid},
            {"failed", r.failed}};
     if (r.failed) c["error"] = r.error;
-    if (screen > 0) {
+    if (screened) {
       if (screen_by_pfc) c["screen_p_force_closure"] = r.screen_p_force_closure;
       else c["screen_score"] = r.screen_quality;
       c["screened_out"] = r.screened_out;
@@ -338,7 +339,7 @@ int run_rank(const RankArgs& a) {
   if (!a.out.empty()) gp::write_file_atomically(a.out, j.dump(2) + "\n");
   std::cout << std::setprecision(4) << "gpis rank: " << candidates.size() << " candidates on " << fo.name << " by " << by
             << " in " << seconds << " s on " << a.threads << " threads (fit " << fo.fit_seconds << " s)\n";
-  if (screen > 0)
+  if (screened)
     std::cout << "  screened " << candidates.size() << (screen_by_pfc ? " by the mean-surface P(force closure)" : " at the screen's budget")
               << "; fully evaluated the best " << screen_steps << "\n";
   if (failed > 0) {

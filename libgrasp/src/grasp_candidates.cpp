@@ -396,6 +396,10 @@ std::vector<RankedCandidate> quality_screen(const gp::GaussianProcess& gp, const
 
 }  // namespace
 
+bool runs_screen(const RankOptions& options, long n) {
+  return options.screen > 0 && (options.criterion == RankCriterion::ForceClosure || options.screen < n);
+}
+
 std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
                                              const RankOptions& options) {
   const auto n = static_cast<long>(candidates.size());
@@ -407,7 +411,7 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
   std::vector<int> all(static_cast<std::size_t>(n));
   for (long i = 0; i < n; ++i) all[static_cast<std::size_t>(i)] = static_cast<int>(i);
   const auto full = [&](int i) { return rank_candidate(gp, candidates[static_cast<std::size_t>(i)], i, options, com); };
-  if (options.screen == 0) return detail::rank_candidates_with(all, options, full);
+  if (!runs_screen(options, n)) return detail::rank_candidates_with(all, options, full);
 
   // Screen every candidate, then evaluate the best `screen` of them fully.
   const long chosen_count = std::min<long>(options.screen, n);

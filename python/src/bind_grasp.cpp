@@ -381,7 +381,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
       d["valid"] = r.valid;
       d["failed"] = r.failed;
       if (r.failed) d["error"] = r.error;
-      if (screen > 0) {
+      if (grasp::runs_screen(o, static_cast<long>(specs.size()))) {
         if (o.criterion == grasp::RankCriterion::ForceClosure) d["screen_p_force_closure"] = r.screen_p_force_closure;
         else d["screen_score"] = r.screen_quality;
         d["screened_out"] = r.screened_out;

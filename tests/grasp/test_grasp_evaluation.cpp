@@ -373,7 +373,8 @@ TEST_CASE("ranking by Q_l with a screen: the best M at the screen's budget get t
   const auto plain_of = [&](int index) {
     return *std::find_if(plain.begin(), plain.end(), [&](const RankedCandidate& r) { return r.index == index; });
   };
-  ro.screen = 24;  // all of them: the same ranking, with the screen's scores
+  ro.screen = 24;  // all of them: no screen's pass, the same ranking
+  CHECK_FALSE(runs_screen(ro, 24));
   const auto all = rank_candidates(g, cands, ro);
   REQUIRE(all.size() == plain.size());
   for (std::size_t k = 0; k < all.size(); ++k) {
@@ -381,10 +382,10 @@ TEST_CASE("ranking by Q_l with a screen: the best M at the screen's budget get t
     CHECK(all[k].score == plain[k].score);
     CHECK(all[k].valid == plain[k].valid);
     CHECK_FALSE(all[k].screened_out);
+    CHECK(all[k].screen_quality == 0.0);
   }
-  // The screen is a cheaper evaluation, not the same one: some candidate scores differently.
-  CHECK(std::any_of(all.begin(), all.end(), [](const RankedCandidate& r) { return r.valid && r.screen_quality != r.score; }));
   ro.screen = 6;
+  CHECK(runs_screen(ro, 24));
   const auto six = rank_candidates(g, cands, ro);
   ro.threads = 2;
   const auto six2 = rank_candidates(g, cands, ro);
@@ -405,6 +406,8 @@ TEST_CASE("ranking by Q_l with a screen: the best M at the screen's budget get t
       CHECK(six[k].status.rfind("screened out (", 0) == 0);
     }
   }
+  // The screen is a cheaper evaluation, not the same one: some fully evaluated candidate scored differently there.
+  CHECK(std::any_of(six.begin(), six.begin() + 6, [](const RankedCandidate& r) { return r.valid && r.screen_quality != r.score; }));
   // Here the unscreened best three are among the screen's best six.
   for (std::size_t k = 0; k < 3; ++k) {
     CHECK(six[k].index == plain[k].index);

@@ -144,6 +144,10 @@ struct RankOptions {
   std::function<bool()> cancelled;
 };
 
+// Whether rank_candidates runs a screen for n candidates: screen > 0, and by Q_l or Q(ḡ) - b_loc
+// fewer than n to evaluate fully (else every candidate is, without the screen's pass).
+bool runs_screen(const RankOptions& options, long n);
+
 // Best first: for ql/qloc the valid candidates first, then by score (ties by index); with a
 // screen, the fully evaluated ones, then the screened-out ones by their screen score; failed
 // candidates last. Deterministic for a seed, whatever the thread count. A Numerical error in one
