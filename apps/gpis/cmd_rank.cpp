@@ -151,7 +151,7 @@ int run_rank(const RankArgs& a) {
       throw usage_error(std::string(e.what()) + ", or auto (ql in 2-D, pfc in 3-D)");
     }
   }();
-  const grasp::NormalModel normals_2d = grasp::parse_normal_model(a.normals);
+  const grasp::NormalModel normals = grasp::parse_normal_model(a.normals);
   if (a.threads < 1) throw usage_error("--threads must be >= 1");
   if (a.best < 1) throw usage_error("--best must be >= 1");
   if (a.points < 0 || a.points == 1) throw usage_error("--points must be 0 (the default) or >= 2");
@@ -221,7 +221,7 @@ int run_rank(const RankArgs& a) {
   ro.criterion = criterion;
   ro.threads = a.threads;
   ro.evaluation = grasp::ranking_evaluation_options(a.seed);  // lighter than `gpis grasp`'s, for speed
-  ro.evaluation.normal_model_2d = normals_2d;
+  ro.evaluation.normal_model_2d = ro.evaluation.normal_model_3d = normals;
   if (solid) ro.evaluation.com_resolution = 10;  // as `gpis grasp` in 3-D: the joint Monte Carlo stays small
   ro.monte_carlo.samples = a.samples;
   ro.monte_carlo.seed = a.seed;
@@ -393,9 +393,9 @@ CommandRegistration rank_registration{
                      "evaluate all; not by eq")
           ->type_name("M");
       sub.add_option("--normals", a->normals,
-                     "2-D: each line's normals, first-crossing (default: the normal at the first crossing, one round of "
-                     "8 x 32 lattice points) or eq13 (eq. 13 given f = 0: ~1/3 less time, E[n] up to 35 degrees off on "
-                     "Table I's lines); 3-D uses eq13")
+                     "each line's normals, first-crossing (default: the normal at the first crossing, one round of "
+                     "8 x 32 lattice points) or eq13 (eq. 13 given f = 0: faster, E[n] up to 35 degrees off on "
+                     "Table I's lines, 12 on one depth view of the box)")
           ->type_name("MODEL");
       sub.add_option("--approaches", a->approaches, "3-D: approach angles about the axis per antipodal pair (default 1)");
       sub.add_option("--reports", a->reports, "write the full `gpis grasp` reports of the best K into --out (default 0)")

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+
+#include <Eigen/Eigenvalues>
 #include <vector>
 
 #include "conditional_line_pass.h"
@@ -594,6 +596,85 @@ class WedgeBinner {
   std::vector<double> cos_, sin_, centre_cos_, centre_sin_, mass_;
 };
 
+// 3-D: the bin masses of x / |x| for x ~ N(m, S), by stratified sampling of the noise. The polar
+// bins' edges are cones, so a bin of a Gaussian in R^3 has no closed form; instead S = U diag(l) U^T
+// (its r eigenvalues above 1e-6 of the largest kept; r = 2 along a densely sampled line, whose own
+// direction's derivative f determines) and z ~ N(0, I_r) is drawn once in each of kStrata
+// equiprobable strata: (z1, z2) in kRings rings of the radius (its chi_2 quantiles) times kSectors
+// sectors of the angle (Box-Muller on a stratified square; r = 1 uses z1 alone); r = 3 also
+// splits z3 at 0. Three uniforms per call place every stratum's point (uniform in its stratum, so
+// the masses are unbiased), each with an equal share of the weight.
+class StratifiedSphereBinner {
+ public:
+  static constexpr int kRings = 4, kSectors = 4, kStrata = kRings * kSectors;
+  struct Spread {
+    int rank = 0;
+    double u[3][3] = {{0.0}};  // u[a] = sqrt(l_a) x its eigenvector for a < rank (largest first), else 0
+  };
+
+  explicit StratifiedSphereBinner(const DirectionBins& bins) : bins_(bins) {}
+
+  static Spread spread(const Eigen::Matrix3d& S) {
+    Spread sp;
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(0.5 * (S + S.transpose()));
+    const Eigen::Vector3d l = eig.eigenvalues();  // ascending
+    if (!(l(2) > 0.0) || !l.allFinite()) return sp;
+    for (int a = 2; a >= 0; --a) {
+      if (!(l(a) > 1e-6 * l(2))) break;
+      const double root = std::sqrt(l(a));
+      for (int i = 0; i < 3; ++i) sp.u[sp.rank][i] = root * eig.eigenvectors()(i, a);
+      ++sp.rank;
+    }
+    return sp;
+  }
+
+  // Adds weight x the strata's points to hist (their bins) and to mean (x their unit vectors).
+  // v[0..2]: uniforms in [0, 1) for this call. False when no point has a direction (m = 0, S = 0).
+  bool add(const double* m, const Spread& sp, double weight, const double* v, double* hist, double* mean) const {
+    double z[2 * kStrata][3] = {};
+    int n = 0;
+    if (sp.rank == 0) {
+      n = 1;
+    } else {
+      // (z1, z2) in rings x sectors (rank 1: z1 alone, still N(0, 1)); rank 3: z3 in its two
+      // halves, each with every (ring, sector).
+      const int halves = sp.rank == 3 ? 2 : 1;
+      for (int h = 0; h < halves; ++h) {
+        const double z3 = sp.rank == 3 ? normal_quantile(std::max((h + v[2]) / 2.0, 1e-300)) : 0.0;
+        for (int i = 0; i < kRings; ++i) {
+          const double rho = std::sqrt(-2.0 * std::log(std::max((kRings - i - v[0]) / kRings, 1e-300)));
+          for (int j = 0; j < kSectors; ++j, ++n) {
+            const double phi = 2.0 * kPiNormals * (j + v[1]) / kSectors;
+            z[n][0] = rho * std::cos(phi);
+            z[n][1] = rho * std::sin(phi);
+            z[n][2] = z3;
+          }
+        }
+      }
+    }
+    const double share = weight / n;
+    bool any = false;
+    for (int p = 0; p < n; ++p) {
+      double x[3];
+      for (int i = 0; i < 3; ++i) {
+        x[i] = m[i];
+        for (int a = 0; a < sp.rank; ++a) x[i] += sp.u[a][i] * z[p][a];
+      }
+      const double norm2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+      if (!(norm2 > 0.0) || !std::isfinite(norm2)) continue;
+      const Eigen::Index b = bins_.bin_of(x);
+      const double inv = 1.0 / std::sqrt(norm2);
+      hist[b] += share;
+      for (int i = 0; i < 3; ++i) mean[3 * b + i] += share * x[i] * inv;
+      any = true;
+    }
+    return any;
+  }
+
+ private:
+  const DirectionBins& bins_;
+};
+
 // Per bin the standard error of the normals over the shifts (each shift's own ratio estimate).
 Eigen::VectorXd shift_std_error(const Eigen::MatrixXd& hist, const Eigen::VectorXd& probability) {
   const Eigen::Index M = hist.cols();
@@ -683,15 +764,20 @@ FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, con
   Rf.b = R.b;
   Rf.A = R.A.leftCols(rf);
   Rf.f_columns = rf;
+  const int dim = bins.dim;
   const WedgeBinner shared(bins);
-  std::vector<WedgeBinner::Whitened> cov(static_cast<std::size_t>(T));  // S_k, whitened
+  std::vector<WedgeBinner::Whitened> cov(static_cast<std::size_t>(dim == 2 ? T : 0));  // 2-D: S_k, whitened
+  std::vector<StratifiedSphereBinner::Spread> spread(static_cast<std::size_t>(dim == 3 ? T : 0));  // 3-D: S_k's roots
   for (Eigen::Index k = 0; k < T; ++k) {
-    const auto G = R.A.block(T + 2 * k, rf, 2, rest);
-    cov[static_cast<std::size_t>(k)] = shared.whiten(G.row(0).squaredNorm(), G.row(0).dot(G.row(1)), G.row(1).squaredNorm());
+    const auto G = R.A.block(T + dim * k, rf, dim, rest);
+    if (dim == 2)
+      cov[static_cast<std::size_t>(k)] = shared.whiten(G.row(0).squaredNorm(), G.row(0).dot(G.row(1)), G.row(1).squaredNorm());
+    else
+      spread[static_cast<std::size_t>(k)] = StratifiedSphereBinner::spread(G * G.transpose());
   }
   const detail::ConditionalLinePass pass(Rf, M, options.seed);
   Eigen::MatrixXd first_sum = Eigen::MatrixXd::Zero(T, M), hist = Eigen::MatrixXd::Zero(nb, M),
-                  mean_sum = Eigen::MatrixXd::Zero(2 * nb, M);
+                  mean_sum = Eigen::MatrixXd::Zero(dim * nb, M);
   Eigen::RowVectorXd miss_sum = Eigen::RowVectorXd::Zero(M);
   std::vector<int> zero(static_cast<std::size_t>(M), 0);
   struct Piece {
@@ -703,6 +789,7 @@ FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, con
   auto run_points = [&](std::int64_t first, std::int64_t last) {
     detail::for_blocks(M, 1, threads, [&](Eigen::Index s, Eigen::Index, Eigen::Index) {
       WedgeBinner binner(bins);
+      const StratifiedSphereBinner sphere(bins);
       double* h = hist.col(s).data();
       double* mu = mean_sum.col(s).data();
       int& z = zero[static_cast<std::size_t>(s)];
@@ -742,7 +829,8 @@ FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, con
           double total = 0.0;
           for (std::size_t i = a; i < b; ++i) total += sorted[i].mass;
           const std::int64_t point = p0 + (e % B);
-          const double v = uniform_from_bits(block_seed(shift_seed, static_cast<std::uint64_t>(2 * point + (e >= B))));
+          const std::uint64_t eval_seed = block_seed(shift_seed, static_cast<std::uint64_t>(2 * point + (e >= B)));
+          const double v = uniform_from_bits(eval_seed);
           std::size_t i = a;
           double before = 0.0;  // the mass of the pieces before i
           for (int j = 0; j < kNodes; ++j) {
@@ -754,11 +842,20 @@ FirstContactNormals gradient_noise_normals(const gp::JointPrediction& joint, con
             const double q = q_lo - frac * (q_lo - q_hi);  // P(Z > s) at the node
             double sn = q < 0.5 ? -normal_quantile(std::max(q, 1e-300)) : normal_quantile(std::max(1.0 - q, 1e-300));
             sn = std::min(std::max(sn, pc.lo), pc.hi);
-            const Eigen::Index row = T + 2 * pc.k;
+            const Eigen::Index row = T + dim * pc.k;
             const double* w = W.col(pc.e).data();
-            const double c[2] = {pass.row_value(row, w), pass.row_value(row + 1, w)};  // c_k(w)
-            const double x[2] = {-(c[0] + R.b(row) * sn), -(c[1] + R.b(row + 1) * sn)};  // the inward normal's vector
-            if (!binner.add(x, cov[static_cast<std::size_t>(pc.k)], total / kNodes, h, mu)) ++z;
+            double x[3];  // the inward normal's vector: -(c_k(w) + d_k s)
+            for (int i_dim = 0; i_dim < dim; ++i_dim) x[i_dim] = -(pass.row_value(row + i_dim, w) + R.b(row + i_dim) * sn);
+            bool added;
+            if (dim == 2) {
+              added = binner.add(x, cov[static_cast<std::size_t>(pc.k)], total / kNodes, h, mu);
+            } else {
+              const std::uint64_t node_bits = block_seed(eval_seed, static_cast<std::uint64_t>(j + 1));
+              const double u[3] = {uniform_from_bits(block_seed(node_bits, 0)), uniform_from_bits(block_seed(node_bits, 1)),
+                                   uniform_from_bits(block_seed(node_bits, 2))};
+              added = sphere.add(x, spread[static_cast<std::size_t>(pc.k)], total / kNodes, u, h, mu);
+            }
+            if (!added) ++z;
           }
         }
       }
@@ -791,8 +888,6 @@ FirstContactNormals first_contact_normals_pass(const gp::JointPrediction& joint,
                       std::to_string(joint.dim) + "-D");
   if (options.shifts < 2 || options.points_per_shift < 1)
     throw usage_error("first-contact normals: need shifts >= 2 and points_per_shift >= 1");
-  if (integration == NormalIntegration::GradientNoise && bins.dim != 2)
-    throw usage_error("first-contact normals: the gradient-noise integration is 2-D only");
   Eigen::VectorXd m;
   Eigen::MatrixXd S;
   split_values(joint, m, S);  // size checks
@@ -804,8 +899,7 @@ FirstContactNormals first_contact_normals_pass(const gp::JointPrediction& joint,
   const solvers::BlasThreads serial_blas(1);
   const JointFactor F = factor_joint(joint, options.factor_floor);
   const detail::RotatedLineFactor R = detail::rotate_line_factor(F, T);
-  if (integration == NormalIntegration::GradientNoise || (integration == NormalIntegration::Automatic && dim == 2))
-    return gradient_noise_normals(joint, bins, options, F, R, threads);
+  if (integration != NormalIntegration::Arcs) return gradient_noise_normals(joint, bins, options, F, R, threads);
   const detail::ConditionalLinePass pass(R, M, options.seed);
   const std::int64_t N = R.lattice_dim() > 0 ? options.points_per_shift : 1;  // rank <= 1: exact in one point
   Eigen::MatrixXd first_sum = Eigen::MatrixXd::Zero(T, M), hist = Eigen::MatrixXd::Zero(nb, M),
@@ -842,12 +936,10 @@ FirstContactNormals conditional_first_contact_normals(const gp::JointPrediction&
   return out;
 }
 
-NormalPassReport normal_pass_report(const FirstContactNormals& pass, int dim, NormalIntegration integration) {
+NormalPassReport normal_pass_report(const FirstContactNormals& pass, NormalIntegration integration) {
   NormalPassReport r;
   r.ran = true;
-  const bool gradient_noise =
-      integration == NormalIntegration::GradientNoise || (integration == NormalIntegration::Automatic && dim == 2);
-  r.integration = gradient_noise ? "gradient noise" : "arcs";
+  r.integration = integration == NormalIntegration::Arcs ? "arcs" : "gradient noise";
   r.points_per_shift = pass.contact.points_per_shift;
   r.estimated_tv = pass.estimated_tv;
   r.tolerance_met = pass.tolerance_met;

@@ -91,8 +91,8 @@ EvaluationOptions ranking_evaluation_options(std::uint64_t seed) {
   o.local_samples = 200;
   o.bins.n_angle = 72;
   o.com_samples = 500;
-  // The 2-D first-crossing normals at a ranking's budget: one round of 8 shifts x 32 lattice
-  // points (a single grasp's adapts from 16 x 64; docs/benchmarks.md, "Issue 20, session 26").
+  // The first-crossing normals at a ranking's budget: one round of 8 shifts x 32 lattice points
+  // (a single grasp's adapts from 16 x 64; docs/benchmarks.md, "Issue 20, sessions 26 and 28").
   o.normal_pass.shifts = 8;
   o.normal_pass.points_per_shift = 32;
   o.normal_pass.tv_tolerance = 0.0;

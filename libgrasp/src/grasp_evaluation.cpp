@@ -196,7 +196,7 @@ void line_normals(LineEvaluation& e, const gp::JointPrediction& joint, const Eva
   if (e.normal_model == NormalModel::FirstCrossing) {
     const FirstContactNormals pass =
         conditional_first_contact_normals(joint, bins, options.normal_pass, NormalIntegration::Automatic, NoContact::Report);
-    e.normal_pass = normal_pass_report(pass, dim);
+    e.normal_pass = normal_pass_report(pass);
     if (pass.reached) {
       e.normals = pass.normals;
     } else {

@@ -18,12 +18,12 @@ Eigen::VectorXd with_miss_bin(const Eigen::VectorXd& probability, double p_miss)
 ContactOptions normal_pass_options(const LineDistributionOptions& options, int dim) {
   if (options.normal_points_per_shift < 0 || options.normal_points_per_shift_3d < 0)
     throw usage_error("line distributions: normal_points_per_shift(_3d) must be >= 0");
-  if (!(options.normal_tv_tolerance >= 0.0))
-    throw usage_error("line distributions: normal_tv_tolerance must be >= 0");
+  if (!(options.normal_tv_tolerance >= 0.0) || !(options.normal_tv_tolerance_3d >= 0.0))
+    throw usage_error("line distributions: normal_tv_tolerance(_3d) must be >= 0");
   ContactOptions normal_options = options.contact;
   const std::int64_t points = dim == 3 ? options.normal_points_per_shift_3d : options.normal_points_per_shift;
   if (points > 0) normal_options.points_per_shift = points;
-  normal_options.tv_tolerance = dim == 3 ? 0.0 : options.normal_tv_tolerance;  // the arc pass: one round
+  normal_options.tv_tolerance = dim == 3 ? options.normal_tv_tolerance_3d : options.normal_tv_tolerance;
   normal_options.max_points_per_shift = options.normal_max_points_per_shift;
   return normal_options;
 }
@@ -60,7 +60,7 @@ LineDistributions line_distributions(const gp::GaussianProcess& gp, const LineOf
     const ContactOptions normal_options = normal_pass_options(options, bins.dim);
     if (out.contact.resolved_probability().sum() > 0.0) {
       conditional_normals = conditional_first_contact_normals(out.joint, bins, normal_options);
-      out.normal_pass = normal_pass_report(conditional_normals, bins.dim);
+      out.normal_pass = normal_pass_report(conditional_normals);
     }
   } else if (options.normal_model == NormalModel::FirstCrossing) {
     fc = first_contact_gradients(out.joint, options.contact);

@@ -356,7 +356,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     const int screen = screen_arg.is_none() ? grasp::default_screen(o.criterion, s.gp().data().dim) : screen_arg.cast<int>();
     o.threads = threads;
     o.evaluation = grasp::ranking_evaluation_options(seed);
-    o.evaluation.normal_model_2d = grasp::parse_normal_model(normals, "normals");
+    o.evaluation.normal_model_2d = o.evaluation.normal_model_3d = grasp::parse_normal_model(normals, "normals");
     o.monte_carlo.samples = samples;
     o.monte_carlo.seed = seed;
     o.screen = screen;
@@ -407,7 +407,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "P(force closure) with the contacts where the mean crosses 0 (screen_p_force_closure; None: 50),\n"
      "by 'ql' and 'qloc' each candidate's evaluation at a quarter of the budget (screen_score; None:\n"
      "100 in 2-D, 0 in 3-D; the best M get the scores of an unscreened ranking); not by 'eq'; 0 evaluates all.\n"
-     "normals: 2-D lines' normals,\n"
+     "normals: each line's normals,\n"
      "'first-crossing' (the normal at the first crossing) or 'eq13' (eq. 13 given f = 0: faster, rougher),\n"
      "as `gpis rank --normals`. Ctrl-C stops it within one candidate (KeyboardInterrupt).",
      py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = py::none(),

@@ -44,11 +44,11 @@ Sampled brute_force(const gpis::gp::JointPrediction& J, const DirectionBins& bin
 }
 
 void check_against_sampling(const gpis::gp::JointPrediction& J, const DirectionBins& bins, Eigen::Index N,
-                            std::int64_t points) {
+                            std::int64_t points, NormalIntegration integration = NormalIntegration::Automatic) {
   ContactOptions opt;
   opt.points_per_shift = points;
   opt.threads = 2;
-  const FirstContactNormals r = conditional_first_contact_normals(J, bins, opt);
+  const FirstContactNormals r = conditional_first_contact_normals(J, bins, opt, integration);
   const Eigen::VectorXd& p = r.normals.probability;
   REQUIRE(p.size() == bins.size());
   CHECK(p.allFinite());
@@ -100,7 +100,20 @@ TEST_CASE("conditional first-contact normals match brute-force sampling on S^2",
   bins.dim = 3;
   bins.n_polar = 6;
   bins.n_azimuth = 12;
-  check_against_sampling(J, bins, 200000, 4096);
+  SECTION("the gradient noise integrated by strata (the default)") { check_against_sampling(J, bins, 200000, 1024); }
+  SECTION("arcs over the whole factor") { check_against_sampling(J, bins, 200000, 4096, NormalIntegration::Arcs); }
+  SECTION("8 points, so that f leaves the gradient's noise full rank") {
+    const auto sparse = synthetic::se_joint(
+        synthetic::line_points(Eigen::Vector3d(0.0, 0.02, 0.0), Eigen::Vector3d(1.0, 0.0, 0.0), 2.0, 8), 0.04, 0.35,
+        Eigen::Vector3d(1.0, 0.1, -0.05), 0.4);
+    check_against_sampling(sparse, bins, 200000, 1024);
+  }
+  SECTION("an oblique line off the centre, with a spread normal") {
+    const auto oblique = synthetic::se_joint(
+        synthetic::line_points(Eigen::Vector3d(0.0, 0.3, 0.2), Eigen::Vector3d(1.0, -0.1, -0.15).normalized(), 2.0, 30),
+        0.04, 0.35, Eigen::Vector3d(1.0, 0.1, -0.05), 0.4);
+    check_against_sampling(oblique, bins, 200000, 1024);
+  }
 }
 
 TEST_CASE("with the gradient independent of f the normal is the projected normal", "[normals]") {
@@ -249,13 +262,7 @@ TEST_CASE("the normals pass rejects bad input", "[normals]") {
   const auto J = normals_disc_line(10);
   DirectionBins bins3;
   bins3.dim = 3;
-  CHECK_THROWS_AS(conditional_first_contact_normals(J, bins3), gpis::Error);
-  {  // the gradient-noise integration is 2-D only
-    const auto J3 = synthetic::se_joint(
-        synthetic::line_points(Eigen::Vector3d(0.0, 0.0, 0.0), Eigen::Vector3d(1.0, 0.0, 0.0), 2.0, 8), 0.04, 0.35,
-        Eigen::Vector3d(1.0, 0.1, -0.05), 0.4);
-    CHECK_THROWS_AS(conditional_first_contact_normals(J3, bins3, {}, NormalIntegration::GradientNoise), gpis::Error);
-  }
+  CHECK_THROWS_AS(conditional_first_contact_normals(J, bins3), gpis::Error);  // 3-D bins, a 2-D joint
   ContactOptions few;
   few.shifts = 1;
   CHECK_THROWS_AS(conditional_first_contact_normals(J, DirectionBins{}, few), gpis::Error);

@@ -801,6 +801,35 @@ TEST_CASE("normal support: the smallest weights go while they hold at most the s
   CHECK_THROWS_AS(normal_support(w, 1.0), Error);
 }
 
+namespace {
+// E[n] at the first crossing of brute-force joint samples on the line's points (f and grad f),
+// and each component's standard error (sd / sqrt(contacts)).
+struct SampledMeanNormal {
+  Eigen::VectorXd mean, std_error;
+};
+SampledMeanNormal sampled_mean_normal(const gpis::gp::GaussianProcess& g, const Eigen::MatrixXd& points, Eigen::Index N) {
+  MonteCarloOptions mo;
+  mo.samples = N;
+  mo.seed = 11;
+  mo.normals = true;
+  const auto mc = monte_carlo_first_contact(g.predict_joint(points, true), mo);
+  const Eigen::Index dim = points.rows();
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(dim), sq = Eigen::VectorXd::Zero(dim);
+  long n = 0;
+  for (Eigen::Index c = 0; c < mc.normals.cols(); ++c) {
+    if (mc.normals.col(c).squaredNorm() == 0.0) continue;
+    sum += mc.normals.col(c);
+    sq += mc.normals.col(c).cwiseAbs2();
+    ++n;
+  }
+  REQUIRE(n > N / 20);
+  SampledMeanNormal out;
+  out.mean = sum / static_cast<double>(n);
+  out.std_error = ((sq / static_cast<double>(n) - out.mean.cwiseAbs2()) / static_cast<double>(n)).cwiseSqrt();
+  return out;
+}
+}  // namespace
+
 TEST_CASE("line evaluation: 2-D normals at the first crossing agree with Monte Carlo, eq. 13 on request", "[grasp_evaluation]") {
   // The half-observed disc from above (its far side uncertain) and a near-tangent line: E[n] of the
   // first-crossing normals against the mean normal of brute-force joint samples at their first
@@ -820,22 +849,9 @@ TEST_CASE("line evaluation: 2-D normals at the first crossing agree with Monte C
     REQUIRE(e.normal_support.front() == 0);
     CHECK(e.normal_support.back() == e.normal_points - 1);
     CHECK(e.normal_weight_left_out <= kNormalWeightLeftOut * e.contact.probability.sum());
-    MonteCarloOptions mo;
-    mo.samples = 400000;
-    mo.seed = 11;
-    mo.normals = true;
-    const auto mc = monte_carlo_first_contact(g.predict_joint(e.line.points, true), mo);
-    Eigen::Vector2d sum = Eigen::Vector2d::Zero(), sq = Eigen::Vector2d::Zero();
-    long n = 0;
-    for (Eigen::Index c = 0; c < mc.normals.cols(); ++c) {
-      if (mc.normals.col(c).squaredNorm() == 0.0) continue;
-      sum += mc.normals.col(c);
-      sq += mc.normals.col(c).cwiseAbs2();
-      ++n;
-    }
-    REQUIRE(n > 20000);
-    const Eigen::Vector2d mean_mc = sum / static_cast<double>(n);
-    const Eigen::Vector2d se_mc = ((sq / static_cast<double>(n) - mean_mc.cwiseAbs2()) / static_cast<double>(n)).cwiseSqrt();
+    const SampledMeanNormal mc = sampled_mean_normal(g, e.line.points, 400000);
+    const Eigen::VectorXd& mean_mc = mc.mean;
+    const Eigen::VectorXd& se_mc = mc.std_error;
     const Eigen::Vector2d mean = e.normals.bin_mean.rowwise().sum();
     FirstContactNormals pass =
         conditional_first_contact_normals(g.predict_joint(e.line.points(Eigen::all, e.normal_support), true),
@@ -869,6 +885,48 @@ TEST_CASE("line evaluation: 2-D normals at the first crossing agree with Monte C
   }
 }
 
+TEST_CASE("line evaluation: 3-D normals at the first crossing agree with Monte Carlo, eq. 13 on request",
+          "[grasp_evaluation][jaw]") {
+  // The uncertain sphere (7^3 noisy samples) and refined jaw lines 0.3 and 0.5 off its centre (the
+  // normals spread): E[n] of the first-crossing normals (the gradient's noise by strata) against
+  // brute-force joint samples, within 4 combined standard errors, as in 2-D.
+  const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 7, 0.01);
+  const Workspace w = solidgp::cube();
+  EvaluationOptions eo;
+  for (const double y : {0.3, 0.5}) {
+    const LineOfAction line{Eigen::Vector3d(w.lower.x(), y, 0.1), Eigen::Vector3d::UnitX()};
+    const auto e = evaluate_line(g, w, line, 60, eo, true);
+    REQUIRE_FALSE(e.missed);
+    REQUIRE(e.normal_model == NormalModel::FirstCrossing);
+    REQUIRE_FALSE(e.normal_fallback());
+    CHECK(e.normal_pass.integration == "gradient noise");
+    REQUIRE(e.normal_support.front() == 0);
+    CHECK(e.normal_support.back() == e.normal_points - 1);
+    const SampledMeanNormal mc = sampled_mean_normal(g, e.line.points, 400000);
+    const Eigen::Vector3d mean = e.normals.bin_mean.rowwise().sum();
+    DirectionBins bins = eo.bins;
+    bins.dim = 3;
+    const FirstContactNormals pass = conditional_first_contact_normals(
+        g.predict_joint(e.line.points(Eigen::all, e.normal_support), true), bins, eo.normal_pass);
+    CHECK((pass.normals.probability - e.normals.probability).cwiseAbs().maxCoeff() == 0.0);  // the same pass
+    const double se_pass = pass.normal_std_error.sum();
+    for (int i = 0; i < 3; ++i) {
+      INFO("line at y = " << y << ", component " << i << ": first crossing " << mean(i) << ", Monte Carlo "
+                          << mc.mean(i) << " (se " << mc.std_error(i) << "), pass se " << se_pass);
+      CHECK(std::abs(mean(i) - mc.mean(i)) <= 4.0 * std::hypot(mc.std_error(i), se_pass));
+    }
+    // Eq. 13 given f_k = 0 when asked.
+    EvaluationOptions eq13 = eo;
+    eq13.normal_model_3d = NormalModel::OnZeroValue;
+    const auto m = evaluate_line(g, w, line, 60, eq13, true);
+    REQUIRE(m.normal_model == NormalModel::OnZeroValue);
+    CHECK_FALSE(m.normal_pass.ran);
+    const auto direct = marginal_normal_distribution(g.predict_joint(m.line.points(Eigen::all, m.normal_support), true),
+                                                     m.contact.probability(m.normal_support), bins);
+    CHECK((direct.probability - m.normals.probability).cwiseAbs().maxCoeff() <= 1e-12);
+  }
+}
+
 TEST_CASE("line evaluation: a first-crossing pass that reaches no contact falls back to eq. 13 and says so",
           "[grasp_evaluation]") {
   // A budget of 2 x 1 lattice points (4 evaluations) on a line that passes 0.1 above the observed
@@ -898,6 +956,7 @@ TEST_CASE("line evaluation: normals from the points with contact mass equal the 
   const Workspace w = solidgp::cube();
   const LineOfAction line{Eigen::Vector3d(w.lower.x(), 0.1, 0.0), Eigen::Vector3d::UnitX()};
   EvaluationOptions eo;
+  eo.normal_model_3d = NormalModel::OnZeroValue;
   const auto e = evaluate_line(g, w, line, 60, eo, true);
   REQUIRE_FALSE(e.missed);
   INFO(e.line.size() << " points, normals from " << e.normal_points);

@@ -51,16 +51,19 @@ NormalDistribution first_contact_normal_distribution(const FirstContactGradients
 // w is integrated (lattice and antithetic, `shifts` random shifts; one round of
 // options.points_per_shift points, abs_tolerance ignored).
 //
-// NormalIntegration::GradientNoise (2-D; the default there) integrates more of it in closed
-// form: the lattice covers only the coordinates that move f; given them and s the gradient is
-// Gaussian, g_k ~ N(c_k(w) + d_k s, S_k) with S_k = Cov(g_k | f) the same for every w, and the
-// mass of each angle bin (a wedge) is a bivariate normal orthant probability. s within
+// NormalIntegration::GradientNoise (the default) integrates more of it in closed form: the
+// lattice covers only the coordinates that move f; given them and s the gradient is Gaussian,
+// g_k ~ N(c_k(w) + d_k s, S_k) with S_k = Cov(g_k | f) the same for every w. In 2-D the mass of
+// each angle bin (a wedge) is then exact (a Phi-difference, offset-normal quadrature or an
+// orthant); in 3-D, whose polar bins are cones, the noise is drawn once in each of 16 (full rank:
+// 32) equiprobable strata of N(0, S_k) (unbiased; on one depth view of the box 2-3x fewer
+// lattice points for the arcs' TV, E[n] 20-40x closer to Monte Carlo's). s within
 // {first = k} is integrated by 2 stratified nodes per evaluation. Its budget is adaptive:
 // options.points_per_shift, doubled until estimated_tv <= options.tv_tolerance (0: one round)
 // or options.max_points_per_shift. Bin masses are then unbiased
 // with a much smaller variance (no gradient noise left to sample) on a lattice of about half
 // the dimension; bin_mean places each bin's mass at an estimated mean angle (second order in
-// the bin width). Arcs is the pass above (exact given w over the whole joint factor; 3-D's).
+// the bin width). Arcs is the pass above (exact given w over the whole joint factor).
 enum class NormalIntegration { Automatic, GradientNoise, Arcs };
 
 struct FirstContactNormals {
@@ -102,8 +105,8 @@ struct NormalPassReport {
   int filled_bins = 0;
   double filled_mass = 0.0;
 };
-// The report of a pass that ran with `integration` (Automatic: the one dim-D uses).
-NormalPassReport normal_pass_report(const FirstContactNormals& pass, int dim,
+// The report of a pass that ran with `integration` (Automatic: gradient noise).
+NormalPassReport normal_pass_report(const FirstContactNormals& pass,
                                     NormalIntegration integration = NormalIntegration::Automatic);
 
 }  // namespace gpis::grasp

@@ -80,10 +80,12 @@ struct EvaluationOptions {
   // with the budget normal_pass. On Table I's 16 lines its E[n] is within 0.16 degrees of 10^6-sample
   // Monte Carlo's at line_distributions' budget (within 0.8 at 16 x 32 to 16 x 128 points), where
   // eq. 13 given f_k = 0 is off by up to 35 degrees and its |E n| by up to 0.58 (docs/table1.md;
-  // docs/benchmarks.md, "Issue 20, session 26"). 3-D: eq. 13 given f_k = 0; its first-crossing
-  // pass integrates the gradients' noise by sampling (the arc pass) and costs a ranking too much.
+  // docs/benchmarks.md, "Issue 20, session 26"). 3-D the same, the gradient's noise given f
+  // integrated by strata: on one depth view of the box eq. 13 put the jaw's E[n] 11.7 degrees off
+  // 10^6-sample Monte Carlo's, |E n| 0.30 against 0.69; the first crossing within 0.1 degrees
+  // (docs/benchmarks.md, "Issue 20, session 28").
   NormalModel normal_model_2d = NormalModel::FirstCrossing;
-  NormalModel normal_model_3d = NormalModel::OnZeroValue;
+  NormalModel normal_model_3d = NormalModel::FirstCrossing;
   // The first-crossing pass's budget: lattice points per shift doubling from points_per_shift
   // until the normals' implied TV is <= tv_tolerance (at most max_points_per_shift), single-threaded
   // inside the line threads.

@@ -54,8 +54,11 @@ struct LineDistributionOptions {
   std::int64_t normal_points_per_shift = 256;
   double normal_tv_tolerance = 3e-3;
   std::int64_t normal_max_points_per_shift = 8192;
-  // 3-D (the arc pass over (f, grad f)): one round of this many lattice points per shift.
-  std::int64_t normal_points_per_shift_3d = 2048;
+  // 3-D (the gradient noise integrated by strata; 648 bins): its first round and tolerance. On
+  // one depth view of the box the implied TV was 0.013 at 512 points and 0.007 at 1024, E[n]
+  // within 0.06 degrees of 10^6-sample Monte Carlo's at both (docs/benchmarks.md, session 28).
+  std::int64_t normal_points_per_shift_3d = 256;
+  double normal_tv_tolerance_3d = 1e-2;
   int angle_bins = 72;                 // 2-D normal bins
   int polar_bins = 18, azimuth_bins = 36;  // 3-D normal bins
 };
@@ -75,7 +78,7 @@ struct LineDistributions {
   bool has_contact = false;             // 1 - P(miss) > 0
   NormalDistribution normals;           // eq. 13 over 3b (when has_contact)
   // The conditional normals pass (FirstCrossing with contact.method = Conditional), when it ran
-  // ("gradient noise" in 2-D, "arcs" in 3-D; its tolerance is normal_tv_tolerance).
+  // ("gradient noise"; its tolerance is normal_tv_tolerance, in 3-D normal_tv_tolerance_3d).
   NormalPassReport normal_pass;
   ContactParameters contact_parameters; // c_bar, E||c - c_bar|| (when has_contact)
   NormalParameters normal_parameters;   // n_bar, E||n - n_bar|| (when has_contact and E[n] != 0)
