@@ -735,7 +735,9 @@ FirstContactNormals summarise_normal_pass(const Eigen::MatrixXd& first_sum, cons
     nd.probability *= 1.0 - fill;
     nd.bin_mean *= 1.0 - fill;
     out.normal_std_error *= 1.0 - fill;
+    nd.filled.assign(static_cast<std::size_t>(nb), false);
     for (const Eigen::Index b : empty) {
+      nd.filled[static_cast<std::size_t>(b)] = true;
       nd.probability(b) = share;
       nd.bin_mean.col(b) = share * bins.centre(b);
       out.normal_std_error(b) = share;

@@ -252,7 +252,8 @@ namespace {
 
 // b_loc in 3-D (see grasp_evaluation.h): per contact the arc length t_i in its two-sided interval,
 // the normal within the cone of half-angle psi_i about n̄_i (one-sided quantile of the bins'
-// farthest directions, angle(n̄, centre_b) + angular_radius(b)), parametrised by two tangent
+// farthest directions, angle(n̄, centre_b) + angular_radius(b), over the pass's resolved bins:
+// NormalDistribution::resolved_probability), parametrised by two tangent
 // angles (alpha_i, beta_i) in the box [-psi_i, psi_i]^2 (which holds the cone), and z in the ball
 // of radius rho; tail mass delta / (2m + 1) per block. Q as in 2-D: the larger of the
 // linearisation and the region search (corners x 7 COM points, then random interior points).
@@ -273,10 +274,11 @@ LocalBound local_bound_3d(const Grasp& expected, const std::vector<LineEvaluatio
     lb.t_high.push_back(std::max(discrete_quantile(tw, 1.0 - 0.5 * tail), lb.t_mean.back()));
     const Eigen::Vector3d nbar = expected.normals[si];
     std::vector<std::pair<double, double>> aw;
-    for (Eigen::Index b = 0; b < e.normals.probability.size(); ++b) {
-      if (e.normals.probability[b] <= 0.0) continue;
+    const Eigen::VectorXd pn = e.normals.resolved_probability();
+    for (Eigen::Index b = 0; b < pn.size(); ++b) {
+      if (pn[b] <= 0.0) continue;
       const double to_centre = std::acos(std::clamp(nbar.dot(e.normals.bins.centre(b)), -1.0, 1.0));
-      aw.emplace_back(to_centre + e.normals.bins.angular_radius(b), e.normals.probability[b]);
+      aw.emplace_back(to_centre + e.normals.bins.angular_radius(b), pn[b]);
     }
     const double psi = std::min(kPi, discrete_quantile(aw, 1.0 - tail));
     lb.angle_low.push_back(-psi);
@@ -413,11 +415,12 @@ LocalBound local_bound(const Grasp& expected, const std::vector<LineEvaluation>&
     lb.t_mean.push_back((expected.contacts[static_cast<std::size_t>(i)] - e.line.a).dot(e.line.unit));
     const Eigen::Vector2d nbar = expected.normals[static_cast<std::size_t>(i)];
     std::vector<std::pair<double, double>> aw;
-    for (Eigen::Index b = 0; b < e.normals.probability.size(); ++b) {
-      if (e.normals.probability[b] <= 0.0) continue;
+    const Eigen::VectorXd pn = e.normals.resolved_probability();
+    for (Eigen::Index b = 0; b < pn.size(); ++b) {
+      if (pn[b] <= 0.0) continue;
       Eigen::Vector2d dir = e.normals.bin_mean.col(b);
       if (dir.norm() == 0.0) dir = e.normals.bins.centre(b);
-      aw.emplace_back(std::atan2(nbar.x() * dir.y() - nbar.y() * dir.x(), nbar.dot(dir)), e.normals.probability[b]);
+      aw.emplace_back(std::atan2(nbar.x() * dir.y() - nbar.y() * dir.x(), nbar.dot(dir)), pn[b]);
     }
     lb.angle_low.push_back(std::min(0.0, discrete_quantile(aw, 0.5 * tail)) - half_bin);
     lb.angle_high.push_back(std::max(0.0, discrete_quantile(aw, 1.0 - 0.5 * tail)) + half_bin);

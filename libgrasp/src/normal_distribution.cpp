@@ -142,6 +142,14 @@ Eigen::Index DirectionBins::bin_of(const double* u) const {
   return static_cast<Eigen::Index>(i) * n_azimuth + j;
 }
 
+Eigen::VectorXd NormalDistribution::resolved_probability() const {
+  Eigen::VectorXd out = probability;
+  for (Eigen::Index b = 0; b < out.size() && static_cast<std::size_t>(b) < filled.size(); ++b)
+    if (filled[static_cast<std::size_t>(b)]) out(b) = 0.0;
+  const double total = out.sum();
+  return total > 0.0 ? Eigen::VectorXd(out / total) : probability;
+}
+
 Eigen::VectorXd DirectionBins::centre(Eigen::Index b) const {
   if (dim == 2) return circle_point(-kPi + (static_cast<double>(b) + 0.5) * 2.0 * kPi / n_angle);
   const Eigen::Index i = b / n_azimuth, j = b % n_azimuth;

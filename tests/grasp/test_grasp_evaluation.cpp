@@ -749,6 +749,43 @@ TEST_CASE("Monte Carlo quality: force closure does not depend on the centre of m
   CHECK_THROWS_AS(monte_carlo_quality(g, ev, spec.friction, mo), gpis::Error);
 }
 
+TEST_CASE("b_loc at a ranking's normal budget: the filled bins stay out of its quantiles, its confidence holds",
+          "[grasp_evaluation]") {
+  // One round of 8 x 32 lattice points (ranking_evaluation_options) leaves bins unreached, each
+  // with a share of 5.8 / 512 / 3 = 0.0038 in all: more than the tail of a normal block (0.01 / 5),
+  // so with them in the quantiles the normals' interval had spanned the circle.
+  const auto g = fit_shape(false, true);
+  EvaluationOptions eo = fast_options();
+  eo.normal_pass.shifts = 8;
+  eo.normal_pass.points_per_shift = 32;
+  eo.normal_pass.tv_tolerance = 0.0;
+  const auto ev = evaluate_grasp(g, antipodal(0.3), eo);
+  REQUIRE(ev.expected_valid);
+  REQUIRE(ev.local.available);
+  int filled = 0;
+  std::vector<LineEvaluation> unfilled = ev.lines;  // the same normals, the fill taken out
+  for (LineEvaluation& e : unfilled) {
+    filled += e.normal_pass.filled_bins;
+    REQUIRE(e.normals.filled.size() == static_cast<std::size_t>(e.normals.probability.size()));
+    e.normals.probability = e.normals.resolved_probability();
+    e.normals.filled.clear();
+  }
+  REQUIRE(filled > 0);
+  const LocalBound same = local_bound(ev.expected, unfilled, ev.com, eo);
+  CHECK(same.bound == ev.local.bound);
+  CHECK(same.angle_low == ev.local.angle_low);
+  CHECK(same.angle_high == ev.local.angle_high);
+  for (std::size_t i = 0; i < 2; ++i) CHECK(ev.local.angle_high[i] - ev.local.angle_low[i] < 3.14159265358979323846);
+  const Eigen::Index N = 1000;
+  const auto mc = run_mc(g, ev, N, 7);
+  long contacts = 0;
+  for (auto o : mc.outcome) contacts += o == SampleOutcome::Contact ? 1 : 0;
+  REQUIRE(contacts > N / 2);
+  const double violations = bound_violation_fraction(mc, ev.expected_quality, ev.local.bound);
+  INFO("b_loc " << ev.local.bound << ", violations " << violations << " of " << contacts);
+  CHECK(violations <= 0.01 + 3 * std::sqrt(0.01 * 0.99 / static_cast<double>(contacts)));
+}
+
 TEST_CASE("b_loc in 3-D: a parallel jaw on an uncertain sphere, Monte Carlo violations at its confidence",
           "[grasp_evaluation][jaw]") {
   // The sphere of radius 1 on a 7^3 grid with noise variance 0.01 (uncertain), one jaw along x

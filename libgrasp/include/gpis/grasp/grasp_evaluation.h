@@ -30,6 +30,11 @@
 // tail of the binned distribution (one-sided quantile of angle(n̄_i, bin centre) + the bin's
 // angular radius), parametrised by two tangent angles in [-psi_i, psi_i]^2; z lies in the ball of
 // radius rho; corners are 2^(3m) (m <= 2; else 256 random) times z̄ and the ball's 6 axis points.
+// Both take the normals' quantiles over the bins the first-crossing pass resolved
+// (NormalDistribution::resolved_probability): the shares of a bound it spreads over the bins it
+// never reached (no false zeros) are not where mass was found, and at a ranking's budget (8 x 32
+// points) they exceeded the tail: the marker's default grasp got b_loc 9.1 instead of 1.9
+// (docs/benchmarks.md, "Issue 20, session 28").
 #include <cstdint>
 #include <string>
 #include <functional>

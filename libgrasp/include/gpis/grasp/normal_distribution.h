@@ -35,6 +35,7 @@
 //    counted in point_masses.
 #include <Eigen/Core>
 #include <string>
+#include <vector>
 
 #include "gpis/gp/gaussian_process.h"
 
@@ -87,6 +88,12 @@ struct NormalDistribution {
   double quadrature_total = 0.0; // integral of the density before normalising (should be ~1)
   int point_masses = 0;          // Gaussians treated as point masses
   int zero_weight_points = 0;    // line points skipped for zero weight
+  // Per bin, true where a sampling pass reached no normal and the bin holds a share of a bound on
+  // the mass it may have missed (FirstContactNormals::filled_bins); empty: no such bin.
+  std::vector<bool> filled;
+  // probability without the filled bins' shares, renormalised: the pass's own estimate, for
+  // quantiles (the local bound's normal cones), where a bound spread over far bins is no estimate.
+  Eigen::VectorXd resolved_probability() const;
 };
 
 // Bin masses of PN(-g.mean, g.cov), i.e. of the inward normal for gradient g.
