@@ -53,8 +53,8 @@ __version__ = "0.1.0"
 
 
 def normal_distribution(gp, start, direction, workspace=None, **options):
-    """The inward contact normal at first contact along a line of action (eq. 13, projected normal
-    densities binned on S^1/S^2), with n_bar, E|n - n_bar| and the mean resultant length: the
+    """The inward contact normal at the first crossing along a line of action (the conditional
+    normals pass, binned on S^1/S^2), with n_bar, E|n - n_bar| and the mean resultant length: the
     'normals' and 'normal_parameters' of contact_distribution, which computes them in the same
     pass as the contact distribution (the options and their library defaults:
     help(gpis.contact_distribution)). Empty when the line certainly misses."""
