@@ -1,10 +1,9 @@
 #include "gpis/grasp/first_contact_normals.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <random>
-
-#include <Eigen/Eigenvalues>
 #include <vector>
 
 #include "conditional_line_pass.h"
