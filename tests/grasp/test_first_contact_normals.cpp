@@ -197,6 +197,23 @@ TEST_CASE("the normals pass is seeded and independent of the thread count", "[no
   opt.seed = 2;
   const FirstContactNormals c = conditional_first_contact_normals(J, bins, opt);
   CHECK(c.normals.probability != a.normals.probability);
+  {  // 3-D: the strata's uniforms come from each evaluation's own seed, not from a thread's stream
+    const auto J3 = synthetic::se_joint(
+        synthetic::line_points(Eigen::Vector3d(0.0, 0.3, 0.2), Eigen::Vector3d(1.0, -0.1, -0.15).normalized(), 2.0, 30),
+        0.04, 0.35, Eigen::Vector3d(1.0, 0.1, -0.05), 0.4);
+    DirectionBins bins3;
+    bins3.dim = 3;
+    ContactOptions o3;
+    o3.points_per_shift = 128;
+    o3.threads = 1;
+    const FirstContactNormals one = conditional_first_contact_normals(J3, bins3, o3);
+    o3.threads = 2;
+    const FirstContactNormals two = conditional_first_contact_normals(J3, bins3, o3);
+    CHECK(one.normals.probability == two.normals.probability);
+    CHECK(one.normals.bin_mean == two.normals.bin_mean);
+    o3.seed = 2;
+    CHECK(conditional_first_contact_normals(J3, bins3, o3).normals.probability != one.normals.probability);
+  }
 }
 
 TEST_CASE("the gradient-noise and arc integrations agree, and the normal budget is adaptive", "[normals]") {
