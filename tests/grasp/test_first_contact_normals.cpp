@@ -81,6 +81,13 @@ gpis::gp::JointPrediction normals_disc_line(Eigen::Index T, double y0 = 0.0, dou
   return synthetic::se_joint(synthetic::line_points(Eigen::Vector2d(0.0, y0), Eigen::Vector2d(1.0, 0.0), 2.0, T),
                              s2, 0.3, Eigen::Vector2d(1.0, 0.1), 0.4);
 }
+// The ball of radius 0.4 at (1, 0.1, -0.05) (sigma_f^2 = 0.04, l = 0.35) and an oblique line of 30
+// points past its centre, whose normals spread.
+gpis::gp::JointPrediction oblique_ball_line() {
+  return synthetic::se_joint(
+      synthetic::line_points(Eigen::Vector3d(0.0, 0.3, 0.2), Eigen::Vector3d(1.0, -0.1, -0.15).normalized(), 2.0, 30),
+      0.04, 0.35, Eigen::Vector3d(1.0, 0.1, -0.05), 0.4);
+}
 }  // namespace
 
 TEST_CASE("conditional first-contact normals match brute-force sampling on S^1", "[normals]") {
@@ -109,10 +116,7 @@ TEST_CASE("conditional first-contact normals match brute-force sampling on S^2",
     check_against_sampling(sparse, bins, 200000, 1024);
   }
   SECTION("an oblique line off the centre, with a spread normal") {
-    const auto oblique = synthetic::se_joint(
-        synthetic::line_points(Eigen::Vector3d(0.0, 0.3, 0.2), Eigen::Vector3d(1.0, -0.1, -0.15).normalized(), 2.0, 30),
-        0.04, 0.35, Eigen::Vector3d(1.0, 0.1, -0.05), 0.4);
-    check_against_sampling(oblique, bins, 200000, 1024);
+    check_against_sampling(oblique_ball_line(), bins, 200000, 1024);
   }
 }
 
@@ -198,9 +202,7 @@ TEST_CASE("the normals pass is seeded and independent of the thread count", "[no
   const FirstContactNormals c = conditional_first_contact_normals(J, bins, opt);
   CHECK(c.normals.probability != a.normals.probability);
   {  // 3-D: the strata's uniforms come from each evaluation's own seed, not from a thread's stream
-    const auto J3 = synthetic::se_joint(
-        synthetic::line_points(Eigen::Vector3d(0.0, 0.3, 0.2), Eigen::Vector3d(1.0, -0.1, -0.15).normalized(), 2.0, 30),
-        0.04, 0.35, Eigen::Vector3d(1.0, 0.1, -0.05), 0.4);
+    const auto J3 = oblique_ball_line();
     DirectionBins bins3;
     bins3.dim = 3;
     ContactOptions o3;
