@@ -34,6 +34,7 @@ struct RankArgs {
   long samples = 200;
   std::uint64_t seed = 1;
   double friction = 0.5;
+  double max_miss = grasp::RankOptions{}.max_miss;
   double jaw_width = 0.0;      // 3-D: unless given, half the workspace's largest extent
   double patch_radius = 0.0;   // 3-D: unless given, pipeline::default_patch_radius
   bool jaw_width_given = false, patch_radius_given = false;
@@ -157,6 +158,7 @@ int run_rank(const RankArgs& a) {
   if (a.points < 0 || a.points == 1) throw usage_error("--points must be 0 (the default) or >= 2");
   if (a.reports < 0) throw usage_error("--reports must be >= 0");
   if (a.approaches < 1) throw usage_error("--approaches must be >= 1");
+  if (!(a.max_miss >= 0.0 && a.max_miss <= 1.0)) throw usage_error("--max-miss must be in [0, 1]");
   if (a.screen < -1) throw usage_error("--screen must be >= 0, got " + std::to_string(a.screen));
   if (a.screen > 0 && !by_auto && given_criterion == grasp::RankCriterion::ExpectedQuality)
     throw usage_error("--screen applies to --by pfc, ql and qloc, not eq");
@@ -226,6 +228,7 @@ int run_rank(const RankArgs& a) {
   ro.monte_carlo.samples = a.samples;
   ro.monte_carlo.seed = a.seed;
   ro.screen = screen;
+  ro.max_miss = a.max_miss;
   const bool screened = grasp::runs_screen(ro, static_cast<long>(candidates.size()));
   const long screen_steps = screened ? std::min<long>(screen, static_cast<long>(candidates.size())) : 0;
   grasping::Progress bar(screened ? "candidates (screen, then the best)" : "candidates",
@@ -249,6 +252,8 @@ int run_rank(const RankArgs& a) {
   j["fit"] = pipeline::fit_report(fo);
   if (!generation.is_null()) j["generation"] = generation;
   j["failed"] = failed;
+  const bool by_bound = criterion == grasp::RankCriterion::LowerQuality || criterion == grasp::RankCriterion::LocalLowerQuality;
+  if (by_bound) j["max_miss"] = a.max_miss;
   const bool screen_by_pfc = criterion == grasp::RankCriterion::ForceClosure;
   if (screened)
     j["screen"] = {{"fully_evaluated", screen_steps},
@@ -259,9 +264,11 @@ int run_rank(const RankArgs& a) {
   for (const auto& r : ranked) {
     json c{{"index", r.index}, {"score", r.score}, {"expected_quality", r.expected_quality},
            {"lower_quality", r.lower_quality}, {"local_lower_quality", r.local_lower_quality}, {"bound", r.bound},
-           {"local_bound", r.local_bound}, {"p_miss_max", r.p_miss_max}, {"status", r.status}, {"valid", r.valid},
+           {"local_bound", r.local_bound}, {"p_miss_max", r.p_miss_max},
+           {"p_miss_union_bound", r.p_miss_union}, {"status", r.status}, {"valid", r.valid},
            {"failed", r.failed}};
     if (r.failed) c["error"] = r.error;
+    if (by_bound) c["may_miss"] = r.may_miss;
     if (screened) {
       if (screen_by_pfc) c["screen_p_force_closure"] = r.screen_p_force_closure;
       else c["screen_score"] = r.screen_quality;
@@ -351,8 +358,9 @@ int run_rank(const RankArgs& a) {
     const auto& r = ranked[static_cast<std::size_t>(b)];
     const auto& l0 = candidates[static_cast<std::size_t>(r.index)].lines[0];
     std::cout << "  #" << b + 1 << " candidate " << r.index << ": score " << r.score << ", Q(ḡ) " << r.expected_quality
-              << ", b " << r.bound << ", b_loc " << r.local_bound << ", P(miss) <= " << r.p_miss_max << ", direction ("
-              << l0.direction.transpose() << ")\n";
+              << ", b " << r.bound << ", b_loc " << r.local_bound << ", P(miss) <= " << r.p_miss_union
+              << (r.may_miss ? " (may miss: after every candidate within --max-miss)" : "") << ", direction (" << l0.direction.transpose()
+              << ")\n";
   }
   if (!a.out.empty()) std::cout << "  report: " << a.out << "\n";
   if (!a.plot.empty()) std::cout << "  plot: " << a.plot << "\n";
@@ -392,6 +400,11 @@ CommandRegistration rank_registration{
                      "quarter of the budget (default 100 in 2-D, 0 in 3-D; the best M get the scores of an unscreened ranking); 0: "
                      "evaluate all; not by eq")
           ->type_name("M");
+      sub.add_option("--max-miss", a->max_miss,
+                     "by ql and qloc: a candidate whose lines may miss the object with probability above P (the union bound "
+                     "of their P(miss)) ranks after every valid one within it; Q_l and b_loc hold given contact (default 0.01; "
+                     "1: by the score alone)")
+          ->type_name("P");
       sub.add_option("--normals", a->normals,
                      "each line's normals, first-crossing (default: the normal at the first crossing, one round of "
                      "8 x 32 lattice points) or eq13 (eq. 13 given f = 0: faster, E[n] up to 35 degrees off on "

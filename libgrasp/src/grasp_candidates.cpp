@@ -140,6 +140,8 @@ void validate_rank_options(long n, const RankOptions& options) {
   if (n < 1) throw usage_error("ranking: no candidates");
   if (options.threads < 1) throw usage_error("ranking: --threads must be >= 1");
   if (by_monte_carlo(options) && options.monte_carlo.samples < 1) throw usage_error("ranking: --samples must be >= 1");
+  if (!(options.max_miss >= 0.0 && options.max_miss <= 1.0))
+    throw usage_error("ranking: --max-miss must be in [0, 1]");
 }
 }  // namespace
 
@@ -313,6 +315,8 @@ RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& s
   r.bound = ev.expected_valid ? ev.lipschitz.bound : 0.0;
   r.local_bound = ev.local.available ? ev.local.bound : 0.0;
   r.p_miss_max = ev.p_miss_max;
+  r.p_miss_union = ev.p_miss_union;
+  r.may_miss = !mc && ev.p_miss_union > options.max_miss;
   if (mc) {
     auto mo = options.monte_carlo;
     mo.seed = options.monte_carlo.seed + static_cast<std::uint64_t>(index);
@@ -542,6 +546,7 @@ std::vector<RankedCandidate> rank_candidates_with(const std::vector<int>& indice
   std::stable_sort(ranked.begin(), ranked.end(), [by_bound](const RankedCandidate& a, const RankedCandidate& b) {
     if (a.failed != b.failed) return b.failed;
     if (by_bound && a.valid != b.valid) return a.valid;
+    if (by_bound && a.may_miss != b.may_miss) return b.may_miss;
     return a.score > b.score || (a.score == b.score && a.index < b.index);
   });
   return ranked;

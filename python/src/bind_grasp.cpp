@@ -327,7 +327,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
   const grasp::QualityMonteCarloOptions mco{};
   m.def("rank", [](Model& s, const py::object& candidates, const py::object& by, int threads, std::uint64_t seed,
                    long samples, const py::object& points, double friction, const py::object& screen_arg,
-                   const std::string& normals) {
+                   const std::string& normals, double max_miss) {
     std::vector<grasp::GraspSpec> specs;
     if (py::isinstance<py::int_>(candidates)) {
       // As `gpis rank` generates them (apps/gpis/cmd_rank.cpp).
@@ -360,13 +360,14 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     o.monte_carlo.samples = samples;
     o.monte_carlo.seed = seed;
     o.screen = screen;
+    o.max_miss = max_miss;
     const auto ranked = interruptible<std::vector<grasp::RankedCandidate>>(
         &s, [&](const std::function<bool()>& cancelled) {
           o.cancelled = cancelled;
           return grasp::rank_candidates(s.gp(), specs, o);
         });
     const bool mc = o.criterion == grasp::RankCriterion::ExpectedQuality || o.criterion == grasp::RankCriterion::ForceClosure;
-    py::list out;
+    py::list out;  // the fields of `gpis rank`'s JSON entries (apps/gpis/cmd_rank.cpp)
     for (const auto& r : ranked) {
       py::dict d;
       d["index"] = r.index;
@@ -377,10 +378,12 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
       d["bound"] = r.bound;
       d["local_bound"] = r.local_bound;
       d["p_miss_max"] = r.p_miss_max;
+      d["p_miss_union_bound"] = r.p_miss_union;
       d["status"] = r.status;
       d["valid"] = r.valid;
       d["failed"] = r.failed;
       if (r.failed) d["error"] = r.error;
+      if (!mc) d["may_miss"] = r.may_miss;
       if (grasp::runs_screen(o, static_cast<long>(specs.size()))) {
         if (o.criterion == grasp::RankCriterion::ForceClosure) d["screen_p_force_closure"] = r.screen_p_force_closure;
         else d["screen_score"] = r.screen_quality;
@@ -409,11 +412,14 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "100 in 2-D, 0 in 3-D; the best M get the scores of an unscreened ranking); not by 'eq'; 0 evaluates all.\n"
      "normals: each line's normals,\n"
      "'first-crossing' (the normal at the first crossing) or 'eq13' (eq. 13 given f = 0: faster, rougher),\n"
-     "as `gpis rank --normals`. Ctrl-C stops it within one candidate (KeyboardInterrupt).",
+     "as `gpis rank --normals`. max_miss: by 'ql' and 'qloc' a candidate whose lines may miss with\n"
+     "probability above it (the union bound p_miss_union_bound) has may_miss=True and ranks after every\n"
+     "valid one within it (`gpis rank --max-miss`; Q_l and b_loc hold given contact; 1: the score alone).\n"
+     "Ctrl-C stops it within one candidate (KeyboardInterrupt).",
      py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = py::none(),
      py::arg("threads") = ro.threads, py::arg("seed") = ro.evaluation.seed, py::arg("samples") = mco.samples,
      py::arg("points") = py::none(), py::arg("friction") = gs.friction, py::arg("screen") = py::none(),
-     py::arg("normals") = "first-crossing");
+     py::arg("normals") = "first-crossing", py::arg("max_miss") = ro.max_miss);
 
   // Times n Ferrari-Canny calls in C++ (the benchmark's reference for the per-call overhead).
   m.def("_ferrari_canny_seconds_in_cpp", [](const py::object& contacts, const py::object& normals, const py::object& com,

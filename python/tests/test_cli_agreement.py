@@ -16,6 +16,14 @@ def run(cli, *args):
     return out.stdout
 
 
+def cli_ranking(cli, tmp_path, *args):
+    """`gpis rank --object marker ARGS --out FILE`'s JSON report."""
+    out = str(tmp_path / "r.json")
+    run(cli, "rank", "--object", "marker", *args, "--out", out)
+    with open(out) as f:
+        return json.load(f)
+
+
 def test_grasp_report_equals_gpis_grasp(cli):
     ref = json.loads(run(cli, "grasp", "--object", "marker", "--samples", "100", "--seed", "2", "--json"))
     gp = gpis.fit_object("marker", seed=2)
@@ -73,11 +81,7 @@ def test_contact_distribution_equals_gpis_contact(cli, tmp_path):
 
 
 def test_rank_equals_gpis_rank(cli, tmp_path):
-    out = str(tmp_path / "r.json")
-    run(cli, "rank", "--object", "marker", "--candidates", "6", "--points", "20", "--seed", "1", "--threads", "2",
-        "--out", out)
-    with open(out) as f:
-        ref = json.load(f)
+    ref = cli_ranking(cli, tmp_path, "--candidates", "6", "--points", "20", "--seed", "1", "--threads", "2")
     gp = gpis.fit_object("marker", seed=1)
     ranked = gpis.rank(gp, 6, by=ref["criterion"], points=20, seed=1, threads=1)
     assert plain(ranked) == ref["ranking"]
@@ -85,10 +89,7 @@ def test_rank_equals_gpis_rank(cli, tmp_path):
 
 def test_rank_defaults_equal_gpis_rank_defaults(cli, tmp_path):
     # points=None is `gpis rank`'s default too: 25 even points per 2-D line.
-    out = str(tmp_path / "r.json")
-    run(cli, "rank", "--object", "marker", "--candidates", "4", "--seed", "1", "--threads", "1", "--out", out)
-    with open(out) as f:
-        ref = json.load(f)
+    ref = cli_ranking(cli, tmp_path, "--candidates", "4", "--seed", "1", "--threads", "1")
     gp = gpis.fit_object("marker", seed=1)
     assert ref["criterion"] == "ql"  # --by auto in 2-D
     ranked = gpis.rank(gp, 4, seed=1, threads=1)
@@ -97,11 +98,8 @@ def test_rank_defaults_equal_gpis_rank_defaults(cli, tmp_path):
 
 def test_rank_with_a_screen_equals_gpis_rank(cli, tmp_path):
     # By P(force closure), the best 3 of 6 by the screen evaluated fully, the rest screened out.
-    out = str(tmp_path / "r.json")
-    run(cli, "rank", "--object", "marker", "--candidates", "6", "--by", "pfc", "--screen", "3", "--samples", "50",
-        "--seed", "2", "--threads", "2", "--out", out)
-    with open(out) as f:
-        ref = json.load(f)
+    ref = cli_ranking(cli, tmp_path, "--candidates", "6", "--by", "pfc", "--screen", "3", "--samples", "50",
+                      "--seed", "2", "--threads", "2")
     assert ref["screen"]["fully_evaluated"] == 3
     assert [r["screened_out"] for r in ref["ranking"]] == [False] * 3 + [True] * 3
     gp = gpis.fit_object("marker", seed=2)
@@ -112,11 +110,8 @@ def test_rank_with_a_screen_equals_gpis_rank(cli, tmp_path):
 def test_rank_by_ql_with_a_screen_equals_gpis_rank(cli, tmp_path):
     # By Q_l, the best 4 of 12 at the screen's budget evaluated again at the ranking's: their
     # scores are those of the unscreened ranking; the rest follow with their screen_score.
-    out = str(tmp_path / "r.json")
-    run(cli, "rank", "--object", "marker", "--candidates", "12", "--by", "ql", "--screen", "4", "--seed", "2",
-        "--threads", "2", "--out", out)
-    with open(out) as f:
-        ref = json.load(f)
+    ref = cli_ranking(cli, tmp_path, "--candidates", "12", "--by", "ql", "--screen", "4", "--seed", "2",
+                      "--threads", "2")
     assert ref["screen"]["fully_evaluated"] == 4
     assert [r["screened_out"] for r in ref["ranking"]] == [False] * 4 + [True] * 8
     gp = gpis.fit_object("marker", seed=2)
@@ -145,11 +140,7 @@ def test_render_and_csv_reader_equal_gpis_render(cli, tmp_path):
 def test_rank_with_eq13_normals_equals_gpis_rank(cli, tmp_path):
     # normals="eq13" is `gpis rank --normals eq13`; it changes the scores (the default is the first
     # crossing), and a bad value is the same error as the flag's, naming the keyword.
-    out = str(tmp_path / "r.json")
-    run(cli, "rank", "--object", "marker", "--candidates", "4", "--seed", "1", "--threads", "1",
-        "--normals", "eq13", "--out", out)
-    with open(out) as f:
-        ref = json.load(f)
+    ref = cli_ranking(cli, tmp_path, "--candidates", "4", "--seed", "1", "--threads", "1", "--normals", "eq13")
     gp = gpis.fit_object("marker", seed=1)
     ranked = gpis.rank(gp, 4, seed=1, threads=1, normals="eq13")
     assert plain(ranked) == ref["ranking"]
@@ -157,3 +148,20 @@ def test_rank_with_eq13_normals_equals_gpis_rank(cli, tmp_path):
     assert [r["score"] for r in plain(default)] != [r["score"] for r in plain(ranked)]
     with pytest.raises(gpis.UsageError, match="normals: 'exact' is not one of first-crossing"):
         gpis.rank(gp, 4, normals="exact")
+
+
+def test_rank_max_miss_equals_gpis_rank(cli, tmp_path):
+    # max_miss is `gpis rank --max-miss`: by Q_l the entries carry p_miss_union_bound and may_miss
+    # (the bound above max_miss), and the ranking's JSON its max_miss; a bad value is the flag's error.
+    ref = cli_ranking(cli, tmp_path, "--candidates", "8", "--by", "ql", "--max-miss", "0.5", "--seed", "3",
+                      "--threads", "1")
+    assert ref["max_miss"] == 0.5
+    gp = gpis.fit_object("marker", seed=3)
+    ranked = gpis.rank(gp, 8, by="ql", max_miss=0.5, seed=3, threads=1)
+    assert plain(ranked) == ref["ranking"]
+    for r in ranked:
+        assert r["p_miss_union_bound"] >= r["p_miss_max"]
+        assert r["may_miss"] == (r["p_miss_union_bound"] > 0.5)
+    assert all("may_miss" not in r for r in gpis.rank(gp, 2, by="pfc", samples=10, seed=3, threads=1))
+    with pytest.raises(gpis.UsageError, match=r"ranking: --max-miss must be in \[0, 1\]"):
+        gpis.rank(gp, 4, max_miss=1.5)

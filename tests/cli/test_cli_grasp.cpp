@@ -144,6 +144,8 @@ TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "
   check("rank --object sphere --jaw-width 0", 2, "--jaw-width");
   check("rank --object marker --normals exact", 2, "--normals");
   check("rank --object marker --by best", 2, "or auto");
+  check("rank --object marker --max-miss 2", 2, "--max-miss must be in [0, 1]");
+  check("rank --object marker --max-miss -0.5", 2, "--max-miss must be in [0, 1]");
 }
 
 TEST_CASE("gpis rank in 3-D: a jaw narrower than the object everywhere is no candidates, exit 0", "[cli_grasp]") {

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <map>
 
 #include <Eigen/Eigenvalues>
 
@@ -346,8 +347,12 @@ TEST_CASE("ranking: antipodal candidates, same order on 1 and 2 threads", "[gras
   for (std::size_t i = 0; i < one.size(); ++i) {
     CHECK(one[i].index == two[i].index);
     CHECK(one[i].score == two[i].score);
-    // Valid candidates (every line touches) first, each part by decreasing Q_l.
-    if (i > 0) CHECK((one[i - 1].valid > one[i].valid || (one[i - 1].valid == one[i].valid && one[i - 1].score >= one[i].score)));
+    // Valid candidates (every line touches) first, those within max_miss before those that may
+    // miss, each part by decreasing Q_l.
+    if (i > 0) {
+      const auto tier = [](const RankedCandidate& r) { return r.valid ? (r.may_miss ? 1 : 0) : 2; };
+      CHECK((tier(one[i - 1]) < tier(one[i]) || (tier(one[i - 1]) == tier(one[i]) && one[i - 1].score >= one[i].score)));
+    }
   }
   CHECK_THROWS_AS(parse_rank_criterion("best"), Error);
   // A cancel hook: true stops the workers with Cancelled (also with progress reports); false is no change.
@@ -361,6 +366,64 @@ TEST_CASE("ranking: antipodal candidates, same order on 1 and 2 threads", "[gras
   ro.cancelled = [] { return false; };
   const auto three = rank_candidates(g, cands, ro);
   for (std::size_t i = 0; i < one.size(); ++i) CHECK(three[i].score == one[i].score);
+}
+
+TEST_CASE("ranking by Q_l: candidates whose lines may miss follow those that touch within max_miss", "[grasp_evaluation]") {
+  // The half-observed disc: lines through its unseen side may pass beside it. Q_l and b_loc hold
+  // given contact, so unguarded a likely miss can outrank a sure contact.
+  const auto g = fit_shape(false, true);
+  const auto cands = antipodal_candidates(box(), Eigen::Vector2d(-1.5, -1.5), Eigen::Vector2d(1.5, 1.5), 40, 0.5, 7);
+  RankOptions ro;
+  ro.evaluation = fast_options();
+  ro.evaluation.com_samples = 100;
+  ro.evaluation.local_samples = 0;
+  ro.max_miss = 1.0;  // the score alone
+  const auto plain = rank_candidates(g, cands, ro);
+  ro.max_miss = RankOptions{}.max_miss;
+  const auto guarded = rank_candidates(g, cands, ro);
+  REQUIRE(plain.size() == cands.size());
+  REQUIRE(guarded.size() == cands.size());
+  std::map<int, const RankedCandidate*> by_index;
+  for (const auto& r : plain) {
+    CHECK_FALSE(r.may_miss);
+    by_index[r.index] = &r;
+  }
+  // The same evaluations; may_miss is the union bound of the lines' P(miss) above max_miss.
+  int confident = 0, may_miss = 0;
+  for (const auto& r : guarded) {
+    const RankedCandidate& p = *by_index.at(r.index);
+    CHECK(r.score == p.score);
+    CHECK(r.p_miss_union == p.p_miss_union);
+    CHECK(r.p_miss_union >= r.p_miss_max);
+    CHECK(r.p_miss_union <= std::min(1.0, 2.0 * r.p_miss_max));
+    CHECK(r.may_miss == (r.p_miss_union > 0.01));
+    if (r.valid) (r.may_miss ? may_miss : confident) += 1;
+  }
+  REQUIRE(confident > 0);
+  REQUIRE(may_miss > 0);
+  // The guarded order is the plain one stably split: valid within max_miss, valid that may miss, invalid.
+  std::vector<int> expected;
+  for (int tier = 0; tier < 3; ++tier)
+    for (const auto& r : plain) {
+      const bool miss = r.p_miss_union > 0.01;
+      if ((tier == 0 && r.valid && !miss) || (tier == 1 && r.valid && miss) || (tier == 2 && !r.valid)) expected.push_back(r.index);
+    }
+  for (std::size_t k = 0; k < guarded.size(); ++k) CHECK(guarded[k].index == expected[k]);
+  // This case tells the two apart: unguarded, a likely miss outranks a sure contact.
+  const auto first_miss = std::find_if(plain.begin(), plain.end(), [](const RankedCandidate& r) { return r.valid && r.p_miss_union > 0.01; });
+  const auto last_sure = std::find_if(plain.rbegin(), plain.rend(), [](const RankedCandidate& r) { return r.valid && r.p_miss_union <= 0.01; });
+  CHECK(first_miss - plain.begin() < plain.rend() - last_sure - 1);
+  INFO("best candidate that may miss: P(miss) <= " << first_miss->p_miss_union);
+  CHECK(first_miss->p_miss_union > 0.01);
+  // By the Monte Carlo criteria the misses are in the score: no tier.
+  ro.criterion = RankCriterion::ForceClosure;
+  ro.monte_carlo.samples = 20;
+  for (const auto& r : rank_candidates(g, cands, ro)) CHECK_FALSE(r.may_miss);
+  ro.criterion = RankCriterion::LowerQuality;
+  for (const double bad : {-0.1, 1.5, std::nan("")}) {
+    ro.max_miss = bad;
+    CHECK_THROWS_WITH(rank_candidates(g, cands, ro), "ranking: --max-miss must be in [0, 1]");
+  }
 }
 
 TEST_CASE("ranking by Q_l with a screen: the best M at the screen's budget get the unscreened scores", "[grasp_evaluation]") {

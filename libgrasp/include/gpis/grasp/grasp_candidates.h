@@ -41,7 +41,11 @@ struct RankedCandidate {
   int index = 0;              // in the candidate list
   double score = 0.0;         // by the criterion; higher is better
   double expected_quality = 0.0, lower_quality = 0.0, local_lower_quality = 0.0, bound = 0.0, local_bound = 0.0;
-  double p_miss_max = 0.0;
+  double p_miss_max = 0.0;     // max_i P(miss_i) <= P(some line misses) <= p_miss_union
+  double p_miss_union = 0.0;   // min(1, sum_i P(miss_i))
+  // By Q_l or Q(ḡ) - b_loc: p_miss_union > RankOptions::max_miss. Those bounds hold given contact
+  // on every line; such a candidate ranks after every valid one that touches surely enough.
+  bool may_miss = false;
   double mc_mean = 0.0, mc_p_force_closure = 0.0;  // only for the Monte Carlo criteria (pfc: E[Q] at the expected centre of mass)
   bool valid = false;         // an expected grasp exists (every line touches); invalid ones rank last
   std::string status;         // the evaluation's status, or "failed"
@@ -136,6 +140,12 @@ struct RankOptions {
   // each); by Q_l and Q(ḡ) - b_loc each candidate's evaluation at screening_evaluation_options.
   // Not by E[Q] (a Usage error).
   int screen = 0;
+  // By Q_l and Q(ḡ) - b_loc: the largest P(some line misses) (its union bound) of a candidate
+  // ranked by its score; the others (may_miss) follow every valid one within it. Q_l and b_loc
+  // are conditional on contact: unguarded, the stapler's 2nd and 4th best by Q_l (1000 candidates,
+  // seed 1) had a line that misses with probability 0.999999 and 0.9997 (docs/benchmarks.md, session 29).
+  // 1 keeps the score alone. By E[Q] and P(force closure) the Monte Carlo counts the misses itself.
+  double max_miss = 0.01;
   EvaluationOptions evaluation;
   QualityMonteCarloOptions monte_carlo;  // for ExpectedQuality / ForceClosure
   std::function<void(long done, long total)> progress;  // called from the calling thread
@@ -148,7 +158,8 @@ struct RankOptions {
 // fewer than n to evaluate fully (else every candidate is, without the screen's pass).
 bool runs_screen(const RankOptions& options, long n);
 
-// Best first: for ql/qloc the valid candidates first, then by score (ties by index); with a
+// Best first: for ql/qloc the valid candidates first, those within max_miss before those that
+// may miss, then by score (ties by index); with a
 // screen, the fully evaluated ones, then the screened-out ones by their screen score; failed
 // candidates last. Deterministic for a seed, whatever the thread count. A Numerical error in one
 // candidate's evaluation is recorded in it (RankedCandidate::failed) and the others go on; every
