@@ -24,6 +24,7 @@ struct GraspArgs {
   std::string object, data, grasp_file, out, plot;
   long samples = 1000;
   std::uint64_t seed = 1;
+  int threads = 0;  // 0: one per core
   int restarts = 1;
   int resolution = 0;  // 0: the object's default
   int views = pipeline::kDefaultViews;  // 0: the TSDF grid; default: pipeline::default_views
@@ -127,6 +128,7 @@ int run_grasp(const GraspArgs& a) {
   jo.seed = a.seed;
   jo.miss_quality = a.miss_quality;
   jo.confidence = a.confidence;
+  jo.threads = a.threads;
   jo.validate();
   if (a.patch_radius_given && !(std::isfinite(a.patch_radius) && a.patch_radius >= 0.0))
     throw usage_error("--patch-radius must be finite and >= 0");
@@ -136,7 +138,7 @@ int run_grasp(const GraspArgs& a) {
   grasping::Progress progress("", 0);
   progress.note("fitting the GPIS ...");
   const FittedObject fo = pipeline::fit_object({a.object, a.data}, [&] {
-    pipeline::FitSettings fs{a.seed, a.restarts, 0, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean};
+    pipeline::FitSettings fs{a.seed, a.restarts, a.threads, checked(a.solver), a.solver.kernel, a.resolution, a.views, a.prior_mean};
     apply_bin_flags(a.solver, fs);
     return fs;
   }());
@@ -214,6 +216,10 @@ CommandRegistration grasp_registration{
           ->type_name("FILE.json");
       sub.add_option("--samples", a->samples, "Monte Carlo shapes (0: none; default 1000)")->type_name("N");
       sub.add_option("--seed", a->seed, "seed of the rendering, the fit starts and the sampling (default 1)")->type_name("S");
+      sub.add_option("--threads", a->threads,
+                     "threads of the fit's starts, the evaluation and the Monte Carlo (default 0: one per core; the "
+                     "evaluation does not depend on it, the Monte Carlo's moments only by BLAS round-off)")
+          ->type_name("N");
       add_fit_object_flags(sub, a->solver, a->resolution, a->views, a->prior_mean, a->restarts);
       sub.add_option("--friction", a->friction, "tau of the default grasp (default 0.5)");
       auto* patch_radius = sub.add_option("--patch-radius", a->patch_radius,

@@ -143,15 +143,9 @@ void plot_jaws(const std::string& output, const inputs::TriangleMesh& mesh, cons
 
 int run_rank(const RankArgs& a) {
   // --by auto: grasp::default_rank_criterion once the data's dimension is known (after the fit).
-  const bool by_auto = a.by == "auto";
-  const auto given_criterion = [&] {
-    if (by_auto) return grasp::RankCriterion::LowerQuality;
-    try {
-      return grasp::parse_rank_criterion(a.by);
-    } catch (const Error& e) {
-      throw usage_error(std::string(e.what()) + ", or auto (ql in 2-D, pfc in 3-D)");
-    }
-  }();
+  const std::optional<grasp::RankCriterion> parsed = grasp::parse_rank_criterion_or_auto(a.by);
+  const bool by_auto = !parsed;
+  const grasp::RankCriterion given_criterion = parsed.value_or(grasp::RankCriterion::LowerQuality);
   const grasp::NormalModel normals = grasp::parse_normal_model(a.normals);
   if (a.threads < 1) throw usage_error("--threads must be >= 1");
   if (a.best < 1) throw usage_error("--best must be >= 1");

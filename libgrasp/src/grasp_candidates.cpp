@@ -132,6 +132,15 @@ RankCriterion parse_rank_criterion(const std::string& text) {
   throw usage_error("--by: '" + text + "' is not one of ql (Q_l = Q(ḡ) − b), qloc (Q(ḡ) − b_loc), eq (E[Q]), pfc (P(force closure))");
 }
 
+std::optional<RankCriterion> parse_rank_criterion_or_auto(const std::string& text) {
+  if (text == "auto") return std::nullopt;
+  try {
+    return parse_rank_criterion(text);
+  } catch (const Error& e) {
+    throw usage_error(std::string(e.what()) + ", or auto (ql in 2-D, pfc in 3-D)");
+  }
+}
+
 namespace {
 bool by_monte_carlo(const RankOptions& options) {
   return options.criterion == RankCriterion::ExpectedQuality || options.criterion == RankCriterion::ForceClosure;

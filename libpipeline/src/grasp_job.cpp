@@ -1,10 +1,13 @@
 #include "gpis/pipeline/grasp_job.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <chrono>
 
 #include "gpis/error.h"
 #include "gpis/grasp/grasp.h"
+#include "gpis/solvers/blas_threads.h"
 
 namespace gpis::pipeline {
 namespace {
@@ -29,7 +32,30 @@ json lipschitz_json(const grasp::LipschitzBoundResult& r) {
 void GraspJobOptions::validate() const {
   if (samples < 0) throw usage_error("--samples must be >= 0");
   if (!(confidence > 0.0 && confidence < 1.0)) throw usage_error("--confidence must be in (0, 1)");
+  if (threads < 0) throw usage_error("--threads must be >= 0 (0: one per core)");
 }
+
+namespace {
+// The calling thread's OpenMP team size for the lifetime of the object (threads > 0; 0 leaves
+// it alone), then restored.
+class OpenMpThreads {
+ public:
+  explicit OpenMpThreads(int threads) {
+    if (threads > 0) {
+      saved_ = omp_get_max_threads();
+      omp_set_num_threads(threads);
+    }
+  }
+  ~OpenMpThreads() {
+    if (saved_ > 0) omp_set_num_threads(saved_);
+  }
+  OpenMpThreads(const OpenMpThreads&) = delete;
+  OpenMpThreads& operator=(const OpenMpThreads&) = delete;
+
+ private:
+  int saved_ = 0;
+};
+}  // namespace
 
 GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobOptions& options,
                              const std::string& source, const std::function<void()>& before_monte_carlo) {
@@ -38,8 +64,11 @@ GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec&
     throw input_error(source + ": workspace: the grasp is " + std::to_string(spec.dim()) + "-D but the object is " +
                       std::to_string(object.workspace.dim()) + "-D");
   GraspJobResult r;
+  const OpenMpThreads omp_threads(options.threads);
+  const solvers::BlasThreads blas_threads(options.threads);
   const auto t0 = std::chrono::steady_clock::now();
   grasp::EvaluationOptions eo;
+  eo.threads = options.threads;
   eo.seed = options.seed;
   eo.miss_quality = options.miss_quality;
   eo.confidence = options.confidence;

@@ -284,13 +284,14 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
 
   const pipeline::GraspJobOptions jo{};
   m.def("evaluate_grasp", [](Model& s, const py::object& g, long samples, std::uint64_t seed, double miss_quality,
-                             double confidence) {
+                             double confidence, int threads) {
     const grasp::GraspSpec spec = spec_in(g, "grasp");
     pipeline::GraspJobOptions o;
     o.samples = samples;
     o.seed = seed;
     o.miss_quality = miss_quality;
     o.confidence = confidence;
+    o.threads = threads;
     const nlohmann::json report = interruptible<nlohmann::json>(&s, [&](const std::function<bool()>& cancelled) {
       o.cancelled = cancelled;
       const auto job = pipeline::run_grasp_job(s.fo, spec, o);
@@ -301,10 +302,12 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "per line the contact and normal distributions, z_bar, Q(g_bar), b, b_loc, Q_l, and the Monte\n"
      "Carlo quality over `samples` joint posterior shapes (0: none). Returns the report of\n"
      "`gpis grasp --json` as a dict (the same code builds it; numeric lists are numpy arrays;\n"
-     "fields ending in _seconds are timings). Ctrl-C raises KeyboardInterrupt before the next line\n"
-     "or the next chunk of Monte Carlo shapes.",
+     "fields ending in _seconds are timings). threads: of the evaluation and the Monte Carlo (0: one\n"
+     "per core, `gpis grasp --threads`; the evaluation does not depend on it, the Monte Carlo's\n"
+     "moments only by BLAS round-off). Ctrl-C raises\n"
+     "KeyboardInterrupt before the next line or the next chunk of Monte Carlo shapes.",
      py::arg("gp"), py::arg("grasp"), py::kw_only(), py::arg("samples") = jo.samples, py::arg("seed") = jo.seed,
-     py::arg("miss_quality") = jo.miss_quality, py::arg("confidence") = jo.confidence);
+     py::arg("miss_quality") = jo.miss_quality, py::arg("confidence") = jo.confidence, py::arg("threads") = jo.threads);
 
   m.def("antipodal_candidates", [](Model& s, int count, double friction, std::uint64_t seed, int resolution,
                                    const py::object& workspace) {
@@ -352,7 +355,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     }
     grasp::set_candidate_points(specs, given);
     grasp::RankOptions o;
-    o.criterion = by.is_none() ? grasp::default_rank_criterion(s.gp().data().dim) : grasp::parse_rank_criterion(by.cast<std::string>());
+    const auto given_by = by.is_none() ? std::nullopt : grasp::parse_rank_criterion_or_auto(by.cast<std::string>());
+    o.criterion = given_by.value_or(grasp::default_rank_criterion(s.gp().data().dim));
     const int screen = screen_arg.is_none() ? grasp::default_screen(o.criterion, s.gp().data().dim) : screen_arg.cast<int>();
     o.threads = threads;
     o.evaluation = grasp::ranking_evaluation_options(seed);
@@ -399,8 +403,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     return out;
   }, "Rank candidate grasps (a list of grasp dicts, or a count: that many antipodal candidates as\n"
      "`gpis rank` generates them, 2-D) by `by`: ql (Q(g_bar) - b), qloc (Q(g_bar) - b_loc), eq\n"
-     "(E[Q], `samples` Monte Carlo shapes each) or pfc (P(force closure)); None: as `gpis rank --by\n"
-     "auto`, ql in 2-D and pfc in 3-D. With `gpis rank`'s lighter\n"
+     "(E[Q], `samples` Monte Carlo shapes each) or pfc (P(force closure)); None or 'auto': as `gpis rank\n"
+     "--by auto`, ql in 2-D and pfc in 3-D. With `gpis rank`'s lighter\n"
      "evaluation settings, on `threads` threads (the order does not depend on it). points sets T for\n"
      "candidates without one (None: as `gpis rank`, 25 even points in 2-D, refined lines in 3-D).\n"
      "Best first: the entries of\n"

@@ -94,6 +94,9 @@ def test_rank_defaults_equal_gpis_rank_defaults(cli, tmp_path):
     assert ref["criterion"] == "ql"  # --by auto in 2-D
     ranked = gpis.rank(gp, 4, seed=1, threads=1)
     assert plain(ranked) == ref["ranking"]
+    assert plain(gpis.rank(gp, 4, by="auto", seed=1, threads=1)) == ref["ranking"]
+    with pytest.raises(gpis.UsageError, match=r"--by: 'best' is not one of ql .*, or auto \(ql in 2-D, pfc in 3-D\)"):
+        gpis.rank(gp, 4, by="best")
 
 
 def test_rank_with_a_screen_equals_gpis_rank(cli, tmp_path):
@@ -165,3 +168,20 @@ def test_rank_max_miss_equals_gpis_rank(cli, tmp_path):
     assert all("may_miss" not in r for r in gpis.rank(gp, 2, by="pfc", samples=10, seed=3, threads=1))
     with pytest.raises(gpis.UsageError, match=r"ranking: --max-miss must be in \[0, 1\]"):
         gpis.rank(gp, 4, max_miss=1.5)
+
+
+def test_evaluate_grasp_threads_equals_gpis_grasp_threads(cli):
+    # threads=N is `gpis grasp --threads N`; the evaluation does not depend on it (the Monte Carlo's
+    # moments by OpenBLAS's round-off only, pipeline/grasp_job.h); a bad value is the flag's error.
+    ref = json.loads(run(cli, "grasp", "--object", "marker", "--samples", "50", "--seed", "4", "--threads", "1", "--json"))
+    gp = gpis.fit_object("marker", seed=4)
+    grasp = gpis.default_grasp(gp, 0.5)
+    one = plain(gpis.without_timings(gpis.evaluate_grasp(gp, grasp, samples=50, seed=4, threads=1)))
+    assert one == gpis.without_timings(ref)
+    two = plain(gpis.without_timings(gpis.evaluate_grasp(gp, grasp, samples=50, seed=4, threads=2)))
+    mc_one, mc_two = one.pop("monte_carlo"), two.pop("monte_carlo")
+    assert two == one
+    assert mc_two["p_force_closure"] == mc_one["p_force_closure"]
+    assert mc_two["mean"] == pytest.approx(mc_one["mean"], rel=1e-8)
+    with pytest.raises(gpis.UsageError, match=r"--threads must be >= 0"):
+        gpis.evaluate_grasp(gp, grasp, threads=-1)

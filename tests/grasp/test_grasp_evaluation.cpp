@@ -487,6 +487,10 @@ TEST_CASE("ranking by Q_l with a screen: the best M at the screen's budget get t
   for (const auto c : {RankCriterion::LowerQuality, RankCriterion::LocalLowerQuality, RankCriterion::ExpectedQuality,
                        RankCriterion::ForceClosure})
     CHECK(parse_rank_criterion(rank_criterion_name(c)) == c);
+  CHECK_FALSE(parse_rank_criterion_or_auto("auto").has_value());
+  CHECK(parse_rank_criterion_or_auto("pfc").value() == RankCriterion::ForceClosure);
+  CHECK_THROWS_WITH(parse_rank_criterion_or_auto("best"), Catch::Contains("'best' is not one of ql") &&
+                                                              Catch::EndsWith(", or auto (ql in 2-D, pfc in 3-D)"));
 }
 
 TEST_CASE("ranking: a candidate's numerical failure is recorded and ranked last, other errors stop it", "[grasp_evaluation]") {

@@ -11,6 +11,7 @@
 // predict_joint uses OpenMP, so every worker sets omp_set_num_threads(1) for itself, and OpenBLAS
 // runs on one thread while the workers run (solvers::BlasThreads, restored afterwards).
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,9 @@ void object_bounding_box(const gp::GaussianProcess& gp, const Workspace& workspa
 
 enum class RankCriterion { LowerQuality, LocalLowerQuality, ExpectedQuality, ForceClosure };
 RankCriterion parse_rank_criterion(const std::string& text);  // ql | qloc | eq | pfc; throws Usage
+// The same or auto (nullopt: default_rank_criterion of the data's dimension, once it is known),
+// as `gpis rank --by` and Python's rank(by=) take it; throws Usage naming all five.
+std::optional<RankCriterion> parse_rank_criterion_or_auto(const std::string& text);
 const char* rank_criterion_name(RankCriterion criterion);     // ql | qloc | eq | pfc
 // The criterion `gpis rank` and Python's rank() use unless told: Q_l in 2-D, P(force closure) in
 // 3-D. A 3-D candidate's Q_l needs its full evaluation (refined lines, the soft-finger Lipschitz

@@ -24,6 +24,12 @@ struct GraspJobOptions {
   std::uint64_t seed = 1;
   double miss_quality = -1.0;  // the quality of a shape a line misses
   double confidence = 0.99;    // of the local bound b_loc
+  // Threads of the evaluation (the lines, OpenMP's kernel assembly, BLAS) and the Monte Carlo,
+  // restored after the job; 0: one per core. The evaluation does not depend on it; the Monte
+  // Carlo's joint takes OpenBLAS's round-off, which depends on its thread count (the marker's
+  // E[Q] moved by 1e-10 between 1 and 2; its counts, such as P(force closure), did not). BLAS on
+  // one thread throughout would remove that at 0.4-1 s of `gpis grasp --object box`'s 6.5 s.
+  int threads = 0;
   // Polled through the evaluation and between Monte Carlo chunks: true stops the job with
   // gpis::Cancelled. Empty: never cancelled.
   std::function<bool()> cancelled{};
