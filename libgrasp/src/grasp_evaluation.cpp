@@ -554,8 +554,7 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
     const solvers::BlasThreads serial_blas(threads > 1 ? 1 : 0);
     detail::for_blocks(n_lines, 1, threads, [&](Eigen::Index, Eigen::Index i, Eigen::Index) {
       const auto u = static_cast<std::size_t>(i);
-      const int omp_saved = omp_get_max_threads();
-      if (threads > 1) omp_set_num_threads(1);  // no OpenMP teams within the line threads
+      const solvers::OpenMpThreads serial_openmp(threads > 1 ? 1 : 0);  // no OpenMP teams within the line threads
       try {
         poll();
         ev.lines[u] = options.keep_lines_joint ? line_contact(gp, spec.workspace, spec.lines[u], T, options, refine, memos[u])
@@ -563,7 +562,6 @@ GraspEvaluation evaluate_grasp(const gp::GaussianProcess& gp, const GraspSpec& s
       } catch (...) {
         failed[u] = std::current_exception();
       }
-      omp_set_num_threads(omp_saved);
     });
   }
   for (const auto& f : failed)

@@ -1,7 +1,5 @@
 #include "gpis/pipeline/grasp_job.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <chrono>
 
@@ -35,28 +33,6 @@ void GraspJobOptions::validate() const {
   if (threads < 0) throw usage_error("--threads must be >= 0 (0: one per core)");
 }
 
-namespace {
-// The calling thread's OpenMP team size for the lifetime of the object (threads > 0; 0 leaves
-// it alone), then restored.
-class OpenMpThreads {
- public:
-  explicit OpenMpThreads(int threads) {
-    if (threads > 0) {
-      saved_ = omp_get_max_threads();
-      omp_set_num_threads(threads);
-    }
-  }
-  ~OpenMpThreads() {
-    if (saved_ > 0) omp_set_num_threads(saved_);
-  }
-  OpenMpThreads(const OpenMpThreads&) = delete;
-  OpenMpThreads& operator=(const OpenMpThreads&) = delete;
-
- private:
-  int saved_ = 0;
-};
-}  // namespace
-
 GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec& spec, const GraspJobOptions& options,
                              const std::string& source, const std::function<void()>& before_monte_carlo) {
   options.validate();
@@ -64,7 +40,7 @@ GraspJobResult run_grasp_job(const FittedObject& object, const grasp::GraspSpec&
     throw input_error(source + ": workspace: the grasp is " + std::to_string(spec.dim()) + "-D but the object is " +
                       std::to_string(object.workspace.dim()) + "-D");
   GraspJobResult r;
-  const OpenMpThreads omp_threads(options.threads);
+  const solvers::OpenMpThreads omp_threads(options.threads);
   const solvers::BlasThreads blas_threads(options.threads);
   const auto t0 = std::chrono::steady_clock::now();
   grasp::EvaluationOptions eo;

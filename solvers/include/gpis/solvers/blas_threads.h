@@ -6,24 +6,31 @@ namespace gpis::solvers {
 
 int blas_threads();
 void set_blas_threads(int threads);
+int openmp_threads();  // the calling thread's OpenMP team size (omp_get_max_threads)
+void set_openmp_threads(int threads);
 
-// Sets the count for the lifetime of the object (threads > 0; 0 leaves it alone), then restores it.
-class BlasThreads {
+// A thread count set for the lifetime of the object (threads > 0; 0 leaves it alone), then
+// restored: BLAS' process-wide one (BlasThreads) or the calling thread's OpenMP one (OpenMpThreads).
+template <int (*Get)(), void (*Set)(int)>
+class ScopedThreads {
  public:
-  explicit BlasThreads(int threads) {
+  explicit ScopedThreads(int threads) {
     if (threads > 0) {
-      saved_ = blas_threads();
-      set_blas_threads(threads);
+      saved_ = Get();
+      Set(threads);
     }
   }
-  ~BlasThreads() {
-    if (saved_ > 0) set_blas_threads(saved_);
+  ~ScopedThreads() {
+    if (saved_ > 0) Set(saved_);
   }
-  BlasThreads(const BlasThreads&) = delete;
-  BlasThreads& operator=(const BlasThreads&) = delete;
+  ScopedThreads(const ScopedThreads&) = delete;
+  ScopedThreads& operator=(const ScopedThreads&) = delete;
 
  private:
   int saved_ = 0;
 };
+using BlasThreads = ScopedThreads<blas_threads, set_blas_threads>;
+using OpenMpThreads = ScopedThreads<openmp_threads, set_openmp_threads>;
+
 
 }  // namespace gpis::solvers
