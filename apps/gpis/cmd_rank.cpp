@@ -32,6 +32,8 @@ struct RankArgs {
   int candidates = 1000, threads = 2, best = 5, restarts = 1, points = 0, reports = 0, approaches = 1;
   int screen = -1;  // evaluate only the best `screen` by the screen fully (0: all; -1: grasp::default_screen)
   long samples = 200;
+  int shared = grasp::kDefaultShared;
+  long shared_samples = grasp::kDefaultSharedSamples;
   std::uint64_t seed = 1;
   double friction = 0.5;
   double max_miss = grasp::RankOptions{}.max_miss;
@@ -222,6 +224,8 @@ int run_rank(const RankArgs& a) {
   ro.monte_carlo.samples = a.samples;
   ro.monte_carlo.seed = a.seed;
   ro.screen = screen;
+  ro.shared = a.shared;
+  ro.shared_samples = a.shared_samples;
   ro.max_miss = a.max_miss;
   const bool screened = grasp::runs_screen(ro, static_cast<long>(candidates.size()));
   const long screen_steps = screened ? std::min<long>(screen, static_cast<long>(candidates.size())) : 0;
@@ -229,7 +233,8 @@ int run_rank(const RankArgs& a) {
                          static_cast<long>(candidates.size()) + screen_steps);
   if (grasping::stderr_is_terminal()) ro.progress = [&bar](long done, long) { bar.update(done); };
   const auto t0 = std::chrono::steady_clock::now();
-  const auto ranked = grasp::rank_candidates(*fo.gp, candidates, ro);
+  grasp::RankSummary rank_summary;
+  const auto ranked = grasp::rank_candidates(*fo.gp, candidates, ro, rank_summary);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   // Failed candidates (a numerical failure of their own) are ranked last: not reported, drawn or printed.
   const auto failed = std::count_if(ranked.begin(), ranked.end(), [](const grasp::RankedCandidate& r) { return r.failed; });
@@ -249,6 +254,22 @@ int run_rank(const RankArgs& a) {
   const bool by_bound = criterion == grasp::RankCriterion::LowerQuality || criterion == grasp::RankCriterion::LocalLowerQuality;
   if (by_bound) j["max_miss"] = a.max_miss;
   const bool screen_by_pfc = criterion == grasp::RankCriterion::ForceClosure;
+  if (screen_by_pfc) {
+    json shapes{{"shared_by", rank_summary.shared}, {"samples", a.shared_samples}, {"seed", a.seed}};
+    if (!rank_summary.shapes_note.empty()) shapes["note"] = rank_summary.shapes_note;
+    if (rank_summary.shared > 0) {
+      const auto& js = rank_summary.shapes;
+      shapes["method"] = "Matheron's rule with an exact sparse prior draw over the observations and the candidates' line entries";
+      shapes["entries"] = rank_summary.shape_entries;
+      shapes["jitter"] = js.jitter;
+      shapes["jitter_meaning"] = "added to the prior's diagonal over the line entries, relative to each entry's prior variance";
+      shapes["prior_size"] = js.prior_size;
+      shapes["prior_entries"] = js.prior_entries;
+      shapes["factor_entries"] = js.factor_entries;
+      shapes["seconds"] = {{"assemble", js.assemble_seconds}, {"factor", js.factor_seconds}, {"draw", js.draw_seconds}};
+    }
+    j["shared_shapes"] = shapes;
+  }
   if (screened)
     j["screen"] = {{"fully_evaluated", screen_steps},
                    {"method", screen_by_pfc ? "P(force closure) with the contacts where the mean crosses 0, normals given f = 0 there, --samples draws"
@@ -271,6 +292,13 @@ int run_rank(const RankArgs& a) {
     if (criterion == grasp::RankCriterion::ExpectedQuality || criterion == grasp::RankCriterion::ForceClosure) {
       c["mc_mean"] = r.mc_mean;
       c["mc_p_force_closure"] = r.mc_p_force_closure;
+    }
+    if (screen_by_pfc) {
+      c["shared_shapes"] = r.shared_shapes;
+      if (r.shared_shapes) {
+        c["own_mc_mean"] = r.own_mc_mean;
+        c["own_p_force_closure"] = r.own_p_force_closure;
+      }
     }
     c["grasp"] = json::parse(grasp::grasp_to_json(candidates[static_cast<std::size_t>(r.index)]));
     j["ranking"].push_back(c);
@@ -343,6 +371,13 @@ int run_rank(const RankArgs& a) {
   if (screened)
     std::cout << "  screened " << candidates.size() << (screen_by_pfc ? " by the mean-surface P(force closure)" : " at the screen's budget")
               << "; fully evaluated the best " << screen_steps << "\n";
+  if (screen_by_pfc && rank_summary.shared > 0)
+    std::cout << "  the best " << rank_summary.shared << " counted again on " << a.shared_samples << " posterior shapes they share ("
+              << rank_summary.shape_entries << " line entries, drawn in "
+              << rank_summary.shapes.assemble_seconds + rank_summary.shapes.factor_seconds + rank_summary.shapes.draw_seconds
+              << " s, jitter " << rank_summary.shapes.jitter << " x prior variance)\n";
+  else if (screen_by_pfc && a.shared > 0)
+    std::cout << "  no shared shapes: " << rank_summary.shapes_note << "\n";
   if (failed > 0) {
     const auto& first = *std::find_if(ranked.begin(), ranked.end(), [](const grasp::RankedCandidate& r) { return r.failed; });
     std::cout << "  " << failed << " candidate(s) failed and are ranked last (the first, candidate " << first.index << ": "
@@ -375,6 +410,12 @@ CommandRegistration rank_registration{
                      "ql (Q(ḡ) − b), qloc (Q(ḡ) − b_loc), eq (E[Q]), pfc (P(force closure)), or auto (default: ql in 2-D, "
                      "pfc in 3-D, where a jaw's Q_l costs a full evaluation per candidate)");
       sub.add_option("--samples", a->samples, "Monte Carlo shapes per candidate for eq/pfc (default 200)")->type_name("N");
+      sub.add_option("--shared", a->shared,
+                     "by pfc: count the best N again on posterior shapes they all share, and rank them first by that "
+                     "(default 20; 0: off; needs a compact kernel on the dense or sparse back end)")
+          ->type_name("N");
+      sub.add_option("--shared-samples", a->shared_samples, "shapes shared by the best --shared candidates (default 1000)")
+          ->type_name("N");
       sub.add_option("--points", a->points,
                      "points per line of action of candidates that do not set it (default 0: 25 evenly in 2-D, refined lines in 3-D as gpis grasp)")
           ->type_name("T");

@@ -189,6 +189,60 @@ Sparse compact_cross_gram_joint(const Kernel& kernel, const PointIndex& index, c
   return to_sparse(X.cols(), columns);
 }
 
+Sparse compact_joint_prior_lower(const Kernel& kernel, const PointIndex& index, const VectorXd& noise, const Points& Q,
+                                 Index gradients_from) {
+  const Points& X = index.points();
+  check_noise(X, noise);
+  const Index n = X.cols(), q = Q.cols();
+  const int dim = kernel.dim();
+  if (gradients_from < 0 || gradients_from > q) throw usage_error("compact joint prior: gradients_from out of range");
+  const Index m = q + (q - gradients_from) * dim;
+  // Q's entry of point t and component b (0: f, 1 + i: d_i f), or -1 where it has no gradient.
+  const auto entry = [&](Index t, int b) -> Index {
+    if (b == 0) return t;
+    return t < gradients_from ? -1 : q + (t - gradients_from) * dim + (b - 1);
+  };
+  // The observations' columns: K(X, X) + noise (rows >= j), then their rows of K(Q, x_j).
+  const Sparse A = compact_gram_lower(kernel, X, noise);
+  const Sparse KQX = compact_cross_gram_joint(kernel, index, Q).transpose();  // (q + q dim) x n, every gradient
+  // Its row of point t's component b (t values first, then gradients by point) to Q's entry:
+  // monotone, so each column's entries stay sorted.
+  const auto entry_of_row = [&](Index r) { return r < q ? r : entry((r - q) / dim, static_cast<int>((r - q) % dim) + 1); };
+  // Q's own block by the pairs of queries within the support.
+  std::vector<std::vector<Entry>> q_columns(static_cast<size_t>(m));
+  const PointIndex q_index(Q);
+  for_each_query_neighbours(kernel, q_index, Q, 0, [&](Index, Index t, const std::vector<Index>& near) {
+    MatrixXd B(dim + 1, dim + 1);
+    for (const Index s : near) {
+      kernel.block(Q.col(s).data(), Q.col(t).data(), B);  // B(a, b) = cov(component a at s, b at t)
+      for (int b = 0; b <= dim; ++b) {
+        const Index col = entry(t, b);
+        if (col < 0) continue;
+        for (int a = 0; a <= dim; ++a) {
+          const Index row = entry(s, a);
+          if (row < col || (row != col && B(a, b) == 0.0)) continue;
+          q_columns[static_cast<size_t>(col)].push_back({static_cast<int>(n + row), B(a, b)});
+        }
+      }
+    }
+  });
+  std::vector<std::vector<Entry>> columns(static_cast<size_t>(n + m));
+  for (Index j = 0; j < n; ++j) {
+    auto& column = columns[static_cast<size_t>(j)];
+    for (Sparse::InnerIterator it(A, j); it; ++it) column.push_back({static_cast<int>(it.row()), it.value()});
+    for (Sparse::InnerIterator it(KQX, j); it; ++it) {
+      const Index e = entry_of_row(it.row());
+      if (e >= 0) column.push_back({static_cast<int>(n + e), it.value()});
+    }
+  }
+  for (Index c = 0; c < m; ++c) {
+    auto& column = q_columns[static_cast<size_t>(c)];
+    std::sort(column.begin(), column.end(), [](const Entry& a, const Entry& b) { return a.row < b.row; });
+    columns[static_cast<size_t>(n + c)] = std::move(column);
+  }
+  return to_sparse(n + m, columns);
+}
+
 VectorXd compact_contract_param_gradient(const Kernel& kernel, const Points& X, const Sparse& W) {
   if (W.rows() != X.cols() || W.cols() != X.cols())
     throw usage_error("compact_contract_param_gradient: W has the wrong size");

@@ -8,6 +8,8 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <map>
+#include <memory>
 #include <mutex>
 #include <random>
 #include <thread>
@@ -151,6 +153,9 @@ void validate_rank_options(long n, const RankOptions& options) {
   if (by_monte_carlo(options) && options.monte_carlo.samples < 1) throw usage_error("ranking: --samples must be >= 1");
   if (!(options.max_miss >= 0.0 && options.max_miss <= 1.0))
     throw usage_error("ranking: --max-miss must be in [0, 1]");
+  if (options.shared < 0) throw usage_error("ranking: --shared must be >= 0, got " + std::to_string(options.shared));
+  if (options.criterion == RankCriterion::ForceClosure && options.shared > 0 && options.shared_samples < 1)
+    throw usage_error("ranking: --shared-samples must be >= 1, got " + std::to_string(options.shared_samples));
 }
 }  // namespace
 
@@ -306,14 +311,28 @@ std::vector<ForceClosureScreen> screen_force_closure(const gp::GaussianProcess& 
   return out;
 }
 
-RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& spec, int index, const RankOptions& options,
-                               const CenterOfMass& com) {
-  const bool mc = by_monte_carlo(options);
+namespace {
+
+// A candidate's own seeds (the options' + its index: thread-independent) and, by P(force
+// closure), its lines' joint kept for the Monte Carlo.
+EvaluationOptions candidate_evaluation_options(const RankOptions& options, int index) {
   EvaluationOptions eo = options.evaluation;
-  eo.seed = options.evaluation.seed + static_cast<std::uint64_t>(index);  // per candidate, thread-independent
-  // By P(FC) the Monte Carlo's joint is the lines' alone: predicted once, for both stages.
+  eo.seed = options.evaluation.seed + static_cast<std::uint64_t>(index);
   if (options.criterion == RankCriterion::ForceClosure) eo.keep_lines_joint = true;
-  const auto ev = evaluate_grasp(gp, spec, eo, &com);
+  return eo;
+}
+
+QualityMonteCarloOptions candidate_monte_carlo_options(const RankOptions& options, int index, const CenterOfMass& com) {
+  auto mo = options.monte_carlo;
+  mo.seed = options.monte_carlo.seed + static_cast<std::uint64_t>(index);
+  // P(force closure) does not depend on the centre of mass: the lines' joint alone, with
+  // the expected one (quality_monte_carlo.h). E[Q] samples it with the shapes.
+  if (options.criterion == RankCriterion::ForceClosure) mo.center_of_mass = com.mean;
+  return mo;
+}
+
+// The entry of an evaluated candidate, without the Monte Carlo's fields and the score.
+RankedCandidate evaluated_candidate(const GraspEvaluation& ev, int index, const RankOptions& options) {
   RankedCandidate r;
   r.index = index;
   r.status = ev.status;
@@ -325,25 +344,154 @@ RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& s
   r.local_bound = ev.local.available ? ev.local.bound : 0.0;
   r.p_miss_max = ev.p_miss_max;
   r.p_miss_union = ev.p_miss_union;
-  r.may_miss = !mc && ev.p_miss_union > options.max_miss;
-  if (mc) {
-    auto mo = options.monte_carlo;
-    mo.seed = options.monte_carlo.seed + static_cast<std::uint64_t>(index);
-    // P(force closure) does not depend on the centre of mass: the lines' joint alone, with
-    // the expected one (quality_monte_carlo.h). E[Q] samples it with the shapes.
-    if (options.criterion == RankCriterion::ForceClosure) mo.center_of_mass = com.mean;
-    const auto q = monte_carlo_quality(gp, ev, spec.friction, mo);
-    r.mc_mean = q.mean;
-    r.mc_p_force_closure = q.p_force_closure;
-  }
-  switch (options.criterion) {
+  r.may_miss = !by_monte_carlo(options) && ev.p_miss_union > options.max_miss;
+  return r;
+}
+
+void take_monte_carlo(RankedCandidate& r, const QualityMonteCarlo& q) {
+  r.mc_mean = q.mean;
+  r.mc_p_force_closure = q.p_force_closure;
+}
+
+void set_score(RankedCandidate& r, RankCriterion criterion) {
+  switch (criterion) {
     case RankCriterion::LowerQuality: r.score = r.lower_quality; break;
     case RankCriterion::LocalLowerQuality: r.score = r.local_lower_quality; break;
     case RankCriterion::ExpectedQuality: r.score = r.mc_mean; break;
     case RankCriterion::ForceClosure: r.score = r.mc_p_force_closure; break;
   }
+}
+
+}  // namespace
+
+namespace {
+// rank_candidate, keeping the evaluation in *kept when given (for the shared shapes).
+RankedCandidate evaluate_candidate(const gp::GaussianProcess& gp, const GraspSpec& spec, int index, const RankOptions& options,
+                                   const CenterOfMass& com, std::unique_ptr<GraspEvaluation>* kept) {
+  auto ev = std::make_unique<GraspEvaluation>(evaluate_grasp(gp, spec, candidate_evaluation_options(options, index), &com));
+  RankedCandidate r = evaluated_candidate(*ev, index, options);
+  if (by_monte_carlo(options))
+    take_monte_carlo(r, monte_carlo_quality(gp, *ev, spec.friction, candidate_monte_carlo_options(options, index, com)));
+  set_score(r, options.criterion);
+  if (kept) *kept = std::move(ev);
   return r;
 }
+}  // namespace
+
+RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& spec, int index, const RankOptions& options,
+                               const CenterOfMass& com) {
+  return evaluate_candidate(gp, spec, index, options, com, nullptr);
+}
+
+namespace {
+
+// A shared count's lines: each evaluated line up to the last point of its normal support (which
+// holds all but kNormalWeightLeftOut of its contact mass, from the line's start: a draw whose
+// first crossing lies beyond reads as a miss, with at most that probability), and the support's
+// points with gradients; the whole lines, every point with its gradient, when a line has no
+// support (evaluation_gradient_points).
+struct SharedCountLines {
+  std::vector<DiscretisedLine> lines;
+  std::vector<std::vector<Eigen::Index>> gradient_points;
+};
+SharedCountLines shared_count_lines(const GraspEvaluation& ev) {
+  SharedCountLines out;
+  out.lines = evaluation_lines(ev);
+  out.gradient_points = evaluation_gradient_points(ev);
+  for (std::size_t i = 0; i < out.gradient_points.size(); ++i) {
+    const auto& support = out.gradient_points[i];
+    out.lines[i] = line_prefix(out.lines[i], *std::max_element(support.begin(), support.end()) + 1);
+  }
+  return out;
+}
+
+// By P(force closure): the best options.shared of `ranked` (fully evaluated, best first; their
+// evaluations kept) counted again on options.shared_samples shapes drawn jointly over all their
+// lines' entries (shared_count_lines, each one's lines_joint_layout: the value-only points
+// first, then those with a gradient), and moved to the front in the order of that count; the
+// others keep theirs.
+void count_best_on_shared_shapes(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
+                                 const std::vector<std::unique_ptr<GraspEvaluation>>& evaluations, const RankOptions& options,
+                                 const CenterOfMass& com, std::vector<RankedCandidate>& ranked, RankSummary& summary) {
+  const int d = gp.data().dim;
+  std::vector<int> best;
+  std::vector<LinesJointLayout> layouts(candidates.size());
+  std::vector<SharedCountLines> count_lines(candidates.size());
+  Eigen::Index value_points = 0, gradient_points = 0, entries = 0;
+  for (const auto& r : ranked) {
+    if (static_cast<int>(best.size()) >= options.shared || r.failed) break;
+    const auto u = static_cast<std::size_t>(r.index);
+    SharedCountLines lines = shared_count_lines(*evaluations[u]);
+    LinesJointLayout layout = lines_joint_layout(lines.lines, Eigen::MatrixXd(d, 0), lines.gradient_points);
+    if (entries + layout.size() > kMaxSharedShapeEntries) {
+      summary.shapes_note = "the best " + std::to_string(best.size() + 1) + " candidates' lines have more than " +
+                            std::to_string(kMaxSharedShapeEntries) + " entries (kMaxSharedShapeEntries)";
+      break;
+    }
+    entries += layout.size();
+    value_points += layout.gradients_from;
+    gradient_points += layout.points.cols() - layout.gradients_from;
+    layouts[u] = std::move(layout);
+    count_lines[u] = std::move(lines);
+    best.push_back(r.index);
+  }
+  if (best.size() < 2) {
+    if (summary.shapes_note.empty()) summary.shapes_note = "fewer than 2 candidates to share shapes";
+    return;
+  }
+  // The shapes' points, and each candidate's layout entries' rows in them.
+  const Eigen::Index q = value_points + gradient_points;
+  Eigen::MatrixXd Q(d, q);
+  std::vector<std::vector<Eigen::Index>> rows(candidates.size());
+  Eigen::Index next_value = 0, next_gradient = value_points;
+  for (const int i : best) {
+    const auto u = static_cast<std::size_t>(i);
+    const LinesJointLayout& L = layouts[u];
+    const Eigen::Index P = L.points.cols(), g = L.gradients_from;
+    auto& r = rows[u];
+    r.resize(static_cast<std::size_t>(L.size()));
+    for (Eigen::Index c = 0; c < P; ++c) {
+      const Eigen::Index at = c < g ? next_value++ : next_gradient++;
+      Q.col(at) = L.points.col(c);
+      r[static_cast<std::size_t>(c)] = at;
+      if (c >= g)
+        for (int a = 0; a < d; ++a) r[static_cast<std::size_t>(P + (c - g) * d + a)] = q + (at - value_points) * d + a;
+    }
+  }
+  gp::JointSampleOptions so;
+  so.threads = options.threads;
+  so.cancelled = options.cancelled;
+  gp::JointSamples shapes = gp.sample_joint(Q, value_points, options.shared_samples, options.monte_carlo.seed, so);
+  std::map<int, RankedCandidate> own;
+  for (const auto& r : ranked) own[r.index] = r;
+  RankOptions counting = options;
+  counting.progress = nullptr;
+  auto counted = detail::rank_candidates_with(best, counting, [&](int i) {
+    const auto u = static_cast<std::size_t>(i);
+    RankedCandidate r = own.at(i);
+    r.own_mc_mean = r.mc_mean;
+    r.own_p_force_closure = r.mc_p_force_closure;
+    auto mo = candidate_monte_carlo_options(options, i, com);
+    mo.torsion = candidates[u].torsion;
+    mo.gradient_points = count_lines[u].gradient_points;
+    mo.draws = std::make_shared<const Eigen::MatrixXd>(shapes.values(rows[u], Eigen::all));
+    take_monte_carlo(r, monte_carlo_quality(gp, count_lines[u].lines, Eigen::MatrixXd(d, 0), candidates[u].friction, mo));
+    r.shared_shapes = true;
+    set_score(r, options.criterion);
+    return r;
+  });
+  std::vector<char> in_best(candidates.size(), 0);
+  for (const int i : best) in_best[static_cast<std::size_t>(i)] = 1;
+  for (const auto& r : ranked)
+    if (!in_best[static_cast<std::size_t>(r.index)]) counted.push_back(r);
+  ranked = std::move(counted);
+  summary.shared = static_cast<int>(best.size());
+  summary.shape_entries = static_cast<long>(entries);
+  shapes.values.resize(0, 0);
+  summary.shapes = std::move(shapes);
+}
+
+}  // namespace
 
 namespace {
 
@@ -415,6 +563,13 @@ bool runs_screen(const RankOptions& options, long n) {
 
 std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
                                              const RankOptions& options) {
+  RankSummary summary;
+  return rank_candidates(gp, candidates, options, summary);
+}
+
+std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
+                                             const RankOptions& options, RankSummary& summary) {
+  summary = RankSummary{};
   const auto n = static_cast<long>(candidates.size());
   validate_rank_options(n, options);
   if (options.screen < 0) throw usage_error("ranking: --screen must be >= 0, got " + std::to_string(options.screen));
@@ -423,8 +578,24 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
   const CenterOfMass com = expected_center_of_mass(gp, candidates.front().workspace, options.evaluation);
   std::vector<int> all(static_cast<std::size_t>(n));
   for (long i = 0; i < n; ++i) all[static_cast<std::size_t>(i)] = static_cast<int>(i);
-  const auto full = [&](int i) { return rank_candidate(gp, candidates[static_cast<std::size_t>(i)], i, options, com); };
-  if (!runs_screen(options, n)) return detail::rank_candidates_with(all, options, full);
+  // By P(force closure): whether the best fully evaluated candidates share shapes (their
+  // evaluations kept for it).
+  bool share = false;
+  if (options.criterion == RankCriterion::ForceClosure && options.shared > 0) {
+    std::string why;
+    share = gp.samples_jointly(&why);
+    summary.shapes_note = why;
+  }
+  std::vector<std::unique_ptr<GraspEvaluation>> evaluations(share ? candidates.size() : 0);
+  const auto full_kept = [&](int i) {
+    return evaluate_candidate(gp, candidates[static_cast<std::size_t>(i)], i, options, com,
+                              share ? &evaluations[static_cast<std::size_t>(i)] : nullptr);
+  };
+  if (!runs_screen(options, n)) {
+    auto ranked = detail::rank_candidates_with(all, options, full_kept);
+    if (share) count_best_on_shared_shapes(gp, candidates, evaluations, options, com, ranked, summary);
+    return ranked;
+  }
 
   // Screen every candidate, then evaluate the best `screen` of them fully.
   const long chosen_count = std::min<long>(options.screen, n);
@@ -443,11 +614,13 @@ std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, cons
   if (options.progress) phase.progress = [&](long done, long) { options.progress(n + done, n + chosen_count); };
   auto ranked = detail::rank_candidates_with(chosen, phase, [&](int i) {
     const auto u = static_cast<std::size_t>(i);
-    auto r = !evaluated_fully.empty() && evaluated_fully[u] ? *screen_of[u] : full(i);
-    r.screen_p_force_closure = screen_of[static_cast<std::size_t>(i)]->screen_p_force_closure;
-    r.screen_quality = screen_of[static_cast<std::size_t>(i)]->screen_quality;
-    return r;
+    return !evaluated_fully.empty() && evaluated_fully[u] ? *screen_of[u] : full_kept(i);
   });
+  if (share) count_best_on_shared_shapes(gp, candidates, evaluations, options, com, ranked, summary);
+  for (auto& r : ranked) {
+    r.screen_p_force_closure = screen_of[static_cast<std::size_t>(r.index)]->screen_p_force_closure;
+    r.screen_quality = screen_of[static_cast<std::size_t>(r.index)]->screen_quality;
+  }
   // Fully evaluated (best first), then the screened-out ones by their screen score, then every
   // failed one by index.
   std::vector<RankedCandidate> failed;

@@ -122,4 +122,15 @@ DiscretisedLine discretise_by_step(const Workspace& workspace, const LineOfActio
   return make_line(line, length, static_cast<Eigen::Index>(count), step);
 }
 
+DiscretisedLine line_prefix(const DiscretisedLine& line, Eigen::Index count) {
+  if (count < 1 || count > line.size())
+    throw usage_error("line prefix: " + std::to_string(count) + " of " + std::to_string(line.size()) + " points");
+  DiscretisedLine out = line;
+  out.t = line.t.head(count);
+  out.points = line.points.leftCols(count);
+  out.b = out.points.col(count - 1);
+  out.length = out.t(count - 1);
+  return out;
+}
+
 }  // namespace gpis::grasp

@@ -131,19 +131,33 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   if (layout.size() > 12000)
     throw usage_error("Monte Carlo quality: the joint prediction would have " + std::to_string(layout.size()) +
                       " entries (> 12000); use a coarser centre-of-mass grid or fewer line points");
-  // Joint over f at every point and grad f at the gradient points (or the one given).
-  const bool reuse = fixed_com && options.lines_joint && options.lines_joint->mean.size() == layout.size();
-  gp::JointPrediction predicted;
-  if (!reuse) predicted = gp.predict_joint(points, gradients_from);
-  const gp::JointPrediction& joint = reuse ? *options.lines_joint : predicted;
-  const Eigen::VectorXd& mean = joint.mean;
-  const Eigen::MatrixXd& cov = joint.cov;
-  const Eigen::Index n = mean.size();
+  // Joint over f at every point and grad f at the gradient points (or the one given). With the
+  // draws given (shared shapes) it is needed only for a gradient outside the joint: then predicted
+  // and factorised on first use.
+  const Eigen::Index n = layout.size();
+  const bool given = static_cast<bool>(options.draws);
+  if (given && options.draws->rows() != n)
+    throw usage_error("Monte Carlo quality: the given draws have " + std::to_string(options.draws->rows()) +
+                      " entries, the lines' joint " + std::to_string(n));
+  if (given && options.draws->cols() < 1) throw usage_error("Monte Carlo quality: no draws given");
+  const bool reuse = fixed_com && options.lines_joint && options.lines_joint->mean.size() == n;
   QualityMonteCarlo mc;
   mc.joint_size = n;
-  const Eigen::MatrixXd L = jittered_cholesky(cov, &mc.jitter_added);
-  // cond(L L^T) estimated from the factor's diagonal (a lower bound), for the conditionals' messages.
-  const double condition = n > 0 && L.diagonal().minCoeff() > 0.0 ? std::pow(L.diagonal().maxCoeff() / L.diagonal().minCoeff(), 2) : 0.0;
+  mc.shared_draws = given;
+  gp::JointPrediction predicted;
+  const gp::JointPrediction* joint = nullptr;
+  Eigen::MatrixXd L;
+  double condition = 0.0;
+  const auto factorised = [&]() -> const gp::JointPrediction& {
+    if (joint) return *joint;
+    if (!reuse) predicted = gp.predict_joint(points, gradients_from);
+    joint = reuse ? options.lines_joint.get() : &predicted;
+    L = jittered_cholesky(joint->cov, &mc.jitter_added);
+    // cond(L L^T) estimated from the factor's diagonal (a lower bound), for the conditionals' messages.
+    condition = n > 0 && L.diagonal().minCoeff() > 0.0 ? std::pow(L.diagonal().maxCoeff() / L.diagonal().minCoeff(), 2) : 0.0;
+    return *joint;
+  };
+  if (!given) factorised();
   // grad f at a line point outside the joint, given a draw x = mean + L z: with C = Cov(grad f, x),
   // W = C L^{-T}, it is Gaussian with mean mu_g + W z and covariance C_gg - W W^T (cached per point).
   struct Conditional {
@@ -154,6 +168,7 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   const auto conditional = [&](int i, Eigen::Index k) -> const Conditional& {
     const auto key = std::make_pair(i, k);
     if (const auto it = conditionals.find(key); it != conditionals.end()) return it->second;
+    factorised();
     Eigen::MatrixXd extended(d, P + 1);
     extended.leftCols(P) = points;
     extended.col(P) = lines[static_cast<std::size_t>(i)].points.col(k);
@@ -176,7 +191,7 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
     return conditionals.emplace(key, std::move(c)).first->second;
   };
   std::mt19937_64 conditional_rng(options.seed ^ 0xc2b2ae3d27d4eb4full);
-  const Eigen::Index N = options.samples;
+  const Eigen::Index N = given ? options.draws->cols() : options.samples;
   mc.samples = N;
   mc.quality = Eigen::VectorXd::Constant(N, options.miss_quality);
   mc.outcome.assign(static_cast<std::size_t>(N), SampleOutcome::Contact);
@@ -189,11 +204,22 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
   for (Eigen::Index s0 = 0; s0 < N; s0 += options.chunk) {
     if (options.cancelled && options.cancelled()) throw Cancelled("monte carlo quality: cancelled");
     const Eigen::Index c = std::min(options.chunk, N - s0);
-    Eigen::MatrixXd Z(n, c);
-    for (Eigen::Index j = 0; j < c; ++j)
-      for (Eigen::Index i = 0; i < n; ++i) Z(i, j) = normal(rng);
-    Eigen::MatrixXd X = L.triangularView<Eigen::Lower>() * Z;
-    X.colwise() += mean;
+    Eigen::MatrixXd Z, X;
+    if (given) {
+      X = options.draws->middleCols(s0, c);
+    } else {
+      Z.resize(n, c);
+      for (Eigen::Index j = 0; j < c; ++j)
+        for (Eigen::Index i = 0; i < n; ++i) Z(i, j) = normal(rng);
+      X = L.triangularView<Eigen::Lower>() * Z;
+      X.colwise() += joint->mean;
+    }
+    // A given draw's z = L^{-1} (x - mean), for a gradient outside the joint.
+    const auto standard_normals = [&](Eigen::Index j) -> Eigen::VectorXd {
+      if (!given) return Z.col(j);
+      const gp::JointPrediction& jp = factorised();
+      return L.triangularView<Eigen::Lower>().solve(X.col(j) - jp.mean);
+    };
     for (Eigen::Index j = 0; j < c; ++j) {
       const Eigen::Index s = s0 + j;
       const auto ss = static_cast<std::size_t>(s);
@@ -222,7 +248,7 @@ QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const std::
           const Conditional& cg = conditional(i, hit);
           Eigen::VectorXd e(d);
           for (int a = 0; a < d; ++a) e[a] = normal(conditional_rng);
-          grad = cg.mean + cg.W * Z.col(j) + cg.root * e;
+          grad = cg.mean + cg.W * standard_normals(j) + cg.root * e;
           ++mc.gradients_conditioned;
         }
         if (!(grad.norm() > 0.0)) {
@@ -316,23 +342,30 @@ double bound_violation_fraction(const QualityMonteCarlo& mc, double reference, d
   return contacts > 0 ? static_cast<double>(violations) / static_cast<double>(contacts) : 0.0;
 }
 
-QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const GraspEvaluation& evaluation,
-                                      double friction, const QualityMonteCarloOptions& options) {
+std::vector<DiscretisedLine> evaluation_lines(const GraspEvaluation& evaluation) {
   std::vector<DiscretisedLine> lines;
   for (const auto& l : evaluation.lines) lines.push_back(l.line);
+  return lines;
+}
+
+std::vector<std::vector<Eigen::Index>> evaluation_gradient_points(const GraspEvaluation& evaluation) {
+  std::vector<std::vector<Eigen::Index>> out;
+  for (const auto& l : evaluation.lines) {
+    if (l.missed || l.normal_support.empty()) return {};  // no contact mass to go by: every point
+    out.push_back(l.normal_support);
+  }
+  return out;
+}
+
+QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const GraspEvaluation& evaluation,
+                                      double friction, const QualityMonteCarloOptions& options) {
   QualityMonteCarloOptions o = options;
   o.torsion = evaluation.spec.torsion;
   if (o.gradient_points.empty()) {
-    for (const auto& l : evaluation.lines) {
-      if (l.missed || l.normal_support.empty()) {  // no contact mass to go by: every point
-        o.gradient_points.clear();
-        break;
-      }
-      o.gradient_points.push_back(l.normal_support);
-    }
+    o.gradient_points = evaluation_gradient_points(evaluation);
     if (!o.lines_joint && !o.gradient_points.empty()) o.lines_joint = evaluation.lines_joint;  // same layout
   }
-  return monte_carlo_quality(gp, lines, evaluation.com.grid, friction, o);
+  return monte_carlo_quality(gp, evaluation_lines(evaluation), evaluation.com.grid, friction, o);
 }
 
 }  // namespace gpis::grasp

@@ -330,7 +330,7 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
   const grasp::QualityMonteCarloOptions mco{};
   m.def("rank", [](Model& s, const py::object& candidates, const py::object& by, int threads, std::uint64_t seed,
                    long samples, const py::object& points, double friction, const py::object& screen_arg,
-                   const std::string& normals, double max_miss) {
+                   const std::string& normals, double max_miss, int shared, long shared_samples) {
     std::vector<grasp::GraspSpec> specs;
     if (py::isinstance<py::int_>(candidates)) {
       // As `gpis rank` generates them (apps/gpis/cmd_rank.cpp).
@@ -365,6 +365,8 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
     o.monte_carlo.seed = seed;
     o.screen = screen;
     o.max_miss = max_miss;
+    o.shared = shared;
+    o.shared_samples = shared_samples;
     const auto ranked = interruptible<std::vector<grasp::RankedCandidate>>(
         &s, [&](const std::function<bool()>& cancelled) {
           o.cancelled = cancelled;
@@ -397,6 +399,13 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
         d["mc_mean"] = r.mc_mean;
         d["mc_p_force_closure"] = r.mc_p_force_closure;
       }
+      if (o.criterion == grasp::RankCriterion::ForceClosure) {
+        d["shared_shapes"] = r.shared_shapes;
+        if (r.shared_shapes) {
+          d["own_mc_mean"] = r.own_mc_mean;
+          d["own_p_force_closure"] = r.own_p_force_closure;
+        }
+      }
       d["grasp"] = spec_out(specs[static_cast<std::size_t>(r.index)]);
       out.append(d);
     }
@@ -419,11 +428,16 @@ line, contact, paper, has_contact, contact_parameters, normals, normal_parameter
      "as `gpis rank --normals`. max_miss: by 'ql' and 'qloc' a candidate whose lines may miss with\n"
      "probability above it (the union bound p_miss_union_bound) has may_miss=True and ranks after every\n"
      "valid one within it (`gpis rank --max-miss`; Q_l and b_loc hold given contact; 1: the score alone).\n"
+     "shared: by 'pfc' the best `shared` fully evaluated candidates are counted again on\n"
+     "`shared_samples` posterior shapes they all share and ranked first by that (shared_shapes=True;\n"
+     "own_p_force_closure keeps their own draws' count), as `gpis rank --shared`; it needs a compact\n"
+     "kernel on the dense or sparse back end, else none are (0: off).\n"
      "Ctrl-C stops it within one candidate (KeyboardInterrupt).",
      py::arg("gp"), py::arg("candidates"), py::kw_only(), py::arg("by") = py::none(),
      py::arg("threads") = ro.threads, py::arg("seed") = ro.evaluation.seed, py::arg("samples") = mco.samples,
      py::arg("points") = py::none(), py::arg("friction") = gs.friction, py::arg("screen") = py::none(),
-     py::arg("normals") = "first-crossing", py::arg("max_miss") = ro.max_miss);
+     py::arg("normals") = "first-crossing", py::arg("max_miss") = ro.max_miss, py::arg("shared") = ro.shared,
+     py::arg("shared_samples") = ro.shared_samples);
 
   // Times n Ferrari-Canny calls in C++ (the benchmark's reference for the per-call overhead).
   m.def("_ferrari_canny_seconds_in_cpp", [](const py::object& contacts, const py::object& normals, const py::object& com,

@@ -185,3 +185,20 @@ def test_evaluate_grasp_threads_equals_gpis_grasp_threads(cli):
     assert mc_two["mean"] == pytest.approx(mc_one["mean"], rel=1e-8)
     with pytest.raises(gpis.UsageError, match=r"--threads must be >= 0"):
         gpis.evaluate_grasp(gp, grasp, threads=-1)
+
+
+def test_rank_on_shared_shapes_equals_gpis_rank(cli, tmp_path):
+    # shared=N is `gpis rank --shared N`: by P(force closure) on a compact kernel the best N fully
+    # evaluated are counted again on shapes they share, ranked first, their own count kept; a bad
+    # value is the flag's error.
+    ref = cli_ranking(cli, tmp_path, "--candidates", "6", "--by", "pfc", "--screen", "4", "--samples", "40",
+                      "--shared", "3", "--shared-samples", "100", "--kernel", "wendland4", "--solver", "sparse",
+                      "--seed", "2", "--threads", "2")
+    assert ref["shared_shapes"]["shared_by"] == 3
+    assert [r["shared_shapes"] for r in ref["ranking"]] == [True] * 3 + [False] * 3
+    gp = gpis.fit_object("marker", seed=2, kernel="wendland4", solver="sparse")
+    ranked = gpis.rank(gp, 6, by="pfc", screen=4, samples=40, shared=3, shared_samples=100, seed=2, threads=1)
+    assert plain(ranked) == ref["ranking"]
+    assert all("own_p_force_closure" in r for r in ranked[:3])
+    with pytest.raises(gpis.UsageError, match="ranking: --shared must be >= 0"):
+        gpis.rank(gp, 4, by="pfc", shared=-1)

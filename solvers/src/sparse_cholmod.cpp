@@ -16,6 +16,7 @@
 #include "gpis/error.h"
 #include "gpis/solvers/gram.h"
 #include "lapack.h"
+#include "cholmod_common.h"
 #include "solver_common.h"
 
 namespace gpis::solvers {
@@ -27,22 +28,9 @@ using Sparse = Eigen::SparseMatrix<double>;
 using Long = SuiteSparse_long;
 
 using detail::seconds_since;
+const auto status_name = detail::cholmod_status_name;
 
 namespace {
-
-const char* status_name(int status) {
-  switch (status) {
-    case CHOLMOD_OK: return "CHOLMOD_OK";
-    case CHOLMOD_NOT_INSTALLED: return "CHOLMOD_NOT_INSTALLED";
-    case CHOLMOD_OUT_OF_MEMORY: return "CHOLMOD_OUT_OF_MEMORY";
-    case CHOLMOD_TOO_LARGE: return "CHOLMOD_TOO_LARGE";
-    case CHOLMOD_INVALID: return "CHOLMOD_INVALID";
-    case CHOLMOD_GPU_PROBLEM: return "CHOLMOD_GPU_PROBLEM";
-    case CHOLMOD_NOT_POSDEF: return "CHOLMOD_NOT_POSDEF";
-    case CHOLMOD_DSMALL: return "CHOLMOD_DSMALL";
-  }
-  return "unknown CHOLMOD status";
-}
 
 std::string human_bytes(double bytes) {
   std::ostringstream s;
@@ -594,19 +582,7 @@ VectorXd inverse_sqrt_d(const cholmod_factor* L) {
 template <class Visit>
 void whitened_chunks(const cholmod_factor* Lc, Index n_total, const MatrixXd& B, Visit visit) {
   cholmod_factor* L = const_cast<cholmod_factor*>(Lc);  // CHOLMOD's solve does not modify L
-  // CHOLMOD's common holds a status and counters that each call writes: callers on several
-  // threads (the lines of a grasp, the ranking's workers) each get their own.
-  struct OwnCommon {
-    cholmod_common c{};
-    OwnCommon() {
-      cholmod_l_start(&c);
-      c.print = 0;
-      c.error_handler = nullptr;
-    }
-    ~OwnCommon() { cholmod_l_finish(&c); }
-    OwnCommon(const OwnCommon&) = delete;
-    OwnCommon& operator=(const OwnCommon&) = delete;
-  } own;
+  detail::OwnCholmodCommon own;  // callers on several threads each get their own
   cholmod_common* c = &own.c;
   constexpr Index kChunk = 256;
   const VectorXd inv_sqrt_d = L->is_ll ? VectorXd() : inverse_sqrt_d(L);
@@ -673,12 +649,13 @@ void SparseCholmod::Impl::whitened_sparse(const Sparse& B1, const MatrixXd& B2, 
 MatrixXd SparseCholmod::Impl::unwhiten(MatrixXd V) {
   if (!L->is_ll) V = inverse_sqrt_d(L).asDiagonal() * V;
   cholmod_dense v = dense_view(V);
-  cholmod_dense* y = cholmod_l_solve(CHOLMOD_Lt, L, &v, &common);
-  cholmod_dense* x = y ? cholmod_l_solve(CHOLMOD_Pt, L, y, &common) : nullptr;
-  if (y) cholmod_l_free_dense(&y, &common);
-  if (!x) throw numerical_error(std::string("sparse back end: cholmod_solve failed (") + status_name(common.status) + ")");
+  detail::OwnCholmodCommon own;
+  cholmod_dense* y = cholmod_l_solve(CHOLMOD_Lt, L, &v, &own.c);
+  cholmod_dense* x = y ? cholmod_l_solve(CHOLMOD_Pt, L, y, &own.c) : nullptr;
+  if (y) cholmod_l_free_dense(&y, &own.c);
+  if (!x) throw numerical_error(std::string("sparse back end: cholmod_solve failed (") + status_name(own.c.status) + ")");
   MatrixXd X = Eigen::Map<const MatrixXd>(static_cast<const double*>(x->x), n_total, V.cols()).topRows(factor_size);
-  cholmod_l_free_dense(&x, &common);
+  cholmod_l_free_dense(&x, &own.c);
   return X;
 }
 
@@ -718,10 +695,11 @@ MatrixXd SparseCholmod::solve(const MatrixXd& B) const {
   MatrixXd padded = MatrixXd::Zero(m.n_total, B.cols());
   padded.topRows(size_) = B;
   cholmod_dense b = dense_view(padded);
-  cholmod_dense* x = cholmod_l_solve(CHOLMOD_A, m.L, &b, &m.common);
-  if (!x) throw numerical_error(std::string("sparse back end: cholmod_solve failed (") + status_name(m.common.status) + ")");
+  detail::OwnCholmodCommon own;  // solves on several threads (column blocks of shared shapes)
+  cholmod_dense* x = cholmod_l_solve(CHOLMOD_A, m.L, &b, &own.c);
+  if (!x) throw numerical_error(std::string("sparse back end: cholmod_solve failed (") + status_name(own.c.status) + ")");
   MatrixXd X = Eigen::Map<const MatrixXd>(static_cast<const double*>(x->x), m.n_total, B.cols()).topRows(size_);
-  cholmod_l_free_dense(&x, &m.common);
+  cholmod_l_free_dense(&x, &own.c);
   return X;
 }
 

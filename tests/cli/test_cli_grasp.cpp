@@ -146,6 +146,8 @@ TEST_CASE("gpis grasp: bad input is one line, non-zero, and leaves no report", "
   check("rank --object marker --by best", 2, "or auto");
   check("rank --object marker --max-miss 2", 2, "--max-miss must be in [0, 1]");
   check("rank --object marker --max-miss -0.5", 2, "--max-miss must be in [0, 1]");
+  check("rank --object marker --by pfc --shared -1", 2, "--shared must be >= 0");
+  check("rank --object marker --by pfc --shared-samples 0", 2, "--shared-samples must be >= 1");
 }
 
 TEST_CASE("gpis rank in 3-D: a jaw narrower than the object everywhere is no candidates, exit 0", "[cli_grasp]") {
@@ -179,7 +181,11 @@ TEST_CASE("gpis rank in 3-D: parallel-jaw candidates on the sphere with the best
   CHECK(j["generation"]["contact_model"] == "soft_finger");
   CHECK(j["fit"]["hyperparameters"] == j["reports"][0]["fit"]["hyperparameters"]);
   CHECK(j["failed"] == 0);
+  // The TSDF grid's dense SE fit cannot share shapes: the report says why, each keeps its own draws.
+  CHECK(j["shared_shapes"]["shared_by"] == 0);
+  CHECK(j["shared_shapes"]["note"].get<std::string>().find("no compact support") != std::string::npos);
   for (const auto& c : j["ranking"]) {
+    CHECK(c["shared_shapes"] == false);
     CHECK(c["grasp"].contains("jaw"));
     CHECK(c["failed"] == false);
     CHECK_FALSE(c.contains("error"));

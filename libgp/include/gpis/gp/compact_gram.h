@@ -50,6 +50,15 @@ Eigen::SparseMatrix<double> compact_cross_gram(const Kernel& kernel, const Point
 Eigen::SparseMatrix<double> compact_cross_gram_joint(const Kernel& kernel, const Points& X, const Points& Q);
 Eigen::SparseMatrix<double> compact_cross_gram_joint(const Kernel& kernel, const PointIndex& X, const Points& Q);
 
+// The lower triangle of the joint prior covariance of the observations and the queries that a
+// pathwise posterior draw needs (GaussianProcess::sample_joint): rows and columns 0..n-1 are
+// K(X, X) + diag(noise) (the observations' A), then Q's entries in JointPrediction's order with
+// gradients_from: f at every column of Q, then grad f at the columns gradients_from.. (point
+// t's component b at q + (t - gradients_from) dim + b). Pairs beyond the support are not stored;
+// every diagonal entry is, first in its column.
+Eigen::SparseMatrix<double> compact_joint_prior_lower(const Kernel& kernel, const PointIndex& X, const Eigen::VectorXd& noise,
+                                                      const Points& Q, Eigen::Index gradients_from);
+
 // g_p = sum over the stored entries (i >= j) of the lower-triangular W of
 // W_ij dk(x_i, x_j)/dtheta_p, off-diagonal entries twice: tr(W dK/dtheta_p) for the
 // symmetric W that W's lower triangle stands for (the LML gradient, eq. 6).

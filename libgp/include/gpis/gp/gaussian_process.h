@@ -3,6 +3,7 @@
 // with predictions of the value, its gradient and their joint covariance.
 #include <Eigen/Core>
 #include <array>
+#include <cstdint>
 #include <map>
 #include <cmath>
 #include <functional>
@@ -98,6 +99,29 @@ struct JointPrediction {
   Eigen::MatrixXd cov;
   bool with_gradient = true;
   Eigen::Index gradients_from = 0;
+};
+
+// Posterior shapes drawn jointly at many query points (GaussianProcess::sample_joint): column s
+// is one shape's f at every query and grad f at the queries gradients_from.. (JointPrediction's
+// order). Shapes shared by many grasps (issue 17, item 4).
+struct JointSamples {
+  Eigen::MatrixXd values;        // entries x samples
+  Eigen::Index gradients_from = 0;
+  // Added to the prior's diagonal over the queries' entries, relative to each entry's prior
+  // variance (the draws carry it as independent noise of that variance): points 1 mm apart
+  // with their gradients are nearly linearly dependent. 0 when none was needed.
+  double jitter = 0.0;
+  int jitter_attempts = 0;       // factorisations that failed before it
+  Eigen::Index prior_size = 0;   // observations + query entries
+  double prior_entries = 0.0, factor_entries = 0.0;  // stored in the prior's lower triangle / its factor
+  double assemble_seconds = 0.0, factor_seconds = 0.0, draw_seconds = 0.0;
+};
+struct JointSampleOptions {
+  int threads = 1;  // column blocks of the draws in parallel; the draws do not depend on it
+  // Relative jitters tried in turn on the queries' prior (JointSamples::jitter); Numerical error
+  // when the last one fails.
+  std::vector<double> jitters{1e-9, 1e-8, 1e-7, 1e-6};
+  std::function<bool()> cancelled{};  // polled between column blocks: true throws gpis::Cancelled
 };
 
 // Whitened cross-covariance columns kept by query point and component (f, or d_i f), from the
@@ -203,6 +227,19 @@ class GaussianProcess {
   // JointPrediction's order (the q values, then point t's gradient at q + t dim + i); no
   // covariances. A compact kernel's cross covariance is sparse (a radius search per query).
   Eigen::VectorXd predict_mean(const Points& Q, bool with_gradient) const;
+
+  // `samples` posterior shapes at the columns of Q, jointly (JointSamples), by Matheron's rule
+  // (Wilson et al., "Efficiently sampling functions from Gaussian process posteriors", 2020):
+  // w = R z ~ N(0, M) over [the observations; Q's entries] with M = compact_joint_prior_lower
+  // (R from CHOLMOD, SparseCovarianceRoot), and f_s(Q) = mean(Q) + w_Q - K_QX A^{-1} w_X.
+  // w_X has A's covariance (K + noise, the back end's jitter included), so the shapes' covariance
+  // is predict_joint's exactly, plus the reported jitter on the diagonal. Needs a compact kernel,
+  // value observations and an exact back end (dense or sparse); Usage error otherwise. The same
+  // seed gives the same shapes on any thread count.
+  JointSamples sample_joint(const Points& Q, Eigen::Index gradients_from, Eigen::Index samples, std::uint64_t seed,
+                            const JointSampleOptions& options = {}) const;
+  // Whether sample_joint applies to this model (and why not, if `why` is given).
+  bool samples_jointly(std::string* why = nullptr) const;
 
   // Prior covariance between the training observations and (f, grad f) at Q:
   // n_obs x (q*(dim+1)) in JointPrediction ordering (or n_obs x q without gradients).

@@ -51,6 +51,9 @@ struct RankedCandidate {
   // on every line; such a candidate ranks after every valid one that touches surely enough.
   bool may_miss = false;
   double mc_mean = 0.0, mc_p_force_closure = 0.0;  // only for the Monte Carlo criteria (pfc: E[Q] at the expected centre of mass)
+  // Counted on the shared shapes (RankOptions::shared): mc_* are theirs, own_* its own draws'.
+  bool shared_shapes = false;
+  double own_mc_mean = 0.0, own_p_force_closure = 0.0;
   bool valid = false;         // an expected grasp exists (every line touches); invalid ones rank last
   std::string status;         // the evaluation's status, or "failed"
   // A numerical failure of this candidate's evaluation (its lines' joint too ill-conditioned, say):
@@ -135,6 +138,13 @@ inline int default_screen(RankCriterion criterion, int dim) {
   return 0;
 }
 
+// The shared shapes' defaults: on one depth view of the box (docs/benchmarks.md, session 30) the
+// posterior over the best candidates' lines is nearly dense (20 jaws: 10,326 entries, a factor
+// of 5e7 entries, shapes in 9.7 s; 50 jaws: 25,742 entries, 2.1e8, 39 s).
+inline constexpr int kDefaultShared = 15;
+inline constexpr long kDefaultSharedSamples = 1000;
+inline constexpr long kMaxSharedShapeEntries = 16000;
+
 struct RankOptions {
   RankCriterion criterion = RankCriterion::LowerQuality;
   int threads = 2;
@@ -150,6 +160,15 @@ struct RankOptions {
   // seed 1) had a line that misses with probability 0.999999 and 0.9997 (docs/benchmarks.md, session 29).
   // 1 keeps the score alone. By E[Q] and P(force closure) the Monte Carlo counts the misses itself.
   double max_miss = 0.01;
+  // By P(force closure): the best `shared` fully evaluated candidates (by their own draws) counted
+  // again on shared_samples posterior shapes that they all share (GaussianProcess::sample_joint
+  // over all their lines; seed monte_carlo.seed), and ranked first by that count (issue 17, item
+  // 4): compared on the same shapes. Each one's P(force closure) has the same law either way.
+  // Fewer when their lines have more than kMaxSharedShapeEntries entries (the best that fit); none
+  // when the model cannot draw jointly (GaussianProcess::samples_jointly; RankSummary says why)
+  // or shared = 0.
+  int shared = kDefaultShared;
+  long shared_samples = kDefaultSharedSamples;
   EvaluationOptions evaluation;
   QualityMonteCarloOptions monte_carlo;  // for ExpectedQuality / ForceClosure
   std::function<void(long done, long total)> progress;  // called from the calling thread
@@ -158,19 +177,33 @@ struct RankOptions {
   std::function<bool()> cancelled;
 };
 
+// What a ranking did beyond its candidates' entries.
+struct RankSummary {
+  // By P(force closure): how many of the best candidates were counted on shared shapes (0: none;
+  // shapes_note says why when it could have been more), and the shapes' facts.
+  int shared = 0;
+  std::string shapes_note;
+  gp::JointSamples shapes;  // values left empty
+  long shape_entries = 0;   // their lines' entries (the shapes' rows)
+};
+
 // Whether rank_candidates runs a screen for n candidates: screen > 0, and by Q_l or Q(ḡ) - b_loc
 // fewer than n to evaluate fully (else every candidate is, without the screen's pass).
 bool runs_screen(const RankOptions& options, long n);
 
 // Best first: for ql/qloc the valid candidates first, those within max_miss before those that
 // may miss, then by score (ties by index); with a
-// screen, the fully evaluated ones, then the screened-out ones by their screen score; failed
+// screen, the fully evaluated ones, then the screened-out ones by their screen score; by pfc
+// with shared shapes (RankOptions::shared) the best fully evaluated ones by their shared count
+// first (shared_shapes), then the other fully evaluated ones by their own; failed
 // candidates last. Deterministic for a seed, whatever the thread count. A Numerical error in one
 // candidate's evaluation is recorded in it (RankedCandidate::failed) and the others go on; every
 // other error stops the ranking, its message prefixed "candidate i: " (the lowest such i); a
 // Numerical error if every candidate failed.
 std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
                                              const RankOptions& options);
+std::vector<RankedCandidate> rank_candidates(const gp::GaussianProcess& gp, const std::vector<GraspSpec>& candidates,
+                                             const RankOptions& options, RankSummary& summary);
 
 // One candidate as rank_candidates evaluates it (its seeds: the options' + index), sharing `com`.
 RankedCandidate rank_candidate(const gp::GaussianProcess& gp, const GraspSpec& spec, int index, const RankOptions& options,

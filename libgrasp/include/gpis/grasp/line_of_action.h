@@ -36,6 +36,9 @@ struct DiscretisedLine {
 
 constexpr Eigen::Index kMaxLinePoints = 100000;  // larger T is rejected as absurd
 
+// The line's first `count` points (1 <= count <= T; Usage otherwise), ending at the last of them.
+DiscretisedLine line_prefix(const DiscretisedLine& line, Eigen::Index count);
+
 // Arc length from line.start to where the ray leaves R. Throws gpis::Error
 // (Usage) naming the parameter for a zero/non-finite direction, a start outside
 // R, mismatched dimensions, or a ray that leaves R at once (zero length: the

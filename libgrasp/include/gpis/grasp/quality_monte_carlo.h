@@ -74,6 +74,12 @@ struct QualityMonteCarloOptions {
   // already predicted: used instead of a new prediction when center_of_mass is given. The
   // GraspEvaluation overload passes evaluate_grasp's (EvaluationOptions::keep_lines_joint).
   std::shared_ptr<const gp::JointPrediction> lines_joint{};
+  // The draws themselves, already made (lines_joint_layout's order, layout.size() x draws; e.g.
+  // this grasp's rows of shapes shared by many grasps, GaussianProcess::sample_joint): used
+  // instead of drawing from the joint, their count instead of `samples`. The joint is then
+  // predicted (or lines_joint used) only for a gradient outside gradient_points, conditioned on
+  // the draw's z = L^{-1} (x - mean) (exact when the draws have the joint's law).
+  std::shared_ptr<const Eigen::MatrixXd> draws{};
   // Polled before every chunk of draws: true stops the run with gpis::Cancelled. Empty: never.
   std::function<bool()> cancelled{};
 };
@@ -89,8 +95,9 @@ struct QualityMonteCarlo {
   double p_force_closure = 0.0, p_miss = 0.0, p_no_object = 0.0, p_invalid = 0.0;
   std::vector<double> histogram_edges;  // bins + 1
   std::vector<long> histogram_counts;   // bins, over all draws
-  double jitter_added = 0.0;
+  double jitter_added = 0.0;            // to the joint's factor (0 when the draws were given and none needed it)
   Eigen::Index joint_size = 0;          // dimension of the sampled Gaussian
+  bool shared_draws = false;            // the draws were given (QualityMonteCarloOptions::draws)
   long gradients_conditioned = 0;       // contacts outside gradient_points (see the options)
   long conditionals_clipped = 0;        // eigenvalues of those conditionals set to 0 (conditional_root)
 };
@@ -117,6 +124,12 @@ struct GraspEvaluation;
 // The same over an evaluated grasp: its discretised lines and its centre-of-mass grid.
 QualityMonteCarlo monte_carlo_quality(const gp::GaussianProcess& gp, const GraspEvaluation& evaluation,
                                       double friction, const QualityMonteCarloOptions& options = {});
+
+// The evaluated grasp's lines and the gradient points its Monte Carlo uses unless told: each
+// line's normal support (all but 1e-12 of its contact mass), or none (every point) when a line
+// has no contact mass to go by.
+std::vector<DiscretisedLine> evaluation_lines(const GraspEvaluation& evaluation);
+std::vector<std::vector<Eigen::Index>> evaluation_gradient_points(const GraspEvaluation& evaluation);
 
 // Over the Contact draws: the fraction with |Q − reference| > bound (0 when there are none).
 double bound_violation_fraction(const QualityMonteCarlo& mc, double reference, double bound);
