@@ -71,6 +71,12 @@ JointSamples GaussianProcess::sample_joint(const Points& Q, Index gradients_from
 
   t0 = std::chrono::steady_clock::now();
   solvers::SparseCovarianceRoot root;
+  if (root.analyzePattern(M0) != Eigen::Success) throw numerical_error("shared posterior shapes: " + root.message());
+  out.factor_entries = root.factor_entries();
+  if (options.analyse_only || (options.max_factor_entries > 0 && out.factor_entries > options.max_factor_entries)) {
+    out.factor_seconds = seconds_since(t0);
+    return out;  // over the budget: no shapes (JointSamples::values empty)
+  }
   Sparse M = M0;
   for (std::size_t a = 0; a < options.jitters.size(); ++a) {
     if (options.cancelled && options.cancelled()) throw Cancelled("shared posterior shapes: cancelled");
@@ -79,7 +85,7 @@ JointSamples GaussianProcess::sample_joint(const Points& Q, Index gradients_from
       const int p = M0.outerIndexPtr()[j];
       M.valuePtr()[p] = M0.valuePtr()[p] * (1.0 + eps);
     }
-    if (root.compute(M) == Eigen::Success) {
+    if (root.factorize(M) == Eigen::Success) {
       out.jitter = eps;
       out.jitter_attempts = static_cast<int>(a);
       break;
@@ -91,7 +97,6 @@ JointSamples GaussianProcess::sample_joint(const Points& Q, Index gradients_from
       throw numerical_error(text.str());
     }
   }
-  out.factor_entries = root.factor_entries();
   out.factor_seconds = seconds_since(t0);
 
   // f_s(Q) = mean(Q) + w_Q - K_QX A^{-1} w_X, block by block.

@@ -12,12 +12,14 @@
 #include <memory>
 #include <mutex>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include "gpis/cancelled.h"
 #include "gpis/error.h"
 #include "gpis/grasp/quality_monte_carlo.h"
 #include "gpis/solvers/blas_threads.h"
+#include "gpis/solvers/sparse_cholmod.h"
 #include "parallel_blocks.h"
 
 namespace gpis::grasp {
@@ -417,7 +419,7 @@ void count_best_on_shared_shapes(const gp::GaussianProcess& gp, const std::vecto
   std::vector<int> best;
   std::vector<LinesJointLayout> layouts(candidates.size());
   std::vector<SharedCountLines> count_lines(candidates.size());
-  Eigen::Index value_points = 0, gradient_points = 0, entries = 0;
+  Eigen::Index entries = 0;
   for (const auto& r : ranked) {
     if (static_cast<int>(best.size()) >= options.shared || r.failed) break;
     const auto u = static_cast<std::size_t>(r.index);
@@ -429,8 +431,6 @@ void count_best_on_shared_shapes(const gp::GaussianProcess& gp, const std::vecto
       break;
     }
     entries += layout.size();
-    value_points += layout.gradients_from;
-    gradient_points += layout.points.cols() - layout.gradients_from;
     layouts[u] = std::move(layout);
     count_lines[u] = std::move(lines);
     best.push_back(r.index);
@@ -439,29 +439,88 @@ void count_best_on_shared_shapes(const gp::GaussianProcess& gp, const std::vecto
     if (summary.shapes_note.empty()) summary.shapes_note = "fewer than 2 candidates to share shapes";
     return;
   }
-  // The shapes' points, and each candidate's layout entries' rows in them.
-  const Eigen::Index q = value_points + gradient_points;
-  Eigen::MatrixXd Q(d, q);
-  std::vector<std::vector<Eigen::Index>> rows(candidates.size());
-  Eigen::Index next_value = 0, next_gradient = value_points;
-  for (const int i : best) {
-    const auto u = static_cast<std::size_t>(i);
-    const LinesJointLayout& L = layouts[u];
-    const Eigen::Index P = L.points.cols(), g = L.gradients_from;
-    auto& r = rows[u];
-    r.resize(static_cast<std::size_t>(L.size()));
-    for (Eigen::Index c = 0; c < P; ++c) {
-      const Eigen::Index at = c < g ? next_value++ : next_gradient++;
-      Q.col(at) = L.points.col(c);
-      r[static_cast<std::size_t>(c)] = at;
-      if (c >= g)
-        for (int a = 0; a < d; ++a) r[static_cast<std::size_t>(P + (c - g) * d + a)] = q + (at - value_points) * d + a;
-    }
+  // The observations' own factor is part of the shapes' (their block of the prior is A): when it
+  // alone takes half the budget, no lines fit (the 4-view sphere: 1.1e8 with 2 jaws).
+  const auto* sparse = dynamic_cast<const solvers::SparseCholmod*>(&gp.solver());
+  const double n_obs = static_cast<double>(gp.data().num_observations());
+  const double own_factor = sparse ? sparse->stats().nnz_L : 0.5 * n_obs * (n_obs + 1.0);
+  if (own_factor > 0.5 * kMaxSharedFactorEntries) {
+    std::ostringstream note;
+    note << "the observations' own factor has " << own_factor << " entries, more than half of kMaxSharedFactorEntries ("
+         << kMaxSharedFactorEntries << ")";
+    summary.shapes_note = note.str();
+    return;
   }
+  // The shapes' points for the first `count` of best, and each one's layout entries' rows in them.
+  std::vector<std::vector<Eigen::Index>> rows(candidates.size());
   gp::JointSampleOptions so;
   so.threads = options.threads;
   so.cancelled = options.cancelled;
-  gp::JointSamples shapes = gp.sample_joint(Q, value_points, options.shared_samples, options.monte_carlo.seed, so);
+  so.max_factor_entries = kMaxSharedFactorEntries;
+  const auto draw = [&](std::size_t count, bool analyse_only = false) {
+    Eigen::Index values = 0, with_gradient = 0;
+    for (std::size_t k = 0; k < count; ++k) {
+      const LinesJointLayout& L = layouts[static_cast<std::size_t>(best[k])];
+      values += L.gradients_from;
+      with_gradient += L.points.cols() - L.gradients_from;
+    }
+    const Eigen::Index q = values + with_gradient;
+    Eigen::MatrixXd Q(d, q);
+    Eigen::Index next_value = 0, next_gradient = values;
+    for (std::size_t k = 0; k < count; ++k) {
+      const auto u = static_cast<std::size_t>(best[k]);
+      const LinesJointLayout& L = layouts[u];
+      const Eigen::Index P = L.points.cols(), g = L.gradients_from;
+      auto& r = rows[u];
+      r.assign(static_cast<std::size_t>(L.size()), 0);
+      for (Eigen::Index c = 0; c < P; ++c) {
+        const Eigen::Index at = c < g ? next_value++ : next_gradient++;
+        Q.col(at) = L.points.col(c);
+        r[static_cast<std::size_t>(c)] = at;
+        if (c >= g)
+          for (int a = 0; a < d; ++a) r[static_cast<std::size_t>(P + (c - g) * d + a)] = q + (at - values) * d + a;
+      }
+    }
+    gp::JointSampleOptions o = so;
+    o.analyse_only = analyse_only;
+    return gp.sample_joint(Q, values, options.shared_samples, options.monte_carlo.seed, o);
+  };
+  // The factor's size first for the best 2 alone (its symbolic analysis): over the budget, none
+  // share (the 4-view sphere: 1.1e8 for 2 jaws through it). Else all, and over the budget the
+  // count shrunk by the square root of the excess (the posterior over the lines is nearly dense;
+  // at least one fewer each time).
+  const auto over = [&](std::size_t tried, double factor) {
+    std::ostringstream note;
+    note << "the best " << tried << " candidates' shapes need a factor of " << factor << " entries, more than "
+         << kMaxSharedFactorEntries << " (kMaxSharedFactorEntries)";
+    summary.shapes_note = note.str();
+  };
+  if (best.size() > 2) {
+    const double pair = draw(2, true).factor_entries;
+    if (pair > kMaxSharedFactorEntries) {
+      over(2, pair);
+      return;
+    }
+  }
+  gp::JointSamples shapes = draw(best.size());
+  if (shapes.values.cols() == 0 && best.size() > 2) {
+    const std::size_t tried = best.size();
+    over(tried, shapes.factor_entries);
+    const auto fewer = static_cast<std::size_t>(static_cast<double>(tried) * std::sqrt(kMaxSharedFactorEntries / shapes.factor_entries));
+    best.resize(std::clamp<std::size_t>(fewer, 2, tried - 1));
+    shapes = draw(best.size());
+    while (shapes.values.cols() == 0 && best.size() > 2) {
+      over(best.size(), shapes.factor_entries);
+      best.resize(best.size() - 1);
+      shapes = draw(best.size());
+    }
+  }
+  if (shapes.values.cols() == 0) {
+    over(best.size(), shapes.factor_entries);
+    return;
+  }
+  entries = 0;
+  for (const int i : best) entries += layouts[static_cast<std::size_t>(i)].size();
   std::map<int, RankedCandidate> own;
   for (const auto& r : ranked) own[r.index] = r;
   RankOptions counting = options;

@@ -34,24 +34,15 @@ struct SparseCovarianceRoot::Impl {
 SparseCovarianceRoot::SparseCovarianceRoot() : impl_(std::make_unique<Impl>()) {}
 SparseCovarianceRoot::~SparseCovarianceRoot() = default;
 
-Eigen::ComputationInfo SparseCovarianceRoot::compute(const Eigen::SparseMatrix<double>& lower) {
-  Impl& m = *impl_;
-  m.free();
-  size_ = 0;
-  auto fail = [&](Eigen::ComputationInfo info, const std::string& message) {
-    m.free();
-    info_ = info;
-    message_ = message;
-    return info_;
-  };
-  if (lower.rows() != lower.cols() || lower.rows() == 0) return fail(Eigen::InvalidInput, "the covariance is not square or is empty");
+namespace {
+// CHOLMOD's copy of the lower triangle (stype -1); nullptr when it cannot be allocated.
+cholmod_sparse* cholmod_lower(const Eigen::SparseMatrix<double>& lower, cholmod_common& c) {
   Eigen::SparseMatrix<double> A = lower;
   A.makeCompressed();
   const Index n = A.rows(), nnz = A.nonZeros();
-  cholmod_common& c = m.common.c;
   cholmod_sparse* S = cholmod_l_allocate_sparse(static_cast<size_t>(n), static_cast<size_t>(n), static_cast<size_t>(nnz),
                                                 true, true, -1, CHOLMOD_REAL, &c);
-  if (!S) return fail(Eigen::NumericalIssue, std::string("cannot allocate the matrix (") + detail::cholmod_status_name(c.status) + ")");
+  if (!S) return nullptr;
   Long* sp = static_cast<Long*>(S->p);
   Long* si = static_cast<Long*>(S->i);
   double* sx = static_cast<double*>(S->x);
@@ -60,23 +51,81 @@ Eigen::ComputationInfo SparseCovarianceRoot::compute(const Eigen::SparseMatrix<d
     si[e] = A.innerIndexPtr()[e];
     sx[e] = A.valuePtr()[e];
   }
+  return S;
+}
+}  // namespace
+
+Eigen::ComputationInfo SparseCovarianceRoot::analyzePattern(const Eigen::SparseMatrix<double>& lower) {
+  Impl& m = *impl_;
+  m.free();
+  size_ = 0;
+  info_ = Eigen::InvalidInput;
+  if (lower.rows() != lower.cols() || lower.rows() == 0) {
+    message_ = "the covariance is not square or is empty";
+    return info_;
+  }
+  cholmod_common& c = m.common.c;
+  cholmod_sparse* S = cholmod_lower(lower, c);
+  if (!S) {
+    info_ = Eigen::NumericalIssue;
+    message_ = std::string("cannot allocate the matrix (") + detail::cholmod_status_name(c.status) + ")";
+    return info_;
+  }
   c.nmethods = 1;
   c.method[0].ordering = CHOLMOD_AMD;
   c.postorder = true;
   m.L = cholmod_l_analyze(S, &c);
-  if (m.L && c.status >= CHOLMOD_OK) cholmod_l_factorize(S, m.L, &c);
   const int status = c.status;
   cholmod_l_free_sparse(&S, &c);
-  if (!m.L) return fail(Eigen::NumericalIssue, std::string("cholmod_analyze failed (") + detail::cholmod_status_name(status) + ")");
-  if (status == CHOLMOD_NOT_POSDEF || m.L->minor < m.L->n)
-    return fail(Eigen::NumericalIssue, "not positive definite (the factor stopped at column " + std::to_string(m.L->minor) +
-                                           " of " + std::to_string(n) + ")");
-  if (status < CHOLMOD_OK) return fail(Eigen::NumericalIssue, std::string("cholmod_factorize failed (") + detail::cholmod_status_name(status) + ")");
-  if (!m.L->is_super || !m.L->is_ll) return fail(Eigen::NumericalIssue, "CHOLMOD returned a factor that is not supernodal LL'");
-  size_ = n;
+  if (!m.L || status < CHOLMOD_OK) {
+    m.free();
+    info_ = Eigen::NumericalIssue;
+    message_ = std::string("cholmod_analyze failed (") + detail::cholmod_status_name(status) + ")";
+    return info_;
+  }
+  pattern_size_ = lower.rows();
   info_ = Eigen::Success;
-  message_ = "ok";
+  message_ = "analysed";
   return info_;
+}
+
+Eigen::ComputationInfo SparseCovarianceRoot::factorize(const Eigen::SparseMatrix<double>& lower) {
+  Impl& m = *impl_;
+  size_ = 0;
+  if (!m.L || lower.rows() != pattern_size_ || lower.cols() != pattern_size_) {
+    info_ = Eigen::InvalidInput;
+    message_ = "factorize before analyzePattern of a matrix this size";
+    return info_;
+  }
+  cholmod_common& c = m.common.c;
+  cholmod_sparse* S = cholmod_lower(lower, c);
+  if (!S) {
+    info_ = Eigen::NumericalIssue;
+    message_ = std::string("cannot allocate the matrix (") + detail::cholmod_status_name(c.status) + ")";
+    return info_;
+  }
+  cholmod_l_factorize(S, m.L, &c);
+  const int status = c.status;
+  cholmod_l_free_sparse(&S, &c);
+  const Index n = lower.rows();
+  info_ = Eigen::NumericalIssue;
+  if (status == CHOLMOD_NOT_POSDEF || m.L->minor < m.L->n)
+    message_ = "not positive definite (the factor stopped at column " + std::to_string(m.L->minor) + " of " + std::to_string(n) + ")";
+  else if (status < CHOLMOD_OK)
+    message_ = std::string("cholmod_factorize failed (") + detail::cholmod_status_name(status) + ")";
+  else if (!m.L->is_super || !m.L->is_ll)
+    message_ = "CHOLMOD returned a factor that is not supernodal LL'";
+  else {
+    size_ = n;
+    info_ = Eigen::Success;
+    message_ = "ok";
+  }
+  return info_;
+}
+
+Eigen::ComputationInfo SparseCovarianceRoot::compute(const Eigen::SparseMatrix<double>& lower) {
+  if (analyzePattern(lower) != Eigen::Success) return info_;
+  return factorize(lower);
 }
 
 double SparseCovarianceRoot::factor_entries() const {
@@ -84,7 +133,8 @@ double SparseCovarianceRoot::factor_entries() const {
 }
 
 MatrixXd SparseCovarianceRoot::multiply(const MatrixXd& Z) const {
-  if (info_ != Eigen::Success) throw numerical_error("sparse covariance root: multiply before a successful compute (" + message_ + ")");
+  if (info_ != Eigen::Success || size_ == 0)
+    throw numerical_error("sparse covariance root: multiply before a successful compute (" + message_ + ")");
   if (Z.rows() != size_) throw usage_error("sparse covariance root: Z has " + std::to_string(Z.rows()) + " rows, the covariance " +
                                            std::to_string(size_));
   if (Z.cols() > INT_MAX) throw usage_error("sparse covariance root: too many columns");

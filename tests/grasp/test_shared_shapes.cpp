@@ -20,7 +20,7 @@ using namespace gpis::grasp;
 namespace shared_shapes_test {
 
 // The uncertain sphere of the 3-D ranking tests on the compact kernel (which can share shapes),
-// 20 soft-finger jaw candidates from the antipodal sampler.
+// soft-finger jaw candidates from the antipodal sampler.
 const gp::GaussianProcess& sphere() {
   static const auto g = solidgp::fit_sdf(solidgp::sphere_sdf, 9, 0.01, "wendland4", "sparse");
   return g;
@@ -60,7 +60,9 @@ TEST_CASE("shared shapes: the ranking equals each candidate counted alone on the
   RankOptions ro = options();
   RankSummary summary;
   const auto ranked = rank_candidates(g, cands, ro, summary);
-  REQUIRE(summary.shared == 20);
+  // As many of the 20 as fit kMaxSharedShapeEntries (their lines' entries), the best first.
+  const int K = summary.shared;
+  REQUIRE(K >= 10);
   INFO("shapes: " << summary.shape_entries << " entries, jitter " << summary.shapes.jitter);
   // The order of the candidates' own draws, which chooses the shared ones and their order in the shapes.
   ro.shared = 0;
@@ -68,6 +70,7 @@ TEST_CASE("shared shapes: the ranking equals each candidate counted alone on the
   const auto own = rank_candidates(g, cands, ro, none);
   CHECK(none.shared == 0);
   REQUIRE(own.size() == 20);
+  const std::vector<RankedCandidate> chosen(own.begin(), own.begin() + K);
   // Brute force, written out here: each candidate's own evaluation (seeds + index), its lines up to
   // the end of their normal supports, the shapes' points in the documented order (every
   // candidate's value-only points, then its points with gradients, candidates in the own order).
@@ -80,7 +83,7 @@ TEST_CASE("shared shapes: the ranking equals each candidate counted alone on the
   std::vector<Eigen::VectorXd> value_points, gradient_points;
   std::vector<std::vector<std::vector<Eigen::Index>>> row(20);  // [candidate][line][point]: value row; gradient rows after
   std::vector<std::vector<std::vector<Eigen::Index>>> gradient_at(20);
-  for (const auto& r : own) {
+  for (const auto& r : chosen) {
     REQUIRE_FALSE(r.failed);
     const auto& spec = cands[static_cast<std::size_t>(r.index)];
     EvaluationOptions eo = ro.evaluation;
@@ -99,13 +102,13 @@ TEST_CASE("shared shapes: the ranking equals each candidate counted alone on the
   }
   // Rows: value-only points first (candidate by candidate, line by line), then gradient points.
   Eigen::Index values = 0, gradients = 0;
-  for (const auto& r : own)
+  for (const auto& r : chosen)
     for (const auto& h : alone[static_cast<std::size_t>(r.index)].has_gradient)
       for (const char c : h) (c ? gradients : values) += 1;
   const Eigen::Index q = values + gradients;
   Eigen::MatrixXd Q(3, q);
   Eigen::Index next_value = 0, next_gradient = values;
-  for (const auto& r : own) {
+  for (const auto& r : chosen) {
     const auto u = static_cast<std::size_t>(r.index);
     const Alone& a = alone[u];
     row[u].resize(a.lines.size());
@@ -122,7 +125,7 @@ TEST_CASE("shared shapes: the ranking equals each candidate counted alone on the
   const auto shapes = g.sample_joint(Q, values, ro.shared_samples, ro.monte_carlo.seed);
   CHECK(summary.shape_entries == shapes.values.rows());
   std::vector<std::pair<double, int>> counted;
-  for (const auto& r : own) {
+  for (const auto& r : chosen) {
     const auto u = static_cast<std::size_t>(r.index);
     const auto& spec = cands[u];
     long closures = 0;
@@ -161,10 +164,17 @@ TEST_CASE("shared shapes: the ranking equals each candidate counted alone on the
     CHECK(ranked[i].score == counted[i].first);
     CHECK(ranked[i].mc_p_force_closure == counted[i].first);
   }
-  // Each entry keeps its own draws' count, which the unshared ranking reports.
-  for (const auto& r : ranked) {
+  // Each shared entry keeps its own draws' count, which the unshared ranking reports; the others
+  // follow in the unshared ranking's order.
+  for (int i = 0; i < K; ++i) {
+    const auto& r = ranked[static_cast<std::size_t>(i)];
     const auto it = std::find_if(own.begin(), own.end(), [&](const RankedCandidate& o) { return o.index == r.index; });
     CHECK(r.own_p_force_closure == it->mc_p_force_closure);
+  }
+  for (std::size_t i = static_cast<std::size_t>(K); i < ranked.size(); ++i) {
+    CHECK_FALSE(ranked[i].shared_shapes);
+    CHECK(ranked[i].index == own[i].index);
+    CHECK(ranked[i].score == own[i].score);
   }
   CHECK(counted.front().first > counted.back().first);
 }

@@ -122,6 +122,10 @@ struct JointSampleOptions {
   // when the last one fails.
   std::vector<double> jitters{1e-9, 1e-8, 1e-7, 1e-6};
   std::function<bool()> cancelled{};  // polled between column blocks: true throws gpis::Cancelled
+  // The most entries of the prior's factor to compute (0: no limit). Over it, sample_joint stops
+  // after the symbolic analysis and returns no shapes (values empty, factor_entries the count).
+  double max_factor_entries = 0.0;
+  bool analyse_only = false;  // stop after the symbolic analysis in any case (its count only)
 };
 
 // Whitened cross-covariance columns kept by query point and component (f, or d_i f), from the

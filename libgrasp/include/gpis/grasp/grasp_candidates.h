@@ -143,7 +143,10 @@ inline int default_screen(RankCriterion criterion, int dim) {
 // of 5e7 entries, shapes in 9.7 s; 50 jaws: 25,742 entries, 2.1e8, 39 s).
 inline constexpr int kDefaultShared = 15;
 inline constexpr long kDefaultSharedSamples = 1000;
-inline constexpr long kMaxSharedShapeEntries = 16000;
+inline constexpr long kMaxSharedShapeEntries = 8000;
+// The most entries of the shapes' prior factor (CHOLMOD's symbolic count, known before the work):
+// the 4-view sphere's best 15 (5,488 entries, lines through the object) needed 2.8e8 and 27 s.
+inline constexpr double kMaxSharedFactorEntries = 6e7;
 
 struct RankOptions {
   RankCriterion criterion = RankCriterion::LowerQuality;
@@ -164,7 +167,8 @@ struct RankOptions {
   // again on shared_samples posterior shapes that they all share (GaussianProcess::sample_joint
   // over all their lines; seed monte_carlo.seed), and ranked first by that count (issue 17, item
   // 4): compared on the same shapes. Each one's P(force closure) has the same law either way.
-  // Fewer when their lines have more than kMaxSharedShapeEntries entries (the best that fit); none
+  // Fewer when their lines have more than kMaxSharedShapeEntries entries or the shapes' factor more
+  // than kMaxSharedFactorEntries (the best that fit); none
   // when the model cannot draw jointly (GaussianProcess::samples_jointly; RankSummary says why)
   // or shared = 0.
   int shared = kDefaultShared;

@@ -24,6 +24,11 @@ class SparseCovarianceRoot {
   // Returns info(): Success, or NumericalIssue when M is not positive definite (message() says
   // at which column), InvalidInput for a matrix that is not square.
   Eigen::ComputationInfo compute(const Eigen::SparseMatrix<double>& lower);
+  // compute's two steps: the ordering and the symbolic factor (factor_entries() is known after
+  // it, before the work), then the numbers; factorize again for new values on the same pattern
+  // (a jitter ladder: the analysis is kept after a failed factorisation).
+  Eigen::ComputationInfo analyzePattern(const Eigen::SparseMatrix<double>& lower);
+  Eigen::ComputationInfo factorize(const Eigen::SparseMatrix<double>& lower);
   Eigen::ComputationInfo info() const { return info_; }
   const std::string& message() const { return message_; }
   Eigen::Index size() const { return size_; }
@@ -33,14 +38,14 @@ class SparseCovarianceRoot {
   // several threads, each with BLAS on one thread.
   Eigen::MatrixXd multiply(const Eigen::MatrixXd& Z) const;
 
-  double factor_entries() const;  // stored entries of L over all supernodes (0 before compute)
+  double factor_entries() const;  // stored entries of L over all supernodes (0 before analyzePattern)
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   Eigen::ComputationInfo info_ = Eigen::InvalidInput;
   std::string message_ = "not computed";
-  Eigen::Index size_ = 0;
+  Eigen::Index size_ = 0, pattern_size_ = 0;
 };
 
 }  // namespace gpis::solvers
