@@ -52,7 +52,9 @@ RankOptions options() {
 
 }  // namespace shared_shapes_test
 
-TEST_CASE("shared shapes: the ranking equals each candidate counted alone on the same shapes", "[shared_shapes]") {
+// [heavy]: ~100 s each under the sanitizers (scripts/sanitize.sh leaves them out); the third case
+// runs the shared path there.
+TEST_CASE("shared shapes: the ranking equals each candidate counted alone on the same shapes", "[shared_shapes][heavy]") {
   using namespace shared_shapes_test;
   const auto& g = sphere();
   const auto cands = candidates(20);
@@ -179,7 +181,7 @@ TEST_CASE("shared shapes: the ranking equals each candidate counted alone on the
   CHECK(counted.front().first > counted.back().first);
 }
 
-TEST_CASE("shared shapes: each candidate's count has the law of its own draws, on any thread count", "[shared_shapes]") {
+TEST_CASE("shared shapes: each candidate's count has the law of its own draws", "[shared_shapes][heavy]") {
   using namespace shared_shapes_test;
   const auto& g = sphere();
   const auto cands = candidates(12);
@@ -203,16 +205,27 @@ TEST_CASE("shared shapes: each candidate's count has the law of its own draws, o
     within += std::abs(a - b) <= 4.5 * se;
   }
   CHECK(within == 12);
+}
+
+TEST_CASE("shared shapes: the same ranking on one thread and on two", "[shared_shapes]") {
+  using namespace shared_shapes_test;
+  const auto& g = sphere();
+  const auto cands = candidates(6);
+  REQUIRE(cands.size() == 6);
+  RankOptions ro = options();
+  ro.monte_carlo.samples = 30;
+  ro.shared_samples = 100;
   ro.threads = 2;
-  ro.monte_carlo.samples = 50;
-  ro.shared_samples = 300;
-  const auto two = rank_candidates(g, cands, ro);
+  RankSummary summary;
+  const auto two = rank_candidates(g, cands, ro, summary);
+  CHECK(summary.shared == 6);
   ro.threads = 1;
   const auto one = rank_candidates(g, cands, ro);
   REQUIRE(one.size() == two.size());
   for (std::size_t i = 0; i < one.size(); ++i) {
     CHECK(one[i].index == two[i].index);
     CHECK(one[i].score == two[i].score);
+    CHECK(one[i].shared_shapes);
     CHECK(one[i].shared_shapes == two[i].shared_shapes);
   }
 }
